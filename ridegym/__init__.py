@@ -1,0 +1,25 @@
+"""ridegym: the 5-DOF motorcycle ride model of a 2013 thesis on damping for tyre grip, as a
+Gymnasium environment for active damping control."""
+
+from .actions import DampingRange, action_to_damping, damping_to_action
+from .params import VehicleParams
+from .scenarios import SCENARIO_NAMES, STUDY_NAMES, Scenario, TrainingSampler, make_scenario, study
+from .simulate import Controller, SimulationResult, simulate, simulate_batch
+
+__all__ = [
+    "VehicleParams",
+    "DampingRange",
+    "action_to_damping",
+    "damping_to_action",
+    "Scenario",
+    "TrainingSampler",
+    "make_scenario",
+    "study",
+    "SCENARIO_NAMES",
+    "STUDY_NAMES",
+    "Controller",
+    "SimulationResult",
+    "simulate",
+    "simulate_batch",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,62 @@
+"""The action <-> damping mapping shared by the env, the vector env and the controllers.
+
+An action is four numbers in [-1, 1] (front compression, front rebound, rear compression,
+rear rebound). The default ``"log"`` mapping spreads the 150:1 range of the thesis optimiser
+(0.2-30 N s/mm) evenly in ratio: ``c = c_min (c_max / c_min) ** ((a + 1) / 2)``; ``"linear"``
+maps ``c = c_min + (a + 1) / 2 (c_max - c_min)``. Out-of-range actions are clipped; NaN raises.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DampingRange", "DAMPING_ORDER", "action_to_damping", "damping_to_action"]
+
+DAMPING_ORDER = ("front_compression", "front_rebound", "rear_compression", "rear_rebound")
+
+
+@dataclass(frozen=True)
+class DampingRange:
+    """Bounds [N s/m] and mapping of the damping command (default: the thesis's 0.2-30 N s/mm)."""
+
+    min_n_s_per_m: float = 200.0
+    max_n_s_per_m: float = 30_000.0
+    mapping: str = "log"
+
+    def __post_init__(self) -> None:
+        lo, hi = self.min_n_s_per_m, self.max_n_s_per_m
+        if not (math.isfinite(lo) and lo > 0):
+            raise ValueError(f"min_n_s_per_m must be > 0, got {lo!r}")
+        if not (math.isfinite(hi) and hi > lo):
+            raise ValueError(f"max_n_s_per_m must be finite and > min_n_s_per_m, got {hi!r}")
+        if self.mapping not in ("log", "linear"):
+            raise ValueError(f"mapping must be 'log' or 'linear', got {self.mapping!r}")
+
+
+def action_to_damping(action: np.ndarray, damping_range: DampingRange = DampingRange()) -> np.ndarray:
+    """Map actions in [-1, 1] (clipped) to damping [N s/m]; NaN raises ValueError."""
+    a = np.asarray(action, dtype=np.float64)
+    if np.isnan(a).any():
+        raise ValueError(f"action holds NaN: {action!r}")
+    u = (np.clip(a, -1.0, 1.0) + 1.0) * 0.5
+    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
+    if damping_range.mapping == "log":
+        return lo * (hi / lo) ** u
+    return lo + u * (hi - lo)
+
+
+def damping_to_action(damping_n_s_per_m: np.ndarray, damping_range: DampingRange = DampingRange()) -> np.ndarray:
+    """Inverse of :func:`action_to_damping` (damping outside the range maps to the bound)."""
+    c = np.asarray(damping_n_s_per_m, dtype=np.float64)
+    if np.isnan(c).any():
+        raise ValueError(f"damping holds NaN: {damping_n_s_per_m!r}")
+    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
+    c = np.clip(c, lo, hi)
+    if damping_range.mapping == "log":
+        u = np.log(c / lo) / math.log(hi / lo)
+    else:
+        u = (c - lo) / (hi - lo)
+    return (2.0 * u - 1.0).astype(np.float32)

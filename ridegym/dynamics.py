@@ -1,0 +1,424 @@
+"""The physics kernel: one numba function that advances a batch of bikes.
+
+Model (docs/MODEL.md has the equations with thesis numbers): a rigid sprung body (heave ``z``
+at the CoG, pitch ``theta`` nose-up positive) on two unsprung masses (``z_fu``, ``z_ru``), the
+body's axle points at ``z + a theta`` and ``z - b theta`` (thesis Eq 4-46 to 4-51, model-notes
+2.1). Positions are measured from static equilibrium at zero bank; springs carry their static
+preload. Suspension travel is compression positive: ``travel = z_u - z_s``.
+
+Per substep (semi-implicit Euler, fixed ``dt``):
+
+* inputs: brake [bar], bank [rad], speed [m/s] interpolated from the scenario series; road
+  height and slope at the front contact (``x``) and the rear one (``x - L``);
+* suspension force = spring ``K (sag + travel) k_bank`` + damper ``C(v_d) v_d`` + bump stop,
+  where ``v_d`` is the travel rate ``damper_delay`` earlier (thesis 4.9) and ``C`` the
+  compression or rebound coefficient by the sign of ``v_d`` (model-notes 2.7);
+* tyre force = ``max(0, K_t defl k_bank + C_t defl_rate)`` while in contact, else 0 (2.9);
+* brake load transfer ``F_bf h / L`` down at the front, up at the rear (Eq 4-48, 4-49);
+* bank: ``k_bank = cos(bank)`` on the spring terms (thesis) or load factor ``1 / cos(bank)`` on
+  gravity with the road projected by ``cos(bank)`` (``bank_model="load_factor"``);
+* optional first-order valve lag on the commanded coefficients.
+
+All arrays are batched over environments (first axis). Nothing here imports gymnasium.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .params import VehicleParams
+
+__all__ = [
+    "STATE_SIZE",
+    "ACC_SIZE",
+    "BLOCK_SIZE",
+    "TRACE_COLUMNS",
+    "FAILURE_REASONS",
+    "pack_params",
+    "advance",
+    "static_offsets",
+]
+
+# ----------------------------------------------------------------------------- state layout
+S_Z, S_PITCH, S_ZFU, S_ZRU = 0, 1, 2, 3  # [m], [rad], [m], [m] from static equilibrium
+S_VZ, S_VPITCH, S_VFU, S_VRU = 4, 5, 6, 7  # [m/s], [rad/s], [m/s], [m/s]
+S_X, S_T = 8, 9  # front contact distance [m], time [s]
+S_CFC, S_CFR, S_CRC, S_CRR = 10, 11, 12, 13  # applied damping (after valve lag) [N s/m]
+S_AZ, S_APITCH = 14, 15  # last heave [m/s^2] and pitch [rad/s^2] accelerations
+S_FTF, S_FTR = 16, 17  # last tyre contact forces [N]
+S_UF, S_UR = 18, 19  # last road heights under the wheels [m]
+S_AIRF, S_AIRR = 20, 21  # continuous time in the air [s]
+S_STEP = 22  # substeps taken this episode
+S_BRAKE, S_BANK, S_SPEED = 23, 24, 25  # inputs at the current time
+STATE_SIZE = 26
+
+# ----------------------------------------------------------------------------- params layout
+(
+    P_MS, P_MFU, P_MRU, P_A, P_B, P_H, P_IYY, P_G,
+    P_KF, P_KR, P_KTF, P_CTF, P_KTR, P_CTR,
+    P_SAGF, P_SAGR, P_DTF, P_DTR, P_WF, P_WR,
+    P_LFC, P_LFR, P_LRC, P_LRR, P_KBS, P_CBS,
+    P_BRAKE, P_BANKMODEL, P_DAMPSCALE,
+    P_MAX_TRAVEL, P_MAX_PITCH, P_MAX_RATE, P_MAX_AIR,
+) = range(33)
+PARAMS_SIZE = 33
+
+# runaway limits: beyond them the episode ends with a reason (never a NaN)
+MAX_TRAVEL_M = 0.35  # |suspension travel| [m]: the stops hold well inside this
+MAX_PITCH_RAD = 0.5  # |pitch| [rad]
+MAX_RATE_M_PER_S = 25.0  # |any vertical velocity| [m/s]
+MAX_AIRBORNE_S = 0.5  # continuous lift-off of one wheel [s]
+
+# ----------------------------------------------------------------------------- accumulators
+(
+    A_N, A_SF1, A_SF2, A_SR1, A_SR2, A_SAZ1, A_SAZ2, A_SAP1, A_SAP2,
+    A_LIFTF, A_LIFTR, A_BUMPF, A_BUMPR, A_MAXCF, A_MAXRF, A_MAXCR, A_MAXRR,
+) = range(17)
+ACC_SIZE = 17
+B_N, B_DLCF, B_DLCR, B_AZ2 = range(4)
+BLOCK_SIZE = 4
+
+FAILURE_REASONS = {
+    0: "",
+    1: "non-finite state",
+    2: "suspension travel runaway",
+    3: "pitch runaway",
+    4: "velocity runaway",
+    5: "front wheel airborne too long",
+    6: "rear wheel airborne too long",
+}
+
+TRACE_COLUMNS = (
+    "time_s", "road_front_m", "road_rear_m", "brake_pressure_bar", "bank_angle_deg", "speed_mps",
+    "heave_m", "pitch_rad", "front_wheel_m", "rear_wheel_m",
+    "front_travel_m", "rear_travel_m", "front_travel_rate_mps", "rear_travel_rate_mps",
+    "front_tyre_force_n", "rear_tyre_force_n", "front_damper_force_n", "rear_damper_force_n",
+    "front_bump_stop_force_n", "rear_bump_stop_force_n",
+    "heave_accel_mps2", "pitch_accel_degps2",
+    "front_compression_damping_nspm", "front_rebound_damping_nspm",
+    "rear_compression_damping_nspm", "rear_rebound_damping_nspm",
+)
+TRACE_SIZE = len(TRACE_COLUMNS)
+
+
+def pack_params(p: VehicleParams) -> np.ndarray:
+    """Flatten ``p`` and its derived quantities into the kernel's parameter vector."""
+    out = np.zeros(PARAMS_SIZE)
+    out[P_MS], out[P_MFU], out[P_MRU] = p.sprung_mass_kg, p.front_unsprung_mass_kg, p.rear_unsprung_mass_kg
+    out[P_A], out[P_B], out[P_H] = p.cog_to_front_axle_m, p.cog_to_rear_axle_m, p.cog_height_m
+    out[P_IYY], out[P_G] = p.pitch_inertia_kg_m2, p.gravity_m_per_s2
+    out[P_KF], out[P_KR] = p.front_spring_n_per_m, p.rear_spring_n_per_m
+    out[P_KTF], out[P_CTF] = p.front_tyre_stiffness_n_per_m, p.front_tyre_damping_n_s_per_m
+    out[P_KTR], out[P_CTR] = p.rear_tyre_stiffness_n_per_m, p.rear_tyre_damping_n_s_per_m
+    out[P_SAGF], out[P_SAGR] = p.front_sag_m, p.rear_sag_m
+    out[P_DTF], out[P_DTR] = p.front_tyre_static_deflection_m, p.rear_tyre_static_deflection_m
+    out[P_WF], out[P_WR] = p.front_static_tyre_load_n, p.rear_static_tyre_load_n
+    out[P_LFC], out[P_LFR] = p.front_compression_limit_m, p.front_rebound_limit_m
+    out[P_LRC], out[P_LRR] = p.rear_compression_limit_m, p.rear_rebound_limit_m
+    out[P_KBS], out[P_CBS] = p.bump_stop_stiffness_n_per_m, p.bump_stop_damping_n_s_per_m
+    out[P_BRAKE] = p.brake_force_per_bar_n
+    out[P_BANKMODEL] = 0.0 if p.bank_model == "thesis" else 1.0
+    out[P_DAMPSCALE] = p.caster_factor
+    out[P_MAX_TRAVEL], out[P_MAX_PITCH] = MAX_TRAVEL_M, MAX_PITCH_RAD
+    out[P_MAX_RATE], out[P_MAX_AIR] = MAX_RATE_M_PER_S, MAX_AIRBORNE_S
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _interp_series(series, i, t, dt_series):
+    """Brake [bar], bank [rad], speed [m/s] at time ``t`` (linear between samples)."""
+    n = series.shape[1]
+    u = t / dt_series
+    j = int(u)
+    if j < 0:
+        j = 0
+    if j > n - 2:
+        j = n - 2
+    w = u - j
+    if w < 0.0:
+        w = 0.0
+    elif w > 1.0:
+        w = 1.0
+    return (
+        series[i, j, 0] + w * (series[i, j + 1, 0] - series[i, j, 0]),
+        series[i, j, 1] + w * (series[i, j + 1, 1] - series[i, j, 1]),
+        series[i, j, 2] + w * (series[i, j + 1, 2] - series[i, j, 2]),
+    )
+
+
+@nb.njit(cache=True, inline="always")
+def _road_at(road, i, start, dx, x):
+    """Road height [m] and slope [-] at distance ``x`` (linear; ends held)."""
+    n = road.shape[1]
+    u = (x - start) / dx
+    if u <= 0.0:
+        return road[i, 0], 0.0
+    j = int(u)
+    if j >= n - 1:
+        return road[i, n - 1], 0.0
+    slope = (road[i, j + 1] - road[i, j]) / dx
+    return road[i, j] + (u - j) * dx * slope, slope
+
+
+@nb.njit(cache=True, inline="always")
+def _wheel_forces(travel, rate, rate_delayed, c_comp, c_reb, k_spring, sag, lim_c, lim_r, k_bs, c_bs,
+                  k_scale, road, road_rate, z_u, v_u, k_tyre, c_tyre, defl0):
+    """Suspension (spring + damper + stop) and tyre forces at one corner [N]."""
+    spring = k_spring * (sag + travel) * k_scale
+    damper = (c_comp if rate_delayed > 0.0 else c_reb) * rate_delayed
+    stop = 0.0
+    pen = travel - lim_c
+    if pen > 0.0:
+        stop = k_bs * pen + c_bs * rate
+        if stop < 0.0:  # a stop pushes, never holds
+            stop = 0.0
+    else:
+        pen = -lim_r - travel
+        if pen > 0.0:
+            stop = k_bs * pen - c_bs * rate
+            stop = -stop if stop > 0.0 else 0.0
+    defl = defl0 + road - z_u
+    tyre = 0.0
+    if defl > 0.0:
+        tyre = k_tyre * defl * k_scale + c_tyre * (road_rate - v_u)
+        if tyre < 0.0:  # a tyre cannot pull the wheel down
+            tyre = 0.0
+    return spring + damper + stop, damper, stop, tyre
+
+
+@nb.njit(cache=True)
+def advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub,
+            valve_alpha, delay_buf, delay_pos, acc, block, status, trace):
+    """Advance every active environment ``n_sub`` substeps of ``dt`` with ``command`` held.
+
+    :param state: (N, STATE_SIZE) float64, updated in place.
+    :param command: (N, 4) commanded damping [N s/m]: front comp, front reb, rear comp, rear reb.
+    :param params: (PARAMS_SIZE,) from :func:`pack_params`.
+    :param road: (N, M) road heights [m] from ``road_start[i]`` every ``road_dx`` [m].
+    :param series: (N, K, 3) brake [bar], bank [rad], speed [m/s] every ``series_dt`` [s].
+    :param valve_alpha: per-substep first-order lag factor, 1.0 for no lag.
+    :param delay_buf: (N, D, 2) past travel rates for the damper delay (D = 0: no delay).
+    :param acc: (N, ACC_SIZE) episode accumulators; ``block``: (N, BLOCK_SIZE) per-call sums.
+    :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
+    :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
+    """
+    n_env = state.shape[0]
+    ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
+    a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
+    wheelbase = a + b
+    kf, kr = params[P_KF], params[P_KR]
+    ktf, ctf, ktr, ctr = params[P_KTF], params[P_CTF], params[P_KTR], params[P_CTR]
+    sagf, sagr, dtf, dtr = params[P_SAGF], params[P_SAGR], params[P_DTF], params[P_DTR]
+    wf, wr = params[P_WF], params[P_WR]
+    lfc, lfr, lrc, lrr = params[P_LFC], params[P_LFR], params[P_LRC], params[P_LRR]
+    kbs, cbs = params[P_KBS], params[P_CBS]
+    brake_gain = params[P_BRAKE]
+    load_factor_model = params[P_BANKMODEL] > 0.5
+    dscale = params[P_DAMPSCALE]
+    n_delay = delay_buf.shape[1]
+    n_trace = trace.shape[1]
+    rad2deg = 180.0 / math.pi
+
+    for i in range(n_env):
+        for c in range(BLOCK_SIZE):
+            block[i, c] = 0.0
+        if status[i] != 0:
+            continue
+        for _ in range(n_sub):
+            t = state[i, S_T]
+            brake, bank, speed = _interp_series(series, i, t, series_dt)
+            cb = math.cos(bank)
+            if load_factor_model:
+                k_scale, g_eff, r_scale = 1.0, g / cb, cb
+            else:  # thesis Eq 4-46..4-51: springs scaled by cos(bank)
+                k_scale, g_eff, r_scale = cb, g, 1.0
+            x = state[i, S_X]
+            uf, sf = _road_at(road, i, road_start[i], road_dx, x)
+            ur, sr = _road_at(road, i, road_start[i], road_dx, x - wheelbase)
+            uf *= r_scale
+            ur *= r_scale
+            duf = sf * speed * r_scale
+            dur = sr * speed * r_scale
+
+            z, th, zfu, zru = state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU]
+            vz, vth, vfu, vru = state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU]
+            travel_f = zfu - (z + a * th)
+            travel_r = zru - (z - b * th)
+            rate_f = vfu - (vz + a * vth)
+            rate_r = vru - (vz - b * vth)
+
+            for c in range(4):  # valve lag on the commanded coefficients
+                state[i, S_CFC + c] += valve_alpha * (command[i, c] * dscale - state[i, S_CFC + c])
+
+            if n_delay > 0:  # transport delay of the damper (thesis 4.9)
+                pos = delay_pos[i]
+                vd_f = delay_buf[i, pos, 0]
+                vd_r = delay_buf[i, pos, 1]
+                delay_buf[i, pos, 0] = rate_f
+                delay_buf[i, pos, 1] = rate_r
+                delay_pos[i] = (pos + 1) % n_delay
+            else:
+                vd_f = rate_f
+                vd_r = rate_r
+
+            fs_f, fd_f, fb_f, ft_f = _wheel_forces(
+                travel_f, rate_f, vd_f, state[i, S_CFC], state[i, S_CFR], kf, sagf, lfc, lfr, kbs, cbs,
+                k_scale, uf, duf, zfu, vfu, ktf, ctf, dtf)
+            fs_r, fd_r, fb_r, ft_r = _wheel_forces(
+                travel_r, rate_r, vd_r, state[i, S_CRC], state[i, S_CRR], kr, sagr, lrc, lrr, kbs, cbs,
+                k_scale, ur, dur, zru, vru, ktr, ctr, dtr)
+
+            brake_force = brake * brake_gain  # Eq 4-52 (corrected)
+            transfer = brake_force * h / wheelbase  # Eq 4-48, 4-49
+            # body: heave at the CoG and pitch; the load transfer is a nose-down moment F_bf h
+            az = (fs_f + fs_r - ms * g_eff) / ms
+            ath = (a * fs_f - b * fs_r - brake_force * h) / iyy
+            afu = (ft_f - fs_f) / mfu - g_eff
+            aru = (ft_r - fs_r) / mru - g_eff
+
+            if n_trace > 0:
+                k = int(state[i, S_STEP])
+                if k < n_trace:
+                    row = trace[i, k]
+                    row[0] = t
+                    row[1] = uf
+                    row[2] = ur
+                    row[3] = brake
+                    row[4] = bank * rad2deg
+                    row[5] = speed
+                    row[6] = z
+                    row[7] = th
+                    row[8] = zfu
+                    row[9] = zru
+                    row[10] = travel_f
+                    row[11] = travel_r
+                    row[12] = rate_f
+                    row[13] = rate_r
+                    row[14] = ft_f
+                    row[15] = ft_r
+                    row[16] = fd_f
+                    row[17] = fd_r
+                    row[18] = fb_f
+                    row[19] = fb_r
+                    row[20] = az
+                    row[21] = ath * rad2deg
+                    row[22] = state[i, S_CFC]
+                    row[23] = state[i, S_CFR]
+                    row[24] = state[i, S_CRC]
+                    row[25] = state[i, S_CRR]
+
+            # episode accumulators (thesis indexes, section 4.6.1-4.6.3, and ride metrics)
+            e_f = ft_f - wf
+            e_r = ft_r - wr
+            ap = ath * rad2deg
+            acc[i, A_N] += 1.0
+            acc[i, A_SF1] += e_f
+            acc[i, A_SF2] += e_f * e_f
+            acc[i, A_SR1] += e_r
+            acc[i, A_SR2] += e_r * e_r
+            acc[i, A_SAZ1] += az
+            acc[i, A_SAZ2] += az * az
+            acc[i, A_SAP1] += ap
+            acc[i, A_SAP2] += ap * ap
+            if ft_f == 0.0:
+                acc[i, A_LIFTF] += 1.0
+            if ft_r == 0.0:
+                acc[i, A_LIFTR] += 1.0
+            if fb_f != 0.0:
+                acc[i, A_BUMPF] += 1.0
+            if fb_r != 0.0:
+                acc[i, A_BUMPR] += 1.0
+            acc[i, A_MAXCF] = max(acc[i, A_MAXCF], travel_f)
+            acc[i, A_MAXRF] = max(acc[i, A_MAXRF], -travel_f)
+            acc[i, A_MAXCR] = max(acc[i, A_MAXCR], travel_r)
+            acc[i, A_MAXRR] = max(acc[i, A_MAXRR], -travel_r)
+            # reward sums: dynamic load about the quasi-static load (static + brake transfer)
+            q_f = (ft_f - (wf * g_eff / g + transfer)) / wf
+            q_r = (ft_r - (wr * g_eff / g - transfer)) / wr
+            block[i, B_N] += 1.0
+            block[i, B_DLCF] += q_f * q_f
+            block[i, B_DLCR] += q_r * q_r
+            block[i, B_AZ2] += (az / g) * (az / g)
+
+            # semi-implicit Euler
+            vz += az * dt
+            vth += ath * dt
+            vfu += afu * dt
+            vru += aru * dt
+            z += vz * dt
+            th += vth * dt
+            zfu += vfu * dt
+            zru += vru * dt
+            state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU] = z, th, zfu, zru
+            state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU] = vz, vth, vfu, vru
+            state[i, S_X] = x + speed * dt
+            state[i, S_STEP] += 1.0
+            state[i, S_T] = state[i, S_STEP] * dt
+            state[i, S_AZ], state[i, S_APITCH] = az, ath
+            state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
+            state[i, S_UF], state[i, S_UR] = uf, ur
+            state[i, S_AIRF] = state[i, S_AIRF] + dt if ft_f == 0.0 else 0.0
+            state[i, S_AIRR] = state[i, S_AIRR] + dt if ft_r == 0.0 else 0.0
+
+            # failure detection: stop this environment, keep its last finite state
+            code = 0
+            if not (math.isfinite(z) and math.isfinite(th) and math.isfinite(zfu) and math.isfinite(zru)
+                    and math.isfinite(vz) and math.isfinite(vth) and math.isfinite(vfu)
+                    and math.isfinite(vru)):
+                code = 1
+            elif (abs(zfu - z - a * th) > params[P_MAX_TRAVEL]
+                  or abs(zru - z + b * th) > params[P_MAX_TRAVEL]):
+                code = 2
+            elif abs(th) > params[P_MAX_PITCH]:
+                code = 3
+            elif (abs(vz) > params[P_MAX_RATE] or abs(vfu) > params[P_MAX_RATE]
+                  or abs(vru) > params[P_MAX_RATE] or abs(vth) * wheelbase > params[P_MAX_RATE]):
+                code = 4
+            elif state[i, S_AIRF] > params[P_MAX_AIR]:
+                code = 5
+            elif state[i, S_AIRR] > params[P_MAX_AIR]:
+                code = 6
+            if code != 0:
+                status[i] = code
+                break
+        brake, bank, speed = _interp_series(series, i, state[i, S_T], series_dt)
+        state[i, S_BRAKE], state[i, S_BANK], state[i, S_SPEED] = brake, bank, speed
+
+
+def static_offsets(params: VehicleParams, bank_rad: float = 0.0, road_front_m: float = 0.0,
+                   road_rear_m: float = 0.0) -> np.ndarray:
+    """Equilibrium positions ``[z, theta, z_fu, z_ru]`` for a held bank angle and road offset.
+
+    Solves the linear static balance of the kernel's force laws (no stop engaged, no brake);
+    zero for level road at zero bank by construction.
+    """
+    a, b = params.cog_to_front_axle_m, params.cog_to_rear_axle_m
+    g = params.gravity_m_per_s2
+    cb = math.cos(bank_rad)
+    if params.bank_model == "thesis":
+        k_scale, g_eff, r_scale = cb, g, 1.0
+    else:
+        k_scale, g_eff, r_scale = 1.0, g / cb, cb
+    kf, kr = params.front_spring_n_per_m * k_scale, params.rear_spring_n_per_m * k_scale
+    ktf, ktr = params.front_tyre_stiffness_n_per_m * k_scale, params.rear_tyre_stiffness_n_per_m * k_scale
+    # unknown q = [z, th, zfu, zru]; spring force fs = K (sag + zu - zs); tyre ft = Kt (d0 + u - zu)
+    # rows: body heave, body pitch, front wheel, rear wheel; A q = rhs
+    A = np.array([
+        [kf + kr, kf * a - kr * b, -kf, -kr],
+        [kf * a - kr * b, kf * a * a + kr * b * b, -kf * a, kr * b],
+        [-kf, -kf * a, kf + ktf, 0.0],
+        [-kr, kr * b, 0.0, kr + ktr],
+    ])
+    fsf0, fsr0 = kf * params.front_sag_m, kr * params.rear_sag_m
+    ftf0 = ktf * (params.front_tyre_static_deflection_m + road_front_m * r_scale)
+    ftr0 = ktr * (params.rear_tyre_static_deflection_m + road_rear_m * r_scale)
+    rhs = np.array([
+        fsf0 + fsr0 - params.sprung_mass_kg * g_eff,
+        a * fsf0 - b * fsr0,
+        ftf0 - fsf0 - params.front_unsprung_mass_kg * g_eff,
+        ftr0 - fsr0 - params.rear_unsprung_mass_kg * g_eff,
+    ])
+    return np.linalg.solve(A, rhs)

@@ -1,0 +1,120 @@
+"""The thesis's indexes (sections 4.6.1-4.6.3) and standard ride metrics.
+
+* grip index of a wheel = 1 / (RMS(F - mean F) / 1000), F the tyre contact force [N] (Eq 4-31 to
+  4-35; the thesis writes the net force on the unsprung mass, the contact force is what grip
+  means); average grip index = (front + rear) / 2;
+* heave comfort = 5 - 1 / RMS(z'' - mean z'') [m/s^2], pitch comfort = 5 - 1 / RMS(theta'' -
+  mean theta'') [deg/s^2] (Eq 4-36 to 4-45 as the thesis computed them: larger means larger
+  accelerations, whatever the prose says); plain RMS values are reported beside them.
+
+Indexes compare only runs of equal duration and sample rate (the rest period raises them).
+An RMS below ``RMS_FLOOR`` is taken as the floor, so an undisturbed run gives a large, finite
+index rather than infinity.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import dynamics as dyn
+from .params import VehicleParams
+
+__all__ = ["grip_index", "comfort_index", "rms_about_mean", "metrics_from_sums", "metrics_from_trace", "METRIC_NAMES"]
+
+RMS_FLOOR = 1e-9
+
+
+def _rms_from_sums(n: float, s1: float, s2: float) -> float:
+    if n <= 0:
+        return 0.0
+    mean = s1 / n
+    return math.sqrt(max(s2 / n - mean * mean, 0.0))
+
+
+def rms_about_mean(signal: np.ndarray) -> float:
+    """RMS of ``signal - mean(signal)``."""
+    x = np.asarray(signal, dtype=np.float64)
+    return float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+
+
+def grip_index(rms_dynamic_force_n: float) -> float:
+    """Thesis grip index from the RMS of the tyre force about its mean [N]."""
+    return 1000.0 / max(rms_dynamic_force_n, RMS_FLOOR)
+
+
+def comfort_index(rms_accel: float) -> float:
+    """Thesis comfort index ``5 - 1 / RMS`` (heave in m/s^2, pitch in deg/s^2)."""
+    return 5.0 - 1.0 / max(rms_accel, RMS_FLOOR)
+
+
+METRIC_NAMES = (
+    "front_grip_index", "rear_grip_index", "average_grip_index", "heave_comfort_index", "pitch_comfort_index",
+    "rms_heave_accel_mps2", "rms_pitch_accel_degps2", "front_rms_dynamic_load_ratio", "rear_rms_dynamic_load_ratio",
+    "front_liftoff_time_s", "rear_liftoff_time_s", "front_bump_stop_time_s", "rear_bump_stop_time_s",
+    "front_max_compression_m", "front_max_rebound_m", "rear_max_compression_m", "rear_max_rebound_m", "duration_s",
+)
+
+
+def _assemble(params: VehicleParams, rms_f: float, rms_r: float, rms_az: float, rms_ap: float, counts: dict,
+              dt_s: float, n: float) -> dict[str, float]:
+    gf, gr = grip_index(rms_f), grip_index(rms_r)
+    return {
+        "front_grip_index": gf,
+        "rear_grip_index": gr,
+        "average_grip_index": 0.5 * (gf + gr),
+        "heave_comfort_index": comfort_index(rms_az),
+        "pitch_comfort_index": comfort_index(rms_ap),
+        "rms_heave_accel_mps2": rms_az,
+        "rms_pitch_accel_degps2": rms_ap,
+        "front_rms_dynamic_load_ratio": rms_f / params.front_static_tyre_load_n,
+        "rear_rms_dynamic_load_ratio": rms_r / params.rear_static_tyre_load_n,
+        "front_liftoff_time_s": counts["lift_f"] * dt_s,
+        "rear_liftoff_time_s": counts["lift_r"] * dt_s,
+        "front_bump_stop_time_s": counts["bump_f"] * dt_s,
+        "rear_bump_stop_time_s": counts["bump_r"] * dt_s,
+        "front_max_compression_m": counts["maxc_f"],
+        "front_max_rebound_m": counts["maxr_f"],
+        "rear_max_compression_m": counts["maxc_r"],
+        "rear_max_rebound_m": counts["maxr_r"],
+        "duration_s": n * dt_s,
+    }
+
+
+def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float) -> dict[str, float]:
+    """Metrics from the kernel's episode accumulators (one row of ``RideEngine.acc``)."""
+    n = acc[dyn.A_N]
+    counts = dict(
+        lift_f=acc[dyn.A_LIFTF], lift_r=acc[dyn.A_LIFTR], bump_f=acc[dyn.A_BUMPF], bump_r=acc[dyn.A_BUMPR],
+        maxc_f=acc[dyn.A_MAXCF], maxr_f=acc[dyn.A_MAXRF], maxc_r=acc[dyn.A_MAXCR], maxr_r=acc[dyn.A_MAXRR],
+    )
+    return _assemble(
+        params,
+        _rms_from_sums(n, acc[dyn.A_SF1], acc[dyn.A_SF2]),
+        _rms_from_sums(n, acc[dyn.A_SR1], acc[dyn.A_SR2]),
+        _rms_from_sums(n, acc[dyn.A_SAZ1], acc[dyn.A_SAZ2]),
+        _rms_from_sums(n, acc[dyn.A_SAP1], acc[dyn.A_SAP2]),
+        {k: float(v) for k, v in counts.items()},
+        dt_s,
+        float(n),
+    )
+
+
+def metrics_from_trace(trace, params: VehicleParams, dt_s: float) -> dict[str, float]:
+    """The same metrics recomputed from a physics-rate trace DataFrame (``simulate().trace``)."""
+    ff = trace["front_tyre_force_n"].to_numpy()
+    fr = trace["rear_tyre_force_n"].to_numpy()
+    tf = trace["front_travel_m"].to_numpy()
+    tr = trace["rear_travel_m"].to_numpy()
+    counts = dict(
+        lift_f=float(np.sum(ff == 0.0)), lift_r=float(np.sum(fr == 0.0)),
+        bump_f=float(np.sum(trace["front_bump_stop_force_n"].to_numpy() != 0.0)),
+        bump_r=float(np.sum(trace["rear_bump_stop_force_n"].to_numpy() != 0.0)),
+        maxc_f=max(float(tf.max()), 0.0), maxr_f=max(float(-tf.min()), 0.0),
+        maxc_r=max(float(tr.max()), 0.0), maxr_r=max(float(-tr.min()), 0.0),
+    )
+    return _assemble(
+        params, rms_about_mean(ff), rms_about_mean(fr), rms_about_mean(trace["heave_accel_mps2"].to_numpy()),
+        rms_about_mean(trace["pitch_accel_degps2"].to_numpy()), counts, dt_s, float(len(trace)),
+    )

@@ -1,0 +1,252 @@
+"""Vehicle parameters of the 5-DOF motorcycle ride model.
+
+One frozen object, SI units throughout. Defaults are the thesis's Kawasaki ZX-10R superstock
+bike (thesis section 4.1). Quantities that follow from others (wheelbase, static loads, sag,
+pitch inertia, brake gain...) are properties, never stored, so they cannot drift.
+
+Options documented in ``docs/MODEL.md``:
+
+* ``pitch_inertia_model``: ``"thesis"`` (Iyy = 193, the thesis's sum of the masses, section 4.1),
+  ``"point_masses"`` (Iyy = m a b, what the thesis's two point masses imply) or
+  ``"radius_of_gyration"`` (Iyy = m k^2 with ``pitch_radius_of_gyration_m``).
+* ``bank_model``: ``"thesis"`` (spring terms scaled by cos(bank), Eq 4-46 to 4-51) or
+  ``"load_factor"`` (steady turn: in-plane load factor 1/cos(bank), road projected by cos(bank)).
+* ``caster_projection``: fork rates projected onto the wheel by cos^2(caster) when True.
+* brake disc and pad-face counts (Eq 4-52 as printed counts one disc face).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+__all__ = ["VehicleParams", "PITCH_INERTIA_MODELS", "BANK_MODELS"]
+
+PITCH_INERTIA_MODELS = ("thesis", "point_masses", "radius_of_gyration")
+BANK_MODELS = ("thesis", "load_factor")
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Parameters of the ride model (SI units; defaults: thesis section 4.1, ZX-10R).
+
+    Construct with keyword overrides, e.g. ``VehicleParams(rear_spring_n_per_m=90_000.0)``;
+    invalid values raise :class:`ValueError` naming the field.
+    """
+
+    # --- masses and geometry (thesis 4.1) ---
+    sprung_mass_kg: float = 160.0  # mt [kg]
+    front_unsprung_mass_kg: float = 18.0  # mfu [kg]
+    rear_unsprung_mass_kg: float = 15.0  # mru [kg]
+    cog_to_front_axle_m: float = 0.6  # a [m]
+    cog_to_rear_axle_m: float = 0.8  # b [m]
+    cog_height_m: float = 0.8  # h [m]
+    caster_angle_deg: float = 24.0  # eps [deg], used only with caster_projection
+    pitch_inertia_model: str = "thesis"
+    thesis_pitch_inertia_kg_m2: float = 193.0  # "ms + mfu + mru" as the thesis set it [kg m^2]
+    pitch_radius_of_gyration_m: float = 0.55  # k [m] for pitch_inertia_model="radius_of_gyration"
+    gravity_m_per_s2: float = 9.81  # g [m/s^2]
+
+    # --- suspension (thesis 4.1) ---
+    fork_spring_left_n_per_m: float = 38_640.0  # Kfs1 [N/m]
+    fork_spring_right_n_per_m: float = 40_674.0  # Kfs2 [N/m]
+    rear_spring_n_per_m: float = 100_000.0  # Krs [N/m]
+    caster_projection: bool = False
+    # travel limits measured from the static ride height at zero bank [m]
+    front_compression_limit_m: float = 0.100  # Zfclimit
+    front_rebound_limit_m: float = 0.028  # Zfrlimit
+    # rear limits are not in the thesis: ZX-10R published rear wheel travel 125 mm, split
+    # 97 mm compression / 28 mm rebound (the front's rebound allowance)
+    rear_compression_limit_m: float = 0.097
+    rear_rebound_limit_m: float = 0.028
+    # bump stop and top-out: soft spring, large damping, never pulls (thesis section 5)
+    bump_stop_stiffness_n_per_m: float = 100_000.0
+    bump_stop_damping_n_s_per_m: float = 8_000.0
+
+    # --- tyres (thesis 4.1): linear spring and damper, no tension ---
+    front_tyre_stiffness_n_per_m: float = 400_000.0  # Kfu
+    front_tyre_damping_n_s_per_m: float = 300.0  # Cfu
+    rear_tyre_stiffness_n_per_m: float = 300_000.0  # Kru
+    rear_tyre_damping_n_s_per_m: float = 350.0  # Cru
+    front_tyre_width_mm: float = 120.0  # 120/70 R17
+    front_tyre_aspect_pct: float = 70.0
+    front_rim_diameter_in: float = 17.0
+    road_friction_coefficient: float = 0.97  # muground: recorded, not applied (MODEL.md)
+
+    # --- brakes (thesis Eq 4-52) ---
+    brake_piston_diameters_m: tuple[float, ...] = (0.027, 0.027)  # dp1, dp2 [m]
+    brake_disc_outer_diameter_m: float = 0.32  # ddisc [m]
+    brake_pad_radial_depth_m: float = 0.06  # hpad [m]
+    brake_pad_offset_m: float = 0.0  # gpad [m]
+    brake_pad_friction: float = 0.35  # mupad [-]
+    front_brake_discs: int = 2  # ZX-10R: two front discs
+    pad_faces_per_disc: int = 2  # a caliper clamps both faces
+
+    # --- bank model ---
+    bank_model: str = "thesis"
+
+    def __post_init__(self) -> None:
+        positive = (
+            "sprung_mass_kg", "front_unsprung_mass_kg", "rear_unsprung_mass_kg",
+            "cog_to_front_axle_m", "cog_to_rear_axle_m", "cog_height_m",
+            "thesis_pitch_inertia_kg_m2", "pitch_radius_of_gyration_m", "gravity_m_per_s2",
+            "fork_spring_left_n_per_m", "fork_spring_right_n_per_m", "rear_spring_n_per_m",
+            "front_compression_limit_m", "front_rebound_limit_m", "rear_compression_limit_m",
+            "rear_rebound_limit_m", "front_tyre_stiffness_n_per_m", "rear_tyre_stiffness_n_per_m",
+            "front_tyre_width_mm", "front_tyre_aspect_pct", "front_rim_diameter_in",
+            "brake_disc_outer_diameter_m", "brake_pad_radial_depth_m", "brake_pad_friction",
+        )
+        non_negative = (
+            "bump_stop_stiffness_n_per_m", "bump_stop_damping_n_s_per_m",
+            "front_tyre_damping_n_s_per_m", "rear_tyre_damping_n_s_per_m",
+            "brake_pad_offset_m", "road_friction_coefficient",
+        )
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in positive or f.name in non_negative:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ValueError(f"{f.name} must be a number, got {value!r}")
+                if not math.isfinite(value):
+                    raise ValueError(f"{f.name} must be finite, got {value!r}")
+                if f.name in positive and value <= 0:
+                    raise ValueError(f"{f.name} must be > 0, got {value!r}")
+                if f.name in non_negative and value < 0:
+                    raise ValueError(f"{f.name} must be >= 0, got {value!r}")
+        if not 0.0 <= self.caster_angle_deg < 60.0:
+            raise ValueError(f"caster_angle_deg must be in [0, 60), got {self.caster_angle_deg!r}")
+        if self.pitch_inertia_model not in PITCH_INERTIA_MODELS:
+            raise ValueError(
+                f"pitch_inertia_model must be one of {PITCH_INERTIA_MODELS}, "
+                f"got {self.pitch_inertia_model!r}"
+            )
+        if self.bank_model not in BANK_MODELS:
+            raise ValueError(f"bank_model must be one of {BANK_MODELS}, got {self.bank_model!r}")
+        if self.brake_pad_radial_depth_m >= self.brake_disc_outer_diameter_m / 2:
+            raise ValueError(
+                "brake_pad_radial_depth_m must be smaller than the disc radius "
+                f"({self.brake_disc_outer_diameter_m / 2} m), got {self.brake_pad_radial_depth_m!r}"
+            )
+        if self.brake_effective_radius_m <= 0:
+            raise ValueError("brake_pad_offset_m leaves no effective brake radius")
+        if not self.brake_piston_diameters_m or any(
+            not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0
+            for d in self.brake_piston_diameters_m
+        ):
+            raise ValueError(
+                f"brake_piston_diameters_m must be positive numbers, got {self.brake_piston_diameters_m!r}"
+            )
+        for name in ("front_brake_discs", "pad_faces_per_disc"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.brake_pad_friction > 1.5:
+            raise ValueError(f"brake_pad_friction must be <= 1.5, got {self.brake_pad_friction!r}")
+        if self.sprung_mass_kg < self.front_unsprung_mass_kg + self.rear_unsprung_mass_kg:
+            raise ValueError("sprung_mass_kg must exceed the sum of the unsprung masses")
+
+    def replace(self, **changes: object) -> VehicleParams:
+        """Return a copy with ``changes`` applied (validated)."""
+        return replace(self, **changes)
+
+    # ---------------------------------------------------------------- derived geometry
+    @property
+    def wheelbase_m(self) -> float:
+        """L = a + b [m]."""
+        return self.cog_to_front_axle_m + self.cog_to_rear_axle_m
+
+    @property
+    def total_mass_kg(self) -> float:
+        """mt + mfu + mru [kg] (the mass the brake force decelerates)."""
+        return self.sprung_mass_kg + self.front_unsprung_mass_kg + self.rear_unsprung_mass_kg
+
+    @property
+    def pitch_inertia_kg_m2(self) -> float:
+        """Iyy [kg m^2] by ``pitch_inertia_model`` (model-notes 2.2, 2.3)."""
+        if self.pitch_inertia_model == "thesis":
+            return self.thesis_pitch_inertia_kg_m2
+        if self.pitch_inertia_model == "point_masses":
+            return self.sprung_mass_kg * self.cog_to_front_axle_m * self.cog_to_rear_axle_m
+        return self.sprung_mass_kg * self.pitch_radius_of_gyration_m**2
+
+    # ---------------------------------------------------------------- wheel rates
+    @property
+    def caster_factor(self) -> float:
+        """cos^2(caster) when fork rates are projected onto the wheel, else 1."""
+        if not self.caster_projection:
+            return 1.0
+        return math.cos(math.radians(self.caster_angle_deg)) ** 2
+
+    @property
+    def front_spring_n_per_m(self) -> float:
+        """Kfseff = Kfs1 + Kfs2 [N/m] as a wheel rate."""
+        return (self.fork_spring_left_n_per_m + self.fork_spring_right_n_per_m) * self.caster_factor
+
+    # ---------------------------------------------------------------- static state
+    @property
+    def front_static_spring_force_n(self) -> float:
+        """Sprung weight on the front spring at rest: mt g b / L [N]."""
+        return self.sprung_mass_kg * self.gravity_m_per_s2 * self.cog_to_rear_axle_m / self.wheelbase_m
+
+    @property
+    def rear_static_spring_force_n(self) -> float:
+        """Sprung weight on the rear spring at rest: mt g a / L [N]."""
+        return self.sprung_mass_kg * self.gravity_m_per_s2 * self.cog_to_front_axle_m / self.wheelbase_m
+
+    @property
+    def front_static_tyre_load_n(self) -> float:
+        """Front contact force at rest [N]."""
+        return self.front_static_spring_force_n + self.front_unsprung_mass_kg * self.gravity_m_per_s2
+
+    @property
+    def rear_static_tyre_load_n(self) -> float:
+        """Rear contact force at rest [N]."""
+        return self.rear_static_spring_force_n + self.rear_unsprung_mass_kg * self.gravity_m_per_s2
+
+    @property
+    def front_sag_m(self) -> float:
+        """Static compression of the front spring from its free length [m]."""
+        return self.front_static_spring_force_n / self.front_spring_n_per_m
+
+    @property
+    def rear_sag_m(self) -> float:
+        """Static compression of the rear spring from its free length [m]."""
+        return self.rear_static_spring_force_n / self.rear_spring_n_per_m
+
+    @property
+    def front_tyre_static_deflection_m(self) -> float:
+        return self.front_static_tyre_load_n / self.front_tyre_stiffness_n_per_m
+
+    @property
+    def rear_tyre_static_deflection_m(self) -> float:
+        return self.rear_static_tyre_load_n / self.rear_tyre_stiffness_n_per_m
+
+    # ---------------------------------------------------------------- brakes
+    @property
+    def front_tyre_rolling_radius_m(self) -> float:
+        """R = (width * aspect/100 * 2 + rim * 25.4) / 2000 [m] (Eq 4-52 denominator, 25.4 mm/in)."""
+        return (
+            self.front_tyre_width_mm * self.front_tyre_aspect_pct / 100.0 * 2.0
+            + self.front_rim_diameter_in * 25.4
+        ) / 2000.0
+
+    @property
+    def brake_effective_radius_m(self) -> float:
+        """(ddisc - hpad) / 2 - gpad [m] (Eq 4-52)."""
+        return (self.brake_disc_outer_diameter_m - self.brake_pad_radial_depth_m) / 2.0 - self.brake_pad_offset_m
+
+    @property
+    def brake_force_per_bar_n(self) -> float:
+        """Front brake force at the contact patch per bar of line pressure [N/bar].
+
+        Eq 4-52 as printed (its 2*pi*(dp1^2/4 + dp2^2/4) piston term kept) for one pad face,
+        times ``front_brake_discs * pad_faces_per_disc``, over the corrected rolling radius.
+        """
+        piston_term_m2 = 2.0 * math.pi * sum(d * d / 4.0 for d in self.brake_piston_diameters_m)
+        per_face_n = 1e5 * piston_term_m2 * self.brake_pad_friction * self.brake_effective_radius_m
+        faces = self.front_brake_discs * self.pad_faces_per_disc
+        return per_face_n * faces / self.front_tyre_rolling_radius_m
+
+    @property
+    def brake_load_transfer_per_bar_n(self) -> float:
+        """Load moved from rear to front per bar: F_bf h / (a + b) [N/bar] (Eq 4-48, 4-49)."""
+        return self.brake_force_per_bar_n * self.cog_height_m / self.wheelbase_m

@@ -1,0 +1,207 @@
+"""Road profiles: height against distance along the track.
+
+Every road is a :class:`RoadProfile`, a height sampled on a uniform distance grid; the kernel
+interpolates it linearly at the front contact point (distance ``x``) and at the rear one
+(``x - wheelbase``), so the rear wheel runs over the same track ``L / v`` later (model-notes 2.10).
+
+Generators: ISO 8608 random roads (classes A-H), the thesis's step (height, rise over a ramp),
+their sum, and profiles read from a CSV file of distance against height.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "ROAD_DX_M",
+    "ISO8608_CLASSES",
+    "RoadProfile",
+    "flat_road",
+    "step_road",
+    "iso8608_road",
+    "iso8608_psd",
+    "road_from_csv",
+]
+
+ROAD_DX_M = 0.01  # grid spacing of every profile [m]
+
+# ISO 8608 geometric-mean displacement PSD at n0 = 0.1 cycle/m [m^3], classes A..H
+ISO8608_CLASSES: dict[str, float] = {
+    c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")
+}
+ISO8608_N0_CYCLES_PER_M = 0.1
+ISO8608_N_MIN_CYCLES_PER_M = 0.011  # lower edge of the standard's band [cycle/m]
+ISO8608_N_MAX_CYCLES_PER_M = 10.0  # upper edge used here (contact-patch filtering above) [cycle/m]
+
+
+@dataclass(frozen=True, eq=False)
+class RoadProfile:
+    """Road height ``heights_m[i]`` at distance ``start_m + i * dx_m``.
+
+    Outside the grid the end heights are held. ``description`` says how it was made.
+    """
+
+    start_m: float
+    dx_m: float
+    heights_m: np.ndarray
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        h = np.ascontiguousarray(self.heights_m, dtype=np.float64)
+        if h.ndim != 1 or h.size < 2:
+            raise ValueError("heights_m must be a 1-D array of at least 2 samples")
+        if not np.all(np.isfinite(h)):
+            raise ValueError("heights_m holds non-finite values")
+        if not (math.isfinite(self.dx_m) and self.dx_m > 0):
+            raise ValueError(f"dx_m must be > 0, got {self.dx_m!r}")
+        if not math.isfinite(self.start_m):
+            raise ValueError(f"start_m must be finite, got {self.start_m!r}")
+        object.__setattr__(self, "heights_m", h)
+
+    @property
+    def end_m(self) -> float:
+        return self.start_m + (self.heights_m.size - 1) * self.dx_m
+
+    def height_at(self, distance_m: np.ndarray | float) -> np.ndarray:
+        """Linearly interpolated height [m] at ``distance_m``."""
+        grid = self.start_m + self.dx_m * np.arange(self.heights_m.size)
+        return np.interp(distance_m, grid, self.heights_m)
+
+    def __add__(self, other: RoadProfile) -> RoadProfile:
+        """Pointwise sum over the union of both grids (both on the same spacing)."""
+        if not math.isclose(self.dx_m, other.dx_m):
+            raise ValueError("cannot add road profiles with different dx_m")
+        start = min(self.start_m, other.start_m)
+        end = max(self.end_m, other.end_m)
+        n = int(round((end - start) / self.dx_m)) + 1
+        x = start + self.dx_m * np.arange(n)
+        return RoadProfile(
+            start, self.dx_m, self.height_at(x) + other.height_at(x),
+            f"{self.description} + {other.description}",
+        )
+
+
+def _grid(start_m: float, end_m: float, dx_m: float) -> np.ndarray:
+    return start_m + dx_m * np.arange(int(math.ceil((end_m - start_m) / dx_m)) + 1)
+
+
+def flat_road(start_m: float, end_m: float, dx_m: float = ROAD_DX_M) -> RoadProfile:
+    """A level road between ``start_m`` and ``end_m``."""
+    x = _grid(start_m, end_m, dx_m)
+    return RoadProfile(start_m, dx_m, np.zeros_like(x), "flat")
+
+
+def step_road(
+    height_m: float,
+    ramp_start_m: float,
+    ramp_length_m: float,
+    start_m: float,
+    end_m: float,
+    dx_m: float = ROAD_DX_M,
+) -> RoadProfile:
+    """The thesis's step (section 4.6.4): a linear ramp of ``height_m`` over ``ramp_length_m``.
+
+    At speed ``v`` the ramp is climbed in ``ramp_length_m / v`` seconds: the thesis's rise time.
+    """
+    if not (math.isfinite(height_m) and abs(height_m) <= 0.5):
+        raise ValueError(f"step height_m must be within +-0.5 m, got {height_m!r}")
+    if not (math.isfinite(ramp_length_m) and ramp_length_m > 0):
+        raise ValueError(f"step ramp_length_m must be > 0, got {ramp_length_m!r}")
+    x = _grid(start_m, end_m, dx_m)
+    h = height_m * np.clip((x - ramp_start_m) / ramp_length_m, 0.0, 1.0)
+    return RoadProfile(start_m, dx_m, h, f"step {height_m} m over {ramp_length_m:.3g} m")
+
+
+def iso8608_psd(road_class: str, n_cycles_per_m: np.ndarray) -> np.ndarray:
+    """ISO 8608 one-sided displacement PSD G(n) = G(n0) (n / n0)^-2 [m^3]."""
+    g0 = ISO8608_CLASSES[_check_class(road_class)]
+    n = np.asarray(n_cycles_per_m, dtype=np.float64)
+    return g0 * (n / ISO8608_N0_CYCLES_PER_M) ** -2.0
+
+
+def _check_class(road_class: str) -> str:
+    if not isinstance(road_class, str) or road_class.upper() not in ISO8608_CLASSES:
+        raise ValueError(f"road_class must be one of {''.join(ISO8608_CLASSES)}, got {road_class!r}")
+    return road_class.upper()
+
+
+def iso8608_road(
+    road_class: str,
+    seed: int,
+    start_m: float,
+    end_m: float,
+    dx_m: float = ROAD_DX_M,
+    n_min_cycles_per_m: float = ISO8608_N_MIN_CYCLES_PER_M,
+    n_max_cycles_per_m: float = ISO8608_N_MAX_CYCLES_PER_M,
+) -> RoadProfile:
+    """A seeded ISO 8608 random road of class ``road_class`` (A-H).
+
+    Random-phase harmonics on the FFT grid of the profile length, each with the amplitude
+    ``sqrt(2 G(n) dn)`` of the class's PSD, band-limited to ``[n_min, n_max]`` cycle/m.
+    The road is level up to distance 0 and fades in over the next metre, so the bike starts
+    on level ground at static equilibrium.
+    """
+    road_class = _check_class(road_class)
+    if not (0 < n_min_cycles_per_m < n_max_cycles_per_m <= 0.5 / dx_m):
+        raise ValueError("need 0 < n_min_cycles_per_m < n_max_cycles_per_m <= 1 / (2 dx_m)")
+    # at least one period of the lowest frequency, so the band is represented
+    length = max(end_m - start_m, 1.0 / n_min_cycles_per_m)
+    n_samples = int(math.ceil(length / dx_m)) + 1
+    n_fft = 1 << int(math.ceil(math.log2(n_samples)))
+    dn = 1.0 / (n_fft * dx_m)
+    n = np.arange(n_fft // 2 + 1) * dn
+    band = (n >= n_min_cycles_per_m) & (n <= n_max_cycles_per_m)
+    amplitude = np.zeros_like(n)
+    amplitude[band] = np.sqrt(2.0 * iso8608_psd(road_class, n[band]) * dn)
+    rng = np.random.default_rng(seed)
+    phase = rng.uniform(0.0, 2.0 * np.pi, n.size)
+    spectrum = amplitude * np.exp(1j * phase) * (n_fft / 2.0)
+    heights = np.fft.irfft(spectrum, n_fft)[:n_samples]
+    # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
+    x = start_m + dx_m * np.arange(n_samples)
+    heights -= np.interp(0.0, x, heights)
+    heights *= np.clip(x / 1.0, 0.0, 1.0)
+    return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")
+
+
+def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
+    """Read a CSV with columns ``distance_m`` and ``height_m`` and resample it onto the grid.
+
+    Raises :class:`ValueError` naming the file and the fault for an empty file, missing
+    columns, non-numeric or NaN values, or distances that do not strictly increase.
+    """
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"road CSV {path} does not exist")
+    try:
+        frame = pd.read_csv(path)
+    except pd.errors.EmptyDataError as exc:
+        raise ValueError(f"road CSV {path} is empty") from exc
+    for column in ("distance_m", "height_m"):
+        if column not in frame.columns:
+            raise ValueError(f"road CSV {path} has no column {column!r} (columns: {list(frame.columns)})")
+    if len(frame) < 2:
+        raise ValueError(f"road CSV {path} needs at least 2 rows, has {len(frame)}")
+    values = {}
+    for column in ("distance_m", "height_m"):
+        numeric = pd.to_numeric(frame[column], errors="coerce")
+        bad = numeric.isna() & frame[column].notna()
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ValueError(f"road CSV {path}: non-numeric {column} at data row {row}: {frame[column].iloc[row]!r}")
+        if numeric.isna().any() or not np.all(np.isfinite(numeric.to_numpy())):
+            row = int(np.flatnonzero(~np.isfinite(numeric.to_numpy()))[0])
+            raise ValueError(f"road CSV {path}: {column} is NaN or infinite at data row {row}")
+        values[column] = numeric.to_numpy(dtype=np.float64)
+    distance = values["distance_m"]
+    if np.any(np.diff(distance) <= 0):
+        row = int(np.flatnonzero(np.diff(distance) <= 0)[0]) + 1
+        raise ValueError(f"road CSV {path}: distance_m must strictly increase (fails at data row {row})")
+    x = _grid(float(distance[0]), float(distance[-1]), dx_m)
+    return RoadProfile(float(distance[0]), dx_m, np.interp(x, distance, values["height_m"]), f"CSV {path.name}")

@@ -1,0 +1,299 @@
+"""Scenarios: the thesis's studies as named, parameterised input programmes.
+
+A :class:`Scenario` is a frozen description (road, speed, brake-pressure and bank-angle
+programmes, duration). :meth:`Scenario.build` turns it into :class:`ScenarioInputs`: a road
+profile on the distance grid and the time series the kernel reads (brake [bar], bank [rad],
+speed [m/s]) sampled every ``INPUT_DT_S``. Named scenarios (model-notes section 5):
+
+============== =================================================================== =========
+name           what                                                                 thesis
+============== =================================================================== =========
+step           0.1 m step on a flat road, rise time 0.2 s (``step_rise_time_s``)   4.6.4, 4.8.1
+random_road    ISO 8608 road "road 2" (class B, seed 2)                            4.6.5, 4.8.4
+road_step      random road 2 with the step laid over it                            4.8.4-4.8.5
+braking        road 2, brake ramp 0.75 s / hold 1.25 s / release 1.5 s, 12 bar     4.8.6-4.8.7
+banking        road 2, bank to 50 deg and back, peak at 2.5 s                      4.8.8
+trail_braking  braking trailing into the bank (12 bar, 50 deg)                     4.8.9
+============== =================================================================== =========
+
+:func:`study` gives the thesis's sweeps (step rise times, brake peaks, bank peaks) and
+:class:`TrainingSampler` draws seeded random scenarios for training.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
+
+from .roads import ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
+
+__all__ = [
+    "INPUT_DT_S",
+    "Scenario",
+    "ScenarioInputs",
+    "SCENARIO_NAMES",
+    "STUDY_NAMES",
+    "TrainingSampler",
+    "make_scenario",
+    "study",
+    "resolve_scenario",
+]
+
+INPUT_DT_S = 1e-3  # sample interval of the brake / bank / speed series [s]
+ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
+THESIS_ROAD_CLASS = "B"  # about 8 mm RMS over 0.011-10 cycle/m: the "about 10 mm" of the 2-DOF study
+
+
+@dataclass(frozen=True)
+class ScenarioInputs:
+    """What the kernel reads for one episode."""
+
+    road: RoadProfile
+    series: np.ndarray  # (K, 3): brake [bar], bank [rad], speed [m/s] every INPUT_DT_S
+    duration_s: float
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scripted episode. All times from the episode start [s].
+
+    Road: ``road_class`` (ISO 8608 A-H, or None for a smooth road) with ``road_seed``, plus an
+    optional step (``step_height_m`` reached over ``step_rise_time_s`` at ``speed_mps``, the
+    front wheel reaching the ramp at ``step_time_s``), or ``road_csv`` (distance_m, height_m).
+    Brake: trapezoid to ``brake_peak_bar`` (ramp, hold, release) from ``brake_start_s``.
+    Bank: raised cosine from ``bank_start_s`` over ``bank_duration_s`` peaking at ``bank_peak_deg``.
+    """
+
+    name: str = "custom"
+    duration_s: float = 5.0
+    speed_mps: float = 20.0
+    road_class: str | None = None
+    road_seed: int = 0
+    step_height_m: float = 0.0
+    step_rise_time_s: float = 0.2
+    step_time_s: float = 0.1
+    road_csv: str | None = None
+    brake_peak_bar: float = 0.0
+    brake_start_s: float = 0.0
+    brake_ramp_s: float = 0.75
+    brake_hold_s: float = 1.25
+    brake_release_s: float = 1.5
+    bank_peak_deg: float = 0.0
+    bank_start_s: float = 0.0
+    bank_duration_s: float = 5.0
+    tags: tuple[str, ...] = field(default=(), compare=False)
+
+    def __post_init__(self) -> None:
+        def check(name: str, ok: bool, rule: str) -> None:
+            if not ok:
+                raise ValueError(f"scenario {self.name!r}: {name} {rule}, got {getattr(self, name)!r}")
+
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"scenario {self.name!r}: {f.name} must be finite, got {value!r}")
+        check("duration_s", 0.05 <= self.duration_s <= 600.0, "must be in [0.05, 600] s")
+        check("speed_mps", 1.0 <= self.speed_mps <= 100.0, "must be in [1, 100] m/s")
+        if self.road_class is not None:
+            check("road_class", isinstance(self.road_class, str) and self.road_class.upper() in "ABCDEFGH"
+                  and len(self.road_class) == 1, "must be one of A-H or None")
+        check("road_seed", isinstance(self.road_seed, (int, np.integer)) and self.road_seed >= 0,
+              "must be a non-negative integer")
+        check("step_height_m", abs(self.step_height_m) <= 0.3, "must be within +-0.3 m")
+        check("step_rise_time_s", 0.001 <= self.step_rise_time_s <= 5.0, "must be in [0.001, 5] s")
+        check("step_time_s", self.step_time_s >= 0.0, "must be >= 0")
+        check("brake_peak_bar", 0.0 <= self.brake_peak_bar <= 20.0, "must be in [0, 20] bar")
+        for name in ("brake_start_s", "brake_ramp_s", "brake_hold_s", "brake_release_s", "bank_start_s"):
+            check(name, getattr(self, name) >= 0.0, "must be >= 0")
+        check("bank_peak_deg", abs(self.bank_peak_deg) <= 60.0, "must be within +-60 deg")
+        check("bank_duration_s", self.bank_duration_s > 0.0, "must be > 0")
+
+    def replace(self, **changes: object) -> Scenario:
+        """A copy with ``changes`` (validated)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    # ------------------------------------------------------------------ programmes
+    def brake_pressure_bar(self, t_s: np.ndarray) -> np.ndarray:
+        """Trapezoidal brake programme (thesis 4.8.6: ramp 0.75 s, hold 1.25 s, release 1.5 s)."""
+        t = np.asarray(t_s, dtype=np.float64) - self.brake_start_s
+        r, hold, rel = self.brake_ramp_s, self.brake_hold_s, self.brake_release_s
+        up = np.clip(t / r, 0.0, 1.0) if r > 0 else (t >= 0).astype(np.float64)
+        down = np.clip((t - r - hold) / rel, 0.0, 1.0) if rel > 0 else (t >= r + hold).astype(np.float64)
+        return self.brake_peak_bar * np.where(t < 0, 0.0, up * (1.0 - down))
+
+    def bank_angle_rad(self, t_s: np.ndarray) -> np.ndarray:
+        """Raised-cosine bank programme peaking mid-way (thesis Figure 4-69: peak at 2.5 s of 5 s)."""
+        u = (np.asarray(t_s, dtype=np.float64) - self.bank_start_s) / self.bank_duration_s
+        shape = np.where((u > 0) & (u < 1), 0.5 - 0.5 * np.cos(2.0 * np.pi * u), 0.0)
+        return np.radians(self.bank_peak_deg) * shape
+
+    def build(self, wheelbase_m: float) -> ScenarioInputs:
+        """Road profile and input series for a bike of wheelbase ``wheelbase_m``."""
+        n = int(math.ceil(self.duration_s / INPUT_DT_S)) + 2
+        t = np.arange(n) * INPUT_DT_S
+        series = np.empty((n, 3))
+        series[:, 0] = self.brake_pressure_bar(t)
+        series[:, 1] = self.bank_angle_rad(t)
+        series[:, 2] = self.speed_mps
+        start = -wheelbase_m - ROAD_MARGIN_M
+        end = self.speed_mps * self.duration_s + ROAD_MARGIN_M
+        if self.road_csv is not None:
+            road = road_from_csv(self.road_csv, ROAD_DX_M)
+        elif self.road_class is not None:
+            road = iso8608_road(self.road_class, int(self.road_seed), start, end, ROAD_DX_M)
+        else:
+            road = flat_road(start, end, ROAD_DX_M)
+        if self.step_height_m != 0.0:
+            ramp_start = self.speed_mps * self.step_time_s
+            road = road + step_road(
+                self.step_height_m, ramp_start, self.speed_mps * self.step_rise_time_s, start, end, ROAD_DX_M
+            )
+        return ScenarioInputs(road=road, series=series, duration_s=self.duration_s, scenario=self)
+
+
+def _thesis_road(**overrides: object) -> dict:
+    return dict(road_class=THESIS_ROAD_CLASS, road_seed=2) | overrides
+
+
+_NAMED: dict[str, dict] = {
+    "step": dict(step_height_m=0.1, step_rise_time_s=0.2),
+    "random_road": _thesis_road(),
+    "road_step": _thesis_road(step_height_m=0.1, step_rise_time_s=0.2),
+    "braking": _thesis_road(duration_s=3.5, brake_peak_bar=12.0),
+    "banking": _thesis_road(bank_peak_deg=50.0),
+    "trail_braking": _thesis_road(brake_peak_bar=12.0, bank_peak_deg=50.0),
+}
+SCENARIO_NAMES = tuple(_NAMED)
+
+
+def make_scenario(name: str, **overrides: object) -> Scenario:
+    """A named scenario (see the module table), with field overrides."""
+    if name not in _NAMED:
+        raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIO_NAMES)}")
+    return Scenario(name=name, **(_NAMED[name] | overrides))
+
+
+# thesis sweeps: step rise 0.2 s to 0.04 s by 0.01 s (labelled 0-100 % "speed increase"), brake
+# peaks 0-14 bar, bank peaks 0-50 deg, thesis random roads 1-6
+STEP_RISE_TIMES_S = tuple(round(0.2 - 0.01 * i, 2) for i in range(17))
+BRAKE_PEAKS_BAR = tuple(float(p) for p in range(15))
+BANK_PEAKS_DEG = tuple(float(b) for b in range(0, 51, 10))
+
+_STUDIES = {
+    "step_sweep": lambda: [make_scenario("step", step_rise_time_s=r, name=f"step_{r:.2f}s") for r in STEP_RISE_TIMES_S],
+    "road_step_sweep": lambda: [
+        make_scenario("road_step", step_rise_time_s=r, name=f"road_step_{r:.2f}s") for r in STEP_RISE_TIMES_S
+    ],
+    "random_roads": lambda: [make_scenario("random_road", road_seed=s, name=f"road_{s}") for s in range(1, 7)],
+    "braking_sweep": lambda: [make_scenario("braking", brake_peak_bar=p, name=f"brake_{p:g}bar") for p in BRAKE_PEAKS_BAR],
+    "banking_sweep": lambda: [make_scenario("banking", bank_peak_deg=b, name=f"bank_{b:g}deg") for b in BANK_PEAKS_DEG],
+    "bank_brake_grid": lambda: [
+        make_scenario("trail_braking", bank_peak_deg=b, brake_peak_bar=p, name=f"bank_{b:g}deg_brake_{p:g}bar")
+        for b in BANK_PEAKS_DEG for p in BRAKE_PEAKS_BAR
+    ],
+}
+STUDY_NAMES = tuple(_STUDIES)
+
+
+def study(name: str) -> list[Scenario]:
+    """The scenarios of one thesis study (``STUDY_NAMES``)."""
+    if name not in _STUDIES:
+        raise ValueError(f"unknown study {name!r}; known: {', '.join(STUDY_NAMES)}")
+    return _STUDIES[name]()
+
+
+@dataclass(frozen=True)
+class TrainingSampler:
+    """Seeded random scenarios for training (ranges inclusive; documented in docs/MODEL.md).
+
+    Each episode draws: speed, ISO 8608 class and road seed; with ``p_brake`` a brake
+    trapezoid (peak, start, ramp/hold/release scaled around the thesis's 0.75/1.25/1.5 s);
+    with ``p_bank`` a bank manoeuvre (peak, start, duration); with ``p_step`` a step. Road seeds
+    are drawn below ``HELD_OUT_SEED_BASE``; :meth:`held_out` draws above it, so evaluation roads
+    are never trained on.
+    """
+
+    duration_s: float = 5.0
+    speed_range_mps: tuple[float, float] = (10.0, 40.0)
+    road_classes: tuple[str, ...] = ("A", "B", "C")
+    p_brake: float = 0.5
+    brake_peak_range_bar: tuple[float, float] = (2.0, 14.0)
+    p_bank: float = 0.5
+    bank_peak_range_deg: tuple[float, float] = (10.0, 50.0)
+    p_step: float = 0.25
+    step_height_range_m: tuple[float, float] = (0.02, 0.1)
+    step_rise_range_s: tuple[float, float] = (0.04, 0.2)
+
+    HELD_OUT_SEED_BASE = 1_000_000
+
+    def __post_init__(self) -> None:
+        for name in ("p_brake", "p_bank", "p_step"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"TrainingSampler.{name} must be in [0, 1], got {getattr(self, name)!r}")
+        for name in ("speed_range_mps", "brake_peak_range_bar", "bank_peak_range_deg",
+                     "step_height_range_m", "step_rise_range_s"):
+            lo, hi = getattr(self, name)
+            if not lo <= hi:
+                raise ValueError(f"TrainingSampler.{name} must be (low, high) with low <= high, got {(lo, hi)!r}")
+        if not self.road_classes:
+            raise ValueError("TrainingSampler.road_classes must not be empty")
+        # validates the ranges against Scenario's own rules
+        self._draw(np.random.default_rng(0), 0)
+
+    def sample(self, rng: np.random.Generator) -> Scenario:
+        """A training scenario (road seed below the held-out base)."""
+        return self._draw(rng, 0)
+
+    def held_out(self, rng: np.random.Generator) -> Scenario:
+        """An evaluation scenario on a road seed never used for training."""
+        return self._draw(rng, self.HELD_OUT_SEED_BASE)
+
+    def _draw(self, rng: np.random.Generator, seed_base: int) -> Scenario:
+        d = self.duration_s
+        kw: dict = dict(
+            name="sampled" if seed_base == 0 else "held_out",
+            duration_s=d,
+            speed_mps=float(rng.uniform(*self.speed_range_mps)),
+            road_class=str(rng.choice(self.road_classes)),
+            road_seed=seed_base + int(rng.integers(0, self.HELD_OUT_SEED_BASE)),
+        )
+        if rng.random() < self.p_brake:
+            scale = float(rng.uniform(0.6, 1.4))
+            kw |= dict(
+                brake_peak_bar=float(rng.uniform(*self.brake_peak_range_bar)),
+                brake_start_s=float(rng.uniform(0.0, 0.3 * d)),
+                brake_ramp_s=0.75 * scale,
+                brake_hold_s=1.25 * scale,
+                brake_release_s=1.5 * scale,
+            )
+        if rng.random() < self.p_bank:
+            start = float(rng.uniform(0.0, 0.3 * d))
+            kw |= dict(
+                bank_peak_deg=float(rng.uniform(*self.bank_peak_range_deg)) * float(rng.choice([-1.0, 1.0])),
+                bank_start_s=start,
+                bank_duration_s=float(rng.uniform(0.5, 1.0)) * (d - start) + 1e-3,
+            )
+        if rng.random() < self.p_step:
+            kw |= dict(
+                step_height_m=float(rng.uniform(*self.step_height_range_m)) * float(rng.choice([-1.0, 1.0])),
+                step_rise_time_s=float(rng.uniform(*self.step_rise_range_s)),
+                step_time_s=float(rng.uniform(0.1, 0.8 * d)),
+            )
+        return Scenario(**kw)
+
+
+def resolve_scenario(spec: object) -> Scenario | TrainingSampler:
+    """Accept a scenario name, a :class:`Scenario`, ``"training"`` or a :class:`TrainingSampler`."""
+    if isinstance(spec, (Scenario, TrainingSampler)):
+        return spec
+    if spec == "training":
+        return TrainingSampler()
+    if isinstance(spec, str):
+        return make_scenario(spec)
+    raise ValueError(f"scenario must be a name, a Scenario or a TrainingSampler, got {spec!r}")

@@ -1,0 +1,136 @@
+"""``simulate()``: run one scenario with fixed damping or a controller; trace + metrics.
+
+A controller is any object with ``reset()`` and ``act(observation) -> damping [N s/m]`` (front
+compression, front rebound, rear compression, rear rebound), called at ``control_hz`` with the
+observation the env gives (:mod:`ridegym.observation`). Fixed damping runs the whole episode
+in one kernel call; :func:`simulate_batch` evaluates many fixed settings at once (the optimiser's
+inner loop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .actions import DampingRange
+from .engine import RideEngine
+from .params import VehicleParams
+from .scenarios import Scenario, TrainingSampler, resolve_scenario
+
+__all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch"]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What ``simulate()`` and the benchmark drive."""
+
+    def reset(self) -> None: ...
+
+    def act(self, observation: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class SimulationResult:
+    """``trace``: pandas DataFrame at the physics rate (None if not recorded); ``metrics``: dict."""
+
+    scenario: Scenario
+    metrics: dict
+    trace: object | None
+
+
+def _scenario(scenario: object, seed: int | None) -> Scenario:
+    spec = resolve_scenario(scenario)
+    if isinstance(spec, TrainingSampler):
+        return spec.sample(np.random.default_rng(seed))
+    return spec
+
+
+def _check_damping(damping: object, n: int | None = None) -> np.ndarray:
+    c = np.asarray(damping, dtype=np.float64)
+    shape = (4,) if n is None else (n, 4)
+    if c.shape != shape:
+        raise ValueError(f"damping must have shape {shape} [N s/m], got {c.shape}")
+    if not np.all(np.isfinite(c)) or np.any(c < 0):
+        raise ValueError(f"damping must be finite and >= 0 N s/m, got {damping!r}")
+    return c
+
+
+def simulate(
+    scenario: object,
+    damping: object | None = None,
+    controller: Controller | None = None,
+    params: VehicleParams | None = None,
+    physics_hz: float = 10_000,
+    control_hz: float = 100,
+    damper_delay_s: float = 0.0,
+    valve_lag_s: float = 0.0,
+    damping_range: DampingRange | None = None,
+    observation: str = "sensors",
+    record_trace: bool = True,
+    seed: int | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` (a name, a :class:`Scenario`, or ``"training"`` drawn with ``seed``).
+
+    Give either ``damping`` (4 fixed coefficients [N s/m]) or ``controller``. A controller's
+    commands are clipped to ``damping_range`` like the env's actions.
+    """
+    if (damping is None) == (controller is None):
+        raise ValueError("give exactly one of damping= or controller=")
+    scen = _scenario(scenario, seed)
+    p = params if params is not None else VehicleParams()
+    rng = damping_range if damping_range is not None else DampingRange()
+    n_total = int(round(scen.duration_s * physics_hz))
+    engine = RideEngine(
+        1, p, physics_hz, control_hz, damper_delay_s, valve_lag_s,
+        trace_steps=n_total if record_trace else 0, observation=observation,
+    )
+    inputs = scen.build(p.wheelbase_m)
+    if controller is None:
+        fixed = _check_damping(damping)
+        engine.load(0, inputs, fixed)
+        engine.advance(fixed[None, :], substeps=n_total)
+    else:
+        controller.reset()
+        engine.load(0, inputs)
+        lo, hi = rng.min_n_s_per_m, rng.max_n_s_per_m
+        done = 0
+        while done < n_total and engine.status[0] == 0:
+            command = _check_damping(controller.act(engine.observe()[0].copy()))
+            n = min(engine.substeps, n_total - done)
+            engine.advance(np.clip(command, lo, hi)[None, :], substeps=n)
+            done += n
+    metrics = engine.metrics(0)
+    trace = engine.trace_frame(0) if record_trace else None
+    return SimulationResult(scen, metrics, trace)
+
+
+def simulate_batch(
+    scenario: object,
+    dampings: np.ndarray,
+    params: VehicleParams | None = None,
+    physics_hz: float = 10_000,
+    damper_delay_s: float = 0.0,
+    valve_lag_s: float = 0.0,
+    seed: int | None = None,
+    engine: RideEngine | None = None,
+) -> list[dict]:
+    """Metrics of ``scenario`` for each row of ``dampings`` (N, 4) [N s/m], in one kernel call.
+
+    Pass ``engine`` (built with ``n_envs >= N``) to reuse its arrays across calls.
+    """
+    scen = _scenario(scenario, seed)
+    d = np.atleast_2d(np.asarray(dampings, dtype=np.float64))
+    c = _check_damping(d, d.shape[0])
+    n = c.shape[0]
+    p = params if params is not None else (engine.params if engine is not None else VehicleParams())
+    if engine is None or engine.n_envs < n:
+        engine = RideEngine(n, p, physics_hz, physics_hz, damper_delay_s, valve_lag_s)
+    inputs = scen.build(p.wheelbase_m)
+    command = np.tile(c[-1], (engine.n_envs, 1))
+    command[:n] = c
+    for i in range(engine.n_envs):
+        engine.load(i, inputs, command[i])
+    engine.advance(command, substeps=int(round(scen.duration_s * engine.physics_hz)))
+    return [engine.metrics(i) for i in range(n)]
