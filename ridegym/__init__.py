@@ -23,3 +23,20 @@ __all__ = [
     "simulate_batch",
 ]
 __version__ = "0.1.0"
+
+ENV_ID = "ridegym/Motorcycle5DOF-v0"
+
+
+def _register() -> None:
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="ridegym.env:Motorcycle5DOFEnv",
+            vector_entry_point="ridegym.vector_env:Motorcycle5DOFVectorEnv",
+        )
+
+
+_register()
+__all__ += ["ENV_ID"]

@@ -343,7 +343,8 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             block[i, B_DLCR] += q_r * q_r
             block[i, B_AZ2] += (az / g) * (az / g)
 
-            # semi-implicit Euler
+            # semi-implicit Euler into locals; committed only if the new state is sound, so a
+            # failed environment keeps its last finite, in-bounds state
             vz += az * dt
             vth += ath * dt
             vfu += afu * dt
@@ -352,18 +353,8 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             th += vth * dt
             zfu += vfu * dt
             zru += vru * dt
-            state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU] = z, th, zfu, zru
-            state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU] = vz, vth, vfu, vru
-            state[i, S_X] = x + speed * dt
-            state[i, S_STEP] += 1.0
-            state[i, S_T] = state[i, S_STEP] * dt
-            state[i, S_AZ], state[i, S_APITCH] = az, ath
-            state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
-            state[i, S_UF], state[i, S_UR] = uf, ur
-            state[i, S_AIRF] = state[i, S_AIRF] + dt if ft_f == 0.0 else 0.0
-            state[i, S_AIRR] = state[i, S_AIRR] + dt if ft_r == 0.0 else 0.0
-
-            # failure detection: stop this environment, keep its last finite state
+            air_f = state[i, S_AIRF] + dt if ft_f == 0.0 else 0.0
+            air_r = state[i, S_AIRR] + dt if ft_r == 0.0 else 0.0
             code = 0
             if not (math.isfinite(z) and math.isfinite(th) and math.isfinite(zfu) and math.isfinite(zru)
                     and math.isfinite(vz) and math.isfinite(vth) and math.isfinite(vfu)
@@ -377,13 +368,22 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             elif (abs(vz) > params[P_MAX_RATE] or abs(vfu) > params[P_MAX_RATE]
                   or abs(vru) > params[P_MAX_RATE] or abs(vth) * wheelbase > params[P_MAX_RATE]):
                 code = 4
-            elif state[i, S_AIRF] > params[P_MAX_AIR]:
+            elif air_f > params[P_MAX_AIR]:
                 code = 5
-            elif state[i, S_AIRR] > params[P_MAX_AIR]:
+            elif air_r > params[P_MAX_AIR]:
                 code = 6
             if code != 0:
                 status[i] = code
                 break
+            state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU] = z, th, zfu, zru
+            state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU] = vz, vth, vfu, vru
+            state[i, S_X] = x + speed * dt
+            state[i, S_STEP] += 1.0
+            state[i, S_T] = state[i, S_STEP] * dt
+            state[i, S_AZ], state[i, S_APITCH] = az, ath
+            state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
+            state[i, S_UF], state[i, S_UR] = uf, ur
+            state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
         brake, bank, speed = _interp_series(series, i, state[i, S_T], series_dt)
         state[i, S_BRAKE], state[i, S_BANK], state[i, S_SPEED] = brake, bank, speed
 

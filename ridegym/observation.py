@@ -12,8 +12,8 @@ index name                                unit      range
 2     speed_mps                           m/s       [0, 100]
 3     front_travel_m (compression +)      m         [-0.35, 0.35]
 4     rear_travel_m                       m         [-0.35, 0.35]
-5     front_travel_rate_mps               m/s       [-50, 50]
-6     rear_travel_rate_mps                m/s       [-50, 50]
+5     front_travel_rate_mps               m/s       [-75, 75]
+6     rear_travel_rate_mps                m/s       [-75, 75]
 7     pitch_rate_radps (nose-up +)        rad/s     [-20, 20]
 8     front_body_accel_mps2 (at fork)     m/s^2     [-490.5, 490.5]
 9     rear_body_accel_mps2 (at shock)     m/s^2     [-490.5, 490.5]
@@ -76,7 +76,7 @@ def observation_names(kind: str = "sensors") -> tuple[str, ...]:
 
 def observation_bounds(kind: str, max_damping_n_s_per_m: float) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) float32 arrays for ``kind``."""
-    rate = 2 * dyn.MAX_RATE_M_PER_S
+    rate = 3 * dyn.MAX_RATE_M_PER_S  # |wheel| + |body heave| + |pitch lever|
     travel = dyn.MAX_TRAVEL_M
     high = [20.0, 60.0, 100.0, travel, travel, rate, rate, 20.0, ACCEL_RANGE_MPS2, ACCEL_RANGE_MPS2,
             dyn.MAX_RATE_M_PER_S, dyn.MAX_RATE_M_PER_S] + [max_damping_n_s_per_m] * 4

@@ -12,7 +12,7 @@ Options documented in ``docs/MODEL.md``:
 * ``bank_model``: ``"thesis"`` (spring terms scaled by cos(bank), Eq 4-46 to 4-51) or
   ``"load_factor"`` (steady turn: in-plane load factor 1/cos(bank), road projected by cos(bank)).
 * ``caster_projection``: fork rates projected onto the wheel by cos^2(caster) when True.
-* brake disc and pad-face counts (Eq 4-52 as printed counts one disc face).
+* brake disc and pad-face counts (Eq 4-52 as printed counts both faces of one disc).
 """
 
 from __future__ import annotations
@@ -79,8 +79,8 @@ class VehicleParams:
     brake_pad_radial_depth_m: float = 0.06  # hpad [m]
     brake_pad_offset_m: float = 0.0  # gpad [m]
     brake_pad_friction: float = 0.35  # mupad [-]
-    front_brake_discs: int = 2  # ZX-10R: two front discs
-    pad_faces_per_disc: int = 2  # a caliper clamps both faces
+    front_brake_discs: int = 2  # ZX-10R: two front discs (Eq 4-52 as printed counts one)
+    pad_faces_per_disc: int = 2  # a caliper clamps both faces (Eq 4-52's 2 pi term)
 
     # --- bank model ---
     bank_model: str = "thesis"
@@ -235,16 +235,23 @@ class VehicleParams:
         return (self.brake_disc_outer_diameter_m - self.brake_pad_radial_depth_m) / 2.0 - self.brake_pad_offset_m
 
     @property
-    def brake_force_per_bar_n(self) -> float:
-        """Front brake force at the contact patch per bar of line pressure [N/bar].
+    def brake_piston_area_m2(self) -> float:
+        """Area of the pistons pressing one pad face: sum of pi d^2 / 4 [m^2]."""
+        return sum(math.pi * d * d / 4.0 for d in self.brake_piston_diameters_m)
 
-        Eq 4-52 as printed (its 2*pi*(dp1^2/4 + dp2^2/4) piston term kept) for one pad face,
-        times ``front_brake_discs * pad_faces_per_disc``, over the corrected rolling radius.
+    @property
+    def brake_force_per_bar_n(self) -> float:
+        """Front brake force at the contact patch per bar of line pressure [N/bar] (Eq 4-52).
+
+        ``1e5 * A * mupad * r_eff * discs * faces / R``. The printed equation's piston term
+        ``2 pi (dp1^2/4 + dp2^2/4)`` is twice the piston area, i.e. it counts the two faces of one
+        disc; the ZX-10R has two front discs, so the default (2 discs x 2 faces) is twice the
+        printed force. ``front_brake_discs=1`` reproduces the printed value.
         """
-        piston_term_m2 = 2.0 * math.pi * sum(d * d / 4.0 for d in self.brake_piston_diameters_m)
-        per_face_n = 1e5 * piston_term_m2 * self.brake_pad_friction * self.brake_effective_radius_m
         faces = self.front_brake_discs * self.pad_faces_per_disc
-        return per_face_n * faces / self.front_tyre_rolling_radius_m
+        return 1e5 * self.brake_piston_area_m2 * self.brake_pad_friction * self.brake_effective_radius_m * faces / (
+            self.front_tyre_rolling_radius_m
+        )
 
     @property
     def brake_load_transfer_per_bar_n(self) -> float:

@@ -1,0 +1,155 @@
+"""The single Gymnasium environment ``ridegym/Motorcycle5DOF-v0``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .episodes import EnvSettings, EpisodeBatch
+
+__all__ = ["Motorcycle5DOFEnv"]
+
+
+class Motorcycle5DOFEnv(gym.Env):
+    """Active damping control of the thesis's 5-DOF motorcycle ride model.
+
+    ## Description
+
+    A motorcycle (rigid sprung body in heave and pitch on two unsprung masses, tyres that can
+    lift off, bump stops) rides a scenario: a road, a brake-pressure and a bank-angle programme
+    at constant speed (the thesis's studies, or random ones from the training sampler). The
+    agent sets the four damping coefficients every control step; the physics runs at
+    ``physics_hz`` underneath. See ``docs/MODEL.md``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)``, mapped to damping over ``damping_range`` (default
+    200-30 000 N s/m = the thesis optimiser's 0.2-30 N s/mm) by a log map (``ridegym.actions``);
+    clipped to the box; NaN raises ``ValueError``.
+
+    | index | meaning                            | range   | unit  |
+    |-------|------------------------------------|---------|-------|
+    | 0     | front compression damping          | [-1, 1] | -> N s/m |
+    | 1     | front rebound damping              | [-1, 1] | -> N s/m |
+    | 2     | rear compression damping           | [-1, 1] | -> N s/m |
+    | 3     | rear rebound damping               | [-1, 1] | -> N s/m |
+
+    ## Observation Space
+
+    ``Box(float32)``, ``observation="sensors"`` (16 values) or ``"full"`` (26):
+
+    | index | meaning                                          | unit  | range            |
+    |-------|--------------------------------------------------|-------|------------------|
+    | 0     | brake line pressure                              | bar   | [0, 20]          |
+    | 1     | bank angle                                       | deg   | [-60, 60]        |
+    | 2     | speed                                            | m/s   | [0, 100]         |
+    | 3     | front suspension travel (compression +)          | m     | [-0.35, 0.35]    |
+    | 4     | rear suspension travel                           | m     | [-0.35, 0.35]    |
+    | 5     | front travel rate                                | m/s   | [-75, 75]        |
+    | 6     | rear travel rate                                 | m/s   | [-75, 75]        |
+    | 7     | pitch rate (nose-up +)                           | rad/s | [-20, 20]        |
+    | 8     | body vertical acceleration at the fork           | m/s^2 | [-490.5, 490.5]  |
+    | 9     | body vertical acceleration at the rear shock     | m/s^2 | [-490.5, 490.5]  |
+    | 10    | front wheel vertical velocity                    | m/s   | [-25, 25]        |
+    | 11    | rear wheel vertical velocity                     | m/s   | [-25, 25]        |
+    | 12-15 | damping applied in the last step (FC, FR, RC, RR)| N s/m | [0, max damping] |
+
+    ``"full"`` adds 16-25: heave, pitch, front and rear wheel positions, heave rate, front and
+    rear tyre forces, road heights under both wheels, time (``ridegym.observation``).
+
+    ## Rewards
+
+    Dense: minus the mean squared dynamic tyre load (fraction of static load, about the
+    quasi-static load) over the step, weighted by ``objective`` (average / front / rear), minus
+    ``comfort_weight`` times the mean squared heave acceleration [g^2]. Components in
+    ``info["reward_front"]``, ``info["reward_rear"]``, ``info["reward_comfort"]``.
+
+    ## Starting State
+
+    Static equilibrium on the scenario's start (level road, initial bank), damping at
+    ``initial_damping_n_s_per_m`` (thesis base 2.5/3.0 N s/mm).
+
+    ## Episode End
+
+    Truncated at the scenario's duration (5 s by default, 3.5 s for the thesis's braking).
+    Terminated on a numerical failure (runaway travel, pitch or velocity, a wheel airborne too
+    long, non-finite state) with the reason in ``info["failure"]``; the observation is then
+    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes.
+
+    ## Arguments
+
+    ``gymnasium.make("ridegym/Motorcycle5DOF-v0", scenario="training", physics_hz=10_000,
+    control_hz=100, damper_delay_s=0.0, valve_lag_s=0.0, params=VehicleParams(),
+    damping_range=DampingRange(), objective="average", comfort_weight=0.0,
+    observation="sensors", render_mode=None)``. Per episode:
+    ``reset(options={"scenario": ..., "initial_damping_n_s_per_m": ...})``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(self, render_mode: str | None = None, **settings: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.settings = EnvSettings.from_kwargs(**settings)
+        self.render_mode = render_mode
+        self._batch = EpisodeBatch(1, self.settings)
+        low, high = self.settings.observation_bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+        self._action = np.zeros((1, 4))
+        self._renderer = None
+        self._done = True
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        # the slot's generator follows the env's np_random so seeding is reproducible
+        self._batch.rngs[0] = self.np_random
+        self._batch.reset_slot(0, None, options)
+        self._done = False
+        return self._observation(), {"scenario": self._batch.scenarios[0].name}
+
+    def step(self, action: np.ndarray):
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (4,):
+            raise ValueError(f"action must have 4 values, got shape {np.shape(action)}")
+        self._action[0] = a
+        reward, terminated, truncated, (q_f, q_r, q_c) = self._batch.step(self._action)
+        terminated, truncated = bool(terminated[0]), bool(truncated[0])
+        info = {"reward_front": -float(q_f[0]), "reward_rear": -float(q_r[0]), "reward_comfort": -float(q_c[0])}
+        if terminated or truncated:
+            info["episode_metrics"] = self._batch.episode_info(0)
+            info["failure"] = self._batch.failure(0)
+            self._done = True
+        return self._observation(), float(reward[0]), terminated, truncated, info
+
+    def _observation(self) -> np.ndarray:
+        return self._batch.engine.observe()[0].copy()
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import SideViewRenderer
+
+        if self._renderer is None:
+            self._renderer = SideViewRenderer(self.settings.params)
+        return self._renderer.frame(self)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def engine(self):
+        """The underlying :class:`~ridegym.engine.RideEngine` (one slot)."""
+        return self._batch.engine
+
+    @property
+    def scenario(self):
+        """The scenario of the current episode."""
+        return self._batch.scenarios[0]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state

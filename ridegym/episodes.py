@@ -1,0 +1,177 @@
+"""Episode logic shared by the single env and the native vector env.
+
+:class:`EnvSettings` holds and validates every setting; :class:`EpisodeBatch` runs ``n`` episodes
+on one :class:`~ridegym.engine.RideEngine`: actions -> damping, one kernel call per control
+step, reward from the kernel's per-step sums, termination on failure, truncation at the
+scenario's end. The single env is an ``EpisodeBatch`` of one, so both behave identically.
+
+Reward (dense, per control step): ``-(w_f q_f + w_r q_r) - w_c q_c`` where ``q_f`` and ``q_r``
+are the mean squared dynamic tyre load over the step, as a fraction of static load, about the
+quasi-static load (static plus brake load transfer), and ``q_c`` the mean squared heave
+acceleration in g. It is the per-step share of the variance behind the thesis's grip index
+(4.6.1), so the episode return ranks dampings as the grip index does (tested).
+``objective="average"`` weighs front and rear equally (the thesis's average grip index),
+``"front"`` uses the front alone (its braking objective), ``"rear"`` the rear.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import dynamics as dyn
+from .actions import DampingRange, action_to_damping
+from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, validate_rates
+from .observation import observation_bounds, observation_names
+from .params import VehicleParams
+from .scenarios import Scenario, TrainingSampler, resolve_scenario
+
+__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES"]
+
+OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """Settings of the env and the vector env (validated at construction).
+
+    :param scenario: a scenario name, a :class:`Scenario`, ``"training"`` or a :class:`TrainingSampler`.
+    :param physics_hz: integration rate [Hz] (default 10 kHz, thesis 4.9).
+    :param control_hz: damping command rate [Hz], 50-1000, dividing ``physics_hz``.
+    :param damper_delay_s: damper transport delay [s] (thesis 4.9: 0.003).
+    :param valve_lag_s: first-order valve time constant [s].
+    :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip.
+    :param comfort_weight: weight of the heave-acceleration term (0: grip only).
+    :param observation: ``"sensors"`` or ``"full"``.
+    :param initial_damping_n_s_per_m: damping applied before the first action.
+    """
+
+    scenario: object = "training"
+    physics_hz: float = 10_000
+    control_hz: float = 100
+    damper_delay_s: float = 0.0
+    valve_lag_s: float = 0.0
+    params: VehicleParams = field(default_factory=VehicleParams)
+    damping_range: DampingRange = field(default_factory=DampingRange)
+    objective: str = "average"
+    comfort_weight: float = 0.0
+    observation: str = "sensors"
+    initial_damping_n_s_per_m: tuple[float, float, float, float] = tuple(BASE_DAMPING_N_S_PER_M)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scenario", resolve_scenario(self.scenario))
+        if not isinstance(self.control_hz, (int, float)) or not 50 <= self.control_hz <= 1000:
+            raise ValueError(f"control_hz must be in [50, 1000] Hz, got {self.control_hz!r}")
+        validate_rates(self.physics_hz, self.control_hz, self.damper_delay_s, self.valve_lag_s)
+        if not isinstance(self.params, VehicleParams):
+            raise ValueError(f"params must be a VehicleParams, got {type(self.params).__name__}")
+        if not isinstance(self.damping_range, DampingRange):
+            raise ValueError(f"damping_range must be a DampingRange, got {type(self.damping_range).__name__}")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {self.objective!r}")
+        if not isinstance(self.comfort_weight, (int, float)) or not (
+            math.isfinite(self.comfort_weight) and self.comfort_weight >= 0
+        ):
+            raise ValueError(f"comfort_weight must be a finite number >= 0, got {self.comfort_weight!r}")
+        observation_names(self.observation)
+        c = np.asarray(self.initial_damping_n_s_per_m, dtype=np.float64)
+        if c.shape != (4,) or not np.all(np.isfinite(c)) or np.any(c <= 0):
+            raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {self.initial_damping_n_s_per_m!r}")
+        lo, hi = self.damping_range.min_n_s_per_m, self.damping_range.max_n_s_per_m
+        object.__setattr__(self, "initial_damping_n_s_per_m", tuple(float(v) for v in np.clip(c, lo, hi)))
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: object) -> EnvSettings:
+        known = set(cls.__dataclass_fields__)
+        unknown = set(kwargs) - known
+        if unknown:
+            raise ValueError(f"unknown setting(s) {sorted(unknown)}; known: {sorted(known)}")
+        return cls(**kwargs)
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return observation_bounds(self.observation, self.damping_range.max_n_s_per_m)
+
+    @property
+    def max_duration_s(self) -> float:
+        s = self.scenario
+        return s.duration_s
+
+
+class EpisodeBatch:
+    """``n`` independent episodes stepped together; slot ``i`` is reset with :meth:`reset_slot`."""
+
+    def __init__(self, n: int, settings: EnvSettings) -> None:
+        self.settings = settings
+        self.engine = RideEngine(
+            n, settings.params, settings.physics_hz, settings.control_hz, settings.damper_delay_s,
+            settings.valve_lag_s, observation=settings.observation,
+        )
+        self.n = n
+        self.rngs = [np.random.default_rng() for _ in range(n)]
+        self.scenarios: list[Scenario | None] = [None] * n
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.max_steps = np.zeros(n, dtype=np.int64)
+        w_f, w_r = OBJECTIVES[settings.objective]
+        self.weights = (w_f, w_r, float(settings.comfort_weight))
+        self.initial_damping = np.asarray(settings.initial_damping_n_s_per_m)
+        self._command = np.empty((n, 4))
+
+    # ------------------------------------------------------------------ reset
+    def reset_slot(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
+        if seed is not None:
+            self.rngs[i] = np.random.default_rng(seed)
+        options = dict(options or {})
+        spec = resolve_scenario(options.pop("scenario")) if "scenario" in options else self.settings.scenario
+        damping = options.pop("initial_damping_n_s_per_m", None)
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)}; known: scenario, initial_damping_n_s_per_m")
+        scenario = spec.sample(self.rngs[i]) if isinstance(spec, TrainingSampler) else spec
+        initial = self.initial_damping if damping is None else np.asarray(damping, dtype=np.float64)
+        if initial.shape != (4,) or not np.all(np.isfinite(initial)) or np.any(initial <= 0):
+            raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {damping!r}")
+        rng = self.settings.damping_range
+        initial = np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m)
+        self.engine.load(i, scenario.build(self.settings.params.wheelbase_m), initial)
+        self.scenarios[i] = scenario
+        self.steps[i] = 0
+        self.max_steps[i] = int(math.ceil(self.engine.total_substeps[i] / self.engine.substeps - 1e-9))
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None):
+        """Advance every slot (or only ``active`` ones) one control step.
+
+        :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort)) arrays of length n.
+        """
+        command = action_to_damping(actions, self.settings.damping_range)
+        engine = self.engine
+        if active is not None:
+            paused = ~active & (engine.status == 0)
+            engine.status[paused] = -1
+        engine.advance(command)
+        if active is not None:
+            engine.status[paused] = 0
+        block = engine.block
+        n = np.maximum(block[:, dyn.B_N], 1.0)
+        q_f = block[:, dyn.B_DLCF] / n
+        q_r = block[:, dyn.B_DLCR] / n
+        q_c = block[:, dyn.B_AZ2] / n
+        w_f, w_r, w_c = self.weights
+        reward = -(w_f * q_f + w_r * q_r + w_c * q_c)
+        if active is None:
+            self.steps += 1
+        else:
+            self.steps[active] += 1
+        terminated = engine.status > 0
+        truncated = ~terminated & (self.steps >= self.max_steps)
+        return reward, terminated, truncated, (q_f, q_r, q_c)
+
+    def episode_info(self, i: int) -> dict:
+        """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario."""
+        m = self.engine.metrics(i)
+        m["scenario"] = self.scenarios[i].name if self.scenarios[i] is not None else ""
+        return m
+
+    def failure(self, i: int) -> str:
+        return dyn.FAILURE_REASONS.get(int(self.engine.status[i]), "")

@@ -1,0 +1,92 @@
+"""rgb_array frames: a side view of the bike on the road, suspension travel and tyre forces.
+
+Drawn with Pillow (a matplotlib dependency): the road 6 m either side of the front contact,
+wheels on their unsprung positions, the sprung body between its axle points, springs coloured
+by travel (green free, red at the stops), tyre-force bars (grey: static load) and a readout.
+Vertical motion is exaggerated by ``vertical_gain`` so millimetres show.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import dynamics as dyn
+from .params import VehicleParams
+from .roads import ROAD_DX_M
+
+__all__ = ["SideViewRenderer"]
+
+
+class SideViewRenderer:
+    """Renders frames of a :class:`~ridegym.env.Motorcycle5DOFEnv`."""
+
+    def __init__(self, params: VehicleParams, width: int = 640, height: int = 360, vertical_gain: float = 5.0):
+        self.params = params
+        self.width, self.height = width, height
+        self.vertical_gain = vertical_gain
+        self.px_per_m = width / 4.0
+
+    def frame(self, env) -> np.ndarray:
+        from PIL import Image, ImageDraw
+
+        p = self.params
+        engine = env.engine
+        s = engine.state[0]
+        img = Image.new("RGB", (self.width, self.height), (245, 245, 240))
+        draw = ImageDraw.Draw(img)
+        k = self.px_per_m
+        gain = self.vertical_gain
+        ground_y = self.height * 0.78
+        x_front = s[dyn.S_X]
+        x0_px = self.width * 0.72  # front contact drawn here
+
+        def to_px(x_m: float, z_m: float) -> tuple[float, float]:
+            return x0_px + (x_m - x_front) * k, ground_y - z_m * k * gain
+
+        # road
+        xs = x_front + (np.arange(self.width) - x0_px) / k
+        road = np.interp(xs, engine.road_start[0] + ROAD_DX_M * np.arange(engine.road.shape[1]), engine.road[0])
+        pts = [(float(i), float(ground_y - h * k * gain)) for i, h in enumerate(road)]
+        draw.line(pts, fill=(90, 80, 70), width=3)
+
+        a, b = p.cog_to_front_axle_m, p.cog_to_rear_axle_m
+        radius = p.front_tyre_rolling_radius_m
+        z_body = s[dyn.S_Z]
+        theta = s[dyn.S_PITCH]
+        z_front_body = z_body + a * theta
+        z_rear_body = z_body - b * theta
+        lift = 0.45  # drawn height of the body above the axles [m]
+        wheels = ((x_front, s[dyn.S_ZFU], s[dyn.S_FTF], p.front_static_tyre_load_n, z_front_body,
+                   p.front_compression_limit_m, p.front_rebound_limit_m),
+                  (x_front - p.wheelbase_m, s[dyn.S_ZRU], s[dyn.S_FTR], p.rear_static_tyre_load_n, z_rear_body,
+                   p.rear_compression_limit_m, p.rear_rebound_limit_m))
+        body_pts = []
+        for x_w, z_w, force, static, z_b, lim_c, lim_r in wheels:
+            cx, cy = to_px(x_w, z_w)
+            cy -= radius * k
+            r_px = radius * k
+            draw.ellipse((cx - r_px, cy - r_px, cx + r_px, cy + r_px), outline=(30, 30, 30), width=4)
+            bx, by = to_px(x_w, z_b)
+            by -= (radius + lift) * k
+            travel = z_w - z_b
+            frac = np.clip(travel / lim_c if travel > 0 else -travel / lim_r, 0.0, 1.0)
+            colour = (int(60 + 195 * frac), int(170 - 120 * frac), 60)
+            draw.line((cx, cy, bx, by), fill=colour, width=6)
+            body_pts.append((bx, by))
+            # tyre-force bar under the wheel, grey tick at the static load
+            bar = 80.0 * force / (2.0 * static)
+            draw.rectangle((cx - 8, self.height - 10 - bar, cx + 8, self.height - 10), fill=(40, 90, 200))
+            tick = self.height - 10 - 40.0
+            draw.line((cx - 12, tick, cx + 12, tick), fill=(120, 120, 120), width=2)
+            draw.text((cx + 14, self.height - 24), f"{force:6.0f} N", fill=(20, 20, 20))
+        (fx, fy), (rx, ry) = body_pts
+        draw.polygon([(rx, ry), (fx, fy), (fx - 20, fy - 40), (rx + 30, ry - 50)], fill=(200, 60, 40))
+        obs = engine.observe()[0]
+        draw.text(
+            (10, 10),
+            f"t {s[dyn.S_T]:5.2f} s   v {s[dyn.S_SPEED]:4.1f} m/s   brake {obs[0]:4.1f} bar   bank {obs[1]:5.1f} deg\n"
+            f"travel F {1000 * obs[3]:6.1f} mm  R {1000 * obs[4]:6.1f} mm   (vertical x{self.vertical_gain:g})",
+            fill=(20, 20, 20),
+        )
+        return np.asarray(img, dtype=np.uint8)
+
