@@ -229,6 +229,7 @@ class TrainingSampler:
     p_step: float = 0.25
     step_height_range_m: tuple[float, float] = (0.02, 0.1)
     step_rise_range_s: tuple[float, float] = (0.04, 0.2)
+    split: str = "train"  # "train" draws road seeds below HELD_OUT_SEED_BASE, "held_out" above
 
     HELD_OUT_SEED_BASE = 1_000_000
 
@@ -241,14 +242,16 @@ class TrainingSampler:
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise ValueError(f"TrainingSampler.{name} must be (low, high) with low <= high, got {(lo, hi)!r}")
+        if self.split not in ("train", "held_out"):
+            raise ValueError(f"TrainingSampler.split must be 'train' or 'held_out', got {self.split!r}")
         if not self.road_classes:
             raise ValueError("TrainingSampler.road_classes must not be empty")
         # validates the ranges against Scenario's own rules
         self._draw(np.random.default_rng(0), 0)
 
     def sample(self, rng: np.random.Generator) -> Scenario:
-        """A training scenario (road seed below the held-out base)."""
-        return self._draw(rng, 0)
+        """A scenario of this sampler's ``split``."""
+        return self._draw(rng, 0 if self.split == "train" else self.HELD_OUT_SEED_BASE)
 
     def held_out(self, rng: np.random.Generator) -> Scenario:
         """An evaluation scenario on a road seed never used for training."""
@@ -289,11 +292,13 @@ class TrainingSampler:
 
 
 def resolve_scenario(spec: object) -> Scenario | TrainingSampler:
-    """Accept a scenario name, a :class:`Scenario`, ``"training"`` or a :class:`TrainingSampler`."""
+    """Accept a scenario name, a :class:`Scenario`, ``"training"``, ``"held_out"`` or a :class:`TrainingSampler`."""
     if isinstance(spec, (Scenario, TrainingSampler)):
         return spec
     if spec == "training":
         return TrainingSampler()
+    if spec == "held_out":
+        return TrainingSampler(split="held_out")
     if isinstance(spec, str):
         return make_scenario(spec)
     raise ValueError(f"scenario must be a name, a Scenario or a TrainingSampler, got {spec!r}")
