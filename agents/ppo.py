@@ -334,3 +334,8 @@ class PPOController:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         return action_to_damping(self.action(observation), self.damping_range)
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """Damping (N, 4) [N s/m] for observations (N, d), one policy call."""
+        act, _ = self.policy.predict(self.normalise(observations), deterministic=True)
+        return action_to_damping(np.clip(np.asarray(act, dtype=np.float64), -1.0, 1.0), self.damping_range)

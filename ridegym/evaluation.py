@@ -54,13 +54,22 @@ def evaluate_controllers(
     """:func:`evaluate_batch` for a per-observation controller (``reset`` / ``act`` -> N s/m).
 
     Each slot gets its own controller instance from ``make_controller``, so stateful controllers
-    never share state across episodes.
+    never share state across episodes; a factory that returns one stateless controller with an
+    ``act_batch(observations) -> (N, 4) damping`` method is called once per step for all slots.
     """
     settings = settings if settings is not None else EnvSettings()
     controllers = [make_controller() for _ in scenarios]
     for c in controllers:
         c.reset()
     damping_range = settings.damping_range
+    batched = getattr(controllers[0], "act_batch", None) if controllers else None
+    if batched is not None and all(c is controllers[0] for c in controllers):
+        # one stateless controller for every slot: a single batched call per step
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            return damping_to_action(batched(obs), damping_range)
+
+        return evaluate_batch(act, scenarios, settings)
 
     def act(obs: np.ndarray) -> np.ndarray:
         return np.stack([damping_to_action(c.act(o), damping_range) for c, o in zip(controllers, obs)])

@@ -172,11 +172,11 @@ _NAMED: dict[str, dict] = {
 SCENARIO_NAMES = tuple(_NAMED)
 
 
-def make_scenario(name: str, **overrides: object) -> Scenario:
-    """A named scenario (see the module table), with field overrides."""
-    if name not in _NAMED:
-        raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIO_NAMES)}")
-    return Scenario(name=name, **(_NAMED[name] | overrides))
+def make_scenario(scenario_name: str, /, **overrides: object) -> Scenario:
+    """A named scenario (see the module table), with field overrides (``name=`` relabels it)."""
+    if scenario_name not in _NAMED:
+        raise ValueError(f"unknown scenario {scenario_name!r}; known: {', '.join(SCENARIO_NAMES)}")
+    return Scenario(**({"name": scenario_name} | _NAMED[scenario_name] | overrides))
 
 
 # thesis sweeps: step rise 0.2 s to 0.04 s by 0.01 s (labelled 0-100 % "speed increase"), brake

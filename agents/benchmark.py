@@ -1,0 +1,293 @@
+"""The scripted benchmark: every controller over the thesis's studies and held-out scenarios.
+
+Families (scenarios from :func:`ridegym.study` and the held-out split of the training sampler):
+
+=============== ========================================================= ======
+family          scenarios                                                 count
+=============== ========================================================= ======
+step            0.1 m step, rise 0.20 s ... 0.04 s (thesis 4.6.4 / 4.8.1)  17
+random_roads    thesis roads 1-6 as ISO 8608 class B, seeds 1-6            6
+braking         road 2, 0-14 bar (thesis 4.8.6)                            15
+banking         road 2, 0-50 deg (thesis 4.8.8)                            6
+bank_brake      road 2, bank 0-50 deg x brake 0-14 bar (App. B / D grid)   90
+held_out        random scenarios from seeds never trained on               32
+=============== ========================================================= ======
+
+Each controller runs at each damper delay (0 and 3 ms) and, for feedback controllers, at each
+control rate; a row of the result is one (controller, delay, rate, scenario) episode with the
+thesis's indexes. ``quick=True`` keeps two scenarios per family (the CI variant).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ridegym.episodes import EnvSettings
+from ridegym.evaluation import evaluate_controllers
+from ridegym.scenarios import Scenario, TrainingSampler, study
+
+__all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "POLICY_DIR"]
+
+POLICY_DIR = Path(__file__).resolve().parent / "policies"
+BENCHMARK_SEED = 8_608  # held-out benchmark scenarios (not the training evaluation seed)
+FEEDBACK = ("skyhook", "groundhook", "hybrid", "hybrid_continuous", "add")
+
+
+@dataclass
+class BenchmarkConfig:
+    out_dir: str = "results"
+    quick: bool = False
+    delays_ms: tuple[int, ...] = (0, 3)
+    control_rates_hz: tuple[int, ...] = (100, 1000)
+    held_out_count: int = 32
+    workers: int = 2
+    policy_dir: str = str(POLICY_DIR)
+    controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
+
+
+def benchmark_suite(quick: bool = False, held_out_count: int = 32) -> list[tuple[str, Scenario]]:
+    """(family, scenario) pairs of the benchmark."""
+    rng = np.random.default_rng(BENCHMARK_SEED)
+    sampler = TrainingSampler(split="held_out")
+    families = {
+        "step": study("step_sweep"),
+        "random_roads": study("random_roads"),
+        "braking": study("braking_sweep"),
+        "banking": study("banking_sweep"),
+        "bank_brake": study("bank_brake_grid"),
+        "held_out": [sampler.sample(rng).replace(name=f"held_out_{i}") for i in range(held_out_count)],
+    }
+    out = []
+    for family, scenarios in families.items():
+        if quick:
+            scenarios = [scenarios[0], scenarios[-1]]
+        out += [(family, s) for s in scenarios]
+    return out
+
+
+def _ppo_folders(policy_dir: Path, delay_ms: int) -> list[Path]:
+    return sorted(p for p in policy_dir.glob(f"ppo_delay{delay_ms}ms_seed*") if (p / "policy.zip").is_file())
+
+
+def controller_specs(config: BenchmarkConfig) -> list[dict]:
+    """Jobs: one per (controller, delay, control rate)."""
+    specs = []
+    names = ["passive_base", "passive_thesis_road2", "thesis_lookup_0ms", "thesis_lookup_3ms",
+             "regenerated_lookup_0ms", "regenerated_lookup_3ms", *FEEDBACK]
+    policy_dir = Path(config.policy_dir)
+    for delay in config.delays_ms:
+        for name in names:
+            rates = config.control_rates_hz if name in FEEDBACK else (100,)
+            specs += [dict(name=name, delay_ms=delay, control_hz=r) for r in rates]
+        for train_delay in (0, 3):
+            for folder in _ppo_folders(policy_dir, train_delay):
+                card = json.loads((folder / "card.json").read_text())
+                specs.append(dict(name=f"ppo_{train_delay}ms", delay_ms=delay,
+                                  control_hz=int(card["settings"]["control_hz"]), policy=str(folder)))
+    if config.controllers:
+        specs = [s for s in specs if s["name"] in config.controllers]
+    return specs
+
+
+def _factory(spec: dict) -> Callable[[], object]:
+    from . import lookup, passive, semi_active
+
+    name = spec["name"]
+    simple = {
+        "passive_base": passive.PassiveController.thesis_base,
+        "passive_thesis_road2": passive.PassiveController.thesis_road2_optimum,
+        "thesis_lookup_0ms": lambda: lookup.ThesisLookupTable(delay_ms=0),
+        "thesis_lookup_3ms": lambda: lookup.ThesisLookupTable(delay_ms=3),
+        "regenerated_lookup_0ms": lambda: lookup.RegeneratedLookupTable(0),
+        "regenerated_lookup_3ms": lambda: lookup.RegeneratedLookupTable(3),
+        "skyhook": semi_active.Skyhook,
+        "groundhook": semi_active.Groundhook,
+        "hybrid": semi_active.HybridSkyhookGroundhook,
+        "hybrid_continuous": lambda: semi_active.HybridSkyhookGroundhook(form="continuous"),
+        "add": semi_active.AccelerationDrivenDamper,
+    }
+    if name in simple:
+        return simple[name]
+    if name.startswith("ppo_"):
+        from .ppo import PPOController
+
+        controller = PPOController.load(spec["policy"])
+        return lambda: controller  # stateless; one instance serves every slot (batched act)
+    raise ValueError(f"unknown controller {name!r}")
+
+
+def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
+    """Evaluate one controller spec over the suite; rows of metrics."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, control_hz=spec["control_hz"])
+    t0 = time.perf_counter()
+    # scenarios of unequal duration run in separate batches so each batch ends together
+    rows = []
+    by_duration: dict[float, list[int]] = {}
+    for k, (_, s) in enumerate(suite):
+        by_duration.setdefault(s.duration_s, []).append(k)
+    factory = _factory(spec)
+    results: list[dict | None] = [None] * len(suite)
+    for idx in by_duration.values():
+        for k, m in zip(idx, evaluate_controllers(factory, [suite[k][1] for k in idx], settings)):
+            results[k] = m
+    elapsed = time.perf_counter() - t0
+    for (family, scenario), m in zip(suite, results):
+        row = {"controller": spec["name"], "policy": Path(spec.get("policy", "")).name, "delay_ms": spec["delay_ms"],
+               "control_hz": spec["control_hz"], "family": family, "scenario": scenario.name}
+        row |= {k: v for k, v in m.items() if k != "scenario"}
+        rows.append(row)
+    for row in rows:
+        row["job_time_s"] = elapsed
+    return rows
+
+
+def _run_star(args: tuple[dict, list]) -> list[dict]:
+    return run_job(*args)
+
+
+def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFrame:
+    """Run every job (``config.workers`` processes) and return one row per episode."""
+    import multiprocessing as mp
+
+    from tqdm import tqdm
+
+    suite = benchmark_suite(config.quick, config.held_out_count)
+    specs = controller_specs(config)
+    rows: list[dict] = []
+    bar = tqdm(total=len(specs), desc="benchmark", unit="job", disable=not progress)
+    if config.workers > 1:
+        ctx = mp.get_context("forkserver")
+        with ctx.Pool(config.workers) as pool:
+            for part in pool.imap_unordered(_run_star, [(s, suite) for s in specs]):
+                rows += part
+                bar.update()
+    else:
+        for s in specs:
+            rows += run_job(s, suite)
+            bar.update()
+    bar.close()
+    df = pd.DataFrame(rows)
+    return df.sort_values(["controller", "policy", "delay_ms", "control_hz", "family", "scenario"]).reset_index(drop=True)
+
+
+def summarise(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean average grip index per (controller, delay, rate) and family, relative to passive base
+    at the same delay (base = 1.00); PPO seeds averaged, with their spread (max - min)."""
+    per = (df.groupby(["controller", "policy", "delay_ms", "control_hz", "family"])["average_grip_index"]
+             .mean().reset_index())
+    base = per[per.controller == "passive_base"].set_index(["delay_ms", "family"])["average_grip_index"]
+    per["ratio"] = per.apply(lambda r: r.average_grip_index / base.loc[(r.delay_ms, r.family)], axis=1)
+    seeds = per.groupby(["controller", "delay_ms", "control_hz", "family"])["ratio"]
+    table = seeds.mean().unstack("family")
+    spread = (seeds.max() - seeds.min()).unstack("family")
+    table["all"] = table.mean(axis=1)
+    spread["all"] = spread.mean(axis=1)
+    n_policies = per.groupby(["controller", "delay_ms", "control_hz"])["policy"].nunique()
+    table["seeds"] = n_policies
+    table["spread_held_out"] = spread.get("held_out", np.nan)
+    return table.reset_index()
+
+
+def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> pd.DataFrame:
+    """CSV, Markdown summary and plots into ``config.out_dir`` (each file written whole)."""
+    from .ppo import atomic_write_bytes
+
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / "benchmark.csv", df.to_csv(index=False).encode())
+    table = summarise(df)
+    families = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if c in table]
+    md = ["| controller | delay ms | control Hz | " + " | ".join(families) + " | all | seeds | held-out spread |",
+          "|" + "---|" * (len(families) + 6)]
+    for _, r in table.iterrows():
+        cells = [f"{r[f]:.3f}" for f in families]
+        md.append(f"| {r.controller} | {r.delay_ms} | {r.control_hz} | " + " | ".join(cells)
+                  + f" | {r['all']:.3f} | {int(r.seeds) if r.seeds else '-'} | {r.spread_held_out:.3f} |")
+    text = "\n".join(md) + "\n"
+    meta = {"config": asdict(config), "wall_time_s": round(wall_s, 1), "episodes": len(df)}
+    atomic_write_bytes(out / "summary.md", (text + f"\n<!-- {json.dumps(meta)} -->\n").encode())
+    _plots(df, out)
+    return table
+
+
+def _save(fig, path: Path) -> None:
+    import io
+
+    from .ppo import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _plots(df: pd.DataFrame, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    df = df[df.control_hz == df.groupby("controller").control_hz.transform("min")]  # one rate per controller
+    shown = ["passive_base", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_0ms",
+             "regenerated_lookup_3ms", "groundhook", "ppo_0ms", "ppo_3ms"]
+    # grip against brake pressure for each bank angle (thesis Figures 4-72 to 4-78)
+    grid = df[df.family == "bank_brake"].copy()
+    if not grid.empty:
+        grid["bank_deg"] = grid.scenario.str.extract(r"bank_(\d+)deg").astype(float)
+        grid["brake_bar"] = grid.scenario.str.extract(r"brake_(\d+)bar").astype(float)
+        for delay in sorted(grid.delay_ms.unique()):
+            banks = sorted(grid.bank_deg.unique())
+            fig, axes = plt.subplots(1, len(banks), figsize=(3.2 * len(banks), 3.2), sharey=True, squeeze=False)
+            for ax, bank in zip(axes[0], banks):
+                part = grid[(grid.delay_ms == delay) & (grid.bank_deg == bank)]
+                for name in shown:
+                    sel = part[part.controller == name].groupby("brake_bar").average_grip_index.mean()
+                    if len(sel):
+                        ax.plot(sel.index, sel.values, marker=".", label=name)
+                ax.set_title(f"bank {bank:g} deg")
+                ax.set_xlabel("peak brake pressure [bar]")
+            axes[0][0].set_ylabel("average grip index")
+            axes[0][-1].legend(fontsize=6)
+            fig.suptitle(f"grip against brake pressure, damper delay {delay} ms")
+            _save(fig, out / f"grip_vs_brake_delay{delay}ms.png")
+            plt.close(fig)
+    step = df[df.family == "step"].copy()
+    if not step.empty:
+        step["rise_s"] = step.scenario.str.extract(r"step_([\d.]+)s").astype(float)
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        for name in shown:
+            sel = step[(step.controller == name) & (step.delay_ms == 0)].groupby("rise_s").average_grip_index.mean()
+            if len(sel):
+                ax.plot(sel.index, sel.values, marker=".", label=name)
+        ax.set_xlabel("step rise time [s]")
+        ax.set_ylabel("average grip index")
+        ax.invert_xaxis()
+        ax.legend(fontsize=6)
+        ax.set_title("grip against step rise time (0 ms delay)")
+        _save(fig, out / "grip_vs_rise_time.png")
+        plt.close(fig)
+    table = summarise(df)
+    fams = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if c in table]
+    for delay in sorted(table.delay_ms.unique()):
+        part = table[table.delay_ms == delay]
+        fig, ax = plt.subplots(figsize=(9, 3.8))
+        width = 0.8 / max(1, len(part))
+        for j, (_, r) in enumerate(part.iterrows()):
+            ax.bar(np.arange(len(fams)) + j * width, [r[f] for f in fams], width, label=f"{r.controller}@{r.control_hz}")
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(fams)) + 0.4 - width / 2, fams)
+        ax.set_ylabel("average grip / passive base")
+        ax.set_ylim(0.8, None)
+        ax.legend(fontsize=5, ncol=4)
+        ax.set_title(f"controllers by scenario family, damper delay {delay} ms")
+        _save(fig, out / f"bars_delay{delay}ms.png")
+        plt.close(fig)

@@ -1,0 +1,48 @@
+"""The scripted benchmark (the README's main job): every controller over the thesis's studies
+and held-out random scenarios, with and without the 3 ms damper delay.
+
+    python scripts/benchmark.py            # full run -> results/
+    python scripts/benchmark.py --quick    # two scenarios per family (CI)
+
+Writes results/benchmark.csv (one row per episode), results/summary.md (average grip index
+relative to passive base, by family) and PNG plots; prints the summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from agents.benchmark import BenchmarkConfig, run_benchmark, write_outputs  # noqa: E402
+
+
+def parse_args() -> BenchmarkConfig:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    d = BenchmarkConfig()
+    p.add_argument("--out-dir", default=d.out_dir)
+    p.add_argument("--quick", action="store_true", help="two scenarios per family")
+    p.add_argument("--delays-ms", type=int, nargs="+", default=list(d.delays_ms))
+    p.add_argument("--control-rates-hz", type=int, nargs="+", default=list(d.control_rates_hz),
+                   help="rates for the feedback (semi-active) laws")
+    p.add_argument("--held-out-count", type=int, default=d.held_out_count)
+    p.add_argument("--workers", type=int, default=d.workers)
+    p.add_argument("--policy-dir", default=d.policy_dir)
+    p.add_argument("--controllers", nargs="*", default=[], help="only these controllers")
+    a = p.parse_args()
+    return BenchmarkConfig(out_dir=a.out_dir, quick=a.quick, delays_ms=tuple(a.delays_ms),
+                           control_rates_hz=tuple(a.control_rates_hz), held_out_count=a.held_out_count,
+                           workers=a.workers, policy_dir=a.policy_dir, controllers=tuple(a.controllers))
+
+
+if __name__ == "__main__":
+    config = parse_args()
+    t0 = time.perf_counter()
+    df = run_benchmark(config)
+    wall = time.perf_counter() - t0
+    table = write_outputs(df, config, wall)
+    with open(os.path.join(config.out_dir, "summary.md")) as f:
+        print(f.read().split("<!--")[0])
+    print(f"{len(df)} episodes in {wall:.1f} s -> {config.out_dir}/")
