@@ -61,7 +61,8 @@ def _simulate(argv: list[str]) -> int:
 COMMANDS = {
     "benchmark": ("the scripted benchmark (README's main job)", lambda a: _run_script("benchmark.py", a)),
     "train": ("train PPO on the native vector env", lambda a: _run_script("train.py", a)),
-    "optimise": ("optimise passive damping for a scenario (Solver method)", lambda a: _run_script("optimise_passive.py", a)),
+    "optimise": ("optimise passive damping for a scenario (Solver method)",
+                 lambda a: _run_script("optimise_passive.py", a)),
     "lookup": ("regenerate the lookup table on this model", lambda a: _run_script("make_lookup_table.py", a)),
     "validate": ("regenerate the model validation table and plots", lambda a: _run_script("validate_model.py", a)),
     "reproduce": ("redo the thesis's studies on this model", lambda a: _run_script("reproduce_thesis.py", a)),

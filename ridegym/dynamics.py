@@ -39,6 +39,8 @@ __all__ = [
     "FAILURE_REASONS",
     "pack_params",
     "advance",
+    "control_step",
+    "write_observations",
     "static_offsets",
 ]
 
@@ -71,6 +73,7 @@ MAX_TRAVEL_M = 0.35  # |suspension travel| [m]: the stops hold well inside this
 MAX_PITCH_RAD = 0.5  # |pitch| [rad]
 MAX_RATE_M_PER_S = 25.0  # |any vertical velocity| [m/s]
 MAX_AIRBORNE_S = 0.5  # continuous lift-off of one wheel [s]
+ACCEL_RANGE_MPS2 = 50 * 9.81  # accelerometer full scale in the observation [m/s^2]
 
 # ----------------------------------------------------------------------------- accumulators
 (
@@ -150,17 +153,18 @@ def _interp_series(series, i, t, dt_series):
 
 
 @nb.njit(cache=True, inline="always")
-def _road_at(road, i, start, dx, x):
+def _road_at(road, i, start, inv_dx, x):
     """Road height [m] and slope [-] at distance ``x`` (linear; ends held)."""
     n = road.shape[1]
-    u = (x - start) / dx
+    u = (x - start) * inv_dx
     if u <= 0.0:
         return road[i, 0], 0.0
     j = int(u)
     if j >= n - 1:
         return road[i, n - 1], 0.0
-    slope = (road[i, j + 1] - road[i, j]) / dx
-    return road[i, j] + (u - j) * dx * slope, slope
+    h0 = road[i, j]
+    dh = road[i, j + 1] - h0
+    return h0 + (u - j) * dh, dh * inv_dx
 
 
 @nb.njit(cache=True, inline="always")
@@ -222,53 +226,76 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     n_trace = trace.shape[1]
     rad2deg = 180.0 / math.pi
 
+    max_travel, max_pitch = params[P_MAX_TRAVEL], params[P_MAX_PITCH]
+    max_rate, max_air = params[P_MAX_RATE], params[P_MAX_AIR]
+    inv_dx = 1.0 / road_dx
+
     for i in range(n_env):
         for c in range(BLOCK_SIZE):
             block[i, c] = 0.0
         if status[i] != 0:
             continue
+        # the state lives in locals for the block (register-resident), stored back at the end
+        z, th, zfu, zru = state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU]
+        vz, vth, vfu, vru = state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU]
+        x, step = state[i, S_X], state[i, S_STEP]
+        cfc, cfr, crc, crr = state[i, S_CFC], state[i, S_CFR], state[i, S_CRC], state[i, S_CRR]
+        air_f, air_r = state[i, S_AIRF], state[i, S_AIRR]
+        az, ath, ft_f, ft_r, uf, ur = (state[i, S_AZ], state[i, S_APITCH], state[i, S_FTF], state[i, S_FTR],
+                                       state[i, S_UF], state[i, S_UR])
+        # caster projection applies to the fork only; the rear shock's command is the wheel rate
+        cmd_fc, cmd_fr = command[i, 0] * dscale, command[i, 1] * dscale
+        cmd_rc, cmd_rr = command[i, 2], command[i, 3]
+        n_acc = 0.0
+        sf1 = sf2 = sr1 = sr2 = saz1 = saz2 = sap1 = sap2 = 0.0
+        lift_f = lift_r = bump_f = bump_r = 0.0
+        maxcf, maxrf, maxcr, maxrr = acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR]
+        blk_f = blk_r = blk_c = 0.0
+        road_start_i = road_start[i]
+        pos = delay_pos[i]
         for _ in range(n_sub):
-            t = state[i, S_T]
+            t = step * dt
             brake, bank, speed = _interp_series(series, i, t, series_dt)
             cb = math.cos(bank)
             if load_factor_model:
                 k_scale, g_eff, r_scale = 1.0, g / cb, cb
             else:  # thesis Eq 4-46..4-51: springs scaled by cos(bank)
                 k_scale, g_eff, r_scale = cb, g, 1.0
-            x = state[i, S_X]
-            uf, sf = _road_at(road, i, road_start[i], road_dx, x)
-            ur, sr = _road_at(road, i, road_start[i], road_dx, x - wheelbase)
+            uf, sf = _road_at(road, i, road_start_i, inv_dx, x)
+            ur, sr = _road_at(road, i, road_start_i, inv_dx, x - wheelbase)
             uf *= r_scale
             ur *= r_scale
             duf = sf * speed * r_scale
             dur = sr * speed * r_scale
 
-            z, th, zfu, zru = state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU]
-            vz, vth, vfu, vru = state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU]
             travel_f = zfu - (z + a * th)
             travel_r = zru - (z - b * th)
             rate_f = vfu - (vz + a * vth)
             rate_r = vru - (vz - b * vth)
 
-            for c in range(4):  # valve lag on the commanded coefficients
-                state[i, S_CFC + c] += valve_alpha * (command[i, c] * dscale - state[i, S_CFC + c])
+            # valve lag on the commanded coefficients (alpha = 1: none)
+            cfc += valve_alpha * (cmd_fc - cfc)
+            cfr += valve_alpha * (cmd_fr - cfr)
+            crc += valve_alpha * (cmd_rc - crc)
+            crr += valve_alpha * (cmd_rr - crr)
 
             if n_delay > 0:  # transport delay of the damper (thesis 4.9)
-                pos = delay_pos[i]
                 vd_f = delay_buf[i, pos, 0]
                 vd_r = delay_buf[i, pos, 1]
                 delay_buf[i, pos, 0] = rate_f
                 delay_buf[i, pos, 1] = rate_r
-                delay_pos[i] = (pos + 1) % n_delay
+                pos += 1
+                if pos == n_delay:
+                    pos = 0
             else:
                 vd_f = rate_f
                 vd_r = rate_r
 
             fs_f, fd_f, fb_f, ft_f = _wheel_forces(
-                travel_f, rate_f, vd_f, state[i, S_CFC], state[i, S_CFR], kf, sagf, lfc, lfr, kbs, cbs,
+                travel_f, rate_f, vd_f, cfc, cfr, kf, sagf, lfc, lfr, kbs, cbs,
                 k_scale, uf, duf, zfu, vfu, ktf, ctf, dtf)
             fs_r, fd_r, fb_r, ft_r = _wheel_forces(
-                travel_r, rate_r, vd_r, state[i, S_CRC], state[i, S_CRR], kr, sagr, lrc, lrr, kbs, cbs,
+                travel_r, rate_r, vd_r, crc, crr, kr, sagr, lrc, lrr, kbs, cbs,
                 k_scale, ur, dur, zru, vru, ktr, ctr, dtr)
 
             brake_force = brake * brake_gain  # Eq 4-52 (corrected)
@@ -279,8 +306,40 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             afu = (ft_f - fs_f) / mfu - g_eff
             aru = (ft_r - fs_r) / mru - g_eff
 
+            # semi-implicit Euler into new locals; committed only if the new state is sound, so a
+            # failed environment keeps its last finite, in-bounds state
+            nvz = vz + az * dt
+            nvth = vth + ath * dt
+            nvfu = vfu + afu * dt
+            nvru = vru + aru * dt
+            nz = z + nvz * dt
+            nth = th + nvth * dt
+            nzfu = zfu + nvfu * dt
+            nzru = zru + nvru * dt
+            nair_f = air_f + dt if ft_f == 0.0 else 0.0
+            nair_r = air_r + dt if ft_r == 0.0 else 0.0
+            code = 0
+            if not (math.isfinite(nz) and math.isfinite(nth) and math.isfinite(nzfu) and math.isfinite(nzru)
+                    and math.isfinite(nvz) and math.isfinite(nvth) and math.isfinite(nvfu)
+                    and math.isfinite(nvru)):
+                code = 1
+            elif abs(nzfu - nz - a * nth) > max_travel or abs(nzru - nz + b * nth) > max_travel:
+                code = 2
+            elif abs(nth) > max_pitch:
+                code = 3
+            elif (abs(nvz) > max_rate or abs(nvfu) > max_rate or abs(nvru) > max_rate
+                  or abs(nvth) * wheelbase > max_rate):
+                code = 4
+            elif nair_f > max_air:
+                code = 5
+            elif nair_r > max_air:
+                code = 6
+            if code != 0:
+                status[i] = code
+                break
+            # the substep stands: record it (trace row and sums describe the state at time t)
             if n_trace > 0:
-                k = int(state[i, S_STEP])
+                k = int(step)
                 if k < n_trace:
                     row = trace[i, k]
                     row[0] = t
@@ -305,87 +364,149 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
                     row[19] = fb_r
                     row[20] = az
                     row[21] = ath * rad2deg
-                    row[22] = state[i, S_CFC]
-                    row[23] = state[i, S_CFR]
-                    row[24] = state[i, S_CRC]
-                    row[25] = state[i, S_CRR]
+                    row[22] = cfc
+                    row[23] = cfr
+                    row[24] = crc
+                    row[25] = crr
 
-            # episode accumulators (thesis indexes, section 4.6.1-4.6.3, and ride metrics)
+            # episode sums (thesis indexes, section 4.6.1-4.6.3, and ride metrics)
             e_f = ft_f - wf
             e_r = ft_r - wr
             ap = ath * rad2deg
-            acc[i, A_N] += 1.0
-            acc[i, A_SF1] += e_f
-            acc[i, A_SF2] += e_f * e_f
-            acc[i, A_SR1] += e_r
-            acc[i, A_SR2] += e_r * e_r
-            acc[i, A_SAZ1] += az
-            acc[i, A_SAZ2] += az * az
-            acc[i, A_SAP1] += ap
-            acc[i, A_SAP2] += ap * ap
+            n_acc += 1.0
+            sf1 += e_f
+            sf2 += e_f * e_f
+            sr1 += e_r
+            sr2 += e_r * e_r
+            saz1 += az
+            saz2 += az * az
+            sap1 += ap
+            sap2 += ap * ap
             if ft_f == 0.0:
-                acc[i, A_LIFTF] += 1.0
+                lift_f += 1.0
             if ft_r == 0.0:
-                acc[i, A_LIFTR] += 1.0
+                lift_r += 1.0
             if fb_f != 0.0:
-                acc[i, A_BUMPF] += 1.0
+                bump_f += 1.0
             if fb_r != 0.0:
-                acc[i, A_BUMPR] += 1.0
-            acc[i, A_MAXCF] = max(acc[i, A_MAXCF], travel_f)
-            acc[i, A_MAXRF] = max(acc[i, A_MAXRF], -travel_f)
-            acc[i, A_MAXCR] = max(acc[i, A_MAXCR], travel_r)
-            acc[i, A_MAXRR] = max(acc[i, A_MAXRR], -travel_r)
+                bump_r += 1.0
+            maxcf = max(maxcf, travel_f)
+            maxrf = max(maxrf, -travel_f)
+            maxcr = max(maxcr, travel_r)
+            maxrr = max(maxrr, -travel_r)
             # reward sums: dynamic load about the quasi-static load (static + brake transfer)
             q_f = (ft_f - (wf * g_eff / g + transfer)) / wf
             q_r = (ft_r - (wr * g_eff / g - transfer)) / wr
-            block[i, B_N] += 1.0
-            block[i, B_DLCF] += q_f * q_f
-            block[i, B_DLCR] += q_r * q_r
-            block[i, B_AZ2] += (az / g) * (az / g)
+            blk_f += q_f * q_f
+            blk_r += q_r * q_r
+            blk_c += (az / g) * (az / g)
 
-            # semi-implicit Euler into locals; committed only if the new state is sound, so a
-            # failed environment keeps its last finite, in-bounds state
-            vz += az * dt
-            vth += ath * dt
-            vfu += afu * dt
-            vru += aru * dt
-            z += vz * dt
-            th += vth * dt
-            zfu += vfu * dt
-            zru += vru * dt
-            air_f = state[i, S_AIRF] + dt if ft_f == 0.0 else 0.0
-            air_r = state[i, S_AIRR] + dt if ft_r == 0.0 else 0.0
-            code = 0
-            if not (math.isfinite(z) and math.isfinite(th) and math.isfinite(zfu) and math.isfinite(zru)
-                    and math.isfinite(vz) and math.isfinite(vth) and math.isfinite(vfu)
-                    and math.isfinite(vru)):
-                code = 1
-            elif (abs(zfu - z - a * th) > params[P_MAX_TRAVEL]
-                  or abs(zru - z + b * th) > params[P_MAX_TRAVEL]):
-                code = 2
-            elif abs(th) > params[P_MAX_PITCH]:
-                code = 3
-            elif (abs(vz) > params[P_MAX_RATE] or abs(vfu) > params[P_MAX_RATE]
-                  or abs(vru) > params[P_MAX_RATE] or abs(vth) * wheelbase > params[P_MAX_RATE]):
-                code = 4
-            elif air_f > params[P_MAX_AIR]:
-                code = 5
-            elif air_r > params[P_MAX_AIR]:
-                code = 6
-            if code != 0:
-                status[i] = code
-                break
-            state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU] = z, th, zfu, zru
-            state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU] = vz, vth, vfu, vru
-            state[i, S_X] = x + speed * dt
-            state[i, S_STEP] += 1.0
-            state[i, S_T] = state[i, S_STEP] * dt
-            state[i, S_AZ], state[i, S_APITCH] = az, ath
-            state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
-            state[i, S_UF], state[i, S_UR] = uf, ur
-            state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
-        brake, bank, speed = _interp_series(series, i, state[i, S_T], series_dt)
+            z, th, zfu, zru, vz, vth, vfu, vru = nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru
+            air_f, air_r = nair_f, nair_r
+            x += speed * dt
+            step += 1.0
+
+        state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU] = z, th, zfu, zru
+        state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU] = vz, vth, vfu, vru
+        state[i, S_X], state[i, S_STEP], state[i, S_T] = x, step, step * dt
+        state[i, S_CFC], state[i, S_CFR], state[i, S_CRC], state[i, S_CRR] = cfc, cfr, crc, crr
+        state[i, S_AZ], state[i, S_APITCH] = az, ath
+        state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
+        state[i, S_UF], state[i, S_UR] = uf, ur
+        state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
+        delay_pos[i] = pos
+        acc[i, A_N] += n_acc
+        acc[i, A_SF1] += sf1
+        acc[i, A_SF2] += sf2
+        acc[i, A_SR1] += sr1
+        acc[i, A_SR2] += sr2
+        acc[i, A_SAZ1] += saz1
+        acc[i, A_SAZ2] += saz2
+        acc[i, A_SAP1] += sap1
+        acc[i, A_SAP2] += sap2
+        acc[i, A_LIFTF] += lift_f
+        acc[i, A_LIFTR] += lift_r
+        acc[i, A_BUMPF] += bump_f
+        acc[i, A_BUMPR] += bump_r
+        acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR] = maxcf, maxrf, maxcr, maxrr
+        block[i, B_N] = n_acc
+        block[i, B_DLCF] = blk_f
+        block[i, B_DLCR] = blk_r
+        block[i, B_AZ2] = blk_c
+        brake, bank, speed = _interp_series(series, i, step * dt, series_dt)
         state[i, S_BRAKE], state[i, S_BANK], state[i, S_SPEED] = brake, bank, speed
+
+
+@nb.njit(cache=True)
+def write_observations(state, params, obs):
+    """Fill ``obs`` (N, 16 or 26) float32 from the kernel state (layout in the module table)."""
+    a, b = params[P_A], params[P_B]
+    acc_max = ACCEL_RANGE_MPS2  # accelerometer full scale (+-50 g)
+    for i in range(state.shape[0]):
+        s = state[i]
+        o = obs[i]
+        o[0] = s[S_BRAKE]
+        o[1] = s[S_BANK] * (180.0 / np.pi)
+        o[2] = s[S_SPEED]
+        o[3] = s[S_ZFU] - (s[S_Z] + a * s[S_PITCH])
+        o[4] = s[S_ZRU] - (s[S_Z] - b * s[S_PITCH])
+        o[5] = s[S_VFU] - (s[S_VZ] + a * s[S_VPITCH])
+        o[6] = s[S_VRU] - (s[S_VZ] - b * s[S_VPITCH])
+        o[7] = s[S_VPITCH]
+        o[8] = min(max(s[S_AZ] + a * s[S_APITCH], -acc_max), acc_max)
+        o[9] = min(max(s[S_AZ] - b * s[S_APITCH], -acc_max), acc_max)
+        o[10] = s[S_VFU]
+        o[11] = s[S_VRU]
+        o[12] = s[S_CFC]
+        o[13] = s[S_CFR]
+        o[14] = s[S_CRC]
+        o[15] = s[S_CRR]
+        if obs.shape[1] > 16:
+            o[16] = s[S_Z]
+            o[17] = s[S_PITCH]
+            o[18] = s[S_ZFU]
+            o[19] = s[S_ZRU]
+            o[20] = s[S_VZ]
+            o[21] = s[S_FTF]
+            o[22] = s[S_FTR]
+            o[23] = s[S_UF]
+            o[24] = s[S_UR]
+            o[25] = s[S_T]
+
+
+@nb.njit(cache=True)
+def control_step(actions, lo, hi, log_map, active, weights, command, state, params, road, road_start, road_dx,
+                  series, series_dt, dt, n_sub, valve_alpha, delay_buf, delay_pos, acc, block, status, trace,
+                  steps, max_steps, reward, q, terminated, truncated):
+    """Actions -> damping (as :func:`ridegym.actions.action_to_damping`), one kernel block for
+    the active slots, rewards and end flags. Returns False (nothing advanced) on a NaN action."""
+    n = actions.shape[0]
+    ratio = hi / lo
+    for i in range(n):
+        for c in range(4):
+            v = actions[i, c]
+            if np.isnan(v):
+                return False
+            u = (min(max(v, -1.0), 1.0) + 1.0) * 0.5
+            command[i, c] = lo * ratio**u if log_map else lo + u * (hi - lo)
+    for i in range(n):
+        if not active[i] and status[i] == 0:
+            status[i] = -1  # paused for this step
+    advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, valve_alpha,
+                delay_buf, delay_pos, acc, block, status, trace)
+    for i in range(n):
+        if status[i] == -1:
+            status[i] = 0
+        m = max(block[i, B_N], 1.0)
+        q[i, 0] = block[i, B_DLCF] / m
+        q[i, 1] = block[i, B_DLCR] / m
+        q[i, 2] = block[i, B_AZ2] / m
+        reward[i] = -(weights[0] * q[i, 0] + weights[1] * q[i, 1] + weights[2] * q[i, 2])
+        if active[i]:
+            steps[i] += 1
+        terminated[i] = status[i] > 0
+        truncated[i] = (not terminated[i]) and steps[i] >= max_steps[i]
+    return True
 
 
 def static_offsets(params: VehicleParams, bank_rad: float = 0.0, road_front_m: float = 0.0,

@@ -129,7 +129,9 @@ class RideEngine:
         s[dyn.S_BRAKE], s[dyn.S_BANK], s[dyn.S_SPEED] = brake, bank, speed
         s[dyn.S_FTF], s[dyn.S_FTR] = self.params.front_static_tyre_load_n, self.params.rear_static_tyre_load_n
         damping = BASE_DAMPING_N_S_PER_M if initial_damping_n_s_per_m is None else initial_damping_n_s_per_m
-        s[dyn.S_CFC:dyn.S_CRR + 1] = np.asarray(damping, dtype=np.float64) * self.packed[dyn.P_DAMPSCALE]
+        applied = np.asarray(damping, dtype=np.float64).copy()
+        applied[:2] *= self.packed[dyn.P_DAMPSCALE]  # caster projection: fork only
+        s[dyn.S_CFC:dyn.S_CRR + 1] = applied
         self.command[i] = damping
         self.acc[i] = 0.0
         self.status[i] = 0

@@ -22,11 +22,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dynamics as dyn
-from .actions import DampingRange, action_to_damping
+from .actions import DampingRange
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, validate_rates
 from .observation import observation_bounds, observation_names
 from .params import VehicleParams
-from .scenarios import Scenario, TrainingSampler, resolve_scenario
+from .roads import ROAD_DX_M
+from .scenarios import INPUT_DT_S, Scenario, TrainingSampler, resolve_scenario
 
 __all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES"]
 
@@ -114,9 +115,13 @@ class EpisodeBatch:
         self.steps = np.zeros(n, dtype=np.int64)
         self.max_steps = np.zeros(n, dtype=np.int64)
         w_f, w_r = OBJECTIVES[settings.objective]
-        self.weights = (w_f, w_r, float(settings.comfort_weight))
+        self.weights = np.array([w_f, w_r, float(settings.comfort_weight)])
         self.initial_damping = np.asarray(settings.initial_damping_n_s_per_m)
-        self._command = np.empty((n, 4))
+        self._all_active = np.ones(n, dtype=np.bool_)
+        self._reward = np.zeros(n)
+        self._q = np.zeros((n, 3))
+        self._terminated = np.zeros(n, dtype=np.bool_)
+        self._truncated = np.zeros(n, dtype=np.bool_)
 
     # ------------------------------------------------------------------ reset
     def reset_slot(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
@@ -142,30 +147,26 @@ class EpisodeBatch:
     def step(self, actions: np.ndarray, active: np.ndarray | None = None):
         """Advance every slot (or only ``active`` ones) one control step.
 
-        :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort)) arrays of length n.
+        One numba call maps the actions, runs the kernel and computes rewards and flags.
+        :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort)) arrays of length n
+            (views, overwritten by the next step).
         """
-        command = action_to_damping(actions, self.settings.damping_range)
-        engine = self.engine
-        if active is not None:
-            paused = ~active & (engine.status == 0)
-            engine.status[paused] = -1
-        engine.advance(command)
-        if active is not None:
-            engine.status[paused] = 0
-        block = engine.block
-        n = np.maximum(block[:, dyn.B_N], 1.0)
-        q_f = block[:, dyn.B_DLCF] / n
-        q_r = block[:, dyn.B_DLCR] / n
-        q_c = block[:, dyn.B_AZ2] / n
-        w_f, w_r, w_c = self.weights
-        reward = -(w_f * q_f + w_r * q_r + w_c * q_c)
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.n, 4):
+            raise ValueError(f"actions must have shape ({self.n}, 4), got {a.shape}")
+        e = self.engine
+        rng = self.settings.damping_range
         if active is None:
-            self.steps += 1
-        else:
-            self.steps[active] += 1
-        terminated = engine.status > 0
-        truncated = ~terminated & (self.steps >= self.max_steps)
-        return reward, terminated, truncated, (q_f, q_r, q_c)
+            active = self._all_active
+        ok = dyn.control_step(
+            a, rng.min_n_s_per_m, rng.max_n_s_per_m, rng.mapping == "log", active, self.weights,
+            e.command, e.state, e.packed, e.road, e.road_start, ROAD_DX_M, e.series, INPUT_DT_S, e.dt_s,
+            e.substeps, e.valve_alpha, e.delay_buf, e.delay_pos, e.acc, e.block, e.status, e.trace,
+            self.steps, self.max_steps, self._reward, self._q, self._terminated, self._truncated,
+        )
+        if not ok:
+            raise ValueError(f"action holds NaN: {actions!r}")
+        return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2])
 
     def episode_info(self, i: int) -> dict:
         """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario."""
@@ -175,3 +176,4 @@ class EpisodeBatch:
 
     def failure(self, i: int) -> str:
         return dyn.FAILURE_REASONS.get(int(self.engine.status[i]), "")
+

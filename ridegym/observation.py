@@ -32,7 +32,6 @@ Body vertical velocity at an axle point is ``wheel velocity - travel rate`` (wha
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from . import dynamics as dyn
@@ -63,7 +62,7 @@ FULL_NAMES = SENSOR_NAMES + (
 OBS_DAMPING = slice(12, 16)
 N_SENSORS = len(SENSOR_NAMES)
 N_FULL = len(FULL_NAMES)
-ACCEL_RANGE_MPS2 = 50 * 9.81  # accelerometer full scale
+ACCEL_RANGE_MPS2 = dyn.ACCEL_RANGE_MPS2  # accelerometer full scale
 
 
 def observation_names(kind: str = "sensors") -> tuple[str, ...]:
@@ -88,38 +87,5 @@ def observation_bounds(kind: str, max_damping_n_s_per_m: float) -> tuple[np.ndar
     return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
 
 
-@nb.njit(cache=True)
-def write_observations(state, params, obs):
-    """Fill ``obs`` (N, 16 or 26) float32 from the kernel state (layout in the module table)."""
-    a, b = params[dyn.P_A], params[dyn.P_B]
-    acc_max = ACCEL_RANGE_MPS2
-    for i in range(state.shape[0]):
-        s = state[i]
-        o = obs[i]
-        o[0] = s[dyn.S_BRAKE]
-        o[1] = s[dyn.S_BANK] * (180.0 / np.pi)
-        o[2] = s[dyn.S_SPEED]
-        o[3] = s[dyn.S_ZFU] - (s[dyn.S_Z] + a * s[dyn.S_PITCH])
-        o[4] = s[dyn.S_ZRU] - (s[dyn.S_Z] - b * s[dyn.S_PITCH])
-        o[5] = s[dyn.S_VFU] - (s[dyn.S_VZ] + a * s[dyn.S_VPITCH])
-        o[6] = s[dyn.S_VRU] - (s[dyn.S_VZ] - b * s[dyn.S_VPITCH])
-        o[7] = s[dyn.S_VPITCH]
-        o[8] = min(max(s[dyn.S_AZ] + a * s[dyn.S_APITCH], -acc_max), acc_max)
-        o[9] = min(max(s[dyn.S_AZ] - b * s[dyn.S_APITCH], -acc_max), acc_max)
-        o[10] = s[dyn.S_VFU]
-        o[11] = s[dyn.S_VRU]
-        o[12] = s[dyn.S_CFC]
-        o[13] = s[dyn.S_CFR]
-        o[14] = s[dyn.S_CRC]
-        o[15] = s[dyn.S_CRR]
-        if obs.shape[1] > 16:
-            o[16] = s[dyn.S_Z]
-            o[17] = s[dyn.S_PITCH]
-            o[18] = s[dyn.S_ZFU]
-            o[19] = s[dyn.S_ZRU]
-            o[20] = s[dyn.S_VZ]
-            o[21] = s[dyn.S_FTF]
-            o[22] = s[dyn.S_FTR]
-            o[23] = s[dyn.S_UF]
-            o[24] = s[dyn.S_UR]
-            o[25] = s[dyn.S_T]
+# the writer lives beside the kernel: numba invalidates a cache per source file only
+write_observations = dyn.write_observations

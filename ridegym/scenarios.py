@@ -246,8 +246,16 @@ class TrainingSampler:
             raise ValueError(f"TrainingSampler.split must be 'train' or 'held_out', got {self.split!r}")
         if not self.road_classes:
             raise ValueError("TrainingSampler.road_classes must not be empty")
-        # validates the ranges against Scenario's own rules
-        self._draw(np.random.default_rng(0), 0)
+        # both ends of every range must make a valid Scenario (its own rules name the field)
+        for end in (0, 1):
+            Scenario(
+                name="TrainingSampler range check", duration_s=self.duration_s,
+                speed_mps=self.speed_range_mps[end], road_class=self.road_classes[0],
+                brake_peak_bar=self.brake_peak_range_bar[end], bank_peak_deg=self.bank_peak_range_deg[end],
+                step_height_m=self.step_height_range_m[end], step_rise_time_s=self.step_rise_range_s[end],
+            )
+        for road_class in self.road_classes:
+            Scenario(name="TrainingSampler range check", road_class=road_class)
 
     def sample(self, rng: np.random.Generator) -> Scenario:
         """A scenario of this sampler's ``split``."""

@@ -75,11 +75,14 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
             for i in np.flatnonzero(resetting):
                 batch.reset_slot(int(i))
             reward, terminated, truncated, (q_f, q_r, q_c) = batch.step(a, active=~resetting)
+        else:
+            reward, terminated, truncated, (q_f, q_r, q_c) = batch.step(a)
+        # the batch's arrays are reused every step: hand out copies
+        reward, terminated, truncated = reward.copy(), terminated.copy(), truncated.copy()
+        if resetting is not None and resetting.any():
             reward[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
-        else:
-            reward, terminated, truncated, (q_f, q_r, q_c) = batch.step(a)
         infos: dict[str, Any] = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         done = terminated | truncated
         if done.any():

@@ -1,0 +1,77 @@
+"""The controller interface of ridegym's baselines, and the action <-> damping mapping.
+
+A :class:`DampingController` reads one observation (the layout of
+:mod:`ridegym.observation`) and returns four damping coefficients [N s/m] in
+:data:`DAMPING_ORDER` (front compression, front rebound, rear compression, rear rebound). That
+is the :class:`ridegym.simulate.Controller` protocol, so any controller here runs in
+:func:`ridegym.simulate`; :meth:`DampingController.action` gives the same command as the env's
+normalised action (:func:`ridegym.actions.damping_to_action`), so it also drives the Gymnasium
+env.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from ridegym.actions import DAMPING_ORDER, DampingRange, action_to_damping, damping_to_action
+
+__all__ = [
+    "DampingController",
+    "DampingRange",
+    "DAMPING_ORDER",
+    "action_to_damping",
+    "damping_to_action",
+    "as_damping",
+]
+
+
+def as_damping(values: object, name: str = "damping_n_s_per_m") -> np.ndarray:
+    """``values`` as a float64 array of 4 finite, non-negative coefficients [N s/m].
+
+    :raises ValueError: naming ``name`` for a wrong shape, NaN/inf or a negative value.
+    """
+    c = np.array(values, dtype=np.float64)
+    if c.shape != (4,):
+        raise ValueError(f"{name} must hold 4 values {DAMPING_ORDER} [N s/m], got shape {c.shape}")
+    if not np.all(np.isfinite(c)) or np.any(c < 0):
+        raise ValueError(f"{name} must be finite and >= 0 N s/m, got {c.tolist()}")
+    return c
+
+
+class DampingController(ABC):
+    """A damping controller: ``reset()`` at the start of an episode, then ``act()`` every step.
+
+    :param damping_range: bounds [N s/m] and mapping of the env's action space; used by
+        :meth:`action`, and by subclasses that saturate their command.
+    """
+
+    #: short machine name used in tables and JSON files
+    name: str = "controller"
+
+    def __init__(self, damping_range: DampingRange | None = None) -> None:
+        self.damping_range = damping_range if damping_range is not None else DampingRange()
+
+    def reset(self) -> None:  # noqa: B027 - stateless controllers need no reset
+        """Forget any state from the previous episode (stateless controllers: nothing to do)."""
+
+    @abstractmethod
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """Damping [N s/m], shape (4,), in :data:`DAMPING_ORDER`, for ``observation``."""
+
+    def action(self, observation: np.ndarray) -> np.ndarray:
+        """The env's normalised action (float32 in [-1, 1]) for the damping :meth:`act` returns."""
+        return damping_to_action(self.act(observation), self.damping_range)
+
+    def saturate(self, damping_n_s_per_m: np.ndarray) -> np.ndarray:
+        """Clip to ``[damping_range.min_n_s_per_m, damping_range.max_n_s_per_m]``."""
+        return np.clip(damping_n_s_per_m, self.damping_range.min_n_s_per_m, self.damping_range.max_n_s_per_m)
+
+    def describe(self) -> dict:
+        """Name and settings, for result tables and provenance."""
+        return {"name": self.name}
+
+    def __repr__(self) -> str:
+        settings = ", ".join(f"{k}={v!r}" for k, v in self.describe().items() if k != "name")
+        return f"{type(self).__name__}({settings})"

@@ -1,0 +1,335 @@
+"""Semi-active damping laws: skyhook, groundhook, hybrid skyhook-groundhook, and the ADD.
+
+Each law runs per corner (front from the front signals, rear from the rear ones) and sets one
+coefficient ``c`` per corner; the corner's compression and rebound coefficients are both set to
+it, so whichever the damper uses for the current travel-rate sign is the law's value. ``c`` is
+saturated to ``[c_min, c_max]`` of the :class:`~ridegym.actions.DampingRange` (default
+200-30 000 N s/m, the thesis optimiser's 0.2-30 N s/mm).
+
+Sign conventions (ridegym.observation; all velocities up-positive, in m/s):
+
+* travel rate ``r = v_w - v_b`` (``OBS_RATE_F/R``), compression positive: ``r > 0`` when the
+  wheel moves towards the body;
+* wheel velocity ``v_w`` (``OBS_WHEEL_VEL_F/R``);
+* body velocity at the axle point ``v_b = v_w - r`` (front: heave + a * pitch rate; rear:
+  heave - b * pitch rate);
+* body acceleration at the axle point ``a_b`` (``OBS_ACCEL_F/R``, m/s^2, dynamic part: 0 at rest);
+* the damper force ``F_d = c r`` pushes the body up and the wheel down when ``r > 0``; a
+  semi-active damper can only choose ``c >= 0``, so it can only make a force of the sign of ``r``.
+
+Derivations (each law asks for an ideal force and takes it when ``F_d`` can have its sign):
+
+* skyhook (Karnopp): ideal force on the body ``-c_sky v_b``. ``c r = -c_sky v_b`` needs
+  ``v_b r < 0``, i.e. **on when** ``v_b (v_b - v_w) > 0``; continuous form
+  ``c = c_sky v_b / (v_b - v_w)``.
+* groundhook (Valasek): ideal force on the wheel ``-c_gnd v_w``; the damper puts ``-c r`` on the
+  wheel, so ``c r = c_gnd v_w`` needs ``v_w r > 0``, i.e. **on when** ``v_w (v_w - v_b) > 0``;
+  continuous form ``c = c_gnd v_w / (v_w - v_b)``.
+* hybrid (Ahmadian): desired damper force ``F = G (alpha s_sky (-v_b) + (1 - alpha) s_gnd v_w)``
+  with ``s_sky``, ``s_gnd`` the two on-conditions (each term has the sign of ``r``); continuous
+  ``c = F / r``; the two-state form mixes the two on/off laws,
+  ``c = alpha c_sky_state + (1 - alpha) c_gnd_state`` with each state ``c_on`` or ``c_off``.
+* ADD, acceleration-driven damper (Savaresi et al. 2005): **on when** ``a_b (v_b - v_w) > 0``
+  (the damper force then opposes the body's acceleration), ``c = c_on`` else ``c_off``.
+
+Two forms: ``"on_off"`` (two-state: ``c_on`` when on, ``c_off`` when off) and ``"continuous"``
+(the law's ratio when on, floored at ``c_off``; ``c_off`` when off). ``gain_n_s_per_m`` is
+``c_on`` in the two-state form and ``c_sky`` / ``c_gnd`` / ``G`` in the continuous one; gains and
+floors are per corner, ``(front, rear)``.
+
+Default gains come from ``agents/gains/semi_active.json`` (tuned by
+``scripts/optimise_passive.py --semi-active`` with :func:`ridegym.optimise.tune_gains` on the
+``random_road`` scenario for the average grip index at 1 kHz control; the file records how).
+Control rate matters (model-notes section 8): these laws chase the ~25 Hz wheel-hop mode and
+need updates of 250-1000 Hz; at 100 Hz they lose most of their edge.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from abc import abstractmethod
+from pathlib import Path
+
+import numpy as np
+
+from ridegym.observation import OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
+
+from .base import DampingController, DampingRange
+
+__all__ = [
+    "SemiActiveController",
+    "Skyhook",
+    "Groundhook",
+    "HybridSkyhookGroundhook",
+    "AccelerationDrivenDamper",
+    "SEMI_ACTIVE_GAINS_PATH",
+    "SEMI_ACTIVE_LAWS",
+    "FORMS",
+    "load_gains",
+    "corner_signals",
+    "tuning_bounds",
+    "settings_from_vector",
+    "passive_like_vector",
+    "make_law",
+]
+
+SEMI_ACTIVE_GAINS_PATH = Path(__file__).resolve().parent / "gains" / "semi_active.json"
+FORMS = ("on_off", "continuous")
+_FRONT = (OBS_RATE_F, OBS_WHEEL_VEL_F, OBS_ACCEL_F)
+_REAR = (OBS_RATE_R, OBS_WHEEL_VEL_R, OBS_ACCEL_R)
+
+
+def corner_signals(observation: np.ndarray, corner: int) -> tuple[float, float, float, float]:
+    """``(r, v_w, v_b, a_b)`` of corner 0 (front) or 1 (rear): travel rate (compression +),
+    wheel velocity, body velocity at the axle point (``v_w - r``) [m/s], body acceleration at the
+    axle point [m/s^2]."""
+    i_rate, i_wheel, i_accel = _FRONT if corner == 0 else _REAR
+    r = float(observation[i_rate])
+    v_w = float(observation[i_wheel])
+    return r, v_w, v_w - r, float(observation[i_accel])
+
+
+def _all_signals(observation: np.ndarray) -> tuple[tuple[float, float, float, float], ...]:
+    """:func:`corner_signals` of both corners, read in one pass (the hot path of ``act``)."""
+    o = np.asarray(observation).tolist()
+    r_f, w_f, r_r, w_r = o[OBS_RATE_F], o[OBS_WHEEL_VEL_F], o[OBS_RATE_R], o[OBS_WHEEL_VEL_R]
+    return (r_f, w_f, w_f - r_f, o[OBS_ACCEL_F]), (r_r, w_r, w_r - r_r, o[OBS_ACCEL_R])
+
+
+def load_gains(key: str, path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> dict:
+    """The tuned settings stored under ``key`` (e.g. ``"skyhook_on_off"``) in ``path``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path} does not exist: run scripts/optimise_passive.py --semi-active, "
+                         "or pass gains explicitly")
+    controllers = json.loads(path.read_text()).get("controllers", {})
+    if key not in controllers:
+        raise ValueError(f"{path} has no gains for {key!r}; known: {sorted(controllers)}")
+    return controllers[key]
+
+
+def _pair(value: object, name: str) -> tuple[float, float]:
+    """A (front, rear) pair of finite positive numbers [N s/m] from a scalar or a pair."""
+    values = np.broadcast_to(np.asarray(value, dtype=np.float64), (2,))
+    if not np.all(np.isfinite(values)) or np.any(values <= 0):
+        raise ValueError(f"{name} must be finite and > 0 N s/m (scalar or (front, rear)), got {value!r}")
+    return float(values[0]), float(values[1])
+
+
+class SemiActiveController(DampingController):
+    """Base of the per-corner laws: ``act`` = ``[c_f, c_f, c_r, c_r]`` saturated to the range.
+
+    :param gain_n_s_per_m: ``c_on`` (on/off) or the law's coefficient (continuous), scalar or
+        (front, rear); ``None`` loads the tuned defaults (:func:`load_gains`).
+    :param off_n_s_per_m: ``c_off``, the value when the law is off (and the continuous form's
+        floor); ``None`` with ``gain_n_s_per_m=None`` loads the default, else ``c_min``.
+    :param form: ``"on_off"`` or ``"continuous"``.
+    """
+
+    law = "semi_active"
+    forms: tuple[str, ...] = FORMS
+
+    def __init__(self, gain_n_s_per_m: object = None, off_n_s_per_m: object = None, form: str = "on_off",
+                 damping_range: DampingRange | None = None, gains_path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> None:
+        super().__init__(damping_range)
+        if form not in self.forms:
+            raise ValueError(f"{type(self).__name__} form must be one of {self.forms}, got {form!r}")
+        self.form = form
+        self.defaults: dict = {}
+        if gain_n_s_per_m is None:
+            self.defaults = load_gains(self.key, gains_path)
+            gain_n_s_per_m = self.defaults["gain_n_s_per_m"]
+            if off_n_s_per_m is None:
+                off_n_s_per_m = self.defaults["off_n_s_per_m"]
+        if off_n_s_per_m is None:
+            off_n_s_per_m = self.damping_range.min_n_s_per_m
+        self.gain_n_s_per_m = _pair(gain_n_s_per_m, "gain_n_s_per_m")
+        self.off_n_s_per_m = _pair(off_n_s_per_m, "off_n_s_per_m")
+        self._lo = self.damping_range.min_n_s_per_m
+        self._hi = self.damping_range.max_n_s_per_m
+
+    @property
+    def key(self) -> str:
+        """Name of this law and form in ``semi_active.json``, e.g. ``"skyhook_continuous"``."""
+        return f"{self.law}_{self.form}"
+
+    @property
+    def name(self) -> str:  # type: ignore[override]
+        return self.key
+
+    @abstractmethod
+    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
+        """The law's coefficient [N s/m] for one corner (before saturation)."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        front, rear = _all_signals(observation)
+        c_f = self.corner_damping(*front, 0)
+        c_r = self.corner_damping(*rear, 1)
+        c_f = min(max(c_f, self._lo), self._hi)
+        c_r = min(max(c_r, self._lo), self._hi)
+        return np.array([c_f, c_f, c_r, c_r])
+
+    def _ratio(self, force_per_gain: float, r: float, corner: int) -> float:
+        """Continuous form: ``max(c_off, gain * force_per_gain / r)`` (``c_max`` where r == 0)."""
+        if r == 0.0:
+            return self._hi
+        return max(self.off_n_s_per_m[corner], self.gain_n_s_per_m[corner] * force_per_gain / r)
+
+    def describe(self) -> dict:
+        return {"name": self.key, "gain_n_s_per_m": list(self.gain_n_s_per_m),
+                "off_n_s_per_m": list(self.off_n_s_per_m)}
+
+
+class Skyhook(SemiActiveController):
+    """Skyhook: on when ``v_b (v_b - v_w) > 0``; continuous ``c = c_sky v_b / (v_b - v_w)``."""
+
+    law = "skyhook"
+
+    def is_on(self, r: float, v_w: float, v_b: float, a_b: float) -> bool:
+        return v_b * (v_b - v_w) > 0.0
+
+    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
+        if not self.is_on(r, v_w, v_b, a_b):
+            return self.off_n_s_per_m[corner]
+        if self.form == "on_off":
+            return self.gain_n_s_per_m[corner]
+        return self._ratio(-v_b, r, corner)  # c_sky v_b / (v_b - v_w) = c_sky (-v_b) / r
+
+
+class Groundhook(SemiActiveController):
+    """Groundhook: on when ``v_w (v_w - v_b) > 0``; continuous ``c = c_gnd v_w / (v_w - v_b)``."""
+
+    law = "groundhook"
+
+    def is_on(self, r: float, v_w: float, v_b: float, a_b: float) -> bool:
+        return v_w * (v_w - v_b) > 0.0
+
+    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
+        if not self.is_on(r, v_w, v_b, a_b):
+            return self.off_n_s_per_m[corner]
+        if self.form == "on_off":
+            return self.gain_n_s_per_m[corner]
+        return self._ratio(v_w, r, corner)  # c_gnd v_w / (v_w - v_b) = c_gnd v_w / r
+
+
+class HybridSkyhookGroundhook(SemiActiveController):
+    """Hybrid skyhook-groundhook with weight ``alpha`` (1: pure skyhook, 0: pure groundhook).
+
+    Continuous: ``c = G (alpha s_sky (-v_b) + (1 - alpha) s_gnd v_w) / r``, floored at ``c_off``;
+    two-state: ``c = alpha c_sky_state + (1 - alpha) c_gnd_state`` (each ``c_on`` or ``c_off``).
+    """
+
+    law = "hybrid"
+
+    def __init__(self, gain_n_s_per_m: object = None, off_n_s_per_m: object = None, form: str = "on_off",
+                 alpha: float | None = None, damping_range: DampingRange | None = None,
+                 gains_path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> None:
+        super().__init__(gain_n_s_per_m, off_n_s_per_m, form, damping_range, gains_path)
+        if alpha is None:
+            alpha = self.defaults["alpha"] if self.defaults else load_gains(self.key, gains_path)["alpha"]
+        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+            raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
+        self.alpha = float(alpha)
+
+    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
+        sky = v_b * (v_b - v_w) > 0.0
+        gnd = v_w * (v_w - v_b) > 0.0
+        a = self.alpha
+        if self.form == "on_off":
+            on, off = self.gain_n_s_per_m[corner], self.off_n_s_per_m[corner]
+            return a * (on if sky else off) + (1.0 - a) * (on if gnd else off)
+        if not (sky or gnd):
+            return self.off_n_s_per_m[corner]
+        force_per_gain = a * (-v_b if sky else 0.0) + (1.0 - a) * (v_w if gnd else 0.0)
+        if force_per_gain == 0.0:  # only the zero-weight half is on
+            return self.off_n_s_per_m[corner]
+        return self._ratio(force_per_gain, r, corner)
+
+    def describe(self) -> dict:
+        return super().describe() | {"alpha": self.alpha}
+
+
+class AccelerationDrivenDamper(SemiActiveController):
+    """ADD (Savaresi et al. 2005): ``c_on`` when ``a_b (v_b - v_w) > 0``, else ``c_off``.
+
+    Two-state only. It acts on the measured body acceleration at the axle point, which includes
+    the damper force just applied, so it chatters at the control rate by design.
+    """
+
+    law = "add"
+    forms = ("on_off",)
+
+    def is_on(self, r: float, v_w: float, v_b: float, a_b: float) -> bool:
+        return a_b * (v_b - v_w) > 0.0
+
+    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
+        return self.gain_n_s_per_m[corner] if self.is_on(r, v_w, v_b, a_b) else self.off_n_s_per_m[corner]
+
+
+#: (class, form) of every law and form, keyed as in semi_active.json
+SEMI_ACTIVE_LAWS: dict[str, tuple[type[SemiActiveController], str]] = {
+    "skyhook_on_off": (Skyhook, "on_off"),
+    "skyhook_continuous": (Skyhook, "continuous"),
+    "groundhook_on_off": (Groundhook, "on_off"),
+    "groundhook_continuous": (Groundhook, "continuous"),
+    "hybrid_on_off": (HybridSkyhookGroundhook, "on_off"),
+    "hybrid_continuous": (HybridSkyhookGroundhook, "continuous"),
+    "add_on_off": (AccelerationDrivenDamper, "on_off"),
+}
+
+
+# ---------------------------------------------------------------------------- tuning space
+def tuning_bounds(key: str, damping_range: DampingRange | None = None) -> list[tuple[float, float]]:
+    """Box of the parameter vector :func:`settings_from_vector` reads, for law ``key``.
+
+    Two-state forms: ``[ln c_on_f, ln c_on_r, ln(c_off_f / c_on_f), ln(c_off_r / c_on_r)]`` with
+    ``c_off <= c_on`` (so "on" always means firmer); continuous forms: ``[ln gain_f, ln gain_r,
+    ln c_off_f, ln c_off_r]``; hybrids append ``alpha`` in [0, 1]. Damping in N s/m.
+    """
+    if key not in SEMI_ACTIVE_LAWS:
+        raise ValueError(f"unknown law {key!r}; known: {sorted(SEMI_ACTIVE_LAWS)}")
+    rng = damping_range if damping_range is not None else DampingRange()
+    lo, hi = math.log(rng.min_n_s_per_m), math.log(rng.max_n_s_per_m)
+    bounds = [(lo, hi), (lo, hi)]
+    bounds += [(lo - hi, 0.0)] * 2 if key.endswith("on_off") else [(lo, hi)] * 2
+    if key.startswith("hybrid"):
+        bounds.append((0.0, 1.0))
+    return bounds
+
+
+def settings_from_vector(key: str, x: np.ndarray, damping_range: DampingRange | None = None) -> dict:
+    """Constructor settings (``gain_n_s_per_m``, ``off_n_s_per_m``, hybrids ``alpha``) of a
+    parameter vector in the layout of :func:`tuning_bounds`; ``c_off`` floored at ``c_min``."""
+    rng = damping_range if damping_range is not None else DampingRange()
+    x = np.asarray(x, dtype=np.float64)
+    gain = np.exp(x[0:2])
+    off = gain * np.exp(x[2:4]) if key.endswith("on_off") else np.exp(x[2:4])
+    off = np.maximum(off, rng.min_n_s_per_m)
+    settings = {"gain_n_s_per_m": [float(v) for v in gain], "off_n_s_per_m": [float(v) for v in off]}
+    if key.startswith("hybrid"):
+        settings["alpha"] = float(np.clip(x[4], 0.0, 1.0))
+    return settings
+
+
+def passive_like_vector(key: str, front_n_s_per_m: float, rear_n_s_per_m: float,
+                        damping_range: DampingRange | None = None) -> np.ndarray:
+    """A parameter vector whose controller is (nearly) the passive setting (front, rear): two-state
+    forms with ``c_on = c_off``, continuous forms with the minimum gain over that floor."""
+    rng = damping_range if damping_range is not None else DampingRange()
+    c = [math.log(front_n_s_per_m), math.log(rear_n_s_per_m)]
+    if key.endswith("on_off"):
+        x = c + [0.0, 0.0]
+    else:
+        x = [math.log(rng.min_n_s_per_m)] * 2 + c
+    if key.startswith("hybrid"):
+        x.append(0.5)
+    return np.array(x)
+
+
+def make_law(key: str, settings: dict, damping_range: DampingRange | None = None) -> SemiActiveController:
+    """The controller of law ``key`` (e.g. ``"hybrid_continuous"``) with explicit ``settings``."""
+    if key not in SEMI_ACTIVE_LAWS:
+        raise ValueError(f"unknown law {key!r}; known: {sorted(SEMI_ACTIVE_LAWS)}")
+    cls, form = SEMI_ACTIVE_LAWS[key]
+    return cls(form=form, damping_range=damping_range, **settings)

@@ -1,0 +1,405 @@
+"""Benchmark ridegym's environments: single env vs Gymnasium classics, the native vector env vs
+the bare physics loop, and SB3 PPO training throughput on the native vector env vs DummyVecEnv.
+
+Prints three tables (stdout only, no files); every figure comes from this one run, and each is
+also given as a ratio to its reference measured in the same run:
+
+1. single env steps per second (100 Hz control, 10 kHz physics, ``gymnasium.make``) beside
+   ``Pendulum-v1`` and ``CartPole-v1`` (also ``gymnasium.make``). Every env steps through the same
+   number of pre-generated random actions (``action_space.sample()`` drawn before the timed loop)
+   and is reset when an episode ends; figures with and without the reset time. Target: ridegym
+   >= 1.0 x Pendulum-v1. Below target, where the time of one step goes (component timings and a
+   cProfile listing).
+2. the native vector env (NEXT_STEP autoreset, training sampler) at N = 1, 16, 64, 256: env steps
+   and physics substeps per second over two whole episodes, beside the kernel alone
+   (``RideEngine.advance``: no actions, rewards, observations or resets) and the bare minimal
+   numba loop of ``scripts/bench_physics.py`` (same equations and road lookup, nothing else), both
+   called once per 100 Hz control step like the env.
+3. SB3 PPO (``MlpPolicy``, the same settings) learning on ``make_sb3_vec_env(8)`` against a
+   ``DummyVecEnv`` of 8 ``gymnasium.make`` envs, torch on one thread.
+
+Usage: ``python scripts/bench_env.py [--repeats 5] [--single-steps 20000] [--ppo-steps 4096]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import os
+import platform
+import pstats
+import statistics
+import sys
+import time
+from dataclasses import dataclass, fields
+
+import gymnasium
+import numpy as np
+
+import ridegym
+from ridegym import dynamics as dyn
+from ridegym.actions import action_to_damping
+from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
+from ridegym.roads import ROAD_DX_M
+
+
+@dataclass
+class Args:
+    repeats: int = 5
+    """timed repeats of every measurement (round-robin over the envs); the median is reported"""
+    single_steps: int = 20_000
+    """steps per single-env measurement"""
+    vector_sizes: str = "1,16,64,256"
+    """numbers of sub-envs of the native vector env"""
+    vector_steps: int = 1000
+    """control steps per vector-env measurement (1000 = two 5 s episodes at 100 Hz)"""
+    ppo_steps: int = 4096
+    """PPO timesteps per training measurement"""
+    ppo_repeats: int = 2
+    """PPO measurements per VecEnv kind (alternating); the median is reported"""
+    ppo_num_envs: int = 8
+    """sub-envs in both PPO VecEnvs"""
+    seed: int = 0
+    """seed of the envs, the actions and PPO"""
+    profile: str = "auto"
+    """where the single env's step time goes: auto (only below the Pendulum target), always, never"""
+    skip_ppo: bool = False
+    """leave out the PPO table"""
+
+
+def parse_args() -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    for f in fields(Args):
+        kind = f.type if not isinstance(f.type, str) else {"int": int, "float": float, "str": str, "bool": bool}[f.type]
+        flag = "--" + f.name.replace("_", "-")
+        if kind is bool:
+            parser.add_argument(flag, action="store_true", default=f.default)
+        else:
+            parser.add_argument(flag, type=kind, default=f.default)
+    return Args(**vars(parser.parse_args()))
+
+
+args = parse_args()
+ENV_ID = ridegym.ENV_ID
+import torch  # noqa: E402  (after argparse so --help is quick)
+
+torch.set_num_threads(1)
+affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+print(f"ridegym {ridegym.__version__}, gymnasium {gymnasium.__version__}, numpy {np.__version__}, "
+      f"torch {torch.__version__} ({torch.get_num_threads()} thread); python {platform.python_version()}, "
+      f"{platform.machine()}, {affinity} cores available")
+print(f"median of {args.repeats} round-robin repeats; all figures from this run\n")
+
+# the bare minimal numba loop (another script); fall back to the kernel itself if it is absent
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+try:
+    from bench_physics import bare_advance
+
+    BARE_NAME = "bare numba loop (scripts/bench_physics.py)"
+except ImportError:
+    bare_advance = None
+    BARE_NAME = "dynamics.advance on a RideEngine (bench_physics.py absent: kernel is the reference)"
+
+
+# ----------------------------------------------------------------------------- 1. single env
+def single_env_run(env, actions: np.ndarray, seed: int) -> tuple[float, float, int]:
+    """Step through ``actions``, resetting at episode ends: (total s, reset s, resets)."""
+    env.reset(seed=seed)
+    reset_s, resets = 0.0, 0
+    step = env.step
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = step(a)
+        if terminated or truncated:
+            t1 = time.perf_counter()
+            env.reset()
+            reset_s += time.perf_counter() - t1
+            resets += 1
+    return time.perf_counter() - t0, reset_s, resets
+
+
+def pre_generated_actions(env, n: int, seed: int) -> list:
+    env.action_space.seed(seed)
+    return [env.action_space.sample() for _ in range(n)]
+
+
+single_envs = {
+    "ridegym (gymnasium.make)": gymnasium.make(ENV_ID),
+    "ridegym (env.unwrapped, no wrappers)": gymnasium.make(ENV_ID).unwrapped,
+    "Pendulum-v1": gymnasium.make("Pendulum-v1"),
+    "CartPole-v1": gymnasium.make("CartPole-v1"),
+}
+single_actions = {name: pre_generated_actions(env, args.single_steps, args.seed) for name, env in single_envs.items()}
+for name, env in single_envs.items():  # warm-up (numba kernels from the cache, first resets)
+    single_env_run(env, single_actions[name][:1000], args.seed)
+single_runs: dict[str, list] = {name: [] for name in single_envs}
+for r in range(args.repeats):
+    for name, env in single_envs.items():
+        single_runs[name].append(single_env_run(env, single_actions[name], args.seed + r))
+
+single = {}
+for name, runs in single_runs.items():
+    total = statistics.median(t for t, _, _ in runs)
+    step_only = statistics.median(t - rs for t, rs, _ in runs)
+    resets = runs[0][2]
+    reset_ms = statistics.median(rs / n * 1000 if n else 0.0 for _, rs, n in runs)
+    single[name] = (args.single_steps / total, args.single_steps / step_only, resets, reset_ms)
+ref = single["Pendulum-v1"]
+print(f"1. Single env, {args.single_steps} pre-generated random actions per run "
+      f"(ridegym: default training scenario, 100 Hz control, 10 kHz physics)")
+print(f"{'env':38} {'steps/s':>10} {'x Pendulum':>11} {'steps/s excl. reset':>20} {'x Pendulum':>11} "
+      f"{'resets':>7} {'ms/reset':>9}")
+for name, (sps, sps_step, resets, reset_ms) in single.items():
+    print(f"{name:38} {sps:>10,.0f} {sps / ref[0]:>11.2f} {sps_step:>20,.0f} {sps_step / ref[1]:>11.2f} "
+          f"{resets:>7} {reset_ms:>9.3f}")
+ratio = single["ridegym (gymnasium.make)"][0] / ref[0]
+print(f"target: ridegym >= 1.0 x Pendulum-v1 -> {'met' if ratio >= 1.0 else 'NOT met'} ({ratio:.2f} x)\n")
+
+
+# ----------------------------------------------------------------------------- 1b. where the time goes
+def per_call_us(fn, n: int, setup=None, chunk: int = 400) -> float:
+    """Median microseconds per ``fn()`` over ``n`` calls in chunks of ``chunk`` (``setup()`` untimed)."""
+    times = []
+    for _ in range(max(1, n // chunk)):
+        if setup is not None:
+            setup()
+        t0 = time.perf_counter()
+        for _ in range(chunk):
+            fn()
+        times.append((time.perf_counter() - t0) / chunk * 1e6)
+    return statistics.median(times)
+
+
+if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
+    wrapped = gymnasium.make(ENV_ID, scenario="random_road")
+    raw = wrapped.unwrapped
+    batch, engine = raw._batch, raw.engine
+    a = np.full(4, 0.1, np.float32)
+    a2 = a.astype(np.float64).reshape(1, 4)
+    command = action_to_damping(a2, raw.settings.damping_range)
+    n = min(args.single_steps, 20_000)
+
+    def reset_env():
+        wrapped.reset(seed=0)
+
+    def kernel(n_sub):
+        def call():
+            dyn.advance(engine.state, engine.command, engine.packed, engine.road, engine.road_start, ROAD_DX_M,
+                        engine.series, ridegym.scenarios.INPUT_DT_S, engine.dt_s, n_sub, engine.valve_alpha,
+                        engine.delay_buf, engine.delay_pos, engine.acc, engine.block, engine.status, engine.trace)
+        return call
+
+    parts = [
+        ("env.step via gymnasium.make (OrderEnforcing, PassiveEnvChecker)", lambda: wrapped.step(a)),
+        ("env.unwrapped.step", lambda: raw.step(a)),
+        ("  EpisodeBatch.step", lambda: batch.step(a2)),
+        ("    action_to_damping (clip, log map)", lambda: action_to_damping(a2, raw.settings.damping_range)),
+        ("    RideEngine.advance (kernel call, 100 substeps)", lambda: engine.advance(command)),
+        ("      dynamics.advance, 100 substeps", kernel(engine.substeps)),
+        ("      dynamics.advance, 0 substeps (numba dispatch of 17 args)", kernel(0)),
+        ("  RideEngine.observe + copy", lambda: engine.observe()[0].copy()),
+        ("numpy: np.asarray(a, float64).reshape(-1) (for scale)", lambda: np.asarray(a, dtype=np.float64).reshape(-1)),
+    ]
+    print("1b. Where one single-env step goes (ridegym random_road; median us per call, "
+          f"{n} calls in chunks of 400, env reset between chunks)")
+    results = dict((label, per_call_us(fn, n, reset_env)) for label, fn in parts)
+    labels = [label for label, _ in parts]
+    total_us = results[labels[0]]
+    # derived: what is left of each level once its measured parts are taken out
+    results["  rest of EpisodeBatch.step (reward, termination: numpy on length-1 arrays)"] = (
+        results[labels[2]] - results[labels[3]] - results[labels[4]])
+    results["  rest of env.step (action check, info dict, float/bool conversions)"] = (
+        results[labels[1]] - results[labels[2]] - results[labels[7]])
+    results["wrappers (gymnasium.make minus unwrapped)"] = results[labels[0]] - results[labels[1]]
+    for label, us in results.items():
+        print(f"  {label:76} {us:>7.2f} us  {us / total_us:>6.1%}")
+    print(f"  (Pendulum-v1 step via gymnasium.make, excl. resets, from table 1: {1e6 / ref[1]:.2f} us)")
+    # one reset, part by part (the training sampler)
+    training_env = gymnasium.make(ENV_ID)  # default scenario: the training sampler
+    sampler = training_env.unwrapped.settings.scenario
+    reset_rng = np.random.default_rng(args.seed)
+    drawn = [sampler.sample(reset_rng) for _ in range(50)]
+    built = [d.build(raw.settings.params.wheelbase_m) for d in drawn]
+    reset_parts = {
+        "TrainingSampler.sample": per_call_us(lambda: sampler.sample(reset_rng), 200, chunk=50),
+        "Scenario.build (ISO 8608 road by FFT, input series)": per_call_us(
+            lambda: drawn[0].build(raw.settings.params.wheelbase_m), 200, chunk=50),
+        "RideEngine.load (copy road, static offsets)": per_call_us(lambda: engine.load(0, built[0]), 200, chunk=50),
+        "env.reset via gymnasium.make, whole": per_call_us(training_env.reset, 200, chunk=50),
+    }
+    print("  one reset (training sampler):")
+    for label, us in reset_parts.items():
+        print(f"    {label:74} {us / 1000:>7.3f} ms")
+    prof_env = gymnasium.make(ENV_ID)
+    prof_actions = single_actions["ridegym (gymnasium.make)"]
+    profiler = cProfile.Profile()
+    profiler.enable()
+    single_env_run(prof_env, prof_actions, args.seed)
+    profiler.disable()
+    out = io.StringIO()
+    pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(12)
+    listing = out.getvalue().strip().splitlines()
+    start = next(i for i, line in enumerate(listing) if line.strip().startswith("ncalls"))
+    print(f"  cProfile of one {len(prof_actions)}-step run (top 12 by own time; profiler overhead inflates "
+          "small calls):")
+    for line in listing[start:]:
+        print("    " + line.replace(os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + "/", "")
+              .replace(sys.prefix + "/", ""))
+    print()
+
+
+# ----------------------------------------------------------------------------- 2. native vector env
+from ridegym.vector_env import Motorcycle5DOFVectorEnv  # noqa: E402
+
+sizes = [int(s) for s in args.vector_sizes.split(",")]
+rng = np.random.default_rng(args.seed)
+vec_actions = {n: rng.uniform(-1.0, 1.0, (args.vector_steps, n, 4)).astype(np.float32) for n in sizes}
+random_road = ridegym.make_scenario("random_road")
+
+
+def vector_env_run(venv, actions: np.ndarray, seed: int) -> tuple[float, float]:
+    """(total s, s of the steps that auto-reset sub-envs)."""
+    venv.reset(seed=seed)
+    step = venv.step
+    resetting = False
+    reset_s = 0.0
+    start = time.perf_counter()
+    for a in actions:
+        t0 = time.perf_counter()
+        _, _, terminated, truncated, _ = step(a)
+        if resetting:
+            reset_s += time.perf_counter() - t0
+        resetting = bool(terminated.any() or truncated.any())
+    return time.perf_counter() - start, reset_s
+
+
+def kernel_engine(n: int) -> RideEngine:
+    engine = RideEngine(n)
+    inputs = random_road.build(engine.params.wheelbase_m)
+    for i in range(n):
+        engine.load(i, inputs, BASE_DAMPING_N_S_PER_M)
+    return engine
+
+
+def kernel_run(engine: RideEngine, steps: int) -> float:
+    """``steps`` control steps of the kernel alone (reloaded at each 5 s episode end, untimed)."""
+    inputs = engine.inputs[0]
+    per_episode = int(round(random_road.duration_s * engine.control_hz))
+    elapsed, done = 0.0, 0
+    while done < steps:
+        for i in range(engine.n_envs):
+            engine.load(i, inputs, BASE_DAMPING_N_S_PER_M)
+        k = min(per_episode, steps - done)
+        t0 = time.perf_counter()
+        for _ in range(k):
+            engine.advance()
+        elapsed += time.perf_counter() - t0
+        done += k
+    return elapsed
+
+
+def bare_run(engine: RideEngine, steps: int) -> float:
+    """The bare loop over the same roads, called once per control step like the env."""
+    if bare_advance is None:
+        return kernel_run(engine, steps)
+    state0 = engine.state.copy()
+    command = np.tile(BASE_DAMPING_N_S_PER_M, (engine.n_envs, 1))
+    out = np.zeros(engine.n_envs)
+    speed = random_road.speed_mps
+    per_episode = int(round(random_road.duration_s * engine.control_hz))
+    elapsed, done = 0.0, 0
+    while done < steps:
+        state = state0.copy()
+        k = min(per_episode, steps - done)
+        t0 = time.perf_counter()
+        for _ in range(k):
+            bare_advance(state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M, speed,
+                         engine.dt_s, engine.substeps, out)
+        elapsed += time.perf_counter() - t0
+        done += k
+    return elapsed
+
+
+venvs = {n: Motorcycle5DOFVectorEnv(n) for n in sizes}
+engines = {n: kernel_engine(n) for n in sizes}
+substeps = engines[sizes[0]].substeps
+for n in sizes:  # warm-up
+    vector_env_run(venvs[n], vec_actions[n][:10], args.seed)
+    kernel_run(engines[n], 10)
+    bare_run(engines[n], 10)
+vec_runs: dict[int, list] = {n: [] for n in sizes}
+for r in range(args.repeats):
+    for n in sizes:
+        vec_runs[n].append((vector_env_run(venvs[n], vec_actions[n], args.seed + r),
+                            kernel_run(engines[n], args.vector_steps), bare_run(engines[n], args.vector_steps)))
+print(f"2. Native vector env (NEXT_STEP autoreset, training sampler, random actions), {args.vector_steps} control "
+      f"steps per run; {substeps} physics substeps per control step")
+print(f"   kernel alone = RideEngine.advance per control step (no episode logic); bare = {BARE_NAME},")
+print("   both on the random_road scenario's road, one call per control step as the env makes")
+print("   'reset share': time of the steps that auto-reset sub-envs (new road per sub-env) over the env's total")
+print(f"{'N':>4} {'env steps/s':>12} {'env substeps/s':>15} {'kernel substeps/s':>18} {'bare substeps/s':>16} "
+      f"{'env/bare':>9} {'kernel/bare':>12} {'env/kernel':>11} {'reset share':>12}")
+for n in sizes:
+    t_env = statistics.median(r[0][0] for r in vec_runs[n])
+    t_reset = statistics.median(r[0][1] for r in vec_runs[n])
+    t_kernel = statistics.median(r[1] for r in vec_runs[n])
+    t_bare = statistics.median(r[2] for r in vec_runs[n])
+    env_sps = n * args.vector_steps / t_env
+    work = n * args.vector_steps * substeps
+    print(f"{n:>4} {env_sps:>12,.0f} {work / t_env / 1e6:>13.2f} M {work / t_kernel / 1e6:>16.2f} M "
+          f"{work / t_bare / 1e6:>14.2f} M {t_bare / t_env:>9.2f} {t_bare / t_kernel:>12.2f} {t_kernel / t_env:>11.2f} "
+          f"{t_reset / t_env:>12.1%}")
+print()
+
+
+# ----------------------------------------------------------------------------- 3. PPO training
+if not args.skip_ppo:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.sb3_adapter import make_sb3_vec_env
+
+    def make_single():
+        return gymnasium.make(ENV_ID)
+
+    kinds = {
+        f"native: make_sb3_vec_env({args.ppo_num_envs})": lambda: make_sb3_vec_env(args.ppo_num_envs),
+        f"DummyVecEnv of {args.ppo_num_envs} gymnasium.make envs": lambda: DummyVecEnv(
+            [make_single] * args.ppo_num_envs),
+    }
+    ppo_kwargs = dict(n_steps=64, batch_size=128, seed=args.seed, device="cpu", verbose=0)
+
+    def ppo_run(make_venv) -> tuple[float, float]:
+        """(seconds to learn ppo_steps, seconds of it spent stepping the VecEnv)."""
+        venv = make_venv()
+        stepping = [0.0]
+        inner = venv.step
+
+        def timed_step(actions, _inner=inner):
+            t0 = time.perf_counter()
+            out = _inner(actions)
+            stepping[0] += time.perf_counter() - t0
+            return out
+
+        venv.step = timed_step
+        model = PPO("MlpPolicy", venv, **ppo_kwargs)
+        t0 = time.perf_counter()
+        model.learn(args.ppo_steps)
+        elapsed = time.perf_counter() - t0
+        venv.close()
+        return elapsed, stepping[0]
+
+    ppo_run(lambda: make_sb3_vec_env(args.ppo_num_envs))  # warm-up (torch, first PPO update)
+    ppo_runs: dict[str, list] = {k: [] for k in kinds}
+    for _ in range(args.ppo_repeats):
+        for name, make_venv in kinds.items():
+            ppo_runs[name].append(ppo_run(make_venv))
+    print(f"3. SB3 PPO('MlpPolicy', n_steps=64, batch_size=128, 10 epochs), {args.ppo_steps} timesteps per run, "
+          f"torch 1 thread, {affinity} cores; median of {args.ppo_repeats}")
+    print(f"{'VecEnv':46} {'timesteps/s':>12} {'x Dummy':>8} {'s total':>8} {'s in env.step':>14} {'env share':>10}")
+    dummy_t = statistics.median(r[0] for r in list(ppo_runs.values())[1])
+    for name, runs in ppo_runs.items():
+        t = statistics.median(r[0] for r in runs)
+        t_env = statistics.median(r[1] for r in runs)
+        print(f"{name:46} {args.ppo_steps / t:>12,.0f} {dummy_t / t:>8.2f} {t:>8.2f} {t_env:>14.2f} {t_env / t:>10.1%}")
