@@ -72,7 +72,7 @@ PARAMS_SIZE = 33
 MAX_TRAVEL_M = 0.35  # |suspension travel| [m]: the stops hold well inside this
 MAX_PITCH_RAD = 0.5  # |pitch| [rad]
 MAX_RATE_M_PER_S = 25.0  # |any vertical velocity| [m/s]
-MAX_AIRBORNE_S = 0.5  # continuous lift-off of one wheel [s]
+MAX_AIRBORNE_S = 1.0  # continuous lift-off of one wheel [s]: beyond it the bike has left the road
 ACCEL_RANGE_MPS2 = 50 * 9.81  # accelerometer full scale in the observation [m/s^2]
 
 # ----------------------------------------------------------------------------- accumulators

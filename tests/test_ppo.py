@@ -1,0 +1,136 @@
+"""PPO training, resuming, the RL Zoo entry point and the PPO controller."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.ppo import PPOController, TrainConfig, held_out_scenarios, load_hyperparams, train  # noqa: E402
+from ridegym import simulate  # noqa: E402
+from ridegym.observation import SENSOR_NAMES  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
+
+
+def _small_config(out: Path, total: int, **kw) -> TrainConfig:
+    return TrainConfig(out_dir=str(out), total_timesteps=total, n_envs=4, eval_freq_steps=512, n_eval_episodes=2,
+                       checkpoint_freq_steps=256, progress_bar=False, tensorboard=False, extra_hyperparams=SMALL, **kw)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ppo")
+    train(_small_config(out, 512), baselines={"impossible": 1e9, "trivial": 0.0})
+    return out
+
+
+def test_training_writes_policy_folder_and_card(trained: Path):
+    for name in ("policy.zip", "vecnormalize.pkl", "card.json", "eval.json"):
+        assert (trained / name).is_file(), name
+    card = json.loads((trained / "card.json").read_text())
+    assert card["timesteps"] == 512
+    assert card["settings"]["control_hz"] == 100
+    assert card["evaluations"] and card["evaluations"][-1]["timesteps"] == 512
+    assert np.isfinite(card["evaluations"][-1]["average_grip_index"])
+    assert "trivial" in card["passed_baselines_at_wall_s"]
+    assert "impossible" not in card["passed_baselines_at_wall_s"]
+
+
+def test_controller_acts_in_range_and_batches_alike(trained: Path):
+    ctrl = PPOController.load(trained)
+    result = simulate("braking", controller=ctrl, record_trace=False)
+    assert result.metrics["failure"] == "" and result.metrics["average_grip_index"] > 0
+    obs = np.zeros((3, len(SENSOR_NAMES)), dtype=np.float32)
+    obs[:, 2] = 20.0
+    obs[1, 0] = 10.0
+    single = np.stack([ctrl.act(o) for o in obs])
+    np.testing.assert_allclose(ctrl.act_batch(obs), single, rtol=1e-6)
+    assert np.all((single >= 200.0 - 1e-9) & (single <= 30_000.0 + 1e-9))
+
+
+def test_resume_continues_to_the_same_step_count(tmp_path: Path):
+    train(_small_config(tmp_path, 512))
+    ckpts = sorted((tmp_path / "checkpoints").glob("ppo_*_steps.zip"))
+    assert ckpts, "no checkpoint written"
+    card = train(_small_config(tmp_path, 1024))  # resumes from the 512-step checkpoint
+    assert card["timesteps"] == 1024
+    history = json.loads((tmp_path / "eval.json").read_text())["history"]
+    assert [h["timesteps"] for h in history][0] == 512  # the first run's evaluation kept
+
+
+def test_training_killed_mid_run_resumes(tmp_path: Path):
+    """A training process killed after its first checkpoint resumes and ends at the asked step count."""
+    code = (
+        "import sys; from agents.ppo import TrainConfig, train\n"
+        f"train(TrainConfig(out_dir={str(tmp_path)!r}, total_timesteps=100_000, n_envs=4, eval_freq_steps=10**9,"
+        f" n_eval_episodes=1, checkpoint_freq_steps=256, progress_bar=False, tensorboard=False,"
+        f" extra_hyperparams={SMALL!r}))\n"
+    )
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=REPO)
+    try:
+        ckpt_dir = tmp_path / "checkpoints"
+        for _ in range(600):
+            if ckpt_dir.exists() and len(list(ckpt_dir.glob("ppo_vecnormalize_*_steps.pkl"))) >= 2:
+                break
+            if proc.poll() is not None:
+                break
+            import time
+
+            time.sleep(0.1)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert not (tmp_path / "policy.zip").exists(), "the run should have been killed before it finished"
+    card = train(_small_config(tmp_path, 2048))
+    assert card["timesteps"] == 2048
+
+
+def test_missing_or_corrupt_policy_raises(tmp_path: Path, trained: Path):
+    with pytest.raises(ValueError, match="policy.zip"):
+        PPOController.load(tmp_path)
+    for name in ("policy.zip", "vecnormalize.pkl", "card.json"):
+        (tmp_path / name).write_bytes((trained / name).read_bytes())
+    (tmp_path / "policy.zip").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="policy.zip is corrupt"):
+        PPOController.load(tmp_path)
+    (tmp_path / "policy.zip").write_bytes((trained / "policy.zip").read_bytes())
+    (tmp_path / "vecnormalize.pkl").write_bytes(b"\x80garbage")
+    with pytest.raises(ValueError, match="vecnormalize.pkl is corrupt"):
+        PPOController.load(tmp_path)
+    (tmp_path / "vecnormalize.pkl").write_bytes((trained / "vecnormalize.pkl").read_bytes())
+    (tmp_path / "card.json").write_text("{")
+    with pytest.raises(ValueError, match="card.json is not valid JSON"):
+        PPOController.load(tmp_path)
+
+
+def test_held_out_scenarios_are_fixed_and_unseen():
+    a, b = held_out_scenarios(4), held_out_scenarios(4)
+    assert a == b
+    assert all(s.road_seed >= 1_000_000 for s in a)
+
+
+def test_hyperparams_file_is_the_zoo_entry():
+    hp = load_hyperparams()
+    assert hp["policy"] == "MlpPolicy" and hp["normalize"] is True and int(hp["n_envs"]) >= 1
+
+
+def test_rl_zoo_trains_a_few_hundred_steps(tmp_path: Path):
+    pytest.importorskip("rl_zoo3")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "ridegym/Motorcycle5DOF-v0",
+           "--gym-packages", "ridegym", "--conf-file", str(REPO / "agents" / "hyperparams" / "ppo.yml"),
+           "-n", "256", "--log-folder", str(tmp_path), "--eval-freq", "-1", "--seed", "0",
+           "--hyperparams", "n_steps:32", "batch_size:64", "n_epochs:1"]
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
+    done = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert list(tmp_path.rglob("*.zip")), "RL Zoo saved no model"
