@@ -220,6 +220,41 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     return table
 
 
+def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_episodes: int,
+                      doc_path: Path, figure_dir: Path, notes: str = "") -> None:
+    """docs/RESULTS.md: the summary table, the plots (copied beside it) and the command."""
+    import shutil
+
+    from .ppo import atomic_write_bytes
+
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    out = Path(config.out_dir)
+    figures = []
+    for png in sorted(out.glob("*.png")):
+        target = figure_dir / f"results_{png.name}"
+        shutil.copyfile(png, target)
+        figures.append(target)
+    rel = [f.relative_to(doc_path.parent) for f in figures]
+    lines = [
+        "# Benchmark results",
+        "",
+        "Made by `python scripts/benchmark.py --docs` "
+        f"({n_episodes} episodes, {wall_s:.0f} s wall time on 2 cores). Average grip index of each controller",
+        "relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper delay, by",
+        "scenario family (mean over the family's scenarios; `all` is the mean of the families). PPO rows",
+        "average the shipped seeds; `held-out spread` is their max - min on the held-out family.",
+        "Per-episode figures: `results/benchmark.csv`.",
+        "",
+        table_md,
+        notes,
+        "",
+        "## Plots",
+        "",
+    ]
+    lines += [f"![{r.stem}]({r.as_posix()})" for r in rel]
+    atomic_write_bytes(doc_path, ("\n".join(lines) + "\n").encode())
+
+
 def _save(fig, path: Path) -> None:
     import io
 

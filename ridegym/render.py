@@ -20,7 +20,7 @@ __all__ = ["SideViewRenderer"]
 class SideViewRenderer:
     """Renders frames of a :class:`~ridegym.env.Motorcycle5DOFEnv`."""
 
-    def __init__(self, params: VehicleParams, width: int = 640, height: int = 360, vertical_gain: float = 5.0):
+    def __init__(self, params: VehicleParams, width: int = 640, height: int = 360, vertical_gain: float = 3.0):
         self.params = params
         self.width, self.height = width, height
         self.vertical_gain = vertical_gain
@@ -55,7 +55,7 @@ class SideViewRenderer:
         theta = s[dyn.S_PITCH]
         z_front_body = z_body + a * theta
         z_rear_body = z_body - b * theta
-        lift = 0.45  # drawn height of the body above the axles [m]
+        lift = 0.30  # drawn height of the body above the axles [m]
         wheels = ((x_front, s[dyn.S_ZFU], s[dyn.S_FTF], p.front_static_tyre_load_n, z_front_body,
                    p.front_compression_limit_m, p.front_rebound_limit_m),
                   (x_front - p.wheelbase_m, s[dyn.S_ZRU], s[dyn.S_FTR], p.rear_static_tyre_load_n, z_rear_body,
@@ -79,8 +79,16 @@ class SideViewRenderer:
             tick = self.height - 10 - 40.0
             draw.line((cx - 12, tick, cx + 12, tick), fill=(120, 120, 120), width=2)
             draw.text((cx + 14, self.height - 24), f"{force:6.0f} N", fill=(20, 20, 20))
+        # the body: a slab over the two suspension tops, tilting with them (pitch x vertical gain)
         (fx, fy), (rx, ry) = body_pts
-        draw.polygon([(rx, ry), (fx, fy), (fx - 20, fy - 40), (rx + 30, ry - 50)], fill=(200, 60, 40))
+        ux, uy = fx - rx, fy - ry
+        norm = max((ux * ux + uy * uy) ** 0.5, 1e-9)
+        nx, ny = uy / norm, -ux / norm  # normal pointing up on screen
+        thick = 0.18 * k
+        draw.polygon([(rx, ry), (fx, fy), (fx + nx * thick * 0.7, fy + ny * thick * 0.7),
+                      (rx + nx * thick, ry + ny * thick)], fill=(200, 60, 40), outline=(120, 30, 20))
+        cog = (rx + ux * b / p.wheelbase_m + nx * thick * 0.5, ry + uy * b / p.wheelbase_m + ny * thick * 0.5)
+        draw.ellipse((cog[0] - 4, cog[1] - 4, cog[0] + 4, cog[1] + 4), fill=(20, 20, 20))
         obs = engine.observe()[0]
         draw.text(
             (10, 10),

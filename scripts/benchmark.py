@@ -16,7 +16,12 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from agents.benchmark import BenchmarkConfig, run_benchmark, write_outputs  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from agents.benchmark import BenchmarkConfig, run_benchmark, write_outputs, write_results_doc  # noqa: E402
+
+WRITE_DOCS = False
+DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
 def parse_args() -> BenchmarkConfig:
@@ -31,7 +36,10 @@ def parse_args() -> BenchmarkConfig:
     p.add_argument("--workers", type=int, default=d.workers)
     p.add_argument("--policy-dir", default=d.policy_dir)
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers")
+    p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
     a = p.parse_args()
+    global WRITE_DOCS
+    WRITE_DOCS = a.docs
     return BenchmarkConfig(out_dir=a.out_dir, quick=a.quick, delays_ms=tuple(a.delays_ms),
                            control_rates_hz=tuple(a.control_rates_hz), held_out_count=a.held_out_count,
                            workers=a.workers, policy_dir=a.policy_dir, controllers=tuple(a.controllers))
@@ -44,5 +52,8 @@ if __name__ == "__main__":
     wall = time.perf_counter() - t0
     table = write_outputs(df, config, wall)
     with open(os.path.join(config.out_dir, "summary.md")) as f:
-        print(f.read().split("<!--")[0])
+        summary = f.read().split("<!--")[0]
+    print(summary)
+    if WRITE_DOCS:
+        write_results_doc(summary, config, wall, len(df), DOCS / "RESULTS.md", DOCS / "figures")
     print(f"{len(df)} episodes in {wall:.1f} s -> {config.out_dir}/")
