@@ -86,6 +86,17 @@ class LookupGrid:
                         abs(float(bank_angle_deg)), float(brake_pressure_bar))
 
 
+def _bracket_many(grid: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_bracket` for an array of ``x``."""
+    x = np.clip(x, grid[0], grid[-1])
+    if grid.size == 1:
+        zeros = np.zeros(x.shape, dtype=np.int64)
+        return zeros, zeros, np.zeros(x.shape)
+    hi = np.clip(np.searchsorted(grid, x, side="right"), 1, grid.size - 1)
+    lo = hi - 1
+    return lo, hi, np.clip((x - grid[lo]) / (grid[hi] - grid[lo]), 0.0, 1.0)
+
+
 def _bracket(grid: np.ndarray, x: float) -> tuple[int, int, float]:
     """Indices (lo, hi) and weight of ``x`` on ``grid`` (ascending), clamped to its ends."""
     if grid.size == 1 or x <= grid[0]:
@@ -95,6 +106,16 @@ def _bracket(grid: np.ndarray, x: float) -> tuple[int, int, float]:
     hi = int(np.searchsorted(grid, x, side="right"))
     lo = hi - 1
     return lo, hi, (x - grid[lo]) / (grid[hi] - grid[lo])
+
+
+def bilinear_many(xs: np.ndarray, ys: np.ndarray, values: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`bilinear` at arrays of points: (N,) x and y -> (N, ...) values."""
+    i0, i1, wx = _bracket_many(xs, np.asarray(x, dtype=np.float64))
+    j0, j1, wy = _bracket_many(ys, np.asarray(y, dtype=np.float64))
+    wx, wy = wx[:, None], wy[:, None]
+    top = (1.0 - wy) * values[i0, j0] + wy * values[i0, j1]
+    bottom = (1.0 - wy) * values[i1, j0] + wy * values[i1, j1]
+    return (1.0 - wx) * top + wx * bottom
 
 
 def bilinear(xs: np.ndarray, ys: np.ndarray, values: np.ndarray, x: float, y: float) -> np.ndarray:
@@ -246,6 +267,13 @@ class _GridController(DampingController):
     def act(self, observation: np.ndarray) -> np.ndarray:
         obs = np.asarray(observation)
         return self.saturate(self.damping_at(float(obs[OBS_BANK]), float(obs[OBS_BRAKE])))
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """:meth:`act` for (N, n_obs) observations: (N, 4) damping [N s/m]."""
+        o = np.asarray(observations, dtype=np.float64)
+        g = self.grid
+        return self.saturate(bilinear_many(g.bank_angles_deg, g.brake_pressures_bar, g.damping_n_s_per_m,
+                                           np.abs(o[:, OBS_BANK]), o[:, OBS_BRAKE]))
 
 
 class ThesisLookupTable(_GridController):

@@ -75,6 +75,10 @@ class PassiveController(DampingController):
     def act(self, observation: np.ndarray) -> np.ndarray:
         return self.damping_n_s_per_m.copy()
 
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """:meth:`act` for (N, n_obs) observations: (N, 4) damping [N s/m]."""
+        return np.tile(self.damping_n_s_per_m, (np.shape(observations)[0], 1))
+
     def describe(self) -> dict:
         return {"name": self.name, "label": self.label,
                 "damping_n_s_per_m": [float(v) for v in self.damping_n_s_per_m]}

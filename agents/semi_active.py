@@ -117,8 +117,27 @@ def _pair(value: object, name: str) -> tuple[float, float]:
     return float(values[0]), float(values[1])
 
 
+def _where(condition: object, if_true: object, if_false: object) -> object:
+    """``if_true if condition else if_false`` for floats, elementwise for arrays."""
+    if isinstance(condition, np.ndarray):
+        return np.where(condition, if_true, if_false)
+    return if_true if condition else if_false
+
+
+def _floored_ratio(numerator: object, r: object, floor: float, ceiling: float) -> object:
+    """``max(floor, numerator / r)``, with ``ceiling`` where ``r == 0`` (floats or arrays)."""
+    if isinstance(r, np.ndarray):
+        out = np.full_like(r, ceiling)
+        np.divide(numerator, r, out=out, where=r != 0.0)
+        return np.maximum(floor, out)
+    return ceiling if r == 0.0 else max(floor, numerator / r)
+
+
 class SemiActiveController(DampingController):
     """Base of the per-corner laws: ``act`` = ``[c_f, c_f, c_r, c_r]`` saturated to the range.
+
+    The law (:meth:`is_on`, :meth:`corner_damping`) is written once and works on floats (one
+    observation, :meth:`act`) and on arrays (many observations, :meth:`act_batch`).
 
     :param gain_n_s_per_m: ``c_on`` (on/off) or the law's coefficient (continuous), scalar or
         (front, rear); ``None`` loads the tuned defaults (:func:`load_gains`).
@@ -159,22 +178,39 @@ class SemiActiveController(DampingController):
         return self.key
 
     @abstractmethod
-    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
-        """The law's coefficient [N s/m] for one corner (before saturation)."""
+    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+        """The law's on-condition (bool, or a bool array for array signals)."""
+
+    def corner_damping(self, r: object, v_w: object, v_b: object, a_b: object, corner: int) -> object:
+        """The law's coefficient [N s/m] for one corner (before saturation): two-state
+        ``c_on`` / ``c_off``; continuous ``max(c_off, gain * ideal_force_per_gain / r)`` when on."""
+        on = self.is_on(r, v_w, v_b, a_b)
+        off = self.off_n_s_per_m[corner]
+        if self.form == "on_off":
+            return _where(on, self.gain_n_s_per_m[corner], off)
+        ratio = _floored_ratio(self.gain_n_s_per_m[corner] * self.ideal_force_per_gain(r, v_w, v_b, a_b),
+                               r, off, self._hi)
+        return _where(on, ratio, off)
+
+    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+        """Continuous form: the ideal damper force divided by the gain (sign of ``r`` when on)."""
+        raise ValueError(f"{type(self).__name__} has no continuous form")
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         front, rear = _all_signals(observation)
-        c_f = self.corner_damping(*front, 0)
-        c_r = self.corner_damping(*rear, 1)
-        c_f = min(max(c_f, self._lo), self._hi)
-        c_r = min(max(c_r, self._lo), self._hi)
+        c_f = min(max(self.corner_damping(*front, 0), self._lo), self._hi)
+        c_r = min(max(self.corner_damping(*rear, 1), self._lo), self._hi)
         return np.array([c_f, c_f, c_r, c_r])
 
-    def _ratio(self, force_per_gain: float, r: float, corner: int) -> float:
-        """Continuous form: ``max(c_off, gain * force_per_gain / r)`` (``c_max`` where r == 0)."""
-        if r == 0.0:
-            return self._hi
-        return max(self.off_n_s_per_m[corner], self.gain_n_s_per_m[corner] * force_per_gain / r)
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """:meth:`act` for many observations at once: (N, n_obs) -> (N, 4) damping [N s/m]."""
+        o = np.asarray(observations, dtype=np.float64)
+        columns = []
+        for corner, (i_rate, i_wheel, i_accel) in enumerate((_FRONT, _REAR)):
+            r, v_w, a_b = o[:, i_rate], o[:, i_wheel], o[:, i_accel]
+            c = np.broadcast_to(self.corner_damping(r, v_w, v_w - r, a_b, corner), r.shape)
+            columns.append(np.clip(c, self._lo, self._hi))
+        return np.column_stack([columns[0], columns[0], columns[1], columns[1]])
 
     def describe(self) -> dict:
         return {"name": self.key, "gain_n_s_per_m": list(self.gain_n_s_per_m),
@@ -186,15 +222,11 @@ class Skyhook(SemiActiveController):
 
     law = "skyhook"
 
-    def is_on(self, r: float, v_w: float, v_b: float, a_b: float) -> bool:
+    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
         return v_b * (v_b - v_w) > 0.0
 
-    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
-        if not self.is_on(r, v_w, v_b, a_b):
-            return self.off_n_s_per_m[corner]
-        if self.form == "on_off":
-            return self.gain_n_s_per_m[corner]
-        return self._ratio(-v_b, r, corner)  # c_sky v_b / (v_b - v_w) = c_sky (-v_b) / r
+    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+        return -v_b  # c_sky v_b / (v_b - v_w) = c_sky (-v_b) / r
 
 
 class Groundhook(SemiActiveController):
@@ -202,15 +234,11 @@ class Groundhook(SemiActiveController):
 
     law = "groundhook"
 
-    def is_on(self, r: float, v_w: float, v_b: float, a_b: float) -> bool:
+    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
         return v_w * (v_w - v_b) > 0.0
 
-    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
-        if not self.is_on(r, v_w, v_b, a_b):
-            return self.off_n_s_per_m[corner]
-        if self.form == "on_off":
-            return self.gain_n_s_per_m[corner]
-        return self._ratio(v_w, r, corner)  # c_gnd v_w / (v_w - v_b) = c_gnd v_w / r
+    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+        return v_w  # c_gnd v_w / (v_w - v_b) = c_gnd v_w / r
 
 
 class HybridSkyhookGroundhook(SemiActiveController):
@@ -232,19 +260,32 @@ class HybridSkyhookGroundhook(SemiActiveController):
             raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
         self.alpha = float(alpha)
 
-    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
-        sky = v_b * (v_b - v_w) > 0.0
-        gnd = v_w * (v_w - v_b) > 0.0
+    @staticmethod
+    def sky_on(v_w: object, v_b: object) -> object:
+        return v_b * (v_b - v_w) > 0.0
+
+    @staticmethod
+    def ground_on(v_w: object, v_b: object) -> object:
+        return v_w * (v_w - v_b) > 0.0
+
+    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+        """On when a half with non-zero weight is on."""
+        sky = self.sky_on(v_w, v_b) & (self.alpha > 0.0)
+        ground = self.ground_on(v_w, v_b) & (self.alpha < 1.0)
+        return sky | ground
+
+    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
         a = self.alpha
-        if self.form == "on_off":
-            on, off = self.gain_n_s_per_m[corner], self.off_n_s_per_m[corner]
-            return a * (on if sky else off) + (1.0 - a) * (on if gnd else off)
-        if not (sky or gnd):
-            return self.off_n_s_per_m[corner]
-        force_per_gain = a * (-v_b if sky else 0.0) + (1.0 - a) * (v_w if gnd else 0.0)
-        if force_per_gain == 0.0:  # only the zero-weight half is on
-            return self.off_n_s_per_m[corner]
-        return self._ratio(force_per_gain, r, corner)
+        return (a * _where(self.sky_on(v_w, v_b), -v_b, 0.0)
+                + (1.0 - a) * _where(self.ground_on(v_w, v_b), v_w, 0.0))
+
+    def corner_damping(self, r: object, v_w: object, v_b: object, a_b: object, corner: int) -> object:
+        if self.form == "continuous":
+            return super().corner_damping(r, v_w, v_b, a_b, corner)
+        on, off = self.gain_n_s_per_m[corner], self.off_n_s_per_m[corner]
+        a = self.alpha
+        return (a * _where(self.sky_on(v_w, v_b), on, off)
+                + (1.0 - a) * _where(self.ground_on(v_w, v_b), on, off))
 
     def describe(self) -> dict:
         return super().describe() | {"alpha": self.alpha}
@@ -260,11 +301,8 @@ class AccelerationDrivenDamper(SemiActiveController):
     law = "add"
     forms = ("on_off",)
 
-    def is_on(self, r: float, v_w: float, v_b: float, a_b: float) -> bool:
+    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
         return a_b * (v_b - v_w) > 0.0
-
-    def corner_damping(self, r: float, v_w: float, v_b: float, a_b: float, corner: int) -> float:
-        return self.gain_n_s_per_m[corner] if self.is_on(r, v_w, v_b, a_b) else self.off_n_s_per_m[corner]
 
 
 #: (class, form) of every law and form, keyed as in semi_active.json

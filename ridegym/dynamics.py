@@ -44,6 +44,10 @@ __all__ = [
     "static_offsets",
 ]
 
+# LLVM may fuse multiply-adds and ignore the sign of zero; NaN and inf keep their IEEE meaning,
+# which the failure detection relies on (no "nnan" / "ninf")
+FASTMATH = {"contract", "nsz", "arcp"}
+
 # ----------------------------------------------------------------------------- state layout
 S_Z, S_PITCH, S_ZFU, S_ZRU = 0, 1, 2, 3  # [m], [rad], [m], [m] from static equilibrium
 S_VZ, S_VPITCH, S_VFU, S_VRU = 4, 5, 6, 7  # [m/s], [rad/s], [m/s], [m/s]
@@ -64,16 +68,18 @@ STATE_SIZE = 26
     P_SAGF, P_SAGR, P_DTF, P_DTR, P_WF, P_WR,
     P_LFC, P_LFR, P_LRC, P_LRR, P_KBS, P_CBS,
     P_BRAKE, P_BANKMODEL, P_DAMPSCALE,
-    P_MAX_TRAVEL, P_MAX_PITCH, P_MAX_RATE, P_MAX_AIR,
-) = range(33)
-PARAMS_SIZE = 33
+    P_MAX_TRAVEL, P_MAX_PITCH, P_MAX_RATE, P_MAX_AIR, P_MAX_PITCH_RATE,
+) = range(34)
+PARAMS_SIZE = 34
 
 # runaway limits: beyond them the episode ends with a reason (never a NaN)
 MAX_TRAVEL_M = 0.35  # |suspension travel| [m]: the stops hold well inside this
 MAX_PITCH_RAD = 0.5  # |pitch| [rad]
 MAX_RATE_M_PER_S = 25.0  # |any vertical velocity| [m/s]
+MAX_PITCH_RATE_RAD_PER_S = 20.0  # |pitch rate| [rad/s]
 MAX_AIRBORNE_S = 1.0  # continuous lift-off of one wheel [s]: beyond it the bike has left the road
 ACCEL_RANGE_MPS2 = 50 * 9.81  # accelerometer full scale in the observation [m/s^2]
+TYRE_FORCE_RANGE_N = 100_000.0  # tyre-force full scale in the 'full' observation [N]
 
 # ----------------------------------------------------------------------------- accumulators
 (
@@ -127,12 +133,13 @@ def pack_params(p: VehicleParams) -> np.ndarray:
     out[P_DAMPSCALE] = p.caster_factor
     out[P_MAX_TRAVEL], out[P_MAX_PITCH] = MAX_TRAVEL_M, MAX_PITCH_RAD
     out[P_MAX_RATE], out[P_MAX_AIR] = MAX_RATE_M_PER_S, MAX_AIRBORNE_S
+    out[P_MAX_PITCH_RATE] = MAX_PITCH_RATE_RAD_PER_S
     return out
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _interp_series(series, i, t, dt_series):
-    """Brake [bar], bank [rad], speed [m/s] at time ``t`` (linear between samples)."""
+    """Brake [bar], bank [rad], speed [m/s], cos(bank), 1/cos(bank) at time ``t`` (linear)."""
     n = series.shape[1]
     u = t / dt_series
     j = int(u)
@@ -145,14 +152,13 @@ def _interp_series(series, i, t, dt_series):
         w = 0.0
     elif w > 1.0:
         w = 1.0
-    return (
-        series[i, j, 0] + w * (series[i, j + 1, 0] - series[i, j, 0]),
-        series[i, j, 1] + w * (series[i, j + 1, 1] - series[i, j, 1]),
-        series[i, j, 2] + w * (series[i, j + 1, 2] - series[i, j, 2]),
-    )
+    s0 = series[i, j]
+    s1 = series[i, j + 1]
+    return (s0[0] + w * (s1[0] - s0[0]), s0[1] + w * (s1[1] - s0[1]), s0[2] + w * (s1[2] - s0[2]),
+            s0[3] + w * (s1[3] - s0[3]), s0[4] + w * (s1[4] - s0[4]))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _road_at(road, i, start, inv_dx, x):
     """Road height [m] and slope [-] at distance ``x`` (linear; ends held)."""
     n = road.shape[1]
@@ -167,7 +173,7 @@ def _road_at(road, i, start, inv_dx, x):
     return h0 + (u - j) * dh, dh * inv_dx
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _wheel_forces(travel, rate, rate_delayed, c_comp, c_reb, k_spring, sag, lim_c, lim_r, k_bs, c_bs,
                   k_scale, road, road_rate, z_u, v_u, k_tyre, c_tyre, defl0):
     """Suspension (spring + damper + stop) and tyre forces at one corner [N]."""
@@ -193,8 +199,8 @@ def _wheel_forces(travel, rate, rate_delayed, c_comp, c_reb, k_spring, sag, lim_
     return spring + damper + stop, damper, stop, tyre
 
 
-@nb.njit(cache=True)
-def advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub,
+@nb.njit(cache=True, fastmath=FASTMATH)
+def advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, end_step,
             valve_alpha, delay_buf, delay_pos, acc, block, status, trace):
     """Advance every active environment ``n_sub`` substeps of ``dt`` with ``command`` held.
 
@@ -202,7 +208,9 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     :param command: (N, 4) commanded damping [N s/m]: front comp, front reb, rear comp, rear reb.
     :param params: (PARAMS_SIZE,) from :func:`pack_params`.
     :param road: (N, M) road heights [m] from ``road_start[i]`` every ``road_dx`` [m].
-    :param series: (N, K, 3) brake [bar], bank [rad], speed [m/s] every ``series_dt`` [s].
+    :param series: (N, K, 5) brake [bar], bank [rad], speed [m/s], cos(bank), 1/cos(bank) every
+        ``series_dt`` [s].
+    :param end_step: (N,) int64, the substep count at which each episode ends: never passed.
     :param valve_alpha: per-substep first-order lag factor, 1.0 for no lag.
     :param delay_buf: (N, D, 2) past travel rates for the damper delay (D = 0: no delay).
     :param acc: (N, ACC_SIZE) episode accumulators; ``block``: (N, BLOCK_SIZE) per-call sums.
@@ -227,8 +235,12 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     rad2deg = 180.0 / math.pi
 
     max_travel, max_pitch = params[P_MAX_TRAVEL], params[P_MAX_PITCH]
-    max_rate, max_air = params[P_MAX_RATE], params[P_MAX_AIR]
+    max_rate, max_air, max_pitch_rate = params[P_MAX_RATE], params[P_MAX_AIR], params[P_MAX_PITCH_RATE]
     inv_dx = 1.0 / road_dx
+    inv_series_dt = 1.0 / series_dt
+    has_lag = valve_alpha < 1.0
+    inv_ms, inv_iyy, inv_mfu, inv_mru = 1.0 / ms, 1.0 / iyy, 1.0 / mfu, 1.0 / mru
+    inv_wf, inv_wr, inv_g = 1.0 / wf, 1.0 / wr, 1.0 / g
 
     for i in range(n_env):
         for c in range(BLOCK_SIZE):
@@ -246,6 +258,8 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         # caster projection applies to the fork only; the rear shock's command is the wheel rate
         cmd_fc, cmd_fr = command[i, 0] * dscale, command[i, 1] * dscale
         cmd_rc, cmd_rr = command[i, 2], command[i, 3]
+        if not has_lag:  # the valve follows the command at once
+            cfc, cfr, crc, crr = cmd_fc, cmd_fr, cmd_rc, cmd_rr
         n_acc = 0.0
         sf1 = sf2 = sr1 = sr2 = saz1 = saz2 = sap1 = sap2 = 0.0
         lift_f = lift_r = bump_f = bump_r = 0.0
@@ -253,12 +267,38 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         blk_f = blk_r = blk_c = 0.0
         road_start_i = road_start[i]
         pos = delay_pos[i]
-        for _ in range(n_sub):
+        n_here = min(n_sub, max(int(end_step[i] - step), 0))
+        n_series = series.shape[1]
+        seg_end = -1.0  # substep index at which the current input segment ends
+        brake = bank = speed = cb = inv_cb = 0.0
+        d_brake = d_bank = d_speed = d_cb = d_inv_cb = 0.0
+        for _ in range(n_here):
             t = step * dt
-            brake, bank, speed = _interp_series(series, i, t, series_dt)
-            cb = math.cos(bank)
+            if step >= seg_end:
+                # inputs are linear between the series samples: evaluate at the segment start,
+                # then step them by a constant increment per substep until the next sample
+                brake, bank, speed, cb, inv_cb = _interp_series(series, i, t, series_dt)
+                j = min(int(t * inv_series_dt), n_series - 2)
+                if j < n_series - 2:
+                    seg_end = math.ceil((j + 1) * series_dt / dt - 1e-9)
+                    per_sub = dt * inv_series_dt
+                    d_brake = (series[i, j + 1, 0] - series[i, j, 0]) * per_sub
+                    d_bank = (series[i, j + 1, 1] - series[i, j, 1]) * per_sub
+                    d_speed = (series[i, j + 1, 2] - series[i, j, 2]) * per_sub
+                    d_cb = (series[i, j + 1, 3] - series[i, j, 3]) * per_sub
+                    d_inv_cb = (series[i, j + 1, 4] - series[i, j, 4]) * per_sub
+                else:  # past the last sample: inputs held
+                    seg_end = 1e300
+                    d_brake = d_bank = d_speed = d_cb = d_inv_cb = 0.0
+            else:
+                brake += d_brake
+                bank += d_bank
+                speed += d_speed
+                cb += d_cb
+                inv_cb += d_inv_cb
+            # cos(bank) comes with the inputs, sampled with them (ScenarioInputs.series)
             if load_factor_model:
-                k_scale, g_eff, r_scale = 1.0, g / cb, cb
+                k_scale, g_eff, r_scale = 1.0, g * inv_cb, cb
             else:  # thesis Eq 4-46..4-51: springs scaled by cos(bank)
                 k_scale, g_eff, r_scale = cb, g, 1.0
             uf, sf = _road_at(road, i, road_start_i, inv_dx, x)
@@ -273,11 +313,11 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             rate_f = vfu - (vz + a * vth)
             rate_r = vru - (vz - b * vth)
 
-            # valve lag on the commanded coefficients (alpha = 1: none)
-            cfc += valve_alpha * (cmd_fc - cfc)
-            cfr += valve_alpha * (cmd_fr - cfr)
-            crc += valve_alpha * (cmd_rc - crc)
-            crr += valve_alpha * (cmd_rr - crr)
+            if has_lag:  # first-order valve lag on the commanded coefficients
+                cfc += valve_alpha * (cmd_fc - cfc)
+                cfr += valve_alpha * (cmd_fr - cfr)
+                crc += valve_alpha * (cmd_rc - crc)
+                crr += valve_alpha * (cmd_rr - crr)
 
             if n_delay > 0:  # transport delay of the damper (thesis 4.9)
                 vd_f = delay_buf[i, pos, 0]
@@ -301,10 +341,10 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             brake_force = brake * brake_gain  # Eq 4-52 (corrected)
             transfer = brake_force * h / wheelbase  # Eq 4-48, 4-49
             # body: heave at the CoG and pitch; the load transfer is a nose-down moment F_bf h
-            az = (fs_f + fs_r - ms * g_eff) / ms
-            ath = (a * fs_f - b * fs_r - brake_force * h) / iyy
-            afu = (ft_f - fs_f) / mfu - g_eff
-            aru = (ft_r - fs_r) / mru - g_eff
+            az = (fs_f + fs_r - ms * g_eff) * inv_ms
+            ath = (a * fs_f - b * fs_r - brake_force * h) * inv_iyy
+            afu = (ft_f - fs_f) * inv_mfu - g_eff
+            aru = (ft_r - fs_r) * inv_mru - g_eff
 
             # semi-implicit Euler into new locals; committed only if the new state is sound, so a
             # failed environment keeps its last finite, in-bounds state
@@ -318,23 +358,28 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             nzru = zru + nvru * dt
             nair_f = air_f + dt if ft_f == 0.0 else 0.0
             nair_r = air_r + dt if ft_r == 0.0 else 0.0
-            code = 0
-            if not (math.isfinite(nz) and math.isfinite(nth) and math.isfinite(nzfu) and math.isfinite(nzru)
-                    and math.isfinite(nvz) and math.isfinite(nvth) and math.isfinite(nvfu)
-                    and math.isfinite(nvru)):
-                code = 1
-            elif abs(nzfu - nz - a * nth) > max_travel or abs(nzru - nz + b * nth) > max_travel:
-                code = 2
-            elif abs(nth) > max_pitch:
-                code = 3
-            elif (abs(nvz) > max_rate or abs(nvfu) > max_rate or abs(nvru) > max_rate
-                  or abs(nvth) * wheelbase > max_rate):
-                code = 4
-            elif nair_f > max_air:
-                code = 5
-            elif nair_r > max_air:
-                code = 6
-            if code != 0:
+            # one chain of comparisons on the hot path (NaN fails every comparison, so it lands
+            # here too); the reason is worked out only when something is wrong
+            ntf = nzfu - nz - a * nth
+            ntr = nzru - nz + b * nth
+            if not (abs(ntf) <= max_travel and abs(ntr) <= max_travel and abs(nth) <= max_pitch
+                    and abs(nvz) <= max_rate and abs(nvfu) <= max_rate and abs(nvru) <= max_rate
+                    and abs(nvth) <= max_pitch_rate and nair_f <= max_air and nair_r <= max_air
+                    and abs(nz) < 1e6 and abs(nzfu) < 1e6 and abs(nzru) < 1e6):
+                if not (math.isfinite(nz) and math.isfinite(nth) and math.isfinite(nzfu) and math.isfinite(nzru)
+                        and math.isfinite(nvz) and math.isfinite(nvth) and math.isfinite(nvfu)
+                        and math.isfinite(nvru)):
+                    code = 1
+                elif abs(ntf) > max_travel or abs(ntr) > max_travel:
+                    code = 2
+                elif abs(nth) > max_pitch:
+                    code = 3
+                elif nair_f > max_air:
+                    code = 5
+                elif nair_r > max_air:
+                    code = 6
+                else:
+                    code = 4
                 status[i] = code
                 break
             # the substep stands: record it (trace row and sums describe the state at time t)
@@ -395,11 +440,13 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             maxcr = max(maxcr, travel_r)
             maxrr = max(maxrr, -travel_r)
             # reward sums: dynamic load about the quasi-static load (static + brake transfer)
-            q_f = (ft_f - (wf * g_eff / g + transfer)) / wf
-            q_r = (ft_r - (wr * g_eff / g - transfer)) / wr
+            load_factor = g_eff * inv_g
+            q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
+            q_r = (ft_r - (wr * load_factor - transfer)) * inv_wr
             blk_f += q_f * q_f
             blk_r += q_r * q_r
-            blk_c += (az / g) * (az / g)
+            az_g = az * inv_g
+            blk_c += az_g * az_g
 
             z, th, zfu, zru, vz, vth, vfu, vru = nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru
             air_f, air_r = nair_f, nair_r
@@ -433,7 +480,7 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         block[i, B_DLCF] = blk_f
         block[i, B_DLCR] = blk_r
         block[i, B_AZ2] = blk_c
-        brake, bank, speed = _interp_series(series, i, step * dt, series_dt)
+        brake, bank, speed, _, _ = _interp_series(series, i, step * dt, series_dt)
         state[i, S_BRAKE], state[i, S_BANK], state[i, S_SPEED] = brake, bank, speed
 
 
@@ -467,8 +514,8 @@ def write_observations(state, params, obs):
             o[18] = s[S_ZFU]
             o[19] = s[S_ZRU]
             o[20] = s[S_VZ]
-            o[21] = s[S_FTF]
-            o[22] = s[S_FTR]
+            o[21] = min(s[S_FTF], TYRE_FORCE_RANGE_N)
+            o[22] = min(s[S_FTR], TYRE_FORCE_RANGE_N)
             o[23] = s[S_UF]
             o[24] = s[S_UR]
             o[25] = s[S_T]
@@ -476,23 +523,25 @@ def write_observations(state, params, obs):
 
 @nb.njit(cache=True)
 def control_step(actions, lo, hi, log_map, active, weights, command, state, params, road, road_start, road_dx,
-                  series, series_dt, dt, n_sub, valve_alpha, delay_buf, delay_pos, acc, block, status, trace,
-                  steps, max_steps, reward, q, terminated, truncated):
+                  series, series_dt, dt, n_sub, end_step, valve_alpha, delay_buf, delay_pos, acc, block, status, trace,
+                  steps, max_steps, reward, q, terminated, truncated, obs):
     """Actions -> damping (as :func:`ridegym.actions.action_to_damping`), one kernel block for
-    the active slots, rewards and end flags. Returns False (nothing advanced) on a NaN action."""
+    the active slots, rewards, end flags and observations. Returns False (nothing changed) on a
+    NaN action."""
     n = actions.shape[0]
     ratio = hi / lo
     for i in range(n):
         for c in range(4):
-            v = actions[i, c]
-            if np.isnan(v):
+            if np.isnan(actions[i, c]):
                 return False
-            u = (min(max(v, -1.0), 1.0) + 1.0) * 0.5
+    for i in range(n):
+        for c in range(4):
+            u = (min(max(actions[i, c], -1.0), 1.0) + 1.0) * 0.5
             command[i, c] = lo * ratio**u if log_map else lo + u * (hi - lo)
     for i in range(n):
         if not active[i] and status[i] == 0:
             status[i] = -1  # paused for this step
-    advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, valve_alpha,
+    advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, end_step, valve_alpha,
                 delay_buf, delay_pos, acc, block, status, trace)
     for i in range(n):
         if status[i] == -1:
@@ -506,6 +555,7 @@ def control_step(actions, lo, hi, log_map, active, weights, command, state, para
             steps[i] += 1
         terminated[i] = status[i] > 0
         truncated[i] = (not terminated[i]) and steps[i] >= max_steps[i]
+    write_observations(state, params, obs)
     return True
 
 

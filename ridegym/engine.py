@@ -16,7 +16,7 @@ from .metrics import metrics_from_sums
 from .observation import N_FULL, N_SENSORS, write_observations
 from .params import VehicleParams
 from .roads import ROAD_DX_M
-from .scenarios import INPUT_DT_S, ScenarioInputs
+from .scenarios import INPUT_DT_S, SERIES_COLUMNS, ScenarioInputs
 
 __all__ = ["RideEngine", "validate_rates", "BASE_DAMPING_N_S_PER_M"]
 
@@ -105,7 +105,8 @@ class RideEngine:
         self.delay_pos = np.zeros(n, dtype=np.int64)
         self.road = np.zeros((n, 2))
         self.road_start = np.zeros(n)
-        self.series = np.zeros((n, 2, 3))
+        self.series = np.zeros((n, 2, SERIES_COLUMNS))
+        self.series[:, :, 3:] = 1.0  # cos(0), 1/cos(0)
         self.trace = np.zeros((n, int(trace_steps), dyn.TRACE_SIZE))
         self.obs = np.zeros((n, N_FULL if observation == "full" else N_SENSORS), dtype=np.float32)
         self.inputs: list[ScenarioInputs | None] = [None] * n
@@ -120,7 +121,7 @@ class RideEngine:
         self._fit(i, road.heights_m, inputs.series)
         self.road_start[i] = road.start_m
         self.inputs[i] = inputs
-        brake, bank, speed = inputs.series[0]
+        brake, bank, speed = inputs.series[0, :3]
         wheelbase = self.params.wheelbase_m
         q = dyn.static_offsets(self.params, bank, road.height_at(0.0), road.height_at(-wheelbase))
         s = self.state[i]
@@ -149,7 +150,7 @@ class RideEngine:
             grown[:, self.road.shape[1]:] = self.road[:, -1:]
             self.road = grown
         if series.shape[0] > self.series.shape[1]:
-            grown = np.empty((self.n_envs, series.shape[0], 3))
+            grown = np.empty((self.n_envs, series.shape[0], SERIES_COLUMNS))
             grown[:, : self.series.shape[1]] = self.series
             grown[:, self.series.shape[1]:] = self.series[:, -1:]
             self.series = grown
@@ -165,7 +166,8 @@ class RideEngine:
             self.command[:] = command_n_s_per_m
         dyn.advance(
             self.state, self.command, self.packed, self.road, self.road_start, ROAD_DX_M, self.series,
-            INPUT_DT_S, self.dt_s, self.substeps if substeps is None else int(substeps), self.valve_alpha,
+            INPUT_DT_S, self.dt_s, self.substeps if substeps is None else int(substeps), self.total_substeps,
+            self.valve_alpha,
             self.delay_buf, self.delay_pos, self.acc, self.block, self.status, self.trace,
         )
 
@@ -193,4 +195,4 @@ class RideEngine:
         import pandas as pd
 
         n = min(int(self.state[i, dyn.S_STEP]), self.trace.shape[1])
-        return pd.DataFrame(self.trace[i, :n].copy(), columns=list(dyn.TRACE_COLUMNS))
+        return pd.DataFrame(self.trace[i, :n].copy(), columns=list(dyn.TRACE_COLUMNS), copy=False)

@@ -48,8 +48,8 @@ class Motorcycle5DOFEnv(gym.Env):
     | 2     | speed                                            | m/s   | [0, 100]         |
     | 3     | front suspension travel (compression +)          | m     | [-0.35, 0.35]    |
     | 4     | rear suspension travel                           | m     | [-0.35, 0.35]    |
-    | 5     | front travel rate                                | m/s   | [-75, 75]        |
-    | 6     | rear travel rate                                 | m/s   | [-75, 75]        |
+    | 5     | front travel rate                                | m/s   | [-66, 66]        |
+    | 6     | rear travel rate                                 | m/s   | [-66, 66]        |
     | 7     | pitch rate (nose-up +)                           | rad/s | [-20, 20]        |
     | 8     | body vertical acceleration at the fork           | m/s^2 | [-490.5, 490.5]  |
     | 9     | body vertical acceleration at the rear shock     | m/s^2 | [-490.5, 490.5]  |
@@ -113,18 +113,19 @@ class Motorcycle5DOFEnv(gym.Env):
         return self._observation(), {"scenario": self._batch.scenarios[0].name}
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        a = np.asarray(action)
         if a.shape != (4,):
-            raise ValueError(f"action must have 4 values, got shape {np.shape(action)}")
+            raise ValueError(f"action must have 4 values, got shape {a.shape}")
         self._action[0] = a
-        reward, terminated, truncated, (q_f, q_r, q_c) = self._batch.step(self._action)
+        reward, terminated, truncated, q = self._batch.step(self._action)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
-        info = {"reward_front": -float(q_f[0]), "reward_rear": -float(q_r[0]), "reward_comfort": -float(q_c[0])}
+        q_f, q_r, q_c = self._batch._q[0].tolist()
+        info = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         if terminated or truncated:
             info["episode_metrics"] = self._batch.episode_info(0)
             info["failure"] = self._batch.failure(0)
             self._done = True
-        return self._observation(), float(reward[0]), terminated, truncated, info
+        return self._batch.engine.obs[0].copy(), float(reward[0]), terminated, truncated, info
 
     def _observation(self) -> np.ndarray:
         return self._batch.engine.observe()[0].copy()

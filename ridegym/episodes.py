@@ -92,7 +92,7 @@ class EnvSettings:
         return cls(**kwargs)
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return observation_bounds(self.observation, self.damping_range.max_n_s_per_m)
+        return observation_bounds(self.observation, self.damping_range.max_n_s_per_m, self.params)
 
     @property
     def max_duration_s(self) -> float:
@@ -149,7 +149,7 @@ class EpisodeBatch:
 
         One numba call maps the actions, runs the kernel and computes rewards and flags.
         :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort)) arrays of length n
-            (views, overwritten by the next step).
+            (views, overwritten by the next step); ``engine.obs`` holds the new observations.
         """
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.n, 4):
@@ -161,8 +161,8 @@ class EpisodeBatch:
         ok = dyn.control_step(
             a, rng.min_n_s_per_m, rng.max_n_s_per_m, rng.mapping == "log", active, self.weights,
             e.command, e.state, e.packed, e.road, e.road_start, ROAD_DX_M, e.series, INPUT_DT_S, e.dt_s,
-            e.substeps, e.valve_alpha, e.delay_buf, e.delay_pos, e.acc, e.block, e.status, e.trace,
-            self.steps, self.max_steps, self._reward, self._q, self._terminated, self._truncated,
+            e.substeps, e.total_substeps, e.valve_alpha, e.delay_buf, e.delay_pos, e.acc, e.block, e.status, e.trace,
+            self.steps, self.max_steps, self._reward, self._q, self._terminated, self._truncated, e.obs,
         )
         if not ok:
             raise ValueError(f"action holds NaN: {actions!r}")

@@ -12,8 +12,8 @@ index name                                unit      range
 2     speed_mps                           m/s       [0, 100]
 3     front_travel_m (compression +)      m         [-0.35, 0.35]
 4     rear_travel_m                       m         [-0.35, 0.35]
-5     front_travel_rate_mps               m/s       [-75, 75]
-6     rear_travel_rate_mps                m/s       [-75, 75]
+5     front_travel_rate_mps               m/s       [-66, 66] (ZX-10R geometry)
+6     rear_travel_rate_mps                m/s       [-66, 66]
 7     pitch_rate_radps (nose-up +)        rad/s     [-20, 20]
 8     front_body_accel_mps2 (at fork)     m/s^2     [-490.5, 490.5]
 9     rear_body_accel_mps2 (at shock)     m/s^2     [-490.5, 490.5]
@@ -35,6 +35,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import dynamics as dyn
+from .params import VehicleParams
+from .roads import MAX_ROAD_HEIGHT_M
+from .scenarios import MAX_DURATION_S
 
 __all__ = [
     "SENSOR_NAMES",
@@ -73,17 +76,26 @@ def observation_names(kind: str = "sensors") -> tuple[str, ...]:
     raise ValueError(f"observation must be 'sensors' or 'full', got {kind!r}")
 
 
-def observation_bounds(kind: str, max_damping_n_s_per_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) float32 arrays for ``kind``."""
-    rate = 3 * dyn.MAX_RATE_M_PER_S  # |wheel| + |body heave| + |pitch lever|
+def observation_bounds(kind: str, max_damping_n_s_per_m: float, params: VehicleParams | None = None,
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 arrays for ``kind`` (the travel-rate bound follows the bike's geometry)."""
+    p = params if params is not None else VehicleParams()
+    lever = max(p.cog_to_front_axle_m, p.cog_to_rear_axle_m)
+    rate = 2 * dyn.MAX_RATE_M_PER_S + lever * dyn.MAX_PITCH_RATE_RAD_PER_S  # |wheel| + |heave| + |pitch lever|
     travel = dyn.MAX_TRAVEL_M
-    high = [20.0, 60.0, 100.0, travel, travel, rate, rate, 20.0, ACCEL_RANGE_MPS2, ACCEL_RANGE_MPS2,
+    high = [20.0, 60.0, 100.0, travel, travel, rate, rate, dyn.MAX_PITCH_RATE_RAD_PER_S, ACCEL_RANGE_MPS2, ACCEL_RANGE_MPS2,
             dyn.MAX_RATE_M_PER_S, dyn.MAX_RATE_M_PER_S] + [max_damping_n_s_per_m] * 4
     low = [0.0, -60.0, 0.0] + [-v for v in high[3:12]] + [0.0] * 4
     if observation_names(kind) is FULL_NAMES:
-        inf = np.inf
-        low += [-inf, -dyn.MAX_PITCH_RAD, -inf, -inf, -dyn.MAX_RATE_M_PER_S, 0.0, 0.0, -inf, -inf, 0.0]
-        high += [inf, dyn.MAX_PITCH_RAD, inf, inf, dyn.MAX_RATE_M_PER_S, inf, inf, inf, inf, inf]
+        # positions follow the road, whose heights are held within +-MAX_ROAD_HEIGHT_M; tyre
+        # forces are reported up to TYRE_FORCE_RANGE_N (a load cell's range); time to the
+        # longest scenario
+        pos = MAX_ROAD_HEIGHT_M + 2 * dyn.MAX_TRAVEL_M + 1.0
+        f_max = dyn.TYRE_FORCE_RANGE_N
+        low += [-pos, -dyn.MAX_PITCH_RAD, -pos, -pos, -dyn.MAX_RATE_M_PER_S, 0.0, 0.0,
+                -MAX_ROAD_HEIGHT_M, -MAX_ROAD_HEIGHT_M, 0.0]
+        high += [pos, dyn.MAX_PITCH_RAD, pos, pos, dyn.MAX_RATE_M_PER_S, f_max, f_max,
+                 MAX_ROAD_HEIGHT_M, MAX_ROAD_HEIGHT_M, MAX_DURATION_S]
     return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
 
 

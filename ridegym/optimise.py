@@ -211,6 +211,8 @@ def optimise_passive(
     local_starts: int = 1,
     max_iterations: int = 60,
     scenario_seed: int | None = None,
+    free_dampers: Sequence[int] | None = None,
+    fixed_n_s_per_m: Sequence[float] | None = None,
 ) -> PassiveOptimum:
     """Optimise the four passive coefficients for ``scenario`` and ``objective``.
 
@@ -221,6 +223,9 @@ def optimise_passive(
         and damper delay are used); built here when None (default 10 kHz, no delay).
     :param starts_n_s_per_m: extra start points [N s/m] screened with the base setting.
     :param bounds_n_s_per_m: search box for every coefficient (default 200-30 000 N s/m).
+    :param free_dampers: indices (``DAMPING_ORDER``) of the coefficients optimised, e.g. ``(0, 1)``
+        for the front damper only (thesis Table 4-4, 4-16); the others stay at ``fixed_n_s_per_m``
+        (default: the base setting). None: all four.
     :returns: damping [N s/m], index and wall time; deterministic for fixed arguments.
     """
     t0 = time.perf_counter()
@@ -243,33 +248,43 @@ def optimise_passive(
         if params is not None and params != engine.params:
             raise ValueError("params differ from the engine's params")
     chunk = engine.n_envs
+    free = np.arange(N_DAMPERS) if free_dampers is None else np.unique(np.asarray(free_dampers, dtype=np.int64))
+    if free.size == 0 or free.min() < 0 or free.max() >= N_DAMPERS:
+        raise ValueError(f"free_dampers must be indices 0-3, got {free_dampers!r}")
+    fixed = np.asarray(BASE_DAMPING_N_S_PER_M if fixed_n_s_per_m is None else fixed_n_s_per_m, dtype=np.float64)
+    if fixed.shape != (N_DAMPERS,) or not np.all(np.isfinite(fixed)) or np.any(fixed < 0):
+        raise ValueError(f"fixed_n_s_per_m must be 4 finite values >= 0 N s/m, got {fixed_n_s_per_m!r}")
     metrics_of: dict[bytes, dict] = {}
 
-    def evaluate(log_damping: np.ndarray) -> np.ndarray:
-        damping = np.exp(log_damping)
+    def full(log_free: np.ndarray) -> np.ndarray:
+        damping = np.tile(fixed, (log_free.shape[0], 1))
+        damping[:, free] = np.exp(log_free)
+        return damping
+
+    def evaluate(log_free: np.ndarray) -> np.ndarray:
+        damping = full(log_free)
         scores = np.empty(damping.shape[0])
         for s in range(0, damping.shape[0], chunk):
-            part = damping[s:s + chunk]
-            for k, m in enumerate(simulate_batch(scen, part, engine=engine)):
+            for k, m in enumerate(simulate_batch(scen, damping[s:s + chunk], engine=engine)):
                 scores[s + k] = objective_score(m, objective, scen.duration_s)
-                metrics_of[log_damping[s + k].tobytes()] = m
+                metrics_of[log_free[s + k].tobytes()] = m
         return scores
 
     base = np.clip(BASE_DAMPING_N_S_PER_M, lo, hi)
     starts = [base] + ([] if starts_n_s_per_m is None else [np.asarray(s, dtype=np.float64)
                                                             for s in starts_n_s_per_m])
-    start_points = np.log(np.clip(np.vstack(starts), lo, hi))
-    lower = np.full(N_DAMPERS, math.log(lo))
-    upper = np.full(N_DAMPERS, math.log(hi))
-    base_metrics = None
+    start_points = np.log(np.clip(np.vstack(starts), lo, hi))[:, free]
+    lower = np.full(free.size, math.log(lo))
+    upper = np.full(free.size, math.log(hi))
     x, f, info = maximise_batched(evaluate, lower, upper, start_points, n_screen, seed,
                                   max_iterations=max_iterations, local_starts=local_starts)
     base_metrics = metrics_of[start_points[0].tobytes()]
     best_metrics = metrics_of[x.tobytes()]
+    damping = full(x[None, :])[0]
     return PassiveOptimum(
         scenario=scen.name,
         objective=objective,
-        damping_n_s_per_m=np.exp(x),
+        damping_n_s_per_m=damping,
         index=float(best_metrics[OBJECTIVES[objective]]),
         score=f,
         metrics=best_metrics,
@@ -281,6 +296,7 @@ def optimise_passive(
         damper_delay_s=engine.damper_delay_s,
         message=info["message"],
         settings={"n_screen": n_screen, "seed": seed, "local_starts": local_starts,
+                  "free_dampers": free.tolist(), "fixed_n_s_per_m": fixed.tolist(),
                   "max_iterations": max_iterations, "bounds_n_s_per_m": [lo, hi],
                   "method": "Sobol screening + L-BFGS-B in log damping, batched central differences"},
     )

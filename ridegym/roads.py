@@ -15,9 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import fft as scipy_fft
 
 __all__ = [
     "ROAD_DX_M",
+    "MAX_ROAD_HEIGHT_M",
     "ISO8608_CLASSES",
     "RoadProfile",
     "flat_road",
@@ -28,6 +30,7 @@ __all__ = [
 ]
 
 ROAD_DX_M = 0.01  # grid spacing of every profile [m]
+MAX_ROAD_HEIGHT_M = 50.0  # |road height| relative to the start [m]
 
 # ISO 8608 geometric-mean displacement PSD at n0 = 0.1 cycle/m [m^3], classes A..H
 ISO8608_CLASSES: dict[str, float] = {
@@ -56,6 +59,9 @@ class RoadProfile:
             raise ValueError("heights_m must be a 1-D array of at least 2 samples")
         if not np.all(np.isfinite(h)):
             raise ValueError("heights_m holds non-finite values")
+        if np.max(np.abs(h)) > MAX_ROAD_HEIGHT_M:
+            raise ValueError(f"heights_m must stay within +-{MAX_ROAD_HEIGHT_M} m of the start, "
+                             f"got {np.max(np.abs(h)):.3g} m")
         if not (math.isfinite(self.dx_m) and self.dx_m > 0):
             raise ValueError(f"dx_m must be > 0, got {self.dx_m!r}")
         if not math.isfinite(self.start_m):
@@ -151,16 +157,18 @@ def iso8608_road(
     # at least one period of the lowest frequency, so the band is represented
     length = max(end_m - start_m, 1.0 / n_min_cycles_per_m)
     n_samples = int(math.ceil(length / dx_m)) + 1
-    n_fft = 1 << int(math.ceil(math.log2(n_samples)))
+    n_fft = scipy_fft.next_fast_len(n_samples, real=True)
+    n_fft += n_fft % 2  # even, so the Nyquist bin is its own
     dn = 1.0 / (n_fft * dx_m)
-    n = np.arange(n_fft // 2 + 1) * dn
-    band = (n >= n_min_cycles_per_m) & (n <= n_max_cycles_per_m)
-    amplitude = np.zeros_like(n)
-    amplitude[band] = np.sqrt(2.0 * iso8608_psd(road_class, n[band]) * dn)
-    rng = np.random.default_rng(seed)
-    phase = rng.uniform(0.0, 2.0 * np.pi, n.size)
-    spectrum = amplitude * np.exp(1j * phase) * (n_fft / 2.0)
-    heights = np.fft.irfft(spectrum, n_fft)[:n_samples]
+    # only the harmonics inside the band carry amplitude: draw phases for those alone
+    k0 = int(math.ceil(n_min_cycles_per_m / dn - 1e-9))
+    k1 = min(int(math.floor(n_max_cycles_per_m / dn + 1e-9)), n_fft // 2 - 1)
+    n_band = np.arange(k0, k1 + 1) * dn
+    amplitude = np.sqrt(2.0 * iso8608_psd(road_class, n_band) * dn)
+    phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, n_band.size)
+    spectrum = np.zeros(n_fft // 2 + 1, dtype=np.complex128)
+    spectrum[k0:k1 + 1] = amplitude * (n_fft / 2.0) * np.exp(1j * phase)
+    heights = scipy_fft.irfft(spectrum, n_fft)[:n_samples]
     # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
     x = start_m + dx_m * np.arange(n_samples)
     heights -= np.interp(0.0, x, heights)

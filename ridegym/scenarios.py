@@ -42,6 +42,8 @@ __all__ = [
 ]
 
 INPUT_DT_S = 1e-3  # sample interval of the brake / bank / speed series [s]
+MAX_DURATION_S = 600.0  # longest scenario [s]
+SERIES_COLUMNS = 5  # brake [bar], bank [rad], speed [m/s], cos(bank), 1 / cos(bank)
 ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
 THESIS_ROAD_CLASS = "B"  # about 8 mm RMS over 0.011-10 cycle/m: the "about 10 mm" of the 2-DOF study
 
@@ -51,7 +53,7 @@ class ScenarioInputs:
     """What the kernel reads for one episode."""
 
     road: RoadProfile
-    series: np.ndarray  # (K, 3): brake [bar], bank [rad], speed [m/s] every INPUT_DT_S
+    series: np.ndarray  # (K, 5): brake [bar], bank [rad], speed [m/s], cos(bank), 1/cos(bank) every INPUT_DT_S
     duration_s: float
     scenario: Scenario
 
@@ -95,7 +97,7 @@ class Scenario:
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f"scenario {self.name!r}: {f.name} must be finite, got {value!r}")
-        check("duration_s", 0.05 <= self.duration_s <= 600.0, "must be in [0.05, 600] s")
+        check("duration_s", 0.05 <= self.duration_s <= MAX_DURATION_S, f"must be in [0.05, {MAX_DURATION_S:g}] s")
         check("speed_mps", 1.0 <= self.speed_mps <= 100.0, "must be in [1, 100] m/s")
         if self.road_class is not None:
             check("road_class", isinstance(self.road_class, str) and self.road_class.upper() in "ABCDEFGH"
@@ -137,10 +139,12 @@ class Scenario:
         """Road profile and input series for a bike of wheelbase ``wheelbase_m``."""
         n = int(math.ceil(self.duration_s / INPUT_DT_S)) + 2
         t = np.arange(n) * INPUT_DT_S
-        series = np.empty((n, 3))
+        series = np.empty((n, SERIES_COLUMNS))
         series[:, 0] = self.brake_pressure_bar(t)
         series[:, 1] = self.bank_angle_rad(t)
         series[:, 2] = self.speed_mps
+        series[:, 3] = np.cos(series[:, 1])  # sampled with the bank angle, so the kernel needs no cos()
+        series[:, 4] = 1.0 / series[:, 3]
         start = -wheelbase_m - ROAD_MARGIN_M
         end = self.speed_mps * self.duration_s + ROAD_MARGIN_M
         if self.road_csv is not None:

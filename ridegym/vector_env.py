@@ -69,6 +69,8 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 4):
             raise ValueError(f"actions must have shape ({self.num_envs}, 4), got {a.shape}")
+        if np.isnan(a).any():  # before any autoreset, so a rejected step changes nothing
+            raise ValueError(f"actions hold NaN: {actions!r}")
         batch = self._batch
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
         if resetting is not None and resetting.any():
@@ -87,7 +89,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         done = terminated | truncated
         if done.any():
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                final_obs = batch.engine.observe().copy()
+                final_obs = batch.engine.obs.copy()
             for i in np.flatnonzero(done):
                 end_info = {"episode_metrics": batch.episode_info(int(i)), "failure": batch.failure(int(i))}
                 if self.autoreset_mode == AutoresetMode.SAME_STEP:
@@ -97,7 +99,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
                     infos = self._add_info(infos, end_info, int(i))
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
-        obs = batch.engine.observe().copy()
+            obs = batch.engine.obs.copy()  # written by the step
+        else:
+            obs = batch.engine.observe().copy()  # slots reset above
         return obs, reward, terminated, truncated, infos
 
     @property

@@ -7,7 +7,8 @@ also given as a ratio to its reference measured in the same run:
 1. single env steps per second (100 Hz control, 10 kHz physics, ``gymnasium.make``) beside
    ``Pendulum-v1`` and ``CartPole-v1`` (also ``gymnasium.make``). Every env steps through the same
    number of pre-generated random actions (``action_space.sample()`` drawn before the timed loop)
-   and is reset when an episode ends; figures with and without the reset time. Target: ridegym
+   in blocks of 1000 steps, the envs taking turns, and is reset when an episode ends; figures
+   with and without the reset time. Target: ridegym
    >= 1.0 x Pendulum-v1. Below target, where the time of one step goes (component timings and a
    cProfile listing).
 2. the native vector env (NEXT_STEP autoreset, training sampler) at N = 1, 16, 64, 256: env steps
@@ -38,7 +39,6 @@ import gymnasium
 import numpy as np
 
 import ridegym
-from ridegym import dynamics as dyn
 from ridegym.actions import action_to_damping
 from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from ridegym.roads import ROAD_DX_M
@@ -47,9 +47,9 @@ from ridegym.roads import ROAD_DX_M
 @dataclass
 class Args:
     repeats: int = 5
-    """timed repeats of every measurement (round-robin over the envs); the median is reported"""
+    """timed repeats of the vector-env measurements (round-robin over N)"""
     single_steps: int = 20_000
-    """steps per single-env measurement"""
+    """steps per single env (timed in blocks of 1000, the envs taking turns)"""
     vector_sizes: str = "1,16,64,256"
     """numbers of sub-envs of the native vector env"""
     vector_steps: int = 1000
@@ -57,9 +57,11 @@ class Args:
     ppo_steps: int = 4096
     """PPO timesteps per training measurement"""
     ppo_repeats: int = 2
-    """PPO measurements per VecEnv kind (alternating); the median is reported"""
+    """PPO measurements per VecEnv kind (alternating)"""
     ppo_num_envs: int = 8
     """sub-envs in both PPO VecEnvs"""
+    statistic: str = "best"
+    """which repeat each figure reports: best (shortest time: robust on a shared machine) or median"""
     seed: int = 0
     """seed of the envs, the actions and PPO"""
     profile: str = "auto"
@@ -89,7 +91,11 @@ affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else
 print(f"ridegym {ridegym.__version__}, gymnasium {gymnasium.__version__}, numpy {np.__version__}, "
       f"torch {torch.__version__} ({torch.get_num_threads()} thread); python {platform.python_version()}, "
       f"{platform.machine()}, {affinity} cores available")
-print(f"median of {args.repeats} round-robin repeats; all figures from this run\n")
+if args.statistic not in ("best", "median"):
+    raise SystemExit(f"--statistic must be 'best' or 'median', got {args.statistic!r}")
+pick = min if args.statistic == "best" else statistics.median  # applied to times
+print(f"each figure: the {args.statistic} of its round-robin repeats (blocks); all figures from this run; "
+      f"load average at start {os.getloadavg()[0]:.1f}\n")
 
 # the bare minimal numba loop (another script); fall back to the kernel itself if it is absent
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -103,9 +109,9 @@ except ImportError:
 
 
 # ----------------------------------------------------------------------------- 1. single env
-def single_env_run(env, actions: np.ndarray, seed: int) -> tuple[float, float, int]:
-    """Step through ``actions``, resetting at episode ends: (total s, reset s, resets)."""
-    env.reset(seed=seed)
+def single_env_block(env, actions) -> tuple[float, float, int]:
+    """Step through ``actions`` (the episode carries on from the last block), resetting at
+    episode ends: (total s, of which reset s, resets)."""
     reset_s, resets = 0.0, 0
     step = env.step
     t0 = time.perf_counter()
@@ -124,30 +130,38 @@ def pre_generated_actions(env, n: int, seed: int) -> list:
     return [env.action_space.sample() for _ in range(n)]
 
 
+# every env runs the same number of steps in blocks of BLOCK, the envs taking turns block by
+# block (so a slow patch of a shared machine hits them alike); a block of 1000 steps holds two
+# whole ridegym episodes (500 steps) and five Pendulum ones (200), so resets are in proportion
+BLOCK = 1000
+n_blocks = max(1, args.single_steps // BLOCK)
 single_envs = {
     "ridegym (gymnasium.make)": gymnasium.make(ENV_ID),
     "ridegym (env.unwrapped, no wrappers)": gymnasium.make(ENV_ID).unwrapped,
     "Pendulum-v1": gymnasium.make("Pendulum-v1"),
     "CartPole-v1": gymnasium.make("CartPole-v1"),
 }
-single_actions = {name: pre_generated_actions(env, args.single_steps, args.seed) for name, env in single_envs.items()}
+single_actions = {name: pre_generated_actions(env, n_blocks * BLOCK, args.seed) for name, env in single_envs.items()}
 for name, env in single_envs.items():  # warm-up (numba kernels from the cache, first resets)
-    single_env_run(env, single_actions[name][:1000], args.seed)
-single_runs: dict[str, list] = {name: [] for name in single_envs}
-for r in range(args.repeats):
+    env.reset(seed=args.seed)
+    single_env_block(env, single_actions[name][:BLOCK])
+    env.reset(seed=args.seed)
+single_blocks: dict[str, list] = {name: [] for name in single_envs}
+for b in range(n_blocks):
     for name, env in single_envs.items():
-        single_runs[name].append(single_env_run(env, single_actions[name], args.seed + r))
+        single_blocks[name].append(single_env_block(env, single_actions[name][b * BLOCK:(b + 1) * BLOCK]))
 
 single = {}
-for name, runs in single_runs.items():
-    total = statistics.median(t for t, _, _ in runs)
-    step_only = statistics.median(t - rs for t, rs, _ in runs)
-    resets = runs[0][2]
-    reset_ms = statistics.median(rs / n * 1000 if n else 0.0 for _, rs, n in runs)
-    single[name] = (args.single_steps / total, args.single_steps / step_only, resets, reset_ms)
+for name, blocks in single_blocks.items():
+    total = pick(t for t, _, _ in blocks)
+    step_only = pick(t - rs for t, rs, _ in blocks)
+    resets = sum(n for _, _, n in blocks)
+    reset_ms = sum(rs for _, rs, _ in blocks) / max(resets, 1) * 1000
+    single[name] = (BLOCK / total, BLOCK / step_only, resets, reset_ms)
 ref = single["Pendulum-v1"]
-print(f"1. Single env, {args.single_steps} pre-generated random actions per run "
-      f"(ridegym: default training scenario, 100 Hz control, 10 kHz physics)")
+print(f"1. Single env, {n_blocks * BLOCK} pre-generated random actions each, timed in {n_blocks} blocks of {BLOCK} "
+      f"steps taken in turn ({args.statistic} block); ridegym: default training scenario, 100 Hz control, "
+      f"10 kHz physics")
 print(f"{'env':38} {'steps/s':>10} {'x Pendulum':>11} {'steps/s excl. reset':>20} {'x Pendulum':>11} "
       f"{'resets':>7} {'ms/reset':>9}")
 for name, (sps, sps_step, resets, reset_ms) in single.items():
@@ -158,17 +172,19 @@ print(f"target: ridegym >= 1.0 x Pendulum-v1 -> {'met' if ratio >= 1.0 else 'NOT
 
 
 # ----------------------------------------------------------------------------- 1b. where the time goes
-def per_call_us(fn, n: int, setup=None, chunk: int = 400) -> float:
-    """Median microseconds per ``fn()`` over ``n`` calls in chunks of ``chunk`` (``setup()`` untimed)."""
-    times = []
+def per_call_us(parts: dict, n: int, setup=None, chunk: int = 400) -> dict:
+    """Microseconds per call of each ``parts[label]()``, timed round-robin in chunks of ``chunk``
+    calls (``setup()`` untimed before each chunk), ``n`` calls each; ``--statistic`` over chunks."""
+    times: dict = {label: [] for label in parts}
     for _ in range(max(1, n // chunk)):
-        if setup is not None:
-            setup()
-        t0 = time.perf_counter()
-        for _ in range(chunk):
-            fn()
-        times.append((time.perf_counter() - t0) / chunk * 1e6)
-    return statistics.median(times)
+        for label, fn in parts.items():
+            if setup is not None:
+                setup()
+            t0 = time.perf_counter()
+            for _ in range(chunk):
+                fn()
+            times[label].append((time.perf_counter() - t0) / chunk * 1e6)
+    return {label: pick(t) for label, t in times.items()}
 
 
 if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
@@ -183,37 +199,36 @@ if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
     def reset_env():
         wrapped.reset(seed=0)
 
-    def kernel(n_sub):
-        def call():
-            dyn.advance(engine.state, engine.command, engine.packed, engine.road, engine.road_start, ROAD_DX_M,
-                        engine.series, ridegym.scenarios.INPUT_DT_S, engine.dt_s, n_sub, engine.valve_alpha,
-                        engine.delay_buf, engine.delay_pos, engine.acc, engine.block, engine.status, engine.trace)
-        return call
-
-    parts = [
-        ("env.step via gymnasium.make (OrderEnforcing, PassiveEnvChecker)", lambda: wrapped.step(a)),
-        ("env.unwrapped.step", lambda: raw.step(a)),
-        ("  EpisodeBatch.step", lambda: batch.step(a2)),
-        ("    action_to_damping (clip, log map)", lambda: action_to_damping(a2, raw.settings.damping_range)),
-        ("    RideEngine.advance (kernel call, 100 substeps)", lambda: engine.advance(command)),
-        ("      dynamics.advance, 100 substeps", kernel(engine.substeps)),
-        ("      dynamics.advance, 0 substeps (numba dispatch of 17 args)", kernel(0)),
-        ("  RideEngine.observe + copy", lambda: engine.observe()[0].copy()),
-        ("numpy: np.asarray(a, float64).reshape(-1) (for scale)", lambda: np.asarray(a, dtype=np.float64).reshape(-1)),
+    parts = {
+        "env.step via gymnasium.make (OrderEnforcing, PassiveEnvChecker)": lambda: wrapped.step(a),
+        "env.unwrapped.step": lambda: raw.step(a),
+        "EpisodeBatch.step (actions -> damping, kernel, reward, end flags)": lambda: batch.step(a2),
+        "RideEngine.advance (the kernel call alone, 100 substeps)": lambda: engine.advance(command),
+        "call overhead (RideEngine.advance, 0 substeps)": lambda: engine.advance(
+            command, substeps=0),
+        "RideEngine.observe + copy": lambda: engine.observe()[0].copy(),
+        "for scale: ridegym.actions.action_to_damping (numpy) on one action": lambda: action_to_damping(
+            a2, raw.settings.damping_range),
+    }
+    print(f"1b. Where one single-env step goes (ridegym random_road; {args.statistic} us per call, "
+          f"{n} calls in chunks of 100, env reset between chunks)")
+    us = per_call_us(parts, n, reset_env, chunk=100)
+    (l_wrapped, l_raw, l_batch, l_kernel, l_dispatch, l_observe, _) = parts
+    rows = [
+        (l_wrapped, us[l_wrapped]),
+        ("  wrappers (gymnasium.make minus unwrapped)", us[l_wrapped] - us[l_raw]),
+        ("  " + l_raw, us[l_raw]),
+        ("    " + l_batch, us[l_batch]),
+        ("      " + l_kernel, us[l_kernel]),
+        ("        of which " + l_dispatch, us[l_dispatch]),
+        ("      rest of EpisodeBatch.step (action map, reward, flags)", us[l_batch] - us[l_kernel]),
+        ("    " + l_observe, us[l_observe]),
+        ("    rest of env.step (action check, info dict, conversions)", us[l_raw] - us[l_batch] - us[l_observe]),
+        (list(parts)[-1], us[list(parts)[-1]]),
     ]
-    print("1b. Where one single-env step goes (ridegym random_road; median us per call, "
-          f"{n} calls in chunks of 400, env reset between chunks)")
-    results = dict((label, per_call_us(fn, n, reset_env)) for label, fn in parts)
-    labels = [label for label, _ in parts]
-    total_us = results[labels[0]]
-    # derived: what is left of each level once its measured parts are taken out
-    results["  rest of EpisodeBatch.step (reward, termination: numpy on length-1 arrays)"] = (
-        results[labels[2]] - results[labels[3]] - results[labels[4]])
-    results["  rest of env.step (action check, info dict, float/bool conversions)"] = (
-        results[labels[1]] - results[labels[2]] - results[labels[7]])
-    results["wrappers (gymnasium.make minus unwrapped)"] = results[labels[0]] - results[labels[1]]
-    for label, us in results.items():
-        print(f"  {label:76} {us:>7.2f} us  {us / total_us:>6.1%}")
+    total_us = us[l_wrapped]
+    for label, value in rows:
+        print(f"  {label:80} {value:>7.2f} us  {value / total_us:>6.1%}")
     print(f"  (Pendulum-v1 step via gymnasium.make, excl. resets, from table 1: {1e6 / ref[1]:.2f} us)")
     # one reset, part by part (the training sampler)
     training_env = gymnasium.make(ENV_ID)  # default scenario: the training sampler
@@ -221,13 +236,13 @@ if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
     reset_rng = np.random.default_rng(args.seed)
     drawn = [sampler.sample(reset_rng) for _ in range(50)]
     built = [d.build(raw.settings.params.wheelbase_m) for d in drawn]
-    reset_parts = {
-        "TrainingSampler.sample": per_call_us(lambda: sampler.sample(reset_rng), 200, chunk=50),
-        "Scenario.build (ISO 8608 road by FFT, input series)": per_call_us(
-            lambda: drawn[0].build(raw.settings.params.wheelbase_m), 200, chunk=50),
-        "RideEngine.load (copy road, static offsets)": per_call_us(lambda: engine.load(0, built[0]), 200, chunk=50),
-        "env.reset via gymnasium.make, whole": per_call_us(training_env.reset, 200, chunk=50),
-    }
+    reset_parts = per_call_us({
+        "TrainingSampler.sample": lambda: sampler.sample(reset_rng),
+        "Scenario.build (ISO 8608 road by FFT, input series)": lambda: drawn[0].build(
+            raw.settings.params.wheelbase_m),
+        "RideEngine.load (copy road, static offsets)": lambda: engine.load(0, built[0]),
+        "env.reset via gymnasium.make, whole": training_env.reset,
+    }, 400, chunk=20)
     print("  one reset (training sampler):")
     for label, us in reset_parts.items():
         print(f"    {label:74} {us / 1000:>7.3f} ms")
@@ -235,7 +250,8 @@ if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
     prof_actions = single_actions["ridegym (gymnasium.make)"]
     profiler = cProfile.Profile()
     profiler.enable()
-    single_env_run(prof_env, prof_actions, args.seed)
+    prof_env.reset(seed=args.seed)
+    single_env_block(prof_env, prof_actions)
     profiler.disable()
     out = io.StringIO()
     pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(12)
@@ -282,43 +298,54 @@ def kernel_engine(n: int) -> RideEngine:
     return engine
 
 
-def kernel_run(engine: RideEngine, steps: int) -> float:
-    """``steps`` control steps of the kernel alone (reloaded at each 5 s episode end, untimed)."""
-    inputs = engine.inputs[0]
-    per_episode = int(round(random_road.duration_s * engine.control_hz))
-    elapsed, done = 0.0, 0
+def timed_blocks(step, reload, steps: int, per_episode: int, block: int = 100) -> list[float]:
+    """Seconds per call of ``step()`` in each block of ``block`` calls, ``steps`` calls in all;
+    ``reload()`` (untimed) at the start and at each episode end. (No resets happen inside the
+    kernel-only and bare loops, so their blocks are alike and the best block is a fair figure.)"""
+    out, done = [], 0
     while done < steps:
-        for i in range(engine.n_envs):
-            engine.load(i, inputs, BASE_DAMPING_N_S_PER_M)
-        k = min(per_episode, steps - done)
+        if done % per_episode == 0:
+            reload()
+        k = min(block, steps - done, per_episode - done % per_episode)
         t0 = time.perf_counter()
         for _ in range(k):
-            engine.advance()
-        elapsed += time.perf_counter() - t0
+            step()
+        out.append((time.perf_counter() - t0) / k)
         done += k
-    return elapsed
+    return out
 
 
-def bare_run(engine: RideEngine, steps: int) -> float:
-    """The bare loop over the same roads, called once per control step like the env."""
+def kernel_run(engine: RideEngine, steps: int) -> list[float]:
+    """The kernel alone, one call per control step on the random road (reloaded every 5 s)."""
+    inputs = engine.inputs[0]
+
+    def reload():
+        for i in range(engine.n_envs):
+            engine.load(i, inputs, BASE_DAMPING_N_S_PER_M)
+
+    per_episode = int(round(random_road.duration_s * engine.control_hz))
+    return timed_blocks(engine.advance, reload, steps, per_episode)
+
+
+def bare_run(engine: RideEngine, steps: int) -> list[float]:
+    """The bare loop over the same roads, one call per control step like the env."""
     if bare_advance is None:
         return kernel_run(engine, steps)
     state0 = engine.state.copy()
+    state = state0.copy()
     command = np.tile(BASE_DAMPING_N_S_PER_M, (engine.n_envs, 1))
     out = np.zeros(engine.n_envs)
     speed = random_road.speed_mps
+
+    def reload():
+        state[:] = state0
+
+    def step():
+        bare_advance(state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M, speed,
+                     engine.dt_s, engine.substeps, out)
+
     per_episode = int(round(random_road.duration_s * engine.control_hz))
-    elapsed, done = 0.0, 0
-    while done < steps:
-        state = state0.copy()
-        k = min(per_episode, steps - done)
-        t0 = time.perf_counter()
-        for _ in range(k):
-            bare_advance(state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M, speed,
-                         engine.dt_s, engine.substeps, out)
-        elapsed += time.perf_counter() - t0
-        done += k
-    return elapsed
+    return timed_blocks(step, reload, steps, per_episode)
 
 
 venvs = {n: Motorcycle5DOFVectorEnv(n) for n in sizes}
@@ -336,15 +363,17 @@ for r in range(args.repeats):
 print(f"2. Native vector env (NEXT_STEP autoreset, training sampler, random actions), {args.vector_steps} control "
       f"steps per run; {substeps} physics substeps per control step")
 print(f"   kernel alone = RideEngine.advance per control step (no episode logic); bare = {BARE_NAME},")
-print("   both on the random_road scenario's road, one call per control step as the env makes")
+print("   both on the random_road scenario's road, one call per control step as the env makes, timed in blocks")
+print("   of 100 steps (the env: whole runs, as its runs hold the auto-resets)")
 print("   'reset share': time of the steps that auto-reset sub-envs (new road per sub-env) over the env's total")
 print(f"{'N':>4} {'env steps/s':>12} {'env substeps/s':>15} {'kernel substeps/s':>18} {'bare substeps/s':>16} "
       f"{'env/bare':>9} {'kernel/bare':>12} {'env/kernel':>11} {'reset share':>12}")
 for n in sizes:
-    t_env = statistics.median(r[0][0] for r in vec_runs[n])
-    t_reset = statistics.median(r[0][1] for r in vec_runs[n])
-    t_kernel = statistics.median(r[1] for r in vec_runs[n])
-    t_bare = statistics.median(r[2] for r in vec_runs[n])
+    t_env = pick(r[0][0] for r in vec_runs[n])
+    t_reset = pick(r[0][1] for r in vec_runs[n])
+    # kernel and bare: the chosen 100-step block, scaled to the run's length
+    t_kernel = pick(b for r in vec_runs[n] for b in r[1]) * args.vector_steps
+    t_bare = pick(b for r in vec_runs[n] for b in r[2]) * args.vector_steps
     env_sps = n * args.vector_steps / t_env
     work = n * args.vector_steps * substeps
     print(f"{n:>4} {env_sps:>12,.0f} {work / t_env / 1e6:>13.2f} M {work / t_kernel / 1e6:>16.2f} M "
@@ -396,10 +425,10 @@ if not args.skip_ppo:
         for name, make_venv in kinds.items():
             ppo_runs[name].append(ppo_run(make_venv))
     print(f"3. SB3 PPO('MlpPolicy', n_steps=64, batch_size=128, 10 epochs), {args.ppo_steps} timesteps per run, "
-          f"torch 1 thread, {affinity} cores; median of {args.ppo_repeats}")
+          f"torch 1 thread, {affinity} cores; {args.statistic} of {args.ppo_repeats}")
     print(f"{'VecEnv':46} {'timesteps/s':>12} {'x Dummy':>8} {'s total':>8} {'s in env.step':>14} {'env share':>10}")
-    dummy_t = statistics.median(r[0] for r in list(ppo_runs.values())[1])
+    dummy_t = pick(r[0] for r in list(ppo_runs.values())[1])
     for name, runs in ppo_runs.items():
-        t = statistics.median(r[0] for r in runs)
-        t_env = statistics.median(r[1] for r in runs)
+        t = pick(r[0] for r in runs)
+        t_env = pick(r[1] for r in runs)
         print(f"{name:46} {args.ppo_steps / t:>12,.0f} {dummy_t / t:>8.2f} {t:>8.2f} {t_env:>14.2f} {t_env / t:>10.1%}")

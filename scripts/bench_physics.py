@@ -58,7 +58,7 @@ def parse_args() -> Args:
 
 
 # ----------------------------------------------------------------------------- the bare loop
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath=dyn.FASTMATH)
 def _road_lookup(road, i, start, dx, x):
     """Same lookup as the kernel: linear in distance, end heights held, slope of the segment."""
     n = road.shape[1]
@@ -72,7 +72,7 @@ def _road_lookup(road, i, start, dx, x):
     return road[i, j] + (u - j) * dx * slope, slope
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=dyn.FASTMATH)  # the kernel's own compiler flags: a like-for-like floor
 def bare_advance(state, command, params, road, road_start, road_dx, speed, dt, n_sub, out_sum):
     """The model's 4-DOF equations with nothing else: the speed of light for ``dyn.advance``."""
     ms, mfu, mru = params[dyn.P_MS], params[dyn.P_MFU], params[dyn.P_MRU]
@@ -128,6 +128,10 @@ def bare_advance(state, command, params, road, road_start, road_dx, speed, dt, n
         out_sum[i] = s
 
 
+# the same loop compiled without the kernel's fastmath flags (plain @njit), for reference
+bare_advance_plain = nb.njit(cache=False)(bare_advance.py_func)  # cache=False: same name as bare_advance
+
+
 def best_of(repeats: int, setup, run) -> float:
     """Best wall time of ``run()`` over ``repeats`` calls, ``setup()`` untimed before each."""
     best = math.inf
@@ -173,13 +177,17 @@ if __name__ == "__main__":
         bare_sum = np.zeros(n)
         command = np.tile(damping, (n, 1))
 
-        def bare_setup(engine=engine, n=n):
+        def bare_setup(engine=engine, load=load, bare_state=bare_state):
             load()
             bare_state[:] = engine.state
 
-        def bare_one_call(engine=engine):
+        def bare_one_call(engine=engine, bare_state=bare_state, command=command, bare_sum=bare_sum):
             bare_advance(bare_state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M,
                          scen.speed_mps, engine.dt_s, n_total, bare_sum)
+
+        def bare_plain_call(engine=engine, bare_state=bare_state, command=command, bare_sum=bare_sum):
+            bare_advance_plain(bare_state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M,
+                               scen.speed_mps, engine.dt_s, n_total, bare_sum)
 
         load()
         one_call()  # warm-up (compiles or loads the cache)
@@ -188,21 +196,26 @@ if __name__ == "__main__":
         bare_one_call()
         # the bare loop must integrate the same trajectory as the kernel (no stop is reached on this road)
         check = np.max(np.abs(bare_state[:, dyn.S_Z:dyn.S_VRU + 1] - kernel_final[:, dyn.S_Z:dyn.S_VRU + 1]))
+        bare_setup()
+        bare_plain_call()  # warm-up of the plain variant
         # interleaved, so that load from other processes hits all three alike
-        t_kernel = t_control = t_bare = math.inf
+        t_kernel = t_control = t_bare = t_plain = math.inf
         for _ in range(args.repeats):
             t_kernel = min(t_kernel, best_of(1, load, one_call))
             t_bare = min(t_bare, best_of(1, bare_setup, bare_one_call))
+            t_plain = min(t_plain, best_of(1, bare_setup, bare_plain_call))
             t_control = min(t_control, best_of(1, load, control_steps))
         rows.append((n, n * n_total / t_kernel, n * n_total / t_control, n * n_total / t_bare, check,
-                     engine.status.max()))
+                     engine.status.max(), n * n_total / t_plain))
 
-    print("Kernel throughput (substeps per second per core)")
+    print("Kernel throughput (substeps per second per core); bare loop with the kernel's fastmath flags,")
+    print("and, in the last two columns, the same bare loop as plain @njit")
     print(f"{'N':>4} {'kernel, 1 call':>16} {'kernel, ' + format(args.control_hz, 'g') + ' Hz steps':>22} "
-          f"{'bare loop':>14} {'ratio 1 call':>13} {'ratio steps':>12} {'max |state diff|':>17}")
-    for n, k1, kc, kb, check, status in rows:
+          f"{'bare loop':>14} {'ratio 1 call':>13} {'ratio steps':>12} {'max |state diff|':>17} "
+          f"{'bare plain':>12} {'ratio plain':>12}")
+    for n, k1, kc, kb, check, status, kp in rows:
         print(f"{n:>4} {k1 / 1e6:>13.2f} M {kc / 1e6:>19.2f} M {kb / 1e6:>11.2f} M {k1 / kb:>13.2f} {kc / kb:>12.2f} "
-              f"{check:>17.1e}" + ("" if status == 0 else "  (a kernel slot failed!)"))
+              f"{check:>17.1e} {kp / 1e6:>9.2f} M {k1 / kp:>12.2f}" + ("" if status == 0 else "  (a kernel slot failed!)"))
     worst = min(min(r[1], r[2]) / r[3] for r in rows)
     print(f"target: kernel >= 0.7 x bare loop -> {'met' if worst >= 0.7 else 'NOT met'} (worst ratio {worst:.2f})\n")
 

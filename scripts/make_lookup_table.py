@@ -126,7 +126,7 @@ def read_partial(path: Path, settings: dict) -> list[dict]:
     missing = [c for c in COLUMNS if c not in frame.columns]
     if missing:
         raise ValueError(f"{path} is missing column(s) {missing}: delete it to start this table afresh")
-    frame["failure"] = frame["failure"].fillna("").astype(str)
+    frame["failure"] = ["" if pd.isna(v) else str(v) for v in frame["failure"]]
     return frame[list(COLUMNS)].to_dict("records")
 
 
@@ -195,7 +195,7 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
 
     bar = tqdm(total=len(jobs), desc="cells", unit="cell", disable=not progress, smoothing=0.1)
     if workers > 1 and len(jobs) > 1:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        with _pool_context().Pool(workers) as pool:
             for row in pool.imap_unordered(optimise_cell, jobs):
                 record(row)
                 bar.update()
@@ -210,6 +210,12 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
             s["partial"].unlink(missing_ok=True)
     print(f"grid: {len(jobs)} cell optimisations in {time.perf_counter() - t0:.1f} s on {workers} worker(s)")
     return {d: s["final"] for d, s in state.items()}
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """fork where the platform has it (workers inherit the loaded modules and kernels), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -113,7 +113,7 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
           f"{passive.index:.4f}; per-corner equivalent {np.round(passive_fr).tolist()} -> {reference['average_grip_index']:.4f}")
     jobs = [(key, passive_fr, physics_hz, control_hz, seed, popsize, maxiter) for key in SEMI_ACTIVE_LAWS]
     t0 = time.perf_counter()
-    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+    with _pool_context().Pool(workers) as pool:
         results = dict(pool.imap_unordered(_tune_one, jobs))
     for key in SEMI_ACTIVE_LAWS:
         e = results[key]
@@ -138,6 +138,12 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
                               "per_corner_average_grip_index": reference["average_grip_index"]},
         "controllers": {key: results[key] for key in SEMI_ACTIVE_LAWS},
     }
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """fork where the platform has it (workers inherit the loaded modules and kernels), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 def main(argv: list[str] | None = None) -> int:

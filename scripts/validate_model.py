@@ -436,8 +436,9 @@ if __name__ == "__main__":
     add(
         "5a brake dive: front travel per bar",
         "about 5 mm/bar (4.8.6.4)",
-        f"{s6:.2f} mm/bar at 6 bar (slope); secant {dive.set_index('brake_pressure_bar').loc[6.0, 'front_travel_hold_mm'] / 6:.2f}"
-        f" mm/bar; quasi-static F_bf h / (L Kf) = {per_bar_qs:.2f} mm/bar",
+        f"{s6:.2f} mm/bar at 6 bar (slope); secant "
+        f"{dive.set_index('brake_pressure_bar').loc[6.0, 'front_travel_hold_mm'] / 6:.2f} mm/bar; quasi-static "
+        f"F_bf h / (L Kf) = {per_bar_qs:.2f} mm/bar",
         "reproduced" if abs(s6 - 5.0) < 1.0 else "not reproduced",
         f"corrected Eq 4-52 gives {P.brake_force_per_bar_n:.1f} N/bar (2 discs x 2 faces, R = "
         f"{P.front_tyre_rolling_radius_m:.3f} m), load transfer {P.brake_load_transfer_per_bar_n:.1f} N/bar on "
@@ -721,8 +722,8 @@ if __name__ == "__main__":
         "reproduced" if len(sfail) == 0 else "not reproduced",
         f"a 0.1 m ramp climbed at {0.1 / steps.rise_time_s.min():.1f} m/s throws the bike: the front wheel flies for "
         f"about 2 v / g = {2 * 0.1 / steps.rise_time_s.min() / g:.2f} s, against the kernel's "
-        f"{dyn.MAX_AIRBORNE_S:g} s airborne limit (dynamics.MAX_AIRBORNE_S); front lift-off at 0.05 s: "
-        f"{steps.front_liftoff_s.iloc[-2]:.3f} s",
+        f"{dyn.MAX_AIRBORNE_S:g} s airborne limit (dynamics.MAX_AIRBORNE_S); longest front lift-off in the sweep "
+        f"{steps.front_liftoff_s.max():.3f} s (rise {steps.rise_time_s[steps.front_liftoff_s.idxmax()]:g} s)",
     )
     details.append("### Check 7: 5-DOF trends (base damping 2500/3000 N s/m)\n")
     details.append("| brake peak bar | front | rear | average | run | thesis front | thesis rear | thesis average |")
@@ -833,7 +834,7 @@ if __name__ == "__main__":
     for pb, trd in dive_traces.items():
         ax.plot(trd.time_s, trd.front_travel_m * 1000, label=f"{pb:g} bar: front travel")
     ax2 = ax.twinx()
-    for pb, trd in dive_traces.items():
+    for trd in dive_traces.values():
         ax2.plot(trd.time_s, trd.brake_pressure_bar, ls=":", lw=1)
     ax2.set_ylabel("brake pressure [bar] (dotted)")
     ax.set_xlabel("time [s]")
@@ -912,7 +913,7 @@ if __name__ == "__main__":
     ax.set_xlabel("peak brake pressure [bar]")
     ax.set_ylabel("grip index")
     ax.set_title("Braking, road 2, base damping")
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=6, ncol=2, loc="center right")
     ax = axes[1]
     for col, c in (("front", "C0"), ("rear", "C1"), ("average", "C2")):
         ax.plot(bank.bank_angle_deg, bank[col], "o-", color=c, ms=3, label=f"ridegym {col} (base damping)")
@@ -941,7 +942,7 @@ if __name__ == "__main__":
 
     # ============================================================== table out
     def cell(s: str) -> str:
-        return str(s).replace("|", "/").replace("\n", " ")
+        return str(s).replace("|", "\\|").replace("\n", " ")
 
     header = ("check", "thesis value", "ridegym value", "verdict", "note")
     md = [

@@ -52,6 +52,13 @@ def test_gymnasium_env_checker_passes_without_warnings(kwargs):
     env.close()
 
 
+def test_gymnasium_env_checker_full_observation_without_warnings():
+    env = make(observation="full")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(env.unwrapped)
+
+
 @pytest.mark.parametrize("kwargs", [{}, {"observation": "full"}, {"damper_delay_s": 0.003, "valve_lag_s": 0.002}])
 def test_sb3_env_checker_passes_without_warnings(kwargs):
     env = make(**kwargs)

@@ -82,9 +82,10 @@ def test_pitch_accel_is_reported_in_degrees():
 
 
 def test_indexes_from_trace_when_an_episode_fails():
-    """The thesis's fastest step (0.04 s rise) launches the front wheel for > 0.5 s: the run stops
-    early; the metrics must still describe exactly the samples the trace holds."""
-    result = ridegym.simulate(ridegym.make_scenario("step", step_rise_time_s=0.04), damping=BASE)
-    assert result.metrics["failure"] == "front wheel airborne too long"
-    assert result.metrics["duration_s"] < 1.0
+    """Stiff damping behind a 12 ms transport delay feeds the wheel hop until the run stops early;
+    the metrics must still describe exactly the samples the trace holds."""
+    result = ridegym.simulate("random_road", damping=[30_000.0] * 4, damper_delay_s=0.012)
+    assert result.metrics["failure"] in ("velocity runaway", "suspension travel runaway",
+                                         "front wheel airborne too long", "rear wheel airborne too long")
+    assert result.metrics["duration_s"] < 5.0
     _check_trace_metrics(result)

@@ -57,7 +57,8 @@ def test_return_ranks_dampings_like_grip_index(scenario, objective):
     rho = spearmanr(returns, grips).statistic
     order = np.argsort(returns)
     detail = "\n".join(
-        f"  {np.round(DAMPINGS_N_S_PER_M[i] / 1000, 2)} N s/mm: return {returns[i]:9.3f}  {INDEX[objective]} {grips[i]:.4f}"
+        f"  {np.round(DAMPINGS_N_S_PER_M[i] / 1000, 2)} N s/mm: return {returns[i]:9.3f}  "
+        f"{INDEX[objective]} {grips[i]:.4f}"
         for i in order
     )
     print(f"{scenario} objective={objective}: Spearman rho = {rho:.4f}")

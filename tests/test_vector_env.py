@@ -80,6 +80,37 @@ def test_vector_bad_actions_raise():
         venv.step(np.array([[0, 0, 0, 0], [0, np.nan, 0, 0]], np.float32))
 
 
+def test_vector_nan_action_mid_episode_changes_nothing():
+    a, b = make_vec(2), make_vec(2)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    acts = random_actions(520, 2, seed=3)
+    for k in range(10):
+        a.step(acts[k])
+        b.step(acts[k])
+    bad = acts[10].copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        a.step(bad)
+    for k in range(10, 520):  # through the episode end and the auto-reset
+        np.testing.assert_array_equal(a.step(acts[k])[0], b.step(acts[k])[0])
+
+
+def test_vector_nan_action_on_autoreset_step_changes_nothing():
+    a, b = make_vec(2), make_vec(2)  # training sampler: every reset draws a new road
+    a.reset(seed=0)
+    b.reset(seed=0)
+    z = np.zeros((2, 4), np.float32)
+    for _ in range(500):
+        a.step(z)
+        b.step(z)
+    bad = z.copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        a.step(bad)  # the auto-reset step
+    np.testing.assert_array_equal(a.step(z)[0], b.step(z)[0])
+
+
 # ---------------------------------------------------------------------------------- agreement
 @pytest.mark.parametrize("kwargs", [{}, {"damper_delay_s": 0.003, "valve_lag_s": 0.002, "control_hz": 250,
                                          "observation": "full", "comfort_weight": 0.3}])
@@ -184,7 +215,7 @@ def test_failure_agrees_between_single_vector_and_simulate():
     env.reset(seed=0)
     venv = make_vec(1, **kwargs)
     venv.reset(seed=0)
-    for k in range(500):
+    for _ in range(500):
         obs, r, terminated, truncated, info = env.step(a)
         v_obs, v_r, v_te, v_tr, v_info = venv.step(a[None])
         np.testing.assert_array_equal(obs, v_obs[0])
@@ -389,7 +420,7 @@ def test_subproc_vec_env_steps():
             np.testing.assert_array_equal(d1, d2)
             if d1.any():
                 assert k == 874
-                for a, b in zip(i1, i2):
+                for a, b in zip(i1, i2, strict=True):
                     np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
                     assert a["TimeLimit.truncated"] and a["episode_metrics"] == b["episode_metrics"]
     finally:
@@ -412,7 +443,10 @@ def test_soak_random_and_bang_bang(name, seed, delay):
         assert space.contains(obs)
         k, done = 0, False
         while not done:
-            a = rng.uniform(-1, 1, 4).astype(np.float32) if kind == "random" else np.full(4, (-1.0) ** (k + 1), np.float32)
+            if kind == "random":
+                a = rng.uniform(-1, 1, 4).astype(np.float32)
+            else:  # -1, +1, -1, ... on every coefficient
+                a = np.full(4, (-1.0) ** (k + 1), np.float32)
             obs, r, terminated, truncated, info = env.step(a)
             k += 1
             done = terminated or truncated

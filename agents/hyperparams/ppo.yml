@@ -2,12 +2,12 @@
 # agents/ppo.py and `ridegym train` read the same entry).
 ridegym/Motorcycle5DOF-v0:
   n_envs: 8
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 256
   batch_size: 256
-  gamma: 0.98
+  gamma: 0.95
   gae_lambda: 0.92
   n_epochs: 10
   ent_coef: 0.0

@@ -1,0 +1,135 @@
+"""ridegym's damping controllers: the thesis's passive settings and lookup tables, ridegym's own
+optima and tables, and the classic semi-active laws.
+
+:func:`baseline_controllers` names them all; :func:`baseline_grip_table` runs them over the
+named scenarios and reports the average grip index relative to the thesis base setting
+(base passive = 1.00), at 0 and 3 ms damper delay. Nothing here imports torch (the PPO agent
+lives in :mod:`agents.ppo`, behind the training extra).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import pandas as pd
+
+from .base import DampingController, DampingRange, action_to_damping, damping_to_action
+from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
+from .passive import PassiveController
+from .semi_active import (
+    SEMI_ACTIVE_LAWS,
+    AccelerationDrivenDamper,
+    Groundhook,
+    HybridSkyhookGroundhook,
+    Skyhook,
+)
+
+__all__ = [
+    "DampingController",
+    "DampingRange",
+    "action_to_damping",
+    "damping_to_action",
+    "PassiveController",
+    "ThesisLookupTable",
+    "RegeneratedLookupTable",
+    "load_lookup_csv",
+    "Skyhook",
+    "Groundhook",
+    "HybridSkyhookGroundhook",
+    "AccelerationDrivenDamper",
+    "baseline_controllers",
+    "baseline_grip_table",
+    "format_baseline_table",
+]
+
+BASE = "passive_thesis_base"
+
+
+def baseline_controllers(delay_ms: int = 0) -> dict[str, Callable[[], DampingController]]:
+    """Factories of every baseline for a run at ``delay_ms`` damper delay (0 or 3).
+
+    Tables and optima are taken for the run's delay where the thesis or ridegym has one (the
+    thesis's Appendix B / D, ridegym's ``ridegym_no_delay`` / ``ridegym_delay_3ms`` tables and
+    passive optima), so each baseline is compared like for like. ``regenerated_lookup`` is
+    listed once its table has been generated.
+    """
+    from lookup_tables import TABLE_DIR
+
+    from .lookup import REGENERATED_GRID_FILES
+    from .semi_active import load_gains, make_law
+
+    table_delay = 3 if delay_ms == 3 else 0
+    factories: dict[str, Callable[[], DampingController]] = {
+        BASE: PassiveController.thesis_base,
+        "passive_thesis_road2": PassiveController.thesis_road2_optimum,
+        "passive_ridegym_random_road": lambda: PassiveController.ridegym_optimum(
+            "random_road", "average", float(table_delay)),
+        "thesis_lookup_grid": lambda: ThesisLookupTable(table_delay, "grid"),
+        "thesis_lookup_bank_plus_brake": lambda: ThesisLookupTable(table_delay, "bank_plus_brake"),
+    }
+    if (TABLE_DIR / REGENERATED_GRID_FILES[table_delay]).is_file():  # after scripts/make_lookup_table.py
+        factories["regenerated_lookup"] = lambda: RegeneratedLookupTable(table_delay)
+    for key in SEMI_ACTIVE_LAWS:
+        factories[key] = (lambda k: lambda: make_law(k, {n: v for n, v in load_gains(k).items()
+                                                         if n in ("gain_n_s_per_m", "off_n_s_per_m", "alpha")}))(key)
+    return factories
+
+
+def baseline_grip_table(
+    scenarios: Sequence[str] | None = None,
+    delays_ms: Sequence[int] = (0, 3),
+    control_hz: float = 1_000,
+    semi_active_rates_hz: Sequence[float] = (1_000, 100),
+    physics_hz: float = 10_000,
+    baselines: Sequence[str] | None = None,
+) -> pd.DataFrame:
+    """Average grip index of every baseline on ``scenarios`` (default: the named ones).
+
+    Passive and lookup controllers run at ``control_hz``; the semi-active laws at each rate of
+    ``semi_active_rates_hz`` (model-notes section 8: the rate matters). ``relative_to_base`` is
+    the ratio to the thesis base setting on the same scenario and delay.
+
+    :returns: long table: baseline, control_hz, scenario, damper_delay_ms, the grip indexes,
+        ``relative_to_base``, ``failure``.
+    """
+    from ridegym.optimise import evaluate_controllers
+    from ridegym.scenarios import SCENARIO_NAMES
+
+    names = list(scenarios) if scenarios is not None else list(SCENARIO_NAMES)
+    rows = []
+    for delay_ms in delays_ms:
+        factories = baseline_controllers(delay_ms)
+        chosen = [b for b in factories if baselines is None or b in baselines]
+        groups: dict[float, list[str]] = {}
+        for b in chosen:
+            rates = semi_active_rates_hz if b in SEMI_ACTIVE_LAWS else (control_hz,)
+            for hz in rates:
+                groups.setdefault(float(hz), []).append(b)
+        for scenario in names:
+            for hz, group in groups.items():
+                metrics = evaluate_controllers(scenario, [factories[b]() for b in group], physics_hz=physics_hz,
+                                               control_hz=hz, damper_delay_s=delay_ms / 1e3)
+                for b, m in zip(group, metrics, strict=True):
+                    rows.append({"baseline": b, "control_hz": hz, "scenario": scenario, "damper_delay_ms": delay_ms,
+                                 "average_grip_index": m["average_grip_index"],
+                                 "front_grip_index": m["front_grip_index"], "rear_grip_index": m["rear_grip_index"],
+                                 "failure": m["failure"]})
+    table = pd.DataFrame(rows)
+    base = table[table.baseline == BASE].set_index(["scenario", "damper_delay_ms"])["average_grip_index"]
+    if not base.empty:
+        key = list(zip(table.scenario, table.damper_delay_ms, strict=True))
+        table["relative_to_base"] = [table.average_grip_index.iloc[i] / base.loc[k] for i, k in enumerate(key)]
+    return table
+
+
+def format_baseline_table(table: pd.DataFrame, value: str = "relative_to_base", digits: int = 3) -> str:
+    """A markdown pivot of :func:`baseline_grip_table`: one row per (baseline, rate), one column
+    per (scenario, delay)."""
+    label = table.baseline + table.control_hz.map(lambda hz: f" @{hz:g} Hz")
+    pivot = table.assign(row=label, column=table.scenario + " " + table.damper_delay_ms.map(lambda d: f"{d:g} ms"))
+    pivot = pivot.pivot_table(index="row", columns="column", values=value, sort=False)
+    header = "| baseline | " + " | ".join(pivot.columns) + " |"
+    lines = [header, "|" + "---|" * (len(pivot.columns) + 1)]
+    for row, values in pivot.iterrows():
+        lines.append(f"| {row} | " + " | ".join(f"{v:.{digits}f}" for v in values) + " |")
+    return "\n".join(lines)

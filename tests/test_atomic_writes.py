@@ -1,0 +1,319 @@
+"""Result files are written whole or not at all.
+
+``agents.ppo.atomic_write_bytes`` writes a temp file in the target's folder, fsyncs it and
+renames it over the target. Faults are injected at each stage (the write itself mid-way, the
+fsync, the rename, a KeyboardInterrupt, a SIGKILL of the writing process); the old file must
+survive intact and, except after SIGKILL, no temp file may be left. Concurrent writers and a
+reader never see a partial file. The benchmark's ``write_outputs`` (CSV, Markdown, PNGs) goes
+through it, checked on a small frame shaped like ``run_benchmark``'s and by one quick run of
+``scripts/benchmark.py``.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import agents.ppo as ppo  # noqa: E402
+from agents.ppo import atomic_write_bytes  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+OLD = b"old content, complete\n" * 1000
+NEW = b"new content, complete\n" * 5000
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+PNG_END = b"IEND\xaeB`\x82"
+
+
+def leftovers(folder: Path, keep: set[str]) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name not in keep)
+
+
+# ---------------------------------------------------------------------------------- atomic_write_bytes
+def test_writes_whole_file_creates_folders_and_replaces(tmp_path):
+    target = tmp_path / "a" / "b" / "result.bin"
+    atomic_write_bytes(target, OLD)
+    assert target.read_bytes() == OLD
+    atomic_write_bytes(target, NEW)
+    assert target.read_bytes() == NEW
+    atomic_write_bytes(target, b"")
+    assert target.read_bytes() == b""
+    assert leftovers(target.parent, {"result.bin"}) == []
+
+
+class _FailingFile:
+    """A file object that writes the first half of the data, then fails (disk full)."""
+
+    def __init__(self, real, exc: BaseException):
+        self.real, self.exc = real, exc
+
+    def write(self, data):
+        self.real.write(data[: len(data) // 2])
+        self.real.flush()
+        raise self.exc
+
+    def __getattr__(self, name):
+        return getattr(self.real, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.real.close()
+        return False
+
+
+def _fault(monkeypatch, stage: str, exc: BaseException) -> None:
+    if stage == "write":
+        real_fdopen = os.fdopen
+        monkeypatch.setattr(ppo.os, "fdopen", lambda fd, *a, **k: _FailingFile(real_fdopen(fd, *a, **k), exc))
+    elif stage == "fsync":
+        def fsync(fd):
+            raise exc
+
+        monkeypatch.setattr(ppo.os, "fsync", fsync)
+    elif stage == "replace":
+        def replace(src, dst):
+            raise exc
+
+        monkeypatch.setattr(ppo.os, "replace", replace)
+    else:
+        raise AssertionError(stage)
+
+
+FAULTS = [
+    ("write", OSError(errno.ENOSPC, "No space left on device")),
+    ("write", KeyboardInterrupt()),
+    ("fsync", OSError(errno.EIO, "Input/output error")),
+    ("replace", OSError(errno.EXDEV, "Invalid cross-device link")),
+    ("replace", PermissionError(errno.EACCES, "Permission denied")),
+]
+FAULT_IDS = ["write-ENOSPC", "write-KeyboardInterrupt", "fsync-EIO", "replace-EXDEV", "replace-EACCES"]
+
+
+@pytest.mark.parametrize(("stage", "exc"), FAULTS, ids=FAULT_IDS)
+def test_failure_keeps_the_old_file_and_no_temp(tmp_path, monkeypatch, stage, exc):
+    target = tmp_path / "benchmark.csv"
+    atomic_write_bytes(target, OLD)
+    with monkeypatch.context() as m:
+        _fault(m, stage, exc)
+        with pytest.raises(type(exc)):
+            atomic_write_bytes(target, NEW)
+    assert target.read_bytes() == OLD
+    assert leftovers(tmp_path, {"benchmark.csv"}) == []
+    atomic_write_bytes(target, NEW)  # and the next write works
+    assert target.read_bytes() == NEW
+
+
+@pytest.mark.parametrize(("stage", "exc"), FAULTS, ids=FAULT_IDS)
+def test_failure_on_a_new_file_leaves_nothing(tmp_path, monkeypatch, stage, exc):
+    target = tmp_path / "card.json"
+    with monkeypatch.context() as m:
+        _fault(m, stage, exc)
+        with pytest.raises(type(exc)):
+            atomic_write_bytes(target, NEW)
+    assert not target.exists()
+    assert leftovers(tmp_path, set()) == []
+
+
+def test_concurrent_writers_and_a_reader_never_see_a_partial_file(tmp_path):
+    target = tmp_path / "eval.json"
+    payloads = [bytes([65 + i]) * (200_000 + 10_000 * i) for i in range(4)]
+    atomic_write_bytes(target, payloads[0])
+    stop = threading.Event()
+    seen: list[bytes] = []
+    bad: list[int] = []
+
+    def reader():
+        while not stop.is_set():
+            data = target.read_bytes()
+            seen.append(data[:1])
+            if data not in payloads:
+                bad.append(len(data))
+
+    def writer(i):
+        for _ in range(25):
+            atomic_write_bytes(target, payloads[i])
+
+    threads = [threading.Thread(target=reader)] + [threading.Thread(target=writer, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads[1:]:
+        t.join()
+    stop.set()
+    threads[0].join()
+    assert not bad, f"reader saw partial files of sizes {bad[:5]}"
+    assert len(seen) > 10
+    assert target.read_bytes() in payloads
+    assert leftovers(tmp_path, {"eval.json"}) == []
+
+
+def test_writer_killed_mid_write_leaves_the_old_file_whole(tmp_path):
+    """SIGKILL while the new data sits in the temp file: the target keeps its old content.
+
+    The killed process cannot clean up, so its hidden temp file (``.<name>.*.tmp``) stays; the
+    next write is unaffected.
+    """
+    target = tmp_path / "policy.zip"
+    atomic_write_bytes(target, OLD)
+    code = (
+        "import os, sys, time\n"
+        "import agents.ppo as ppo\n"
+        "ppo.os.fsync = lambda fd: (print('writing', flush=True), time.sleep(60))\n"
+        f"ppo.atomic_write_bytes({str(target)!r}, b'x' * 5_000_000)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "writing"  # data written to the temp file, not yet renamed
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+    assert proc.returncode == -signal.SIGKILL
+    assert target.read_bytes() == OLD
+    temps = leftovers(tmp_path, {"policy.zip"})
+    assert len(temps) == 1 and temps[0].startswith(".policy.zip.") and temps[0].endswith(".tmp"), temps
+    atomic_write_bytes(target, NEW)
+    assert target.read_bytes() == NEW
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "agents/ppo.py atomic_write_bytes creates the temp file with tempfile.mkstemp, which is always mode "
+    "0600, and renames it over the target: every file it writes (results/benchmark.csv, summary.md, the "
+    "PNGs, policy.zip, card.json, docs/RESULTS.md) ends up readable by its owner only, and an existing "
+    "0644 file silently becomes 0600 -- unlike a plain open(), which honours the umask"))
+def test_written_file_has_the_permissions_of_a_plain_write(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        plain = tmp_path / "plain.csv"
+        plain.write_bytes(OLD)
+        target = tmp_path / "atomic.csv"
+        atomic_write_bytes(target, NEW)
+        assert (target.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777) == 0o644
+        atomic_write_bytes(plain, NEW)  # replacing a 0644 file keeps it 0644
+        assert plain.stat().st_mode & 0o777 == 0o644
+    finally:
+        os.umask(umask)
+
+
+# ---------------------------------------------------------------------------------- benchmark outputs
+def benchmark_frame(seed: int = 0) -> pd.DataFrame:
+    """A small frame shaped like run_benchmark's: one row per (controller, delay, rate, scenario)."""
+    from agents.benchmark import benchmark_suite
+    from ridegym.metrics import METRIC_NAMES
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for controller in ("passive_base", "thesis_lookup_0ms"):
+        for delay in (0, 3):
+            for family, scenario in benchmark_suite(quick=True, held_out_count=2):
+                row = {"controller": controller, "policy": "", "delay_ms": delay, "control_hz": 100,
+                       "family": family, "scenario": scenario.name}
+                row |= {m: float(rng.uniform(0.5, 2.0)) for m in METRIC_NAMES}
+                row["average_grip_index"] = 0.5 * (row["front_grip_index"] + row["rear_grip_index"])
+                row["failure"] = ""
+                row["job_time_s"] = 1.0
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+EXPECTED_OUTPUTS = {"benchmark.csv", "summary.md", "bars_delay0ms.png", "bars_delay3ms.png",
+                    "grip_vs_brake_delay0ms.png", "grip_vs_brake_delay3ms.png", "grip_vs_rise_time.png"}
+
+
+def check_outputs_whole(out: Path, df: pd.DataFrame | None = None) -> None:
+    names = {p.name for p in out.iterdir()}
+    assert names == EXPECTED_OUTPUTS, names ^ EXPECTED_OUTPUTS
+    csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
+    if df is not None:
+        assert len(csv) == len(df)
+        np.testing.assert_allclose(csv["average_grip_index"], df["average_grip_index"])
+    summary = (out / "summary.md").read_text()
+    assert summary.startswith("| controller |") and summary.rstrip().endswith("-->")
+    for png in out.glob("*.png"):
+        data = png.read_bytes()
+        assert data.startswith(PNG_MAGIC) and data.endswith(PNG_END), png.name
+
+
+def test_write_outputs_writes_every_file_through_atomic_write(tmp_path, monkeypatch):
+    from agents.benchmark import BenchmarkConfig, write_outputs
+
+    written: list[str] = []
+    real = ppo.atomic_write_bytes
+
+    def recording(path, data):
+        written.append(Path(path).name)
+        real(path, data)
+
+    monkeypatch.setattr(ppo, "atomic_write_bytes", recording)
+    df = benchmark_frame()
+    out = tmp_path / "results"
+    write_outputs(df, BenchmarkConfig(out_dir=str(out)), 12.3)
+    check_outputs_whole(out, df)
+    assert sorted(written) == sorted(EXPECTED_OUTPUTS)  # each file written once, all through it
+
+
+@pytest.mark.parametrize("fail_at", [1, 2, 4])
+def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeypatch, fail_at):
+    """A second benchmark write that dies at its n-th file: every file is still whole (old or new)."""
+    from agents.benchmark import BenchmarkConfig, write_outputs
+
+    out = tmp_path / "results"
+    old_df, new_df = benchmark_frame(0), benchmark_frame(1)
+    write_outputs(old_df, BenchmarkConfig(out_dir=str(out)), 1.0)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    calls = []
+    real = ppo.atomic_write_bytes
+
+    def dying(path, data):
+        calls.append(path)
+        if len(calls) == fail_at:
+            # the fault strikes inside the write itself, half the bytes on disk
+            with monkeypatch.context() as m:
+                _fault(m, "write", OSError(errno.ENOSPC, "No space left on device"))
+                real(path, data)
+        real(path, data)
+
+    monkeypatch.setattr(ppo, "atomic_write_bytes", dying)
+    with pytest.raises(OSError, match="No space left"):
+        write_outputs(new_df, BenchmarkConfig(out_dir=str(out)), 2.0)
+    check_outputs_whole(out)
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    failed = Path(calls[-1]).name
+    assert after[failed] == before[failed]  # the file being written when it died is the old one
+    csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
+    expected = new_df if fail_at > 1 else old_df
+    np.testing.assert_allclose(csv["average_grip_index"], expected["average_grip_index"])
+
+
+def test_benchmark_script_quick_run_writes_whole_files(tmp_path):
+    out = tmp_path / "results"
+    env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
+    t0 = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "scripts/benchmark.py", "--quick", "--controllers", "passive_base", "thesis_lookup_0ms",
+         "--workers", "1", "--out-dir", str(out)],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert time.perf_counter() - t0 < 120
+    check_outputs_whole(out)
+    csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
+    assert set(csv["controller"]) == {"passive_base", "thesis_lookup_0ms"}
+    assert set(csv["delay_ms"]) == {0, 3}
+    assert np.all(np.isfinite(csv["average_grip_index"]))

@@ -1,0 +1,612 @@
+"""Invalid input is refused with a ValueError whose message names what is wrong.
+
+Covers: vehicle parameters out of range, unknown scenario / study names (env, vector env,
+simulate, make_scenario, study, reset options), bad road CSV files (through
+``Scenario(road_csv=...).build`` and ``ridegym.roads.road_from_csv`` and the env), a missing or
+corrupt policy folder (``PPOController.load``), settings that contradict each other (damper
+delay against the physics step, control rate against the physics rate, the env's 50-1000 Hz
+control range), NaN actions (raise, nothing advanced) and out-of-range actions (clipped),
+lookup-table CSVs with missing columns or holes in the grid (``agents.lookup.load_lookup_csv``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+from dataclasses import asdict
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+
+import ridegym
+from ridegym.actions import DampingRange
+from ridegym.engine import RideEngine
+from ridegym.params import VehicleParams
+from ridegym.roads import road_from_csv
+from ridegym.scenarios import Scenario
+
+ENV_ID = ridegym.ENV_ID
+BASE = [2500.0, 3000.0, 2500.0, 3000.0]
+SHORT = ridegym.make_scenario("random_road", duration_s=0.2)
+
+
+def make_env(**kwargs):
+    return gymnasium.make(ENV_ID, **kwargs)
+
+
+def make_vec(n=2, **kwargs):
+    return gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+
+
+# ---------------------------------------------------------------------------------- parameters
+PARAM_CASES = [
+    ("sprung_mass_kg", -160.0, "sprung_mass_kg must be > 0"),
+    ("front_unsprung_mass_kg", 0.0, "front_unsprung_mass_kg must be > 0"),
+    ("rear_spring_n_per_m", math.nan, "rear_spring_n_per_m must be finite"),
+    ("front_tyre_stiffness_n_per_m", math.inf, "front_tyre_stiffness_n_per_m must be finite"),
+    ("rear_tyre_damping_n_s_per_m", -1.0, "rear_tyre_damping_n_s_per_m must be >= 0"),
+    ("bump_stop_damping_n_s_per_m", -5.0, "bump_stop_damping_n_s_per_m must be >= 0"),
+    ("cog_height_m", "0.8", "cog_height_m must be a number"),
+    ("gravity_m_per_s2", True, "gravity_m_per_s2 must be a number"),
+    ("caster_angle_deg", 75.0, "caster_angle_deg must be in"),
+    ("pitch_inertia_model", "sphere", "pitch_inertia_model must be one of"),
+    ("bank_model", "lean", "bank_model must be one of"),
+    ("brake_pad_friction", 2.0, "brake_pad_friction must be <= 1.5"),
+    ("front_brake_discs", 0, "front_brake_discs must be an integer >= 1"),
+    ("pad_faces_per_disc", 1.5, "pad_faces_per_disc must be an integer >= 1"),
+    ("brake_piston_diameters_m", (), "brake_piston_diameters_m must be positive"),
+    ("brake_piston_diameters_m", (0.027, -0.01), "brake_piston_diameters_m must be positive"),
+    ("brake_pad_radial_depth_m", 0.2, "brake_pad_radial_depth_m must be smaller than the disc radius"),
+    ("brake_pad_offset_m", 0.2, "brake_pad_offset_m leaves no effective brake radius"),
+    ("sprung_mass_kg", 20.0, "sprung_mass_kg must exceed the sum of the unsprung masses"),
+]
+
+
+@pytest.mark.parametrize(("field", "value", "message"), PARAM_CASES,
+                         ids=[f"{f}={v!r}" for f, v, _ in PARAM_CASES])
+def test_parameter_out_of_range(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        VehicleParams(**{field: value})
+    with pytest.raises(ValueError, match=message):  # replace() validates too
+        VehicleParams().replace(**{field: value})
+
+
+@pytest.mark.parametrize("where", ["env", "vector", "simulate", "engine"])
+def test_params_must_be_vehicle_params(where):
+    bad = {"sprung_mass_kg": 160.0}
+    with pytest.raises(ValueError, match="params must be a VehicleParams"):
+        if where == "env":
+            make_env(params=bad)
+        elif where == "vector":
+            make_vec(params=bad)
+        elif where == "simulate":
+            ridegym.simulate("step", damping=BASE, params=bad)
+        else:
+            RideEngine(1, params=bad)
+
+
+# ---------------------------------------------------------------------------------- scenario names
+@pytest.mark.parametrize("where", ["env", "vector", "reset_option", "simulate", "simulate_batch", "make_scenario"])
+def test_unknown_scenario_name(where):
+    with pytest.raises(ValueError, match=r"unknown scenario 'no_such_road'.*known: step"):
+        if where == "env":
+            make_env(scenario="no_such_road")
+        elif where == "vector":
+            make_vec(scenario="no_such_road")
+        elif where == "reset_option":
+            make_env(scenario="step").reset(seed=0, options={"scenario": "no_such_road"})
+        elif where == "simulate":
+            ridegym.simulate("no_such_road", damping=BASE)
+        elif where == "simulate_batch":
+            ridegym.simulate_batch("no_such_road", np.array([BASE]))
+        else:
+            ridegym.make_scenario("no_such_road")
+
+
+def test_unknown_study_name():
+    with pytest.raises(ValueError, match=r"unknown study 'step_swep'.*known: step_sweep"):
+        ridegym.study("step_swep")
+
+
+@pytest.mark.parametrize("spec", [42, None, ["step"], 3.5])
+def test_scenario_of_the_wrong_kind(spec):
+    with pytest.raises(ValueError, match="scenario must be a name, a Scenario or a TrainingSampler"):
+        make_env(scenario=spec)
+
+
+SCENARIO_FIELD_CASES = [
+    ("duration_s", 0.0, "duration_s must be in"),
+    ("duration_s", math.nan, "duration_s must be finite"),
+    ("speed_mps", 0.5, "speed_mps must be in"),
+    ("road_class", "Z", "road_class must be one of A-H"),
+    ("road_seed", -1, "road_seed must be a non-negative integer"),
+    ("step_height_m", 0.5, "step_height_m must be within"),
+    ("brake_peak_bar", 25.0, "brake_peak_bar must be in"),
+    ("bank_peak_deg", 70.0, "bank_peak_deg must be within"),
+    ("bank_duration_s", 0.0, "bank_duration_s must be > 0"),
+    ("brake_ramp_s", -0.1, "brake_ramp_s must be >= 0"),
+]
+
+
+@pytest.mark.parametrize(("field", "value", "message"), SCENARIO_FIELD_CASES,
+                         ids=[f"{f}={v!r}" for f, v, _ in SCENARIO_FIELD_CASES])
+def test_scenario_field_out_of_range(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        ridegym.make_scenario("braking", **{field: value})
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"p_brake": 1.5}, "TrainingSampler.p_brake must be in"),
+    ({"speed_range_mps": (40.0, 10.0)}, "TrainingSampler.speed_range_mps must be"),
+    ({"split": "test"}, "TrainingSampler.split must be"),
+    ({"road_classes": ()}, "TrainingSampler.road_classes must not be empty"),
+    ({"bank_peak_range_deg": (10.0, 80.0)}, "bank_peak_deg must be within"),
+])
+def test_training_sampler_out_of_range(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ridegym.TrainingSampler(**kwargs)
+
+
+# ---------------------------------------------------------------------------------- road CSVs
+ROAD_CSV_CASES = [
+    ("empty", "", "is empty"),
+    ("blank-lines", "\n\n\n", "is empty"),
+    ("header-only", "distance_m,height_m\n", "at least 2 rows"),
+    ("text-height", "distance_m,height_m\n0.0,0.0\n1.0,bump\n2.0,0.0\n", "non-numeric height_m at data row 1"),
+    ("text-distance", "distance_m,height_m\n0.0,0.0\nfar,0.0\n2.0,0.0\n", "non-numeric distance_m at data row 1"),
+    ("decreasing", "distance_m,height_m\n0.0,0.0\n2.0,0.0\n1.0,0.0\n", "distance_m must strictly increase"),
+    ("repeated", "distance_m,height_m\n0.0,0.0\n1.0,0.0\n1.0,0.1\n", "distance_m must strictly increase"),
+    ("nan-height", "distance_m,height_m\n0.0,0.0\n1.0,nan\n2.0,0.0\n", "height_m is NaN or infinite"),
+    ("blank-height", "distance_m,height_m\n0.0,0.0\n1.0,\n2.0,0.0\n", "height_m is NaN or infinite"),
+    ("inf-height", "distance_m,height_m\n0.0,0.0\n1.0,inf\n2.0,0.0\n", "height_m is NaN or infinite"),
+    ("nan-distance", "distance_m,height_m\n0.0,0.0\nnan,0.0\n2.0,0.0\n", "distance_m is NaN or infinite"),
+    ("no-height-column", "distance_m,z_m\n0.0,0.0\n1.0,0.0\n", "has no column 'height_m'"),
+    ("no-distance-column", "x_m,height_m\n0.0,0.0\n1.0,0.0\n", "has no column 'distance_m'"),
+    ("semicolons", "distance_m;height_m\n0.0;0.0\n1.0;0.0\n", "has no column 'distance_m'"),
+]
+
+
+def _write(tmp_path: Path, text: str | bytes, name: str = "bad_road.csv") -> Path:
+    path = tmp_path / name
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return path
+
+
+@pytest.mark.parametrize(("case", "text", "message"), ROAD_CSV_CASES, ids=[c for c, _, _ in ROAD_CSV_CASES])
+def test_bad_road_csv(tmp_path, case, text, message):
+    path = _write(tmp_path, text)
+    with pytest.raises(ValueError, match=message) as direct:
+        road_from_csv(path)
+    assert "bad_road.csv" in str(direct.value)
+    with pytest.raises(ValueError, match=message) as built:
+        Scenario(road_csv=str(path)).build(1.4)
+    assert "bad_road.csv" in str(built.value)
+
+
+def test_bad_road_csv_in_the_env_raises_at_reset(tmp_path):
+    path = _write(tmp_path, ROAD_CSV_CASES[3][1])
+    env = make_env(scenario=Scenario(name="csv", road_csv=str(path), duration_s=0.5))
+    with pytest.raises(ValueError, match="bad_road.csv: non-numeric height_m"):
+        env.reset(seed=0)
+
+
+def test_missing_road_csv(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        Scenario(road_csv=str(tmp_path / "nowhere.csv")).build(1.4)
+    with pytest.raises(ValueError, match="does not exist"):
+        ridegym.simulate(Scenario(road_csv=str(tmp_path / "nowhere.csv")), damping=BASE)
+
+
+def test_good_road_csv_still_loads(tmp_path):
+    path = _write(tmp_path, "distance_m,height_m\n-5.0,0.0\n50.0,0.01\n120.0,0.0\n")
+    result = ridegym.simulate(Scenario(road_csv=str(path), duration_s=1.0), damping=BASE, record_trace=False)
+    assert result.metrics["failure"] == "" and np.isfinite(result.metrics["average_grip_index"])
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "roads.py road_from_csv catches only pd.errors.EmptyDataError around pd.read_csv: a malformed CSV "
+    "(ragged rows) raises pandas' ParserError 'Error tokenizing data. C error: Expected 2 fields in line 3, "
+    "saw 4' and a binary / non-UTF-8 file raises UnicodeDecodeError; both are ValueError subclasses but "
+    "neither message names the file"))
+@pytest.mark.parametrize("content", [b"distance_m,height_m\n0,0\n1,0,5,6\n2,0\n", b"\xff\xfe\x00\x01\x89PNG\x00"],
+                         ids=["ragged", "binary"])
+def test_malformed_road_csv_names_the_file(tmp_path, content):
+    path = _write(tmp_path, content)
+    with pytest.raises(ValueError) as info:
+        road_from_csv(path)
+    assert "bad_road.csv" in str(info.value)
+
+
+# ---------------------------------------------------------------------------------- policy folder
+@pytest.fixture(scope="module")
+def policy_folder(tmp_path_factory) -> Path:
+    """A valid (untrained) policy folder in the layout train() writes: policy.zip, vecnormalize.pkl, card.json."""
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.sb3_adapter import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("policy")
+    venv = make_sb3_vec_env(1, seed=0, scenario=SHORT)
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=0, device="cpu").save(out / "policy.zip")
+    venv.close()
+    dim = venv.observation_space.shape[0]
+    stats = {"obs_mean": np.zeros(dim), "obs_var": np.ones(dim), "clip_obs": 10.0, "epsilon": 1e-8}
+    (out / "vecnormalize.pkl").write_bytes(pickle.dumps(stats))
+    card = {"settings": {"control_hz": 100, "damper_delay_s": 0.0}, "damping_range": asdict(DampingRange())}
+    (out / "card.json").write_text(json.dumps(card))
+    return out
+
+
+def _copy(src: Path, dst: Path, skip: str = "") -> Path:
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in ("policy.zip", "vecnormalize.pkl", "card.json"):
+        if name != skip:
+            (dst / name).write_bytes((src / name).read_bytes())
+    return dst
+
+
+def test_valid_policy_folder_loads(policy_folder):
+    from agents.ppo import PPOController
+
+    ctrl = PPOController.load(policy_folder)
+    c = ctrl.act(np.zeros(16, np.float32))
+    assert c.shape == (4,) and np.all((c >= 200.0) & (c <= 30_000.0))
+
+
+def test_missing_policy_folder(tmp_path):
+    from agents.ppo import PPOController
+
+    with pytest.raises(ValueError, match="has no policy.zip"):
+        PPOController.load(tmp_path / "never_trained")
+
+
+@pytest.mark.parametrize("missing", ["policy.zip", "vecnormalize.pkl", "card.json"])
+def test_policy_folder_missing_a_file(tmp_path, policy_folder, missing):
+    from agents.ppo import PPOController
+
+    folder = _copy(policy_folder, tmp_path / "p", skip=missing)
+    with pytest.raises(ValueError, match=f"has no {missing}"):
+        PPOController.load(folder)
+
+
+def _truncated(path: Path) -> bytes:
+    data = path.read_bytes()
+    return data[: len(data) // 2]
+
+
+CORRUPT_CASES = [
+    ("policy.zip", lambda f: b"not a zip file", "policy.zip is corrupt"),
+    ("policy.zip", lambda f: _truncated(f / "policy.zip"), "policy.zip is corrupt"),
+    ("policy.zip", lambda f: b"", "policy.zip is corrupt"),
+    ("vecnormalize.pkl", lambda f: b"\x80garbage", "vecnormalize.pkl is corrupt"),
+    ("vecnormalize.pkl", lambda f: _truncated(f / "vecnormalize.pkl"), "vecnormalize.pkl is corrupt"),
+    ("vecnormalize.pkl", lambda f: pickle.dumps({"obs_mean": [0.0]}), "vecnormalize.pkl is corrupt"),
+    ("vecnormalize.pkl", lambda f: pickle.dumps(7), "vecnormalize.pkl is corrupt"),
+    ("card.json", lambda f: b"{", "card.json is not valid JSON"),
+    ("card.json", lambda f: b"\xff\xfe", "card.json is not valid JSON"),
+]
+
+
+@pytest.mark.parametrize(("name", "content", "message"), CORRUPT_CASES,
+                         ids=["zip-text", "zip-truncated", "zip-empty", "pkl-garbage", "pkl-truncated",
+                              "pkl-missing-keys", "pkl-not-a-dict", "card-truncated", "card-binary"])
+def test_corrupt_policy_file(tmp_path, policy_folder, name, content, message):
+    from agents.ppo import PPOController
+
+    folder = _copy(policy_folder, tmp_path / "p")
+    (folder / name).write_bytes(content(policy_folder))
+    with pytest.raises(ValueError, match=message):
+        PPOController.load(folder)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "agents/ppo.py PPOController.load checks that card.json parses as JSON but not its content: a card "
+    "that is valid JSON without 'damping_range' / 'settings' (or not an object at all) escapes as "
+    "KeyError / TypeError from PPOController.__init__ instead of the documented ValueError naming card.json"))
+@pytest.mark.parametrize("card", [{}, [], {"damping_range": {"min_n_s_per_m": 200.0, "max_n_s_per_m": 30000.0}}],
+                         ids=["empty-object", "list", "no-settings"])
+def test_policy_card_missing_fields(tmp_path, policy_folder, card):
+    from agents.ppo import PPOController
+
+    folder = _copy(policy_folder, tmp_path / "p")
+    (folder / "card.json").write_text(json.dumps(card))
+    with pytest.raises(ValueError, match="card.json"):
+        PPOController.load(folder)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "agents/ppo.py PPOController.load accepts normalisation statistics whose obs_mean / obs_var do not "
+    "match the policy's observation size; the folder loads and the first act() fails with numpy's "
+    "'operands could not be broadcast together' instead of a ValueError naming vecnormalize.pkl at load"))
+def test_policy_stats_of_the_wrong_size(tmp_path, policy_folder):
+    from agents.ppo import PPOController
+
+    folder = _copy(policy_folder, tmp_path / "p")
+    stats = {"obs_mean": np.zeros(3), "obs_var": np.ones(3), "clip_obs": 10.0, "epsilon": 1e-8}
+    (folder / "vecnormalize.pkl").write_bytes(pickle.dumps(stats))
+    with pytest.raises(ValueError, match="vecnormalize.pkl"):
+        PPOController.load(folder).act(np.zeros(16, np.float32))
+
+
+# ---------------------------------------------------------------------------------- settings
+SETTINGS_CASES = [
+    ({"damper_delay_s": 0.00005}, "shorter than the physics step"),
+    ({"damper_delay_s": 0.0001, "physics_hz": 5_000}, "shorter than the physics step"),
+    ({"damper_delay_s": 0.00015}, "must be a whole number of physics steps"),
+    ({"damper_delay_s": 0.0031}, None),  # 31 steps at 10 kHz: valid
+    ({"damper_delay_s": 0.0025, "physics_hz": 1_000}, "must be a whole number of physics steps"),
+    ({"damper_delay_s": 0.1}, "damper_delay_s must be in"),
+    ({"damper_delay_s": -0.003}, "damper_delay_s must be in"),
+    ({"damper_delay_s": math.nan}, "damper_delay_s must be in"),
+    ({"control_hz": 300}, "must divide physics_hz"),
+    ({"control_hz": 400, "physics_hz": 1_000}, "must divide physics_hz"),
+    ({"control_hz": 30}, "control_hz must be in \\[50, 1000\\]"),
+    ({"control_hz": 2_000}, "control_hz must be in \\[50, 1000\\]"),
+    ({"control_hz": 0}, "control_hz must be in \\[50, 1000\\]"),
+    ({"control_hz": -100}, "control_hz must be in \\[50, 1000\\]"),
+    ({"control_hz": math.nan}, "control_hz must be in \\[50, 1000\\]"),
+    ({"control_hz": "100"}, "control_hz must be in \\[50, 1000\\]"),
+    ({"physics_hz": 500}, "physics_hz must be in"),
+    ({"physics_hz": math.inf}, "physics_hz must be in"),
+    ({"valve_lag_s": -0.01}, "valve_lag_s must be in"),
+    ({"valve_lag_s": 1.0}, "valve_lag_s must be in"),
+    ({"objective": "both"}, "objective must be one of"),
+    ({"observation": "camera"}, "observation must be 'sensors' or 'full'"),
+    ({"comfort_weight": -1.0}, "comfort_weight must be a finite number >= 0"),
+    ({"comfort_weight": math.inf}, "comfort_weight must be a finite number >= 0"),
+    ({"initial_damping_n_s_per_m": (1.0, 2.0, 3.0)}, "initial_damping_n_s_per_m must be 4 positive numbers"),
+    ({"initial_damping_n_s_per_m": (0.0, 2500.0, 2500.0, 2500.0)}, "initial_damping_n_s_per_m must be 4 positive"),
+    ({"damping_range": (200.0, 30_000.0)}, "damping_range must be a DampingRange"),
+    ({"bogus_setting": 1}, r"unknown setting\(s\) \['bogus_setting'\]"),
+    ({"render_mode": "human"}, "render_mode must be None or 'rgb_array'"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "message"), SETTINGS_CASES, ids=[str(k) for k, _ in SETTINGS_CASES])
+def test_env_settings(kwargs, message):
+    if message is None:
+        make_env(**kwargs).reset(seed=0)
+        return
+    if "render_mode" in kwargs:  # gymnasium.make would wrap 'human' in HumanRendering (and warn)
+        from ridegym.env import Motorcycle5DOFEnv
+
+        with pytest.raises(ValueError, match=message):
+            Motorcycle5DOFEnv(**kwargs)
+        return
+    with pytest.raises(ValueError, match=message):
+        make_env(**kwargs)
+    with pytest.raises(ValueError, match=message):
+        make_vec(**kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"damper_delay_s": 0.00005}, "shorter than the physics step"),
+    ({"damper_delay_s": 0.00015}, "must be a whole number of physics steps"),
+    ({"control_hz": 300}, "must divide physics_hz"),
+    ({"control_hz": 0}, "control_hz must be in"),
+    ({"physics_hz": 100}, "physics_hz must be in"),
+    ({"valve_lag_s": -1.0}, "valve_lag_s must be in"),
+    ({"observation": "camera"}, "observation must be 'sensors' or 'full'"),
+])
+def test_simulate_settings(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ridegym.simulate("step", damping=BASE, **kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({}, "give exactly one of damping= or controller="),
+    ({"damping": BASE, "controller": object()}, "give exactly one of damping= or controller="),
+    ({"damping": [2500.0, 3000.0, 2500.0]}, r"damping must have shape \(4,\)"),
+    ({"damping": [2500.0, -1.0, 2500.0, 3000.0]}, "damping must be finite and >= 0"),
+    ({"damping": [2500.0, math.nan, 2500.0, 3000.0]}, "damping must be finite and >= 0"),
+])
+def test_simulate_damping(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ridegym.simulate("step", **kwargs)
+
+
+def test_controller_returning_nan_raises():
+    class Broken:
+        def reset(self):
+            pass
+
+        def act(self, observation):
+            return np.array([np.nan, 1.0, 1.0, 1.0])
+
+    with pytest.raises(ValueError, match="damping must be finite"):
+        ridegym.simulate(SHORT, controller=Broken())
+
+
+def test_unknown_reset_option():
+    env = make_env(scenario="step")
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['seed'\]"):
+        env.reset(options={"seed": 3})
+    with pytest.raises(ValueError, match="initial_damping_n_s_per_m must be 4 positive numbers"):
+        env.reset(options={"initial_damping_n_s_per_m": [1.0, 2.0]})
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"min_n_s_per_m": 0.0}, "min_n_s_per_m must be > 0"),
+    ({"min_n_s_per_m": 500.0, "max_n_s_per_m": 400.0}, "max_n_s_per_m must be finite and > min_n_s_per_m"),
+    ({"max_n_s_per_m": math.inf}, "max_n_s_per_m must be finite"),
+    ({"mapping": "cubic"}, "mapping must be 'log' or 'linear'"),
+])
+def test_damping_range(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        DampingRange(**kwargs)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "episodes.py EnvSettings.__post_init__ tests isinstance(control_hz, (int, float)) (and the same for "
+    "comfort_weight); numpy integers are not int, so control_hz=np.int64(100) -- e.g. read from a "
+    "DataFrame or a numpy grid of rates -- is refused with the misleading 'control_hz must be in "
+    "[50, 1000] Hz, got np.int64(100)', while engine.validate_rates and simulate() accept it"))
+def test_numpy_integer_settings_are_accepted():
+    env = make_env(control_hz=np.int64(100), comfort_weight=np.int64(1))
+    env.reset(seed=0)
+
+
+# ---------------------------------------------------------------------------------- actions
+def _rollout(env, actions):
+    obs = [env.reset(seed=0)[0]]
+    for a in actions:
+        obs.append(env.step(a)[0])
+    return np.array(obs)
+
+
+def test_nan_action_raises_and_changes_nothing():
+    a, b = make_env(scenario="braking"), make_env(scenario="braking")
+    acts = np.random.default_rng(0).uniform(-1, 1, (30, 4)).astype(np.float32)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    for k in range(10):
+        a.step(acts[k])
+        b.step(acts[k])
+    for bad in ([np.nan, 0, 0, 0], [0, 0, 0, np.nan], [np.nan] * 4):
+        with pytest.raises(ValueError, match="NaN"):
+            a.step(np.array(bad, np.float32))
+    for k in range(10, 30):
+        np.testing.assert_array_equal(a.step(acts[k])[0], b.step(acts[k])[0])
+
+
+def test_nan_action_raises_in_the_vector_env():
+    venv = make_vec(3)
+    venv.reset(seed=0)
+    bad = np.zeros((3, 4), np.float32)
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        venv.step(bad)
+
+
+@pytest.mark.parametrize(("wild", "edge"), [(5.0, 1.0), (-7.0, -1.0), (np.inf, 1.0), (-np.inf, -1.0), (1e30, 1.0)])
+def test_out_of_range_actions_are_clipped(wild, edge):
+    n = 25
+    wild_run = _rollout(make_env(scenario="braking"), [np.full(4, wild, np.float32)] * n)
+    edge_run = _rollout(make_env(scenario="braking"), [np.full(4, edge, np.float32)] * n)
+    np.testing.assert_array_equal(wild_run, edge_run)
+    expected = 30_000.0 if edge > 0 else 200.0
+    np.testing.assert_allclose(wild_run[-1, 12:16], expected, rtol=1e-6)  # applied damping at the bound
+
+
+def test_out_of_range_actions_are_clipped_in_the_vector_env():
+    a, b = make_vec(2, scenario="braking"), make_vec(2, scenario="braking")
+    a.reset(seed=0)
+    b.reset(seed=0)
+    wild = np.array([[9.0, -9.0, 3.0, -3.0], [np.inf, -np.inf, 1.5, -1.5]], np.float32)
+    for _ in range(10):
+        np.testing.assert_array_equal(a.step(wild)[0], b.step(np.clip(wild, -1, 1))[0])
+
+
+@pytest.mark.parametrize("action", [np.zeros(3), np.zeros(5), np.array(["a", "b", "c", "d"])],
+                         ids=["3-values", "5-values", "text"])
+def test_action_of_the_wrong_shape_or_type(action):
+    env = make_env(scenario="step")
+    env.reset(seed=0)
+    with pytest.raises(ValueError):
+        env.step(action)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "env.py Motorcycle5DOFEnv.step reshapes the action with reshape(-1) before checking its shape, so an "
+    "action of shape (2, 2) -- not in the Box(4,) action space -- is silently accepted as 4 values"))
+def test_action_of_shape_2x2_is_refused():
+    env = make_env(scenario="step")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must have 4 values"):
+        env.step(np.zeros((2, 2), np.float32))
+
+
+# ---------------------------------------------------------------------------------- lookup tables
+def _load_lookup_csv():
+    lookup = pytest.importorskip("agents.lookup")
+    fn = getattr(lookup, "load_lookup_csv", None)
+    if fn is None:
+        pytest.skip("agents.lookup.load_lookup_csv does not exist yet (owned by another engineer)")
+    return fn
+
+
+LOOKUP_HEADER = ("bank_angle_deg,brake_pressure_bar,front_compression_nsmm,front_rebound_nsmm,"
+                 "rear_compression_nsmm,rear_rebound_nsmm")
+
+
+def _grid_rows(banks=(0, 10), brakes=(0, 1, 2)) -> list[str]:
+    return [f"{b},{p},{2.5 + 0.1 * p},{3.0},{2.5},{3.0}" for b in banks for p in brakes]
+
+
+def _lookup_csv(tmp_path: Path, rows: list[str], header: str = LOOKUP_HEADER) -> Path:
+    path = tmp_path / "bad_table.csv"
+    path.write_text("\n".join([header, *rows]) + "\n")
+    return path
+
+
+def test_good_lookup_csv_loads(tmp_path):
+    load = _load_lookup_csv()
+    grid = load(_lookup_csv(tmp_path, _grid_rows()))
+    assert grid.damping_n_s_per_m.shape == (2, 3, 4)
+    np.testing.assert_allclose(grid.damping_at(0, 2), [2700.0, 3000.0, 2500.0, 3000.0])
+
+
+@pytest.mark.parametrize("column", ["bank_angle_deg", "brake_pressure_bar", "rear_rebound_nsmm", "front_compression_nsmm"])
+def test_lookup_csv_missing_column(tmp_path, column):
+    load = _load_lookup_csv()
+    names = LOOKUP_HEADER.split(",")
+    k = names.index(column)
+    rows = [",".join(v for j, v in enumerate(r.split(",")) if j != k) for r in _grid_rows()]
+    path = _lookup_csv(tmp_path, rows, ",".join(n for n in names if n != column))
+    with pytest.raises(ValueError, match=rf"missing column\(s\) \['{column}'\]") as info:
+        load(path)
+    assert "bad_table.csv" in str(info.value)
+
+
+def test_lookup_csv_hole_in_the_grid(tmp_path):
+    load = _load_lookup_csv()
+    rows = [r for r in _grid_rows() if not r.startswith("10,1,")]
+    with pytest.raises(ValueError, match=r"hole in its grid.*bank_angle_deg=10, brake_pressure_bar=1") as info:
+        load(_lookup_csv(tmp_path, rows))
+    assert "bad_table.csv" in str(info.value)
+
+
+@pytest.mark.parametrize(("case", "rows", "message"), [
+    ("duplicate", _grid_rows() + ["10,2,1,1,1,1"], "appears twice"),
+    ("blank-cell", ["0,0,2.5,3.0,,3.0"] + _grid_rows()[1:], "has no valid rear_compression_nsmm"),
+    ("text-cell", ["0,0,soft,3.0,2.5,3.0"] + _grid_rows()[1:], "has no valid front_compression_nsmm"),
+    ("nan-cell", ["0,0,2.5,nan,2.5,3.0"] + _grid_rows()[1:], "has no valid front_rebound_nsmm"),
+    ("nan-bank", ["nan,0,2.5,3.0,2.5,3.0"] + _grid_rows()[1:], "has no valid bank_angle_deg"),
+    ("negative", ["0,0,2.5,3.0,-2.5,3.0"] + _grid_rows()[1:], "negative rear_compression_nsmm"),
+    ("negative-brake", [r.replace("10,2,", "10,-2,") for r in _grid_rows()], "brake_pressure_bar must be >= 0"),
+    ("no-rows", [], "has no data rows"),
+])
+def test_lookup_csv_bad_cells(tmp_path, case, rows, message):
+    load = _load_lookup_csv()
+    with pytest.raises(ValueError, match=message) as info:
+        load(_lookup_csv(tmp_path, rows))
+    assert "bad_table.csv" in str(info.value)
+
+
+def test_lookup_csv_empty_or_missing(tmp_path):
+    load = _load_lookup_csv()
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    with pytest.raises(ValueError, match="empty.csv has no header row and no data"):
+        load(empty)
+    with pytest.raises(ValueError, match="does not exist"):
+        load(tmp_path / "nowhere.csv")
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "agents/lookup.py read_table_with_provenance reads the table with Path.read_text() outside any "
+    "try, so a binary / non-UTF-8 file escapes as UnicodeDecodeError (\"'utf-8' codec can't decode "
+    "byte 0xff...\") without the file's name"))
+def test_lookup_csv_binary_file_names_the_file(tmp_path):
+    load = _load_lookup_csv()
+    path = tmp_path / "bad_table.csv"
+    path.write_bytes(b"\xff\xfe\x00\x01\x89PNG\x00")
+    with pytest.raises(ValueError) as info:
+        load(path)
+    assert "bad_table.csv" in str(info.value)
