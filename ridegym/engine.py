@@ -118,10 +118,10 @@ class RideEngine:
         road = inputs.road
         if not math.isclose(road.dx_m, ROAD_DX_M):
             raise ValueError("all roads in one engine must share dx_m")
-        self._fit(i, road.heights_m, inputs.series)
+        self._fit(i, road.heights_m, inputs.kernel_series())
         self.road_start[i] = road.start_m
         self.inputs[i] = inputs
-        brake, bank, speed = inputs.series[0, :3]
+        brake, bank, speed = inputs.series[0]
         wheelbase = self.params.wheelbase_m
         q = dyn.static_offsets(self.params, bank, road.height_at(0.0), road.height_at(-wheelbase))
         s = self.state[i]

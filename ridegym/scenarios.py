@@ -53,9 +53,20 @@ class ScenarioInputs:
     """What the kernel reads for one episode."""
 
     road: RoadProfile
-    series: np.ndarray  # (K, 5): brake [bar], bank [rad], speed [m/s], cos(bank), 1/cos(bank) every INPUT_DT_S
+    series: np.ndarray  # (K, 3): brake [bar], bank [rad], speed [m/s] every INPUT_DT_S
     duration_s: float
     scenario: Scenario
+
+    def kernel_series(self) -> np.ndarray:
+        """(K, 5): the series with cos(bank) and 1/cos(bank) appended, sampled with the bank
+        angle so the kernel needs no cos() per substep (derived here, never stored)."""
+        s = np.asarray(self.series, dtype=np.float64)
+        if s.ndim != 2 or s.shape[1] != 3 or s.shape[0] < 2:
+            raise ValueError(f"series must have shape (K >= 2, 3), got {s.shape}")
+        if not np.all(np.isfinite(s)):
+            raise ValueError("series holds non-finite values")
+        cos_bank = np.cos(s[:, 1])
+        return np.column_stack([s, cos_bank, 1.0 / cos_bank])
 
 
 @dataclass(frozen=True)
@@ -139,12 +150,10 @@ class Scenario:
         """Road profile and input series for a bike of wheelbase ``wheelbase_m``."""
         n = int(math.ceil(self.duration_s / INPUT_DT_S)) + 2
         t = np.arange(n) * INPUT_DT_S
-        series = np.empty((n, SERIES_COLUMNS))
+        series = np.empty((n, 3))
         series[:, 0] = self.brake_pressure_bar(t)
         series[:, 1] = self.bank_angle_rad(t)
         series[:, 2] = self.speed_mps
-        series[:, 3] = np.cos(series[:, 1])  # sampled with the bank angle, so the kernel needs no cos()
-        series[:, 4] = 1.0 / series[:, 3]
         start = -wheelbase_m - ROAD_MARGIN_M
         end = self.speed_mps * self.duration_s + ROAD_MARGIN_M
         if self.road_csv is not None:

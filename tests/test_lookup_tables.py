@@ -159,7 +159,9 @@ def corrected(name):
 
 
 def test_every_csv_is_covered():
-    present = {p.name for p in TABLE_DIR.glob("*.csv")}
+    """Every thesis table file is checked here (tables regenerated on ridegym's model, ridegym_*.csv,
+    are tested with their controller)."""
+    present = {p.name for p in TABLE_DIR.glob("*.csv") if not p.name.startswith("ridegym_")}
     assert present == set(EXPECTED) | {"corrections.csv"}
 
 

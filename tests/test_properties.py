@@ -1,8 +1,9 @@
 """Property-based fuzzing (hypothesis) of the env and the kernel.
 
-Random vehicle parameters inside their valid ranges (masses, springs, tyre rates, damping and
-bump stops +-50 % around the thesis's defaults, geometry +-20 %, both bank models, every pitch
-inertia model, caster projection on and off), random scenarios (the seeded training sampler,
+Random vehicle parameters inside their valid ranges (masses, pitch inertia, springs, tyre rates,
+tyre damping, bump stops and pad friction +-50 % around the thesis's defaults; CoG height and
+caster +-20 %; wheelbase 1.26-1.68 m with the CoG at 35-50 % of it; both bank models, every
+pitch inertia model, caster projection on and off), random scenarios (the seeded training sampler,
 its held-out split and the named scenarios, shortened), random settings (control rate 50 /
 100 / 250 / 1000 Hz, damper delay 0 / 3 / 12 ms, valve lag, both observation kinds, damping
 ranges and mappings) and random action programmes (uniform, bang-bang -1/+1 at every step,
@@ -13,8 +14,9 @@ observation inside ``env.observation_space``; a terminated episode names a known
 reason and its last observation is finite; the end-of-episode metrics are finite. The kernel is
 also fuzzed directly through ``ridegym.simulate`` with fixed damping of 0-50 000 N s/m.
 
-Kept bounded: ``max_examples`` 40 / 30, short episodes, no deadline (the whole file runs in
-well under a minute on two cores).
+Kept bounded: 15-40 examples per test, short episodes, no deadline (the whole file runs in
+well under a minute on two cores). ``RIDEGYM_FUZZ_SCALE=50`` multiplies the example counts
+for a long run (docs/RELIABILITY.md).
 """
 
 from __future__ import annotations

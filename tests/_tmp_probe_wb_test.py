@@ -1,0 +1,368 @@
+"""Property-based fuzzing (hypothesis) of the env and the kernel.
+
+Random vehicle parameters inside their valid ranges (masses, pitch inertia, springs, tyre rates,
+tyre damping, bump stops and pad friction +-50 % around the thesis's defaults; CoG height and
+caster +-20 %; wheelbase 1.26-1.68 m with the CoG at 35-50 % of it; both bank models, every
+pitch inertia model, caster projection on and off), random scenarios (the seeded training sampler,
+its held-out split and the named scenarios, shortened), random settings (control rate 50 /
+100 / 250 / 1000 Hz, damper delay 0 / 3 / 12 ms, valve lag, both observation kinds, damping
+ranges and mappings) and random action programmes (uniform, bang-bang -1/+1 at every step,
+random extremes, constant -1 / +1, out-of-range values up to +-inf, hypothesis-drawn cycles).
+
+Properties, checked at every step: observation, reward and reward components finite, the
+observation inside ``env.observation_space``; a terminated episode names a known failure
+reason and its last observation is finite; the end-of-episode metrics are finite. The kernel is
+also fuzzed directly through ``ridegym.simulate`` with fixed damping of 0-50 000 N s/m.
+
+Kept bounded: 15-40 examples per test, short episodes, no deadline (the whole file runs in
+well under a minute on two cores). ``RIDEGYM_FUZZ_SCALE=50`` multiplies the example counts
+for a long run (docs/RELIABILITY.md).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import gymnasium
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+import ridegym
+from ridegym.actions import DampingRange, action_to_damping
+from ridegym.dynamics import FAILURE_REASONS
+from ridegym.metrics import METRIC_NAMES
+from ridegym.params import BANK_MODELS, PITCH_INERTIA_MODELS, VehicleParams
+
+ENV_ID = ridegym.ENV_ID
+KNOWN_FAILURES = frozenset(FAILURE_REASONS.values()) - {""}
+DEFAULTS = VehicleParams()
+
+# fields scaled by 0.5-1.5 around the thesis default
+SCALED_50 = (
+    "sprung_mass_kg", "front_unsprung_mass_kg", "rear_unsprung_mass_kg",
+    "thesis_pitch_inertia_kg_m2", "pitch_radius_of_gyration_m",
+    "fork_spring_left_n_per_m", "fork_spring_right_n_per_m", "rear_spring_n_per_m",
+    "front_tyre_stiffness_n_per_m", "rear_tyre_stiffness_n_per_m",
+    "front_tyre_damping_n_s_per_m", "rear_tyre_damping_n_s_per_m",
+    "bump_stop_stiffness_n_per_m", "bump_stop_damping_n_s_per_m",
+    "brake_pad_friction",
+)
+# geometry scaled by 0.8-1.2 (the wheelbase separately, see vehicle_params)
+SCALED_20 = ("cog_height_m", "caster_angle_deg")
+# The fuzz keeps the wheelbase >= 1.26 m: below 1.25 m the kernel's velocity runaway limit
+# (25 m/s at the wheelbase, |pitch rate| < 25 / L) lets the pitch rate pass the observation
+# bound of 20 rad/s -- a bug, pinned by test_short_wheelbase_pitch_rate_stays_in_observation_space.
+WHEELBASE_FACTOR = (0.6, 0.9)
+
+# RIDEGYM_FUZZ_SCALE=50 multiplies every example count (a long fuzz run; see docs/RELIABILITY.md)
+SCALE = max(1, int(os.environ.get("RIDEGYM_FUZZ_SCALE", "1")))
+
+
+def bounded(n: int) -> settings:
+    return settings(max_examples=n * SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+FUZZ = bounded(40)
+KERNEL_FUZZ = bounded(30)
+
+
+# ---------------------------------------------------------------------------------- strategies
+@st.composite
+def vehicle_params(draw) -> VehicleParams:
+    changes: dict[str, object] = {}
+    for name in SCALED_50:
+        changes[name] = getattr(DEFAULTS, name) * draw(st.floats(0.5, 1.5), label=name)
+    for name in SCALED_20:
+        changes[name] = getattr(DEFAULTS, name) * draw(st.floats(0.8, 1.2), label=name)
+    wheelbase = DEFAULTS.wheelbase_m * draw(st.floats(*WHEELBASE_FACTOR), label="wheelbase_factor")
+    front_share = draw(st.floats(0.35, 0.5), label="cog_to_front_share")  # thesis: 0.6 / 1.4 = 0.43
+    changes["cog_to_front_axle_m"] = wheelbase * front_share
+    changes["cog_to_rear_axle_m"] = wheelbase * (1.0 - front_share)
+    changes["bank_model"] = draw(st.sampled_from(BANK_MODELS), label="bank_model")
+    changes["pitch_inertia_model"] = draw(st.sampled_from(PITCH_INERTIA_MODELS), label="pitch_inertia_model")
+    changes["caster_projection"] = draw(st.booleans(), label="caster_projection")
+    return DEFAULTS.replace(**changes)
+
+
+@st.composite
+def scenarios(draw, max_duration_s: float = 2.0):
+    """A Scenario: from the training sampler (either split, seeded) or a named one, shortened."""
+    duration = draw(st.floats(0.2, max_duration_s), label="duration_s")
+    source = draw(st.sampled_from(("training", "held_out", "named")), label="source")
+    if source == "named":
+        name = draw(st.sampled_from(ridegym.SCENARIO_NAMES), label="name")
+        return ridegym.make_scenario(name, duration_s=duration)
+    seed = draw(st.integers(0, 2**32 - 1), label="sampler_seed")
+    sampler = ridegym.TrainingSampler(duration_s=duration, split="train" if source == "training" else "held_out")
+    return sampler.sample(np.random.default_rng(seed))
+
+
+ACTION_KINDS = ("uniform", "bang_bang", "extremes", "min", "max", "out_of_range", "cycle")
+
+
+@st.composite
+def action_programmes(draw):
+    """(kind, seed, cycle): how actions are generated step by step (see :func:`action_at`)."""
+    kind = draw(st.sampled_from(ACTION_KINDS), label="action_kind")
+    seed = draw(st.integers(0, 2**31 - 1), label="action_seed")
+    cycle = None
+    if kind == "cycle":
+        value = st.one_of(st.floats(-1.0, 1.0), st.sampled_from([-1.0, 1.0, -2.5, 7.0, math.inf, -math.inf]))
+        cycle = draw(st.lists(st.lists(value, min_size=4, max_size=4), min_size=1, max_size=8), label="cycle")
+        cycle = np.array(cycle, dtype=np.float64)
+    return kind, seed, cycle
+
+
+def action_at(kind: str, k: int, rng: np.random.Generator, cycle: np.ndarray | None) -> np.ndarray:
+    if kind == "uniform":
+        return rng.uniform(-1.0, 1.0, 4).astype(np.float32)
+    if kind == "bang_bang":  # every coefficient switches -1 <-> +1 at every step
+        return np.full(4, -1.0 if k % 2 == 0 else 1.0, np.float32)
+    if kind == "extremes":  # each coefficient at a random end of the range
+        return rng.choice(np.array([-1.0, 1.0], np.float32), 4)
+    if kind == "min":
+        return np.full(4, -1.0, np.float32)
+    if kind == "max":
+        return np.full(4, 1.0, np.float32)
+    if kind == "out_of_range":  # clipped by the env
+        a = rng.uniform(-50.0, 50.0, 4)
+        a[rng.random(4) < 0.1] = np.inf
+        a[rng.random(4) < 0.1] = -np.inf
+        return a
+    assert cycle is not None
+    return cycle[k % len(cycle)]
+
+
+env_settings = st.fixed_dictionaries({
+    "control_hz": st.sampled_from([50, 100, 250, 1000]),
+    "damper_delay_s": st.sampled_from([0.0, 0.003, 0.012]),
+    "valve_lag_s": st.sampled_from([0.0, 0.001, 0.005]),
+    "observation": st.sampled_from(["sensors", "full"]),
+    "objective": st.sampled_from(["average", "front", "rear"]),
+    "comfort_weight": st.sampled_from([0.0, 0.5]),
+    "damping_range": st.one_of(
+        st.just(DampingRange()),
+        st.builds(DampingRange, st.floats(50.0, 1000.0), st.floats(5_000.0, 50_000.0),
+                  st.sampled_from(["log", "linear"])),
+    ),
+})
+
+
+# ---------------------------------------------------------------------------------- helpers
+def assert_finite_metrics(m: dict) -> None:
+    bad = {k: m[k] for k in METRIC_NAMES if not np.isfinite(m[k])}
+    assert not bad, f"non-finite metrics {bad}"
+
+
+def run_episode(env, scenario, programme, seed):
+    """Run one episode to its end, checking the per-step properties; return (steps, info, terminated)."""
+    kind, action_seed, cycle = programme
+    space = env.observation_space
+    obs, info = env.reset(seed=seed, options={"scenario": scenario})
+    assert np.all(np.isfinite(obs)), obs
+    assert space.contains(obs), obs
+    rng = np.random.default_rng(action_seed)
+    k = 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(action_at(kind, k, rng, cycle))
+        k += 1
+        assert obs.dtype == np.float32 and obs.shape == space.shape
+        assert np.all(np.isfinite(obs)), (k, obs)
+        outside = ~((obs >= space.low) & (obs <= space.high))
+        assert space.contains(obs), (k, np.flatnonzero(outside), obs[outside], space.high[outside])
+        assert isinstance(reward, float) and math.isfinite(reward), (k, reward)
+        assert reward <= 0.0
+        for key in ("reward_front", "reward_rear", "reward_comfort"):
+            assert math.isfinite(info[key]), (k, key, info[key])
+        assert not (terminated and truncated)
+        if terminated or truncated:
+            return k, info, terminated
+        assert k < 100_000, "episode never ended"
+
+
+# ---------------------------------------------------------------------------------- env fuzz
+@FUZZ
+@given(params=vehicle_params(), scenario=scenarios(), programme=action_programmes(), kw=env_settings,
+       seed=st.integers(0, 2**31 - 1))
+def test_env_episode_properties(params, scenario, programme, kw, seed):
+    env = gymnasium.make(ENV_ID, params=params, scenario=scenario, **kw)
+    try:
+        steps, info, terminated = run_episode(env, scenario, programme, seed)
+    finally:
+        env.close()
+    event(f"end: {info['failure'] or 'truncated'}")
+    event(f"actions: {programme[0]}")
+    metrics = info["episode_metrics"]
+    assert_finite_metrics(metrics)
+    assert metrics["failure"] == info["failure"]
+    if terminated:
+        assert info["failure"] in KNOWN_FAILURES, info["failure"]
+    else:
+        assert info["failure"] == ""
+        # the episode covers the scenario (within one control step: the env steps whole blocks)
+        assert metrics["duration_s"] >= scenario.duration_s - 0.5e-4 - 1e-9  # round(duration * 10 kHz) substeps
+    assert metrics["duration_s"] <= scenario.duration_s + 1.0 / kw["control_hz"] + 1e-9
+
+
+@FUZZ
+@given(params=vehicle_params(), programme=action_programmes(), kw=env_settings, seed=st.integers(0, 2**31 - 1))
+def test_env_training_sampler_properties(params, programme, kw, seed):
+    """The env's own training sampler draws the scenario from the reset seed (short episodes)."""
+    sampler = ridegym.TrainingSampler(duration_s=1.0)
+    env = gymnasium.make(ENV_ID, params=params, scenario=sampler, **kw)
+    try:
+        kind, action_seed, cycle = programme
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(action_seed)
+        k, done = 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(action_at(kind, k, rng, cycle))
+            k += 1
+            assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs), (k, obs)
+            assert math.isfinite(reward)
+            done = terminated or truncated
+        event(f"end: {info['failure'] or 'truncated'}")
+        assert_finite_metrics(info["episode_metrics"])
+        assert (info["failure"] in KNOWN_FAILURES) if terminated else info["failure"] == ""
+    finally:
+        env.close()
+
+
+@bounded(20)
+@given(params=vehicle_params(), seed=st.integers(0, 2**31 - 1), delay=st.sampled_from([0.0, 0.003, 0.012]),
+       control_hz=st.sampled_from([50, 100, 250, 1000]), n=st.integers(2, 8))
+def test_vector_env_bang_bang_properties(params, seed, delay, control_hz, n):
+    """The native vector env (SAME_STEP autoreset) under bang-bang and random extremes."""
+    from gymnasium.vector import AutoresetMode
+
+    venv = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", params=params,
+                              scenario=ridegym.TrainingSampler(duration_s=0.5), damper_delay_s=delay,
+                              control_hz=control_hz, autoreset_mode=AutoresetMode.SAME_STEP)
+    single = venv.single_observation_space
+    rng = np.random.default_rng(seed)
+    obs, _ = venv.reset(seed=seed)
+    ends = 0
+    for k in range(int(1.2 * 0.5 * control_hz)):  # past the first episode end
+        a = np.full((n, 4), -1.0 if k % 2 == 0 else 1.0, np.float32)
+        a[1::2] = rng.choice(np.array([-1.0, 1.0], np.float32), (len(a[1::2]), 4))
+        obs, reward, terminated, truncated, info = venv.step(a)
+        assert np.all(np.isfinite(obs)) and venv.observation_space.contains(obs), k
+        assert np.all(np.isfinite(reward))
+        for i in np.flatnonzero(terminated | truncated):
+            ends += 1
+            final = info["final_info"]
+            assert np.all(np.isfinite(info["final_obs"][i])) and single.contains(info["final_obs"][i])
+            assert (final["failure"][i] in KNOWN_FAILURES) if terminated[i] else final["failure"][i] == ""
+            assert all(np.isfinite(final["episode_metrics"][m][i]) for m in METRIC_NAMES)
+    assert ends >= n
+    venv.close()
+
+
+# ---------------------------------------------------------------------------------- kernel fuzz
+damping_values = st.lists(st.floats(0.0, 50_000.0), min_size=4, max_size=4)
+
+
+@KERNEL_FUZZ
+@given(params=vehicle_params(), scenario=scenarios(max_duration_s=5.0), damping=damping_values,
+       delay=st.sampled_from([0.0, 0.0001, 0.003, 0.012]), valve_lag=st.sampled_from([0.0, 0.002]),
+       physics_hz=st.sampled_from([10_000, 20_000]))
+def test_kernel_fixed_damping_properties(params, scenario, damping, delay, valve_lag, physics_hz):
+    result = ridegym.simulate(scenario, damping=damping, params=params, physics_hz=physics_hz,
+                              damper_delay_s=delay, valve_lag_s=valve_lag, record_trace=False)
+    m = result.metrics
+    event(f"end: {m['failure'] or 'full duration'}")
+    assert_finite_metrics(m)
+    assert m["failure"] in FAILURE_REASONS.values()
+    # simulate() runs round(duration * physics_hz) substeps: within half a step of the duration
+    assert 0.0 <= m["duration_s"] <= scenario.duration_s + 0.5 / physics_hz + 1e-9
+    if m["failure"] == "":
+        assert m["duration_s"] == pytest.approx(scenario.duration_s, abs=0.5 / physics_hz + 1e-9)
+
+
+@bounded(15)
+@given(params=vehicle_params(), scenario=scenarios(max_duration_s=1.0), damping=damping_values)
+def test_kernel_trace_is_finite_and_matches_metrics(params, scenario, damping):
+    """With a trace: every recorded row is finite; the trace stops where a failure stopped the run."""
+    result = ridegym.simulate(scenario, damping=damping, params=params, damper_delay_s=0.003)
+    trace = result.trace.to_numpy()
+    assert np.all(np.isfinite(trace))
+    assert len(trace) == round(result.metrics["duration_s"] * 10_000)
+
+
+@bounded(20)
+@given(seed=st.integers(0, 2**32 - 1), damping=damping_values)
+def test_simulate_training_draws_are_sound(seed, damping):
+    """``simulate("training", seed=...)``: the sampler's scenarios through the one-call path."""
+    m = ridegym.simulate("training", damping=damping, seed=seed, record_trace=False).metrics
+    assert_finite_metrics(m)
+    assert m["failure"] in FAILURE_REASONS.values()
+
+
+@bounded(25)
+@given(action=st.lists(st.one_of(st.floats(allow_nan=False), st.sampled_from([-1.0, 1.0])), min_size=4, max_size=4),
+       rng=st.one_of(st.just(DampingRange()),
+                     st.builds(DampingRange, st.floats(1.0, 1000.0), st.floats(2_000.0, 1e5),
+                               st.sampled_from(["log", "linear"]))))
+def test_action_mapping_is_clipped_and_matches_the_kernel(action, rng):
+    """Any non-NaN action (incl. +-inf) maps into the damping range, and the kernel's in-loop map
+    gives the same damping as ``ridegym.action_to_damping``."""
+    c = action_to_damping(np.array(action), rng)
+    assert np.all(np.isfinite(c))
+    assert np.all(c >= rng.min_n_s_per_m * (1 - 1e-12)) and np.all(c <= rng.max_n_s_per_m * (1 + 1e-12))
+    env = gymnasium.make(ENV_ID, scenario=ridegym.make_scenario("step", duration_s=0.05), damping_range=rng)
+    env.reset(seed=0)
+    env.step(np.array(action))
+    np.testing.assert_allclose(env.unwrapped.engine.command[0], c, rtol=1e-12)
+    env.close()
+
+
+# ---------------------------------------------------------------------------------- found by fuzzing
+@pytest.mark.xfail(strict=True, reason=(
+    "observation.py observation_bounds: the pitch-rate bound is a fixed 20 rad/s, but dynamics.advance "
+    "only ends an episode when |pitch rate| * wheelbase > MAX_RATE_M_PER_S (25 m/s), i.e. at 25 / L rad/s; "
+    "for any valid bike with a wheelbase below 1.25 m the last sound state can have |pitch rate| > 20 rad/s "
+    "and the observation leaves observation_space (here 20.18 rad/s at the velocity runaway, L = 1.225 m)"))
+def test_short_wheelbase_pitch_rate_stays_in_observation_space():
+    params = VehicleParams(cog_to_front_axle_m=0.525, cog_to_rear_axle_m=0.7,
+                           pitch_inertia_model="radius_of_gyration", pitch_radius_of_gyration_m=0.275)
+    env = gymnasium.make(ENV_ID, params=params, scenario=ridegym.TrainingSampler(duration_s=1.0), control_hz=50,
+                         damper_delay_s=0.012)
+    space = env.observation_space
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(rng.uniform(-1.0, 1.0, 4).astype(np.float32))
+        done = terminated or truncated
+        assert space.contains(obs), f"pitch rate {obs[7]} rad/s outside +-{space.high[7]}"
+    env.close()
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "episodes.py reset_slot sets max_steps = ceil(total_substeps / substeps) and dynamics.control_step "
+    "always advances a whole control step, so an episode whose duration is not a whole number of control "
+    "periods runs past the scenario's end (0.333 s at 50 Hz -> 0.34 s), while ridegym.simulate with a "
+    "controller stops at the scenario's duration (min(substeps, n_total - done)): the env's and "
+    "simulate()'s metrics disagree for such scenarios"))
+def test_env_and_simulate_cover_the_same_duration():
+    scenario = ridegym.make_scenario("random_road", duration_s=0.333)
+
+    class Zero:
+        def reset(self):
+            pass
+
+        def act(self, observation):
+            return action_to_damping(np.zeros(4))
+
+    env = gymnasium.make(ENV_ID, scenario=scenario, control_hz=50)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, info = env.step(np.zeros(4, np.float32))
+        done = terminated or truncated
+    sim = ridegym.simulate(scenario, controller=Zero(), control_hz=50, record_trace=False).metrics
+    assert info["episode_metrics"]["duration_s"] == pytest.approx(sim["duration_s"])
+    assert info["episode_metrics"]["average_grip_index"] == pytest.approx(sim["average_grip_index"])
