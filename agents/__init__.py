@@ -92,7 +92,7 @@ def baseline_grip_table(
     :returns: long table: baseline, control_hz, scenario, damper_delay_ms, the grip indexes,
         ``relative_to_base``, ``failure``.
     """
-    from ridegym.optimise import evaluate_controllers
+    from ridegym.optimise import run_controllers
     from ridegym.scenarios import SCENARIO_NAMES
 
     names = list(scenarios) if scenarios is not None else list(SCENARIO_NAMES)
@@ -107,7 +107,7 @@ def baseline_grip_table(
                 groups.setdefault(float(hz), []).append(b)
         for scenario in names:
             for hz, group in groups.items():
-                metrics = evaluate_controllers(scenario, [factories[b]() for b in group], physics_hz=physics_hz,
+                metrics = run_controllers(scenario, [factories[b]() for b in group], physics_hz=physics_hz,
                                                control_hz=hz, damper_delay_s=delay_ms / 1e3)
                 for b, m in zip(group, metrics, strict=True):
                     rows.append({"baseline": b, "control_hz": hz, "scenario": scenario, "damper_delay_ms": delay_ms,

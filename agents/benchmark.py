@@ -31,6 +31,7 @@ import pandas as pd
 
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
+from ridegym.files import atomic_write_bytes
 from ridegym.scenarios import Scenario, TrainingSampler, study
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "POLICY_DIR"]
@@ -200,8 +201,6 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
 
 def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> pd.DataFrame:
     """CSV, Markdown summary and plots into ``config.out_dir`` (each file written whole)."""
-    from .ppo import atomic_write_bytes
-
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out / "benchmark.csv", df.to_csv(index=False).encode())
@@ -224,8 +223,6 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
                       doc_path: Path, figure_dir: Path, notes: str = "") -> None:
     """docs/RESULTS.md: the summary table, the plots (copied beside it) and the command."""
     import shutil
-
-    from .ppo import atomic_write_bytes
 
     figure_dir.mkdir(parents=True, exist_ok=True)
     out = Path(config.out_dir)
@@ -257,8 +254,6 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
 
 def _save(fig, path: Path) -> None:
     import io
-
-    from .ppo import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")

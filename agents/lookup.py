@@ -133,7 +133,10 @@ def read_table_with_provenance(path: str | Path) -> tuple[pd.DataFrame, dict]:
     No validation beyond parsing (see :func:`load_lookup_csv`).
     """
     path = Path(path)
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"lookup table {path} is not a UTF-8 text CSV: {exc}") from exc
     lines = text.splitlines(keepends=True)
     provenance: dict = {}
     n_header = 0

@@ -30,7 +30,13 @@ from ridegym.engine import BASE_DAMPING_N_S_PER_M
 
 from .base import DampingController, DampingRange, as_damping
 
-__all__ = ["PassiveController", "load_passive_optimum", "PASSIVE_GAINS_PATH", "THESIS_DAMPING_COLUMNS", "N_S_PER_M_PER_N_S_PER_MM"]
+__all__ = [
+    "PassiveController",
+    "load_passive_optimum",
+    "PASSIVE_GAINS_PATH",
+    "THESIS_DAMPING_COLUMNS",
+    "N_S_PER_M_PER_N_S_PER_MM",
+]
 
 N_S_PER_M_PER_N_S_PER_MM = 1000.0  # the thesis prints N s/mm; the model works in N s/m
 THESIS_DAMPING_COLUMNS = (

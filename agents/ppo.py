@@ -14,7 +14,6 @@ Hyperparameters come from ``agents/hyperparams/ppo.yml``, the file RL Zoo reads 
 from __future__ import annotations
 
 import json
-import os
 import pickle
 import re
 import tempfile
@@ -30,29 +29,13 @@ from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_batch
+from ridegym.files import atomic_write_bytes
 from ridegym.scenarios import Scenario, TrainingSampler
 
 __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "HYPERPARAMS_PATH", "atomic_write_bytes"]
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack")
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` whole or not at all (temp file in the same folder + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:

@@ -52,7 +52,7 @@ def _simulate(argv: list[str]) -> int:
         return 2
     print(json.dumps(result.metrics, indent=2))
     if args.trace_csv is not None:
-        from agents.ppo import atomic_write_bytes
+        from .files import atomic_write_bytes
 
         atomic_write_bytes(args.trace_csv, result.trace.to_csv(index=False).encode())
     return 0

@@ -18,7 +18,7 @@ Runs that end early (a ``failure`` such as a wheel airborne too long) are scored
 ``completed_fraction - 1`` (in [-1, 0)), below every completed run, so the optimiser first
 keeps the bike on the road and then maximises grip.
 
-:func:`evaluate_controllers` runs many controllers over one scenario in one engine (one kernel
+:func:`run_controllers` runs many controllers over one scenario in one engine (one kernel
 call per control step), with exactly the stepping of :func:`ridegym.simulate`;
 :func:`tune_gains` tunes a controller's parameters with scipy's differential evolution
 (vectorised over a generation, fixed seed) on top of it.
@@ -49,7 +49,7 @@ __all__ = [
     "objective_score",
     "optimise_passive",
     "maximise_batched",
-    "evaluate_controllers",
+    "run_controllers",
     "tune_gains",
     "passive_batch_width",
     "run_provenance",
@@ -89,7 +89,9 @@ class PassiveOptimum:
     """Result of :func:`optimise_passive`.
 
     ``index`` is the objective's grip index at ``damping_n_s_per_m`` [N s/m] (``score`` equals it
-    for a completed run); ``metrics`` are all metrics there; ``time_s`` the wall time taken.
+    for a completed run); ``metrics`` are all metrics there; ``base_index`` is the objective with
+    the thesis base setting (2.5 / 3.0 N s/mm) on the optimised dampers; ``time_s`` the wall
+    time taken.
     """
 
     scenario: str
@@ -313,7 +315,7 @@ def _check_commands(commands: list, n: int) -> np.ndarray:
     return c
 
 
-def evaluate_controllers(
+def run_controllers(
     scenario: object,
     controllers: Sequence[Controller],
     params: VehicleParams | None = None,
@@ -326,6 +328,9 @@ def evaluate_controllers(
     scenario_seed: int | None = None,
 ) -> list[dict]:
     """Metrics of each controller over ``scenario``, all advanced together in one engine.
+
+    (Many controllers on one scenario; :func:`ridegym.evaluation.evaluate_controllers` is the
+    converse, one controller on many scenarios through the env's episode machinery.)
 
     Same stepping as ``simulate(scenario, controller=c, ...)`` (commands clipped to
     ``damping_range``, a failed slot stops being driven), so the metrics match it exactly.
@@ -395,7 +400,7 @@ def tune_gains(
     """Tune the parameters ``x`` of ``make_controller(x)`` for ``objective`` on ``scenario``.
 
     scipy's differential evolution (``best1bin``, Sobol initial population, ``rng=seed``,
-    deferred updating, no polish), each generation evaluated in one :func:`evaluate_controllers`
+    deferred updating, no polish), each generation evaluated in one :func:`run_controllers`
     batch. ``x0`` (e.g. a passive-equivalent setting) joins the initial population. The caller
     chooses the parameterisation (log gains keep a 150:1 range well scaled).
     """
@@ -407,7 +412,7 @@ def tune_gains(
 
     def batch(x_columns: np.ndarray) -> np.ndarray:
         xs = np.atleast_2d(np.asarray(x_columns, dtype=np.float64).T)
-        metrics = evaluate_controllers(scen, [make_controller(x) for x in xs], params, physics_hz, control_hz,
+        metrics = run_controllers(scen, [make_controller(x) for x in xs], params, physics_hz, control_hz,
                                        damper_delay_s, valve_lag_s, damping_range)
         scores = np.array([objective_score(m, objective, scen.duration_s) for m in metrics])
         evaluated.extend((float(s), x.copy(), m) for s, x, m in zip(scores, xs, metrics, strict=True))

@@ -44,9 +44,9 @@ from ridegym import SCENARIO_NAMES, make_scenario  # noqa: E402
 from ridegym.engine import RideEngine  # noqa: E402
 from ridegym.optimise import (  # noqa: E402
     OBJECTIVES,
-    evaluate_controllers,
     optimise_passive,
     passive_batch_width,
+    run_controllers,
     run_provenance,
     tune_gains,
 )
@@ -107,7 +107,7 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
     c = passive.damping_n_s_per_m
     # one coefficient per corner: the geometric mean of the corner's compression and rebound
     passive_fr = [math.sqrt(c[0] * c[1]), math.sqrt(c[2] * c[3])]
-    reference = evaluate_controllers(TUNING_SCENARIO, [make_law("skyhook_on_off", {
+    reference = run_controllers(TUNING_SCENARIO, [make_law("skyhook_on_off", {
         "gain_n_s_per_m": passive_fr, "off_n_s_per_m": passive_fr})], physics_hz=physics_hz, control_hz=control_hz)[0]
     print(f"passive optimum on {TUNING_SCENARIO}: {np.round(c).tolist()} N s/m, average grip "
           f"{passive.index:.4f}; per-corner equivalent {np.round(passive_fr).tolist()} -> {reference['average_grip_index']:.4f}")

@@ -12,8 +12,6 @@ Usage: ``python scripts/render_episode.py --scenario road_step --controller pass
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -22,6 +20,7 @@ import numpy as np
 from PIL import Image
 
 import ridegym
+from ridegym.files import atomic_write
 
 
 @dataclass
@@ -59,23 +58,6 @@ def parse_args() -> Args:
     return args
 
 
-def atomic_save(path: Path, save) -> None:
-    """Call ``save(file_object)`` on a temporary file beside ``path``, then move it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            save(fh)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 if __name__ == "__main__":
     args = parse_args()
     env = gymnasium.make(ridegym.ENV_ID, scenario=args.scenario, control_hz=args.control_hz, render_mode="rgb_array")
@@ -110,7 +92,7 @@ if __name__ == "__main__":
 
     out = Path(args.out)
     images = [Image.fromarray(f) for f in frames]
-    atomic_save(out, lambda fh: images[0].save(
+    atomic_write(out, lambda fh: images[0].save(
         fh, format="GIF", save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0))
     print(f"wrote {out}: {len(frames)} frames of {frames[0].shape[1]}x{frames[0].shape[0]} at {fps:g} fps, "
           f"{frame_times[-1]:.2f} s of {info.get('episode_metrics', {}).get('scenario', args.scenario)!r} "
@@ -121,5 +103,5 @@ if __name__ == "__main__":
               f"average {m['average_grip_index']:.3f}; failure: {info['failure'] or 'none'}")
     if args.png:
         png = Path(args.png)
-        atomic_save(png, lambda fh: Image.fromarray(png_frame).save(fh, format="PNG"))
+        atomic_write(png, lambda fh: Image.fromarray(png_frame).save(fh, format="PNG"))
         print(f"wrote {png} (frame nearest t = {args.png_time:g} s)")

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import tempfile
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -41,6 +39,7 @@ from lookup_tables import TABLE_DIR  # noqa: E402
 from ridegym import VehicleParams, make_scenario, simulate, simulate_batch  # noqa: E402
 from ridegym import dynamics as dyn  # noqa: E402
 from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine  # noqa: E402
+from ridegym.files import atomic_write, atomic_write_text  # noqa: E402
 from ridegym.roads import RoadProfile  # noqa: E402
 from ridegym.scenarios import BANK_PEAKS_DEG, BRAKE_PEAKS_BAR, STEP_RISE_TIMES_S, Scenario, ScenarioInputs  # noqa: E402
 
@@ -73,22 +72,8 @@ def parse_args() -> Args:
     return Args(**vars(parser.parse_args()))
 
 
-def write_atomic(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` on a temp file next to ``path``, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def save_figure(fig, path: Path) -> None:
-    write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight"))
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
     plt.close(fig)
 
 
@@ -960,7 +945,16 @@ if __name__ == "__main__":
         md.append("| " + " | ".join(cell(r[k]) for k in ("check", "thesis", "ours", "verdict", "note")) + " |")
     md += ["", "## Detail", ""] + details
     text = "\n".join(md) + "\n"
-    write_atomic(docs / "validation_table.md", lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    atomic_write_text(docs / "validation_table.md", text)
+    # the copy in MODEL.md is replaced between its markers, so the two never drift apart
+    model_md = docs / "MODEL.md"
+    begin, end = "<!-- validation:begin (written by scripts/validate_model.py) -->", "<!-- validation:end -->"
+    if model_md.exists():
+        doc = model_md.read_text(encoding="utf-8")
+        if begin in doc and end in doc:
+            body = text.split("\n", 2)[2] if text.startswith("# ") else text  # without the file's own title
+            doc = doc[: doc.index(begin) + len(begin)] + "\n" + body.strip() + "\n" + doc[doc.index(end):]
+            atomic_write_text(model_md, doc)
 
     print()
     print("=" * 100)

@@ -11,7 +11,7 @@ from agents.passive import PASSIVE_GAINS_PATH, PassiveController, load_passive_o
 from agents.semi_active import SEMI_ACTIVE_LAWS, make_law, passive_like_vector, settings_from_vector
 from ridegym import DampingRange, action_to_damping, make_scenario, simulate
 from ridegym.observation import N_SENSORS
-from ridegym.optimise import evaluate_controllers
+from ridegym.optimise import run_controllers
 from ridegym.simulate import Controller
 
 SHORT = make_scenario("trail_braking", duration_s=0.3, brake_peak_bar=8.0, bank_peak_deg=30.0, bank_duration_s=0.3,
@@ -123,9 +123,9 @@ def test_semi_active_saturates_to_the_range():
     assert np.any(d == 500.0) and np.any(d == 8000.0)
 
 
-def test_evaluate_controllers_matches_simulate():
+def test_run_controllers_matches_simulate():
     controllers = [PassiveController.thesis_base(), ThesisLookupTable(0), _explicit_semi_active("hybrid_continuous")]
-    batch = evaluate_controllers(SHORT, controllers, control_hz=500)
+    batch = run_controllers(SHORT, controllers, control_hz=500)
     for c, m in zip(controllers, batch, strict=True):
         single = simulate(SHORT, controller=c, control_hz=500, record_trace=False).metrics
         assert single == m

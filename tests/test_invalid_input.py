@@ -512,9 +512,7 @@ def test_action_of_the_wrong_shape_or_type(action):
         env.step(action)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "env.py Motorcycle5DOFEnv.step reshapes the action with reshape(-1) before checking its shape, so an "
-    "action of shape (2, 2) -- not in the Box(4,) action space -- is silently accepted as 4 values"))
+# found here before commit 4748706, which fixed it (reshape(-1) accepted a (2, 2) action)
 def test_action_of_shape_2x2_is_refused():
     env = make_env(scenario="step")
     env.reset(seed=0)

@@ -213,3 +213,10 @@ def test_generator_checkpoints_and_resumes(tmp_path, monkeypatch):
                       road="x"))
     row = final[(final.bank_angle_deg == 50) & (final.brake_pressure_bar == 14)].iloc[0]
     assert row["front_compression_nsmm"] == pytest.approx(again["front_compression_nsmm"], abs=1e-6)
+
+
+def test_loader_names_a_binary_file(tmp_path):
+    path = tmp_path / "binary.csv"
+    path.write_bytes(b"\xff\xfe\x00\x01\x89PNG\x00")
+    with pytest.raises(ValueError, match=r"binary\.csv"):
+        load_lookup_csv(path)

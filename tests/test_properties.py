@@ -2,7 +2,7 @@
 
 Random vehicle parameters inside their valid ranges (masses, pitch inertia, springs, tyre rates,
 tyre damping, bump stops and pad friction +-50 % around the thesis's defaults; CoG height and
-caster +-20 %; wheelbase 1.26-1.68 m with the CoG at 35-50 % of it; both bank models, every
+caster +-20 %; wheelbase 0.84-1.68 m with the CoG at 35-50 % of it; both bank models, every
 pitch inertia model, caster projection on and off), random scenarios (the seeded training sampler,
 its held-out split and the named scenarios, shortened), random settings (control rate 50 /
 100 / 250 / 1000 Hz, damper delay 0 / 3 / 12 ms, valve lag, both observation kinds, damping
@@ -52,10 +52,9 @@ SCALED_50 = (
 )
 # geometry scaled by 0.8-1.2 (the wheelbase separately, see vehicle_params)
 SCALED_20 = ("cog_height_m", "caster_angle_deg")
-# The fuzz keeps the wheelbase >= 1.26 m: below 1.25 m the kernel's velocity runaway limit
-# (25 m/s at the wheelbase, |pitch rate| < 25 / L) lets the pitch rate pass the observation
-# bound of 20 rad/s -- a bug, pinned by test_short_wheelbase_pitch_rate_stays_in_observation_space.
-WHEELBASE_FACTOR = (0.9, 1.2)
+# wheelbase 0.84-1.68 m (0.6-1.2 x the thesis's 1.4 m): short bikes once let the pitch rate pass
+# its observation bound (see test_short_wheelbase_pitch_rate_stays_in_observation_space)
+WHEELBASE_FACTOR = (0.6, 1.2)
 
 # RIDEGYM_FUZZ_SCALE=50 multiplies every example count (a long fuzz run; see docs/RELIABILITY.md)
 SCALE = max(1, int(os.environ.get("RIDEGYM_FUZZ_SCALE", "1")))
@@ -202,9 +201,10 @@ def test_env_episode_properties(params, scenario, programme, kw, seed):
         assert info["failure"] in KNOWN_FAILURES, info["failure"]
     else:
         assert info["failure"] == ""
-        # the episode covers the scenario (within one control step: the env steps whole blocks)
-        assert metrics["duration_s"] >= scenario.duration_s - 0.5e-4 - 1e-9  # round(duration * 10 kHz) substeps
-    assert metrics["duration_s"] <= scenario.duration_s + 1.0 / kw["control_hz"] + 1e-9
+        # the episode covers the scenario exactly: round(duration * 10 kHz) substeps, the last
+        # control step cut short if the duration is not a whole number of control periods
+        assert metrics["duration_s"] == pytest.approx(scenario.duration_s, abs=0.5e-4 + 1e-9)
+    assert metrics["duration_s"] <= scenario.duration_s + 0.5e-4 + 1e-9
 
 
 @FUZZ
@@ -320,11 +320,10 @@ def test_action_mapping_is_clipped_and_matches_the_kernel(action, rng):
 
 
 # ---------------------------------------------------------------------------------- found by fuzzing
-@pytest.mark.xfail(strict=True, reason=(
-    "observation.py observation_bounds: the pitch-rate bound is a fixed 20 rad/s, but dynamics.advance "
-    "only ends an episode when |pitch rate| * wheelbase > MAX_RATE_M_PER_S (25 m/s), i.e. at 25 / L rad/s; "
-    "for any valid bike with a wheelbase below 1.25 m the last sound state can have |pitch rate| > 20 rad/s "
-    "and the observation leaves observation_space (here 20.18 rad/s at the velocity runaway, L = 1.225 m)"))
+# found by this file's fuzz before commit 4748706: the observation space bounded the pitch rate at
+# 20 rad/s while the kernel only ended an episode at |pitch rate| * wheelbase > 25 m/s, so a bike
+# with a wheelbase under 1.25 m could end on an observation outside the space (20.18 rad/s here,
+# L = 1.225 m); fixed in 4748706 (MAX_PITCH_RATE_RAD_PER_S checked by the kernel)
 def test_short_wheelbase_pitch_rate_stays_in_observation_space():
     params = VehicleParams(cog_to_front_axle_m=0.525, cog_to_rear_axle_m=0.7,
                            pitch_inertia_model="radius_of_gyration", pitch_radius_of_gyration_m=0.275)
@@ -341,12 +340,27 @@ def test_short_wheelbase_pitch_rate_stays_in_observation_space():
     env.close()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "episodes.py reset_slot sets max_steps = ceil(total_substeps / substeps) and dynamics.control_step "
-    "always advances a whole control step, so an episode whose duration is not a whole number of control "
-    "periods runs past the scenario's end (0.333 s at 50 Hz -> 0.34 s), while ridegym.simulate with a "
-    "controller stops at the scenario's duration (min(substeps, n_total - done)): the env's and "
-    "simulate()'s metrics disagree for such scenarios"))
+@bounded(20)
+@given(wheelbase=st.floats(0.8, 1.25), front_share=st.floats(0.35, 0.5), k=st.floats(0.2, 0.35),
+       programme=action_programmes(), delay=st.sampled_from([0.003, 0.012]),
+       control_hz=st.sampled_from([50, 100, 1000]), seed=st.integers(0, 2**31 - 1))
+def test_short_light_bikes_stay_in_observation_space(wheelbase, front_share, k, programme, delay, control_hz, seed):
+    """Where the pitch-rate bug lived: short wheelbase, small pitch inertia, long damper delay."""
+    params = VehicleParams(cog_to_front_axle_m=wheelbase * front_share, cog_to_rear_axle_m=wheelbase * (1 - front_share),
+                           pitch_inertia_model="radius_of_gyration", pitch_radius_of_gyration_m=k)
+    scenario = ridegym.TrainingSampler(duration_s=1.0).sample(np.random.default_rng(seed))
+    env = gymnasium.make(ENV_ID, params=params, scenario=scenario, control_hz=control_hz, damper_delay_s=delay)
+    try:
+        _, info, terminated = run_episode(env, scenario, programme, seed)
+    finally:
+        env.close()
+    event(f"end: {info['failure'] or 'truncated'}")
+    assert_finite_metrics(info["episode_metrics"])
+    assert (info["failure"] in KNOWN_FAILURES) if terminated else info["failure"] == ""
+
+
+# found by this file before commit 4748706: the env always stepped whole control periods, so a 0.333 s
+# episode at 50 Hz ran 0.34 s while simulate() stopped at 0.333 s; fixed in 4748706 (end_step)
 def test_env_and_simulate_cover_the_same_duration():
     scenario = ridegym.make_scenario("random_road", duration_s=0.333)
 
