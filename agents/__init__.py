@@ -76,14 +76,15 @@ def baseline_controllers(delay_ms: int = 0) -> dict[str, Callable[[], DampingCon
 
 
 def baseline_grip_table(
-    scenarios: Sequence[str] | None = None,
+    scenarios: Sequence[object] | None = None,
     delays_ms: Sequence[int] = (0, 3),
     control_hz: float = 1_000,
     semi_active_rates_hz: Sequence[float] = (1_000, 100),
     physics_hz: float = 10_000,
     baselines: Sequence[str] | None = None,
 ) -> pd.DataFrame:
-    """Average grip index of every baseline on ``scenarios`` (default: the named ones).
+    """Average grip index of every baseline on ``scenarios`` (names or Scenarios; default: the
+    named scenarios).
 
     Passive and lookup controllers run at ``control_hz``; the semi-active laws at each rate of
     ``semi_active_rates_hz`` (model-notes section 8: the rate matters). ``relative_to_base`` is
@@ -109,8 +110,9 @@ def baseline_grip_table(
             for hz, group in groups.items():
                 metrics = run_controllers(scenario, [factories[b]() for b in group], physics_hz=physics_hz,
                                                control_hz=hz, damper_delay_s=delay_ms / 1e3)
+                label = scenario if isinstance(scenario, str) else scenario.name
                 for b, m in zip(group, metrics, strict=True):
-                    rows.append({"baseline": b, "control_hz": hz, "scenario": scenario, "damper_delay_ms": delay_ms,
+                    rows.append({"baseline": b, "control_hz": hz, "scenario": label, "damper_delay_ms": delay_ms,
                                  "average_grip_index": m["average_grip_index"],
                                  "front_grip_index": m["front_grip_index"], "rear_grip_index": m["rear_grip_index"],
                                  "failure": m["failure"]})
@@ -124,12 +126,17 @@ def baseline_grip_table(
 
 def format_baseline_table(table: pd.DataFrame, value: str = "relative_to_base", digits: int = 3) -> str:
     """A markdown pivot of :func:`baseline_grip_table`: one row per (baseline, rate), one column
-    per (scenario, delay)."""
-    label = table.baseline + table.control_hz.map(lambda hz: f" @{hz:g} Hz")
-    pivot = table.assign(row=label, column=table.scenario + " " + table.damper_delay_ms.map(lambda d: f"{d:g} ms"))
-    pivot = pivot.pivot_table(index="row", columns="column", values=value, sort=False)
-    header = "| baseline | " + " | ".join(pivot.columns) + " |"
-    lines = [header, "|" + "---|" * (len(pivot.columns) + 1)]
-    for row, values in pivot.iterrows():
-        lines.append(f"| {row} | " + " | ".join(f"{v:.{digits}f}" for v in values) + " |")
+    per (scenario, delay). A run that ended early is marked with a dagger: its index covers only
+    the part that ran and does not compare with the others."""
+    frame = table.assign(
+        row=table.baseline + table.control_hz.map(lambda hz: f" @{hz:g} Hz"),
+        column=table.scenario + " " + table.damper_delay_ms.map(lambda d: f"{d:g} ms"),
+        cell=[f"{v:.{digits}f}" + ("\u2020" if f else "") for v, f in zip(table[value], table.failure, strict=True)],
+    )
+    pivot = frame.pivot_table(index="row", columns="column", values="cell", aggfunc="first", sort=False)
+    lines = ["| baseline | " + " | ".join(pivot.columns) + " |", "|" + "---|" * (len(pivot.columns) + 1)]
+    for row, cells in pivot.iterrows():
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    if table.failure.astype(bool).any():
+        lines += ["", "\u2020 the run ended early (`failure`); the index covers only the part that ran."]
     return "\n".join(lines)

@@ -115,7 +115,9 @@ def _factory(spec: dict) -> Callable[[], object]:
         "add": semi_active.AccelerationDrivenDamper,
     }
     if name in simple:
-        return simple[name]
+        # every baseline is stateless: one instance serves all slots through its act_batch
+        instance = simple[name]()
+        return lambda: instance
     if name.startswith("ppo_"):
         from .ppo import PPOController
 

@@ -32,8 +32,8 @@ def validate_rates(physics_hz: float, control_hz: float, damper_delay_s: float, 
     """Check the timing settings; return (substeps per control step, delay in substeps)."""
     if not _is_number(physics_hz) or not 1_000 <= physics_hz <= 200_000:
         raise ValueError(f"physics_hz must be in [1000, 200000] Hz, got {physics_hz!r}")
-    if not _is_number(control_hz) or not 1 <= control_hz <= 10_000:
-        raise ValueError(f"control_hz must be in [1, 10000] Hz, got {control_hz!r}")
+    if not _is_number(control_hz) or not 1 <= control_hz <= physics_hz:
+        raise ValueError(f"control_hz must be in [1, physics_hz = {physics_hz}] Hz, got {control_hz!r}")
     ratio = physics_hz / control_hz
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
         raise ValueError(

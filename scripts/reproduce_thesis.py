@@ -637,9 +637,10 @@ def main(argv: list[str] | None = None) -> int:
             "",
             format_baseline_table(table),
             "",
-            "Runs that ended early (`failure`): " + (", ".join(
-                f"{r.baseline} @{r.control_hz:g} Hz on {r.scenario} {r.damper_delay_ms:g} ms ({r.failure})"
-                for r in table[table.failure != ""].itertuples()) or "none") + ".",
+            "Runs that ended early: " + ("; ".join(
+                f"{b} @{hz:g} Hz, {d:g} ms delay: {', '.join(g.scenario)} ({', '.join(sorted(set(g.failure)))})"
+                for (b, hz, d), g in table[table.failure != ""].groupby(["baseline", "control_hz", "damper_delay_ms"]))
+                or "none") + ".",
         ])
     prov = run_provenance(workers=args.workers)
     head = [

@@ -223,7 +223,10 @@ def main(argv: list[str] | None = None) -> int:
     report = run_soak(a.steps, a.num_envs, a.damper_delay_s, a.control_hz, a.sample_every, a.warmup,
                       a.max_growth, a.seed)
     if a.json is not None:
-        from agents.ppo import atomic_write_bytes
+        try:
+            from ridegym.files import atomic_write_bytes
+        except ImportError:  # before ridegym.files existed
+            from agents.ppo import atomic_write_bytes
 
         atomic_write_bytes(a.json, json.dumps(report, indent=2).encode())
     return 0 if report["passed"] else 1

@@ -1,7 +1,8 @@
 """Result files are written whole or not at all.
 
-``agents.ppo.atomic_write_bytes`` writes a temp file in the target's folder, fsyncs it and
-renames it over the target. Faults are injected at each stage (the write itself mid-way, the
+``ridegym.files.atomic_write_bytes`` (re-exported as ``agents.ppo.atomic_write_bytes``, where it
+lived first) writes a temp file in the target's folder, fsyncs it and renames it over the
+target. Faults are injected at each stage (the write itself mid-way, the
 fsync, the rename, a KeyboardInterrupt, a SIGKILL of the writing process); the old file must
 survive intact and, except after SIGKILL, no temp file may be left. Concurrent writers and a
 reader never see a partial file. The benchmark's ``write_outputs`` (CSV, Markdown, PNGs) goes
@@ -27,7 +28,12 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import agents.ppo as ppo  # noqa: E402
-from agents.ppo import atomic_write_bytes  # noqa: E402
+
+try:  # the one helper since 624a07b; agents.ppo re-exports it
+    import ridegym.files as files
+except ImportError:  # before: agents.ppo's own
+    files = ppo
+atomic_write_bytes = files.atomic_write_bytes
 
 REPO = Path(__file__).resolve().parent.parent
 OLD = b"old content, complete\n" * 1000
@@ -41,6 +47,10 @@ def leftovers(folder: Path, keep: set[str]) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------- atomic_write_bytes
+def test_ppo_re_exports_the_one_helper():
+    assert ppo.atomic_write_bytes is atomic_write_bytes
+
+
 def test_writes_whole_file_creates_folders_and_replaces(tmp_path):
     target = tmp_path / "a" / "b" / "result.bin"
     atomic_write_bytes(target, OLD)
@@ -77,17 +87,17 @@ class _FailingFile:
 def _fault(monkeypatch, stage: str, exc: BaseException) -> None:
     if stage == "write":
         real_fdopen = os.fdopen
-        monkeypatch.setattr(ppo.os, "fdopen", lambda fd, *a, **k: _FailingFile(real_fdopen(fd, *a, **k), exc))
+        monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: _FailingFile(real_fdopen(fd, *a, **k), exc))
     elif stage == "fsync":
         def fsync(fd):
             raise exc
 
-        monkeypatch.setattr(ppo.os, "fsync", fsync)
+        monkeypatch.setattr(os, "fsync", fsync)
     elif stage == "replace":
         def replace(src, dst):
             raise exc
 
-        monkeypatch.setattr(ppo.os, "replace", replace)
+        monkeypatch.setattr(os, "replace", replace)
     else:
         raise AssertionError(stage)
 
@@ -169,9 +179,9 @@ def test_writer_killed_mid_write_leaves_the_old_file_whole(tmp_path):
     atomic_write_bytes(target, OLD)
     code = (
         "import os, sys, time\n"
-        "import agents.ppo as ppo\n"
-        "ppo.os.fsync = lambda fd: (print('writing', flush=True), time.sleep(60))\n"
-        f"ppo.atomic_write_bytes({str(target)!r}, b'x' * 5_000_000)\n"
+        f"from {files.__name__} import atomic_write_bytes\n"
+        "os.fsync = lambda fd: (print('writing', flush=True), time.sleep(60))\n"
+        f"atomic_write_bytes({str(target)!r}, b'x' * 5_000_000)\n"
     )
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")
     proc = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=REPO, stdout=subprocess.PIPE, text=True)
@@ -192,11 +202,7 @@ def test_writer_killed_mid_write_leaves_the_old_file_whole(tmp_path):
     assert target.read_bytes() == NEW
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "agents/ppo.py atomic_write_bytes creates the temp file with tempfile.mkstemp, which is always mode "
-    "0600, and renames it over the target: every file it writes (results/benchmark.csv, summary.md, the "
-    "PNGs, policy.zip, card.json, docs/RESULTS.md) ends up readable by its owner only, and an existing "
-    "0644 file silently becomes 0600 -- unlike a plain open(), which honours the umask"))
+# found here before 624a07b: mkstemp's 0600 made every result file owner-only (fixed there)
 def test_written_file_has_the_permissions_of_a_plain_write(tmp_path):
     umask = os.umask(0o022)
     try:
@@ -209,6 +215,37 @@ def test_written_file_has_the_permissions_of_a_plain_write(tmp_path):
         assert plain.stat().st_mode & 0o777 == 0o644
     finally:
         os.umask(umask)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "ridegym/files.py atomic_write reads the umask with os.umask(0); os.umask(umask), which sets the "
+    "process-wide umask to 0 for a moment: a file created by another thread in that window (a plain open() "
+    "or a second atomic_write, whose own probe then reads 0) is created 0666, world-writable. Reproduced "
+    "with real threads too: 4 threads x 400 atomic writes + 1 thread of plain writes under "
+    "sys.setswitchinterval(1e-6) gave 1-3 of 3600 files 0666 in 3 of 4 runs. This test replays that "
+    "interleaving deterministically"))
+def test_umask_probe_does_not_leak_to_other_threads(tmp_path, monkeypatch):
+    real_umask = os.umask
+    old = real_umask(0o022)
+    done = []
+
+    def umask_with_another_thread_in_the_window(mask):
+        previous = real_umask(mask)
+        if mask == 0 and not done:  # what another thread may do before the probe restores the umask
+            done.append(True)
+            (tmp_path / "other_thread_plain.csv").write_bytes(OLD)
+            atomic_write_bytes(tmp_path / "other_thread_atomic.csv", OLD)
+        return previous
+
+    try:
+        monkeypatch.setattr(os, "umask", umask_with_another_thread_in_the_window)
+        atomic_write_bytes(tmp_path / "this_thread.csv", NEW)
+        monkeypatch.setattr(os, "umask", real_umask)
+        assert done
+        modes = {p.name: oct(p.stat().st_mode & 0o777) for p in tmp_path.iterdir()}
+        assert set(modes.values()) == {"0o644"}, modes
+    finally:
+        real_umask(old)
 
 
 # ---------------------------------------------------------------------------------- benchmark outputs
@@ -250,17 +287,26 @@ def check_outputs_whole(out: Path, df: pd.DataFrame | None = None) -> None:
         assert data.startswith(PNG_MAGIC) and data.endswith(PNG_END), png.name
 
 
+def patch_writer(monkeypatch, fn) -> None:
+    """Put ``fn`` in place of atomic_write_bytes wherever agents.benchmark may look it up."""
+    import agents.benchmark as benchmark
+
+    for module in {benchmark, ppo, files}:
+        if hasattr(module, "atomic_write_bytes"):
+            monkeypatch.setattr(module, "atomic_write_bytes", fn)
+
+
 def test_write_outputs_writes_every_file_through_atomic_write(tmp_path, monkeypatch):
     from agents.benchmark import BenchmarkConfig, write_outputs
 
     written: list[str] = []
-    real = ppo.atomic_write_bytes
+    real = atomic_write_bytes
 
     def recording(path, data):
         written.append(Path(path).name)
         real(path, data)
 
-    monkeypatch.setattr(ppo, "atomic_write_bytes", recording)
+    patch_writer(monkeypatch, recording)
     df = benchmark_frame()
     out = tmp_path / "results"
     write_outputs(df, BenchmarkConfig(out_dir=str(out)), 12.3)
@@ -278,7 +324,7 @@ def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeyp
     write_outputs(old_df, BenchmarkConfig(out_dir=str(out)), 1.0)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     calls = []
-    real = ppo.atomic_write_bytes
+    real = atomic_write_bytes
 
     def dying(path, data):
         calls.append(path)
@@ -289,7 +335,7 @@ def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeyp
                 real(path, data)
         real(path, data)
 
-    monkeypatch.setattr(ppo, "atomic_write_bytes", dying)
+    patch_writer(monkeypatch, dying)
     with pytest.raises(OSError, match="No space left"):
         write_outputs(new_df, BenchmarkConfig(out_dir=str(out)), 2.0)
     check_outputs_whole(out)

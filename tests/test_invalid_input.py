@@ -597,10 +597,7 @@ def test_lookup_csv_empty_or_missing(tmp_path):
         load(tmp_path / "nowhere.csv")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "agents/lookup.py read_table_with_provenance reads the table with Path.read_text() outside any "
-    "try, so a binary / non-UTF-8 file escapes as UnicodeDecodeError (\"'utf-8' codec can't decode "
-    "byte 0xff...\") without the file's name"))
+# found here before 624a07b, which fixed it (read_text() let UnicodeDecodeError escape unnamed)
 def test_lookup_csv_binary_file_names_the_file(tmp_path):
     load = _load_lookup_csv()
     path = tmp_path / "bad_table.csv"

@@ -2,17 +2,17 @@
 # agents/ppo.py and `ridegym train` read the same entry).
 ridegym/Motorcycle5DOF-v0:
   n_envs: 8
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 6e5
   policy: 'MlpPolicy'
   normalize: true
-  n_steps: 256
-  batch_size: 256
+  n_steps: 512
+  batch_size: 512
   gamma: 0.95
   gae_lambda: 0.92
   n_epochs: 10
   ent_coef: 0.0
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 2e-4
   clip_range: 0.2
   max_grad_norm: 0.5
   vf_coef: 0.5
-  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
