@@ -297,10 +297,23 @@ class PPOController:
                 raise ValueError("missing keys")
         except Exception as exc:
             raise ValueError(f"{files['vecnormalize.pkl']} is corrupt: {exc}") from exc
+        if not (isinstance(card, dict) and isinstance(card.get("settings"), dict)
+                and isinstance(card.get("damping_range"), dict)):
+            raise ValueError(f"{files['card.json']} must be an object with 'settings' and 'damping_range' entries")
+        try:
+            damping_range = DampingRange(**card["damping_range"])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{files['card.json']} has an invalid damping_range: {exc}") from exc
         try:
             model = PPO.load(str(files["policy.zip"]), device="cpu")
         except Exception as exc:
             raise ValueError(f"{files['policy.zip']} is corrupt: {exc}") from exc
+        shape = model.policy.observation_space.shape
+        for key in ("obs_mean", "obs_var"):
+            if np.shape(stats[key]) != shape:
+                raise ValueError(f"{files['vecnormalize.pkl']}: {key} has shape {np.shape(stats[key])}, "
+                                 f"the policy observes {shape}")
+        del damping_range
         return cls(model.policy, stats, card)
 
     def reset(self) -> None:

@@ -23,13 +23,14 @@ import numpy as np
 
 from . import dynamics as dyn
 from .actions import DampingRange
-from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, validate_rates
+from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, _is_number, validate_rates
 from .observation import observation_bounds, observation_names
 from .params import VehicleParams
 from .roads import ROAD_DX_M
 from .scenarios import INPUT_DT_S, Scenario, TrainingSampler, resolve_scenario
 
 __all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES"]
+
 
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
 
@@ -63,7 +64,7 @@ class EnvSettings:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenario", resolve_scenario(self.scenario))
-        if not isinstance(self.control_hz, (int, float)) or not 50 <= self.control_hz <= 1000:
+        if not _is_number(self.control_hz) or not 50 <= self.control_hz <= 1000:
             raise ValueError(f"control_hz must be in [50, 1000] Hz, got {self.control_hz!r}")
         validate_rates(self.physics_hz, self.control_hz, self.damper_delay_s, self.valve_lag_s)
         if not isinstance(self.params, VehicleParams):
@@ -72,7 +73,7 @@ class EnvSettings:
             raise ValueError(f"damping_range must be a DampingRange, got {type(self.damping_range).__name__}")
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {self.objective!r}")
-        if not isinstance(self.comfort_weight, (int, float)) or not (
+        if not _is_number(self.comfort_weight) or not (
             math.isfinite(self.comfort_weight) and self.comfort_weight >= 0
         ):
             raise ValueError(f"comfort_weight must be a finite number >= 0, got {self.comfort_weight!r}")

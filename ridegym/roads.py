@@ -191,6 +191,8 @@ def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
         frame = pd.read_csv(path)
     except pd.errors.EmptyDataError as exc:
         raise ValueError(f"road CSV {path} is empty") from exc
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ValueError(f"road CSV {path} is not a readable CSV: {exc}") from exc
     for column in ("distance_m", "height_m"):
         if column not in frame.columns:
             raise ValueError(f"road CSV {path} has no column {column!r} (columns: {list(frame.columns)})")

@@ -217,13 +217,6 @@ def test_written_file_has_the_permissions_of_a_plain_write(tmp_path):
         os.umask(umask)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "ridegym/files.py atomic_write reads the umask with os.umask(0); os.umask(umask), which sets the "
-    "process-wide umask to 0 for a moment: a file created by another thread in that window (a plain open() "
-    "or a second atomic_write, whose own probe then reads 0) is created 0666, world-writable. Reproduced "
-    "with real threads too: 4 threads x 400 atomic writes + 1 thread of plain writes under "
-    "sys.setswitchinterval(1e-6) gave 1-3 of 3600 files 0666 in 3 of 4 runs. This test replays that "
-    "interleaving deterministically"))
 def test_umask_probe_does_not_leak_to_other_threads(tmp_path, monkeypatch):
     real_umask = os.umask
     old = real_umask(0o022)
@@ -241,7 +234,7 @@ def test_umask_probe_does_not_leak_to_other_threads(tmp_path, monkeypatch):
         monkeypatch.setattr(os, "umask", umask_with_another_thread_in_the_window)
         atomic_write_bytes(tmp_path / "this_thread.csv", NEW)
         monkeypatch.setattr(os, "umask", real_umask)
-        assert done
+        assert not done, "atomic_write must not touch the process umask"
         modes = {p.name: oct(p.stat().st_mode & 0o777) for p in tmp_path.iterdir()}
         assert set(modes.values()) == {"0o644"}, modes
     finally:

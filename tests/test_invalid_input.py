@@ -206,11 +206,6 @@ def test_good_road_csv_still_loads(tmp_path):
     assert result.metrics["failure"] == "" and np.isfinite(result.metrics["average_grip_index"])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "roads.py road_from_csv catches only pd.errors.EmptyDataError around pd.read_csv: a malformed CSV "
-    "(ragged rows) raises pandas' ParserError 'Error tokenizing data. C error: Expected 2 fields in line 3, "
-    "saw 4' and a binary / non-UTF-8 file raises UnicodeDecodeError; both are ValueError subclasses but "
-    "neither message names the file"))
 @pytest.mark.parametrize("content", [b"distance_m,height_m\n0,0\n1,0,5,6\n2,0\n", b"\xff\xfe\x00\x01\x89PNG\x00"],
                          ids=["ragged", "binary"])
 def test_malformed_road_csv_names_the_file(tmp_path, content):
@@ -305,10 +300,6 @@ def test_corrupt_policy_file(tmp_path, policy_folder, name, content, message):
         PPOController.load(folder)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "agents/ppo.py PPOController.load checks that card.json parses as JSON but not its content: a card "
-    "that is valid JSON without 'damping_range' / 'settings' (or not an object at all) escapes as "
-    "KeyError / TypeError from PPOController.__init__ instead of the documented ValueError naming card.json"))
 @pytest.mark.parametrize("card", [{}, [], {"damping_range": {"min_n_s_per_m": 200.0, "max_n_s_per_m": 30000.0}}],
                          ids=["empty-object", "list", "no-settings"])
 def test_policy_card_missing_fields(tmp_path, policy_folder, card):
@@ -320,10 +311,6 @@ def test_policy_card_missing_fields(tmp_path, policy_folder, card):
         PPOController.load(folder)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "agents/ppo.py PPOController.load accepts normalisation statistics whose obs_mean / obs_var do not "
-    "match the policy's observation size; the folder loads and the first act() fails with numpy's "
-    "'operands could not be broadcast together' instead of a ValueError naming vecnormalize.pkl at load"))
 def test_policy_stats_of_the_wrong_size(tmp_path, policy_folder):
     from agents.ppo import PPOController
 
@@ -442,11 +429,6 @@ def test_damping_range(kwargs, message):
         DampingRange(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "episodes.py EnvSettings.__post_init__ tests isinstance(control_hz, (int, float)) (and the same for "
-    "comfort_weight); numpy integers are not int, so control_hz=np.int64(100) -- e.g. read from a "
-    "DataFrame or a numpy grid of rates -- is refused with the misleading 'control_hz must be in "
-    "[50, 1000] Hz, got np.int64(100)', while engine.validate_rates and simulate() accept it"))
 def test_numpy_integer_settings_are_accepted():
     env = make_env(control_hz=np.int64(100), comfort_weight=np.int64(1))
     env.reset(seed=0)

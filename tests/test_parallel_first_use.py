@@ -4,8 +4,9 @@ corrupt the cache.
 Each child gets ``NUMBA_CACHE_DIR`` set to a fresh folder, imports ridegym, waits at a barrier
 (so all of them compile and write the cache at the same moment), then runs a short
 ``simulate`` and a few env steps and prints its metrics, observations, rewards and numba's
-cache statistics as JSON. Round 1 (empty cache): all succeed with identical results and all
-compiled. Round 2 (the cache round 1 wrote): all succeed with the same results and load every
+cache statistics as JSON. Round 1 (empty cache): all succeed with identical results; every
+kernel was compiled by at least one of them (a process may load a small kernel that a sibling
+finished first). Round 2 (the cache round 1 wrote): all succeed with the same results and load every
 kernel from the cache, compiling nothing. Last, an SB3 ``SubprocVecEnv`` (2 workers,
 ``forkserver``) started on another empty cache matches a ``DummyVecEnv``.
 
@@ -118,8 +119,12 @@ def test_parallel_compile_on_an_empty_cache(first_rounds):
     cache, round1, wall1, files, _, _ = first_rounds
     for r in round1:
         for name in KERNELS:
-            assert r["cache"][name]["path"].startswith(str(cache)), r["cache"][name]["path"]
-            assert r["cache"][name]["misses"] >= 1, (name, r["cache"][name])  # compiled, not loaded
+            stats = r["cache"][name]
+            assert stats["path"].startswith(str(cache)), stats["path"]
+            # compiled, or loaded what a faster sibling had just written (both are fine)
+            assert stats["misses"] + stats["hits"] >= 1, (name, stats)
+    for name in KERNELS:  # the cache started empty: somebody compiled every kernel
+        assert sum(r["cache"][name]["misses"] for r in round1) >= 1, name
     first = results(round1[0])
     assert first[0]["failure"] == "" and first[0]["average_grip_index"] > 0
     for r in round1[1:]:
