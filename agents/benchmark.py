@@ -228,6 +228,7 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
 
     figure_dir.mkdir(parents=True, exist_ok=True)
     out = Path(config.out_dir)
+    shutil.copyfile(out / "benchmark.csv", doc_path.parent / "benchmark_results.csv")
     figures = []
     for png in sorted(out.glob("*.png")):
         target = figure_dir / f"results_{png.name}"
@@ -242,7 +243,7 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper delay, by",
         "scenario family (mean over the family's scenarios; `all` is the mean of the families). PPO rows",
         "average the shipped seeds; `held-out spread` is their max - min on the held-out family.",
-        "Per-episode figures: `results/benchmark.csv`.",
+        "Per-episode figures: `docs/benchmark_results.csv` (a copy of `results/benchmark.csv`).",
         "",
         table_md,
         notes,
@@ -289,7 +290,7 @@ def _plots(df: pd.DataFrame, out: Path) -> None:
                 ax.set_xlabel("peak brake pressure [bar]")
             axes[0][0].set_ylabel("average grip index")
             axes[0][-1].legend(fontsize=6)
-            fig.suptitle(f"grip against brake pressure, damper delay {delay} ms")
+            fig.suptitle(f"grip against brake pressure, damper delay {delay} ms", y=1.04)
             _save(fig, out / f"grip_vs_brake_delay{delay}ms.png")
             plt.close(fig)
     step = df[df.family == "step"].copy()

@@ -1,0 +1,103 @@
+"""Training report of the shipped PPO policies: throughput, wall time until each baseline is
+passed on the training run's held-out evaluation scenarios, final scores and their spread.
+
+    python scripts/policy_report.py [--policy-dir agents/policies] [--markdown out.md]
+
+The baselines are scored here on the same fixed held-out scenarios the training callback used
+(agents.ppo.held_out_scenarios), with the policy's damper delay and control rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from agents.benchmark import POLICY_DIR  # noqa: E402
+from agents.lookup import RegeneratedLookupTable, ThesisLookupTable  # noqa: E402
+from agents.passive import PassiveController  # noqa: E402
+from agents.ppo import held_out_scenarios  # noqa: E402
+from ridegym.episodes import EnvSettings  # noqa: E402
+from ridegym.evaluation import evaluate_controllers  # noqa: E402
+from ridegym.files import atomic_write_text  # noqa: E402
+
+
+@dataclass
+class Args:
+    policy_dir: str = str(POLICY_DIR)
+    markdown: str | None = None
+
+
+def parse_args() -> Args:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy-dir", default=Args.policy_dir)
+    p.add_argument("--markdown", default=None, help="also write the tables to this Markdown file")
+    return Args(**vars(p.parse_args()))
+
+
+def baseline_scores(delay_ms: int, control_hz: float, n_scenarios: int) -> dict[str, float]:
+    settings = EnvSettings(damper_delay_s=delay_ms / 1000.0, control_hz=control_hz)
+    scenarios = held_out_scenarios(n_scenarios)
+    makers = {
+        "passive_base": PassiveController.thesis_base,
+        f"thesis_lookup_{delay_ms}ms": lambda: ThesisLookupTable(delay_ms=delay_ms),
+        f"regenerated_lookup_{delay_ms}ms": lambda: RegeneratedLookupTable(delay_ms),
+    }
+    out = {}
+    for name, make in makers.items():
+        instance = make()
+        results = evaluate_controllers(lambda instance=instance: instance, scenarios, settings)
+        out[name] = float(np.mean([r["average_grip_index"] for r in results]))
+    return out
+
+
+if __name__ == "__main__":
+    args = parse_args()
+    folders = sorted(p for p in Path(args.policy_dir).glob("ppo_delay*ms_seed*") if (p / "card.json").is_file())
+    rows, cache = [], {}
+    for folder in folders:
+        card = json.loads((folder / "card.json").read_text())
+        history = json.loads((folder / "eval.json").read_text())["history"]
+        delay_ms = int(round(1000 * card["settings"]["damper_delay_s"]))
+        hz = card["settings"]["control_hz"]
+        key = (delay_ms, hz)
+        if key not in cache:
+            cache[key] = baseline_scores(delay_ms, hz, 16)
+        base = cache[key]
+        passed = {}
+        for name, score in base.items():
+            first = next((h for h in history if h["average_grip_index"] > score), None)
+            passed[name] = None if first is None else (first["wall_time_s"], first["timesteps"])
+        rows.append(dict(policy=folder.name, delay_ms=delay_ms, control_hz=hz, timesteps=card["timesteps"],
+                         wall_s=card["wall_time_s"], steps_per_s=card["timesteps"] / max(card["wall_time_s"], 1e-9),
+                         final=history[-1]["average_grip_index"], passed=passed, base=base))
+
+    lines = ["| policy | delay ms | Hz | steps | wall s | env steps/s | final avg grip (16 held-out) | "
+             "vs passive base | vs thesis table | vs regenerated table | passed base at s | passed thesis table at s | "
+             "passed regenerated table at s |", "|" + "---|" * 13]
+    for r in rows:
+        b = r["base"]
+        names = list(b)
+        cells = [f"{r['final'] / b[n]:.3f}" for n in names]
+        when = ["never" if r["passed"][n] is None else f"{r['passed'][n][0]:.0f} ({r['passed'][n][1] // 1000}k steps)"
+                for n in names]
+        lines.append(f"| {r['policy']} | {r['delay_ms']} | {r['control_hz']:g} | {r['timesteps']} | {r['wall_s']:.0f} | "
+                     f"{r['steps_per_s']:.0f} | {r['final']:.4f} | " + " | ".join(cells + when) + " |")
+    lines.append("")
+    lines.append("| delay ms | seeds | final avg grip mean | spread (max - min) | baselines on the same scenarios |")
+    lines.append("|---|---|---|---|---|")
+    for delay in sorted({r["delay_ms"] for r in rows}):
+        finals = [r["final"] for r in rows if r["delay_ms"] == delay]
+        b = next(r["base"] for r in rows if r["delay_ms"] == delay)
+        lines.append(f"| {delay} | {len(finals)} | {np.mean(finals):.4f} | {max(finals) - min(finals):.4f} | "
+                     + ", ".join(f"{k} {v:.4f}" for k, v in b.items()) + " |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.markdown:
+        atomic_write_text(args.markdown, text)
