@@ -186,6 +186,7 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFram
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
     """Mean average grip index per (controller, delay, rate) and family, relative to passive base
     at the same delay (base = 1.00); PPO seeds averaged, with their spread (max - min)."""
+    df = df.assign(policy=df["policy"].fillna("").astype(str))
     per = (df.groupby(["controller", "policy", "delay_ms", "control_hz", "family"])["average_grip_index"]
              .mean().reset_index())
     base = per[per.controller == "passive_base"].set_index(["delay_ms", "family"])["average_grip_index"]
@@ -221,6 +222,27 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     return table
 
 
+def target_report(table: pd.DataFrame, delay_ms: int = 3) -> str:
+    """The PPO targets of the benchmark, computed from the summary table at ``delay_ms``."""
+    part = table[table.delay_ms == delay_ms].set_index(["controller", "control_hz"])
+    families = [f for f in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if f in table]
+    ppo_name = f"ppo_{delay_ms}ms"
+    if ppo_name not in part.index.get_level_values(0):
+        return ""
+    ppo = part.loc[ppo_name].iloc[0]
+    regen = part.loc[f"regenerated_lookup_{delay_ms}ms"].iloc[0]
+    thesis = part.loc[f"thesis_lookup_{delay_ms}ms"].iloc[0]
+    laws = part[part.index.get_level_values(0).isin(FEEDBACK)]
+    lines = [f"### PPO targets at {delay_ms} ms damper delay (PPO at 100 Hz control, {int(ppo.seeds)} seeds)", "",
+             "| family | PPO / regenerated table (target 1.05) | PPO / thesis table (target 1.10) "
+             "| PPO / best classic law (target > 1) | best classic law |", "|---|---|---|---|---|"]
+    for f in families:
+        best = laws[f].idxmax()
+        lines.append(f"| {f} | {ppo[f] / regen[f]:.3f} | {ppo[f] / thesis[f]:.3f} | {ppo[f] / laws[f].max():.3f} | "
+                     f"{best[0]} at {best[1]} Hz |")
+    return "\n".join(lines) + "\n"
+
+
 def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_episodes: int,
                       doc_path: Path, figure_dir: Path, notes: str = "") -> None:
     """docs/RESULTS.md: the summary table, the plots (copied beside it) and the command."""
@@ -244,9 +266,13 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "scenario family (mean over the family's scenarios; `all` is the mean of the families). PPO rows",
         "average the shipped seeds; `held-out spread` is their max - min on the held-out family.",
         "Per-episode figures: `docs/benchmark_results.csv` (a copy of `results/benchmark.csv`).",
+        "PPO training (throughput, wall time until each baseline was passed, seed spread):",
+        "`docs/ppo_training.md`, made by `python scripts/policy_report.py --markdown docs/ppo_training.md`.",
+        "Semi-active laws run at 100 and 1000 Hz; PPO, the tables and passive settings at 100 Hz.",
         "",
         table_md,
         notes,
+        target_report(summarise(pd.read_csv(out / "benchmark.csv", keep_default_na=False))),
         "",
         "## Plots",
         "",
