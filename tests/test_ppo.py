@@ -134,3 +134,12 @@ def test_rl_zoo_trains_a_few_hundred_steps(tmp_path: Path):
     done = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert list(tmp_path.rglob("*.zip")), "RL Zoo saved no model"
+
+
+def test_training_is_reproducible_from_its_settings(tmp_path: Path, trained: Path):
+    """The same settings and seed give the same policy (what a card's command relies on)."""
+    train(_small_config(tmp_path, 512), baselines={"impossible": 1e9, "trivial": 0.0})
+    a, b = PPOController.load(trained), PPOController.load(tmp_path)
+    for (name, pa), (_, pb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+        assert np.array_equal(pa.numpy(), pb.numpy()), name
+    np.testing.assert_array_equal(a.obs_mean, b.obs_mean)
