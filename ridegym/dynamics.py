@@ -362,10 +362,12 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             # here too); the reason is worked out only when something is wrong
             ntf = nzfu - nz - a * nth
             ntr = nzru - nz + b * nth
-            if not (abs(ntf) <= max_travel and abs(ntr) <= max_travel and abs(nth) <= max_pitch
-                    and abs(nvz) <= max_rate and abs(nvfu) <= max_rate and abs(nvru) <= max_rate
-                    and abs(nvth) <= max_pitch_rate and nair_f <= max_air and nair_r <= max_air
-                    and abs(nz) < 1e6 and abs(nzfu) < 1e6 and abs(nzru) < 1e6):
+            # (every position enters the two travels and the pitch, so a non-finite position fails
+            # there; & rather than `and`: one branch, not nine)
+            ok = ((abs(ntf) <= max_travel) & (abs(ntr) <= max_travel) & (abs(nth) <= max_pitch)
+                  & (abs(nvz) <= max_rate) & (abs(nvfu) <= max_rate) & (abs(nvru) <= max_rate)
+                  & (abs(nvth) <= max_pitch_rate) & (nair_f <= max_air) & (nair_r <= max_air))
+            if not ok:
                 if not (math.isfinite(nz) and math.isfinite(nth) and math.isfinite(nzfu) and math.isfinite(nzru)
                         and math.isfinite(nvz) and math.isfinite(nvth) and math.isfinite(nvfu)
                         and math.isfinite(nvru)):
@@ -435,10 +437,11 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
                 bump_f += 1.0
             if fb_r != 0.0:
                 bump_r += 1.0
-            maxcf = max(maxcf, travel_f)
-            maxrf = max(maxrf, -travel_f)
-            maxcr = max(maxcr, travel_r)
-            maxrr = max(maxrr, -travel_r)
+            # largest travels: compression front/rear and rebound front/rear
+            maxcf = travel_f if travel_f > maxcf else maxcf
+            maxrf = -travel_f if -travel_f > maxrf else maxrf
+            maxcr = travel_r if travel_r > maxcr else maxcr
+            maxrr = -travel_r if -travel_r > maxrr else maxrr
             # reward sums: dynamic load about the quasi-static load (static + brake transfer)
             load_factor = g_eff * inv_g
             q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
