@@ -73,9 +73,11 @@ class RoadProfile:
         return self.start_m + (self.heights_m.size - 1) * self.dx_m
 
     def height_at(self, distance_m: np.ndarray | float) -> np.ndarray:
-        """Linearly interpolated height [m] at ``distance_m``."""
-        grid = self.start_m + self.dx_m * np.arange(self.heights_m.size)
-        return np.interp(distance_m, grid, self.heights_m)
+        """Linearly interpolated height [m] at ``distance_m`` (end heights held outside)."""
+        h = self.heights_m
+        u = np.clip((np.asarray(distance_m, dtype=np.float64) - self.start_m) / self.dx_m, 0.0, h.size - 1.0)
+        j = np.minimum(u.astype(np.int64), h.size - 2)
+        return h[j] + (u - j) * (h[j + 1] - h[j])
 
     def __add__(self, other: RoadProfile) -> RoadProfile:
         """Pointwise sum over the union of both grids (both on the same spacing)."""
@@ -171,7 +173,7 @@ def iso8608_road(
     heights = scipy_fft.irfft(spectrum, n_fft)[:n_samples]
     # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
     x = start_m + dx_m * np.arange(n_samples)
-    heights -= np.interp(0.0, x, heights)
+    heights -= RoadProfile(start_m, dx_m, heights).height_at(0.0)
     heights *= np.clip(x / 1.0, 0.0, 1.0)
     return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")
 
