@@ -176,13 +176,6 @@ class RideEngine:
         write_observations(self.state, self.packed, self.obs)
         return self.obs
 
-    def substeps_taken(self) -> np.ndarray:
-        return self.state[:, dyn.S_STEP].astype(np.int64)
-
-    def finished(self) -> np.ndarray:
-        """Slots that reached the end of their scenario."""
-        return self.state[:, dyn.S_STEP] >= self.total_substeps - 0.5
-
     # ------------------------------------------------------------------ read-out
     def metrics(self, i: int) -> dict[str, float | str]:
         """Thesis indexes and ride metrics of slot ``i`` over the episode so far."""

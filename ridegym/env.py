@@ -101,7 +101,6 @@ class Motorcycle5DOFEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._action = np.zeros((1, 4))
         self._renderer = None
-        self._done = True
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -109,8 +108,7 @@ class Motorcycle5DOFEnv(gym.Env):
         # the slot's generator follows the env's np_random so seeding is reproducible
         self._batch.rngs[0] = self.np_random
         self._batch.reset_slot(0, None, options)
-        self._done = False
-        return self._observation(), {"scenario": self._batch.scenarios[0].name}
+        return self._batch.engine.observe()[0].copy(), {"scenario": self._batch.scenarios[0].name}
 
     def step(self, action: np.ndarray):
         a = np.asarray(action)
@@ -124,11 +122,8 @@ class Motorcycle5DOFEnv(gym.Env):
         if terminated or truncated:
             info["episode_metrics"] = self._batch.episode_info(0)
             info["failure"] = self._batch.failure(0)
-            self._done = True
         return self._batch.engine.obs[0].copy(), float(reward[0]), terminated, truncated, info
 
-    def _observation(self) -> np.ndarray:
-        return self._batch.engine.observe()[0].copy()
 
     def render(self):
         if self.render_mode != "rgb_array":

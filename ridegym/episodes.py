@@ -95,11 +95,6 @@ class EnvSettings:
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return observation_bounds(self.observation, self.damping_range.max_n_s_per_m, self.params)
 
-    @property
-    def max_duration_s(self) -> float:
-        s = self.scenario
-        return s.duration_s
-
 
 class EpisodeBatch:
     """``n`` independent episodes stepped together; slot ``i`` is reset with :meth:`reset_slot`."""

@@ -1,6 +1,6 @@
 """rgb_array frames: a side view of the bike on the road, suspension travel and tyre forces.
 
-Drawn with Pillow (a matplotlib dependency): the road 6 m either side of the front contact,
+Drawn with Pillow (a matplotlib dependency): the road from 2.9 m behind to 1.1 m ahead of the front contact,
 wheels on their unsprung positions, the sprung body between its axle points, springs coloured
 by travel (green free, red at the stops), tyre-force bars (grey: static load) and a readout.
 Vertical motion is exaggerated by ``vertical_gain`` so millimetres show.
@@ -74,7 +74,7 @@ class SideViewRenderer:
             draw.line((cx, cy, bx, by), fill=colour, width=6)
             body_pts.append((bx, by))
             # tyre-force bar under the wheel, grey tick at the static load
-            bar = 80.0 * force / (2.0 * static)
+            bar = 80.0 * min(force / (2.0 * static), 1.0)  # full bar: twice the static load
             draw.rectangle((cx - 8, self.height - 10 - bar, cx + 8, self.height - 10), fill=(40, 90, 200))
             tick = self.height - 10 - 40.0
             draw.line((cx - 12, tick, cx + 12, tick), fill=(120, 120, 120), width=2)

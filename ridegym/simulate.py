@@ -118,14 +118,23 @@ def simulate_batch(
 ) -> list[dict]:
     """Metrics of ``scenario`` for each row of ``dampings`` (N, 4) [N s/m], in one kernel call.
 
-    Pass ``engine`` (built with ``n_envs >= N``) to reuse its arrays across calls.
+    Pass ``engine`` (built with ``n_envs >= N``) to reuse its arrays across calls; its physics
+    rate, delay and valve lag are then used, and ``physics_hz`` / ``damper_delay_s`` /
+    ``valve_lag_s`` are not read.
     """
     scen = _scenario(scenario, seed)
     d = np.atleast_2d(np.asarray(dampings, dtype=np.float64))
     c = _check_damping(d, d.shape[0])
     n = c.shape[0]
-    p = params if params is not None else (engine.params if engine is not None else VehicleParams())
-    if engine is None or engine.n_envs < n:
+    if engine is not None:
+        # the engine's own settings rule; contradicting arguments are an error, not ignored
+        if params is not None and params != engine.params:
+            raise ValueError("params differ from the engine's: pass one or the other")
+        if engine.n_envs < n:
+            raise ValueError(f"engine has {engine.n_envs} slots, {n} dampings given")
+        p = engine.params
+    else:
+        p = params if params is not None else VehicleParams()
         engine = RideEngine(n, p, physics_hz, physics_hz, damper_delay_s, valve_lag_s)
     inputs = scen.build(p.wheelbase_m)
     command = np.tile(c[-1], (engine.n_envs, 1))
