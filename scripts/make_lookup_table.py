@@ -46,6 +46,7 @@ from agents.lookup import (  # noqa: E402
 from agents.passive import N_S_PER_M_PER_N_S_PER_MM, THESIS_DAMPING_COLUMNS  # noqa: E402
 from lookup_tables import TABLE_DIR  # noqa: E402
 from ridegym.engine import RideEngine  # noqa: E402
+from ridegym.files import atomic_write_text  # noqa: E402
 from ridegym.optimise import OBJECTIVES, optimise_passive, passive_batch_width, run_provenance  # noqa: E402
 from ridegym.scenarios import BANK_PEAKS_DEG, BRAKE_PEAKS_BAR, make_scenario  # noqa: E402
 
@@ -93,12 +94,6 @@ def optimise_cell(job: dict) -> dict:
         "evaluations": result.evaluations,
         "time_s": round(result.time_s, 3),
     }
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _header(provenance: dict) -> str:
@@ -186,9 +181,9 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
         s = state[row["delay_ms"]]
         s["rows"].append(row)
         complete = len(s["rows"]) == n_cells
-        _atomic_write(s["partial"], _table_text(s["rows"], provenance(row["delay_ms"], False)))
+        atomic_write_text(s["partial"], _table_text(s["rows"], provenance(row["delay_ms"], False)))
         if complete:
-            _atomic_write(s["final"], _table_text(s["rows"], provenance(row["delay_ms"], True)
+            atomic_write_text(s["final"], _table_text(s["rows"], provenance(row["delay_ms"], True)
                                                   | {"grid_wall_time_s": round(time.perf_counter() - t0, 1)}))
             s["partial"].unlink()
 
@@ -205,7 +200,7 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
     bar.close()
     for delay_ms, s in state.items():  # tables whose cells were all done before this run
         if len(s["rows"]) == n_cells and not s["final"].is_file():
-            _atomic_write(s["final"], _table_text(s["rows"], provenance(delay_ms, True)))
+            atomic_write_text(s["final"], _table_text(s["rows"], provenance(delay_ms, True)))
             s["partial"].unlink(missing_ok=True)
     print(f"grid: {len(jobs)} cell optimisations in {time.perf_counter() - t0:.1f} s on {workers} worker(s)")
     return {d: s["final"] for d, s in state.items()}
