@@ -2,7 +2,9 @@
 
 Drawn with Pillow (a matplotlib dependency): the road from 2.9 m behind to 1.1 m ahead of the front contact,
 wheels on their unsprung positions, the sprung body between its axle points, springs coloured
-by travel (green free, red at the stops), tyre-force bars (grey: static load) and a readout.
+by travel (green free, red at the stops), a travel gauge beside each wheel (rebound limit at the
+top, static ride height at the tick, compression limit at the bottom), tyre-force bars (grey
+tick: static load; full bar: twice it) and a readout.
 Vertical motion is exaggerated by ``vertical_gain`` so millimetres show.
 """
 
@@ -79,6 +81,14 @@ class SideViewRenderer:
             tick = self.height - 10 - 40.0
             draw.line((cx - 12, tick, cx + 12, tick), fill=(120, 120, 120), width=2)
             draw.text((cx + 14, self.height - 24), f"{force:6.0f} N", fill=(20, 20, 20))
+            # travel gauge beside the wheel: rebound limit (top) .. static (tick) .. compression limit
+            gx, g_top, g_len = cx - r_px - 18, cy - r_px, 2 * r_px
+            g_static = g_top + g_len * lim_r / (lim_r + lim_c)
+            marker = g_top + g_len * float(np.clip((travel + lim_r) / (lim_r + lim_c), 0.0, 1.0))
+            draw.rectangle((gx - 3, g_top, gx + 3, g_top + g_len), outline=(90, 90, 90))
+            draw.line((gx - 6, g_static, gx + 6, g_static), fill=(120, 120, 120), width=1)
+            draw.rectangle((gx - 3, min(g_static, marker), gx + 3, max(g_static, marker)), fill=colour)
+            draw.text((gx - 14, g_top + g_len + 2), f"{1000 * travel:5.1f} mm", fill=(20, 20, 20))
         # the body: a slab over the two suspension tops, tilting with them (pitch x vertical gain)
         (fx, fy), (rx, ry) = body_pts
         ux, uy = fx - rx, fy - ry
