@@ -123,7 +123,11 @@ class RideEngine:
         self.inputs[i] = inputs
         brake, bank, speed = inputs.series[0]
         wheelbase = self.params.wheelbase_m
-        q = dyn.static_offsets(self.params, bank, road.height_at(0.0), road.height_at(-wheelbase))
+        u_front, u_rear = road.height_at(np.array([0.0, -wheelbase]))
+        if bank == 0.0 and u_front == 0.0 and u_rear == 0.0:
+            q = np.zeros(4)  # level road at zero bank: the equilibrium positions are the origin
+        else:
+            q = dyn.static_offsets(self.params, bank, u_front, u_rear)
         s = self.state[i]
         s[:] = 0.0
         s[dyn.S_Z:dyn.S_ZRU + 1] = q

@@ -172,9 +172,9 @@ def iso8608_road(
     spectrum[k0:k1 + 1] = amplitude * (n_fft / 2.0) * np.exp(1j * phase)
     heights = scipy_fft.irfft(spectrum, n_fft)[:n_samples]
     # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
-    x = start_m + dx_m * np.arange(n_samples)
     heights -= RoadProfile(start_m, dx_m, heights).height_at(0.0)
-    heights *= np.clip(x / 1.0, 0.0, 1.0)
+    k = min(n_samples, int(math.ceil((1.0 - start_m) / dx_m)) + 1)  # samples up to 1 m
+    heights[:k] *= np.clip((start_m + dx_m * np.arange(k)) / 1.0, 0.0, 1.0)
     return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")
 
 

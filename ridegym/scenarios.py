@@ -65,8 +65,14 @@ class ScenarioInputs:
             raise ValueError(f"series must have shape (K >= 2, 3), got {s.shape}")
         if not np.all(np.isfinite(s)):
             raise ValueError("series holds non-finite values")
-        cos_bank = np.cos(s[:, 1])
-        return np.column_stack([s, cos_bank, 1.0 / cos_bank])
+        out = np.empty((s.shape[0], 5))
+        out[:, :3] = s
+        if np.any(s[:, 1] != 0.0):
+            np.cos(s[:, 1], out=out[:, 3])
+            np.divide(1.0, out[:, 3], out=out[:, 4])
+        else:
+            out[:, 3:] = 1.0
+        return out
 
 
 @dataclass(frozen=True)
@@ -150,9 +156,11 @@ class Scenario:
         """Road profile and input series for a bike of wheelbase ``wheelbase_m``."""
         n = int(math.ceil(self.duration_s / INPUT_DT_S)) + 2
         t = np.arange(n) * INPUT_DT_S
-        series = np.empty((n, 3))
-        series[:, 0] = self.brake_pressure_bar(t)
-        series[:, 1] = self.bank_angle_rad(t)
+        series = np.zeros((n, 3))
+        if self.brake_peak_bar != 0.0:  # (a zero programme is zero: skip the arithmetic)
+            series[:, 0] = self.brake_pressure_bar(t)
+        if self.bank_peak_deg != 0.0:
+            series[:, 1] = self.bank_angle_rad(t)
         series[:, 2] = self.speed_mps
         start = -wheelbase_m - ROAD_MARGIN_M
         end = self.speed_mps * self.duration_s + ROAD_MARGIN_M
@@ -163,10 +171,10 @@ class Scenario:
         else:
             road = flat_road(start, end, ROAD_DX_M)
         if self.step_height_m != 0.0:
-            ramp_start = self.speed_mps * self.step_time_s
-            road = road + step_road(
-                self.step_height_m, ramp_start, self.speed_mps * self.step_rise_time_s, start, end, ROAD_DX_M
-            )
+            step = step_road(self.step_height_m, self.speed_mps * self.step_time_s,
+                             self.speed_mps * self.step_rise_time_s, road.start_m, road.end_m, ROAD_DX_M)
+            road = RoadProfile(road.start_m, ROAD_DX_M, road.heights_m + step.heights_m[: road.heights_m.size],
+                               f"{road.description} + {step.description}")
         return ScenarioInputs(road=road, series=series, duration_s=self.duration_s, scenario=self)
 
 
