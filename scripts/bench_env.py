@@ -100,11 +100,11 @@ print(f"each figure: the {args.statistic} of its round-robin repeats (blocks); a
 # the bare minimal numba loop (another script); fall back to the kernel itself if it is absent
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 try:
-    from bench_physics import bare_advance
+    from bench_physics import bare_advance, bare_advance_plain
 
-    BARE_NAME = "bare numba loop (scripts/bench_physics.py)"
+    BARE_NAME = "bare numba loop (scripts/bench_physics.py; with the kernel's fastmath flags, and as plain @njit)"
 except ImportError:
-    bare_advance = None
+    bare_advance = bare_advance_plain = None
     BARE_NAME = "dynamics.advance on a RideEngine (bench_physics.py absent: kernel is the reference)"
 
 
@@ -327,9 +327,10 @@ def kernel_run(engine: RideEngine, steps: int) -> list[float]:
     return timed_blocks(engine.advance, reload, steps, per_episode)
 
 
-def bare_run(engine: RideEngine, steps: int) -> list[float]:
+def bare_run(engine: RideEngine, steps: int, plain: bool = False) -> list[float]:
     """The bare loop over the same roads, one call per control step like the env."""
-    if bare_advance is None:
+    loop = bare_advance_plain if plain else bare_advance
+    if loop is None:
         return kernel_run(engine, steps)
     state0 = engine.state.copy()
     state = state0.copy()
@@ -341,8 +342,8 @@ def bare_run(engine: RideEngine, steps: int) -> list[float]:
         state[:] = state0
 
     def step():
-        bare_advance(state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M, speed,
-                     engine.dt_s, engine.substeps, out)
+        loop(state, command, engine.packed, engine.road, engine.road_start, ROAD_DX_M, speed,
+             engine.dt_s, engine.substeps, out)
 
     per_episode = int(round(random_road.duration_s * engine.control_hz))
     return timed_blocks(step, reload, steps, per_episode)
@@ -355,11 +356,13 @@ for n in sizes:  # warm-up
     vector_env_run(venvs[n], vec_actions[n][:10], args.seed)
     kernel_run(engines[n], 10)
     bare_run(engines[n], 10)
+    bare_run(engines[n], 10, plain=True)
 vec_runs: dict[int, list] = {n: [] for n in sizes}
 for r in range(args.repeats):
     for n in sizes:
         vec_runs[n].append((vector_env_run(venvs[n], vec_actions[n], args.seed + r),
-                            kernel_run(engines[n], args.vector_steps), bare_run(engines[n], args.vector_steps)))
+                            kernel_run(engines[n], args.vector_steps), bare_run(engines[n], args.vector_steps),
+                            bare_run(engines[n], args.vector_steps, plain=True)))
 print(f"2. Native vector env (NEXT_STEP autoreset, training sampler, random actions), {args.vector_steps} control "
       f"steps per run; {substeps} physics substeps per control step")
 print(f"   kernel alone = RideEngine.advance per control step (no episode logic); bare = {BARE_NAME},")
@@ -367,18 +370,25 @@ print("   both on the random_road scenario's road, one call per control step as 
 print("   of 100 steps (the env: whole runs, as its runs hold the auto-resets)")
 print("   'reset share': time of the steps that auto-reset sub-envs (new road per sub-env) over the env's total")
 print(f"{'N':>4} {'env steps/s':>12} {'env substeps/s':>15} {'kernel substeps/s':>18} {'bare substeps/s':>16} "
-      f"{'env/bare':>9} {'kernel/bare':>12} {'env/kernel':>11} {'reset share':>12}")
+      f"{'env/bare':>9} {'kernel/bare':>12} {'env/kernel':>11} {'reset share':>12} {'plain bare':>12} {'env/plain':>10}")
+ratios: dict[int, tuple[float, float]] = {}
 for n in sizes:
     t_env = pick(r[0][0] for r in vec_runs[n])
     t_reset = pick(r[0][1] for r in vec_runs[n])
     # kernel and bare: the chosen 100-step block, scaled to the run's length
     t_kernel = pick(b for r in vec_runs[n] for b in r[1]) * args.vector_steps
     t_bare = pick(b for r in vec_runs[n] for b in r[2]) * args.vector_steps
+    t_plain = pick(b for r in vec_runs[n] for b in r[3]) * args.vector_steps
     env_sps = n * args.vector_steps / t_env
     work = n * args.vector_steps * substeps
     print(f"{n:>4} {env_sps:>12,.0f} {work / t_env / 1e6:>13.2f} M {work / t_kernel / 1e6:>16.2f} M "
           f"{work / t_bare / 1e6:>14.2f} M {t_bare / t_env:>9.2f} {t_bare / t_kernel:>12.2f} {t_kernel / t_env:>11.2f} "
-          f"{t_reset / t_env:>12.1%}")
+          f"{t_reset / t_env:>12.1%} {work / t_plain / 1e6:>10.2f} M {t_plain / t_env:>10.2f}")
+    if n >= 64:
+        ratios[n] = (t_bare / t_env, t_plain / t_env)
+for n, (fast, plain) in ratios.items():
+    print(f"target N={n}: env >= 0.5 x bare loop -> fastmath bare {fast:.2f} ({'met' if fast >= 0.5 else 'NOT met'}), "
+          f"plain bare {plain:.2f} ({'met' if plain >= 0.5 else 'NOT met'})")
 print()
 
 
