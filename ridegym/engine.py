@@ -118,7 +118,7 @@ class RideEngine:
         road = inputs.road
         if not math.isclose(road.dx_m, ROAD_DX_M):
             raise ValueError("all roads in one engine must share dx_m")
-        self._fit(i, road.heights_m, inputs.kernel_series())
+        self._fit(i, road.heights_m, inputs)
         self.road_start[i] = road.start_m
         self.inputs[i] = inputs
         brake, bank, speed = inputs.series[0]
@@ -146,22 +146,23 @@ class RideEngine:
         if self.trace.shape[1]:
             self.trace[i] = 0.0
 
-    def _fit(self, i: int, heights: np.ndarray, series: np.ndarray) -> None:
-        """Copy a road and a series into slot ``i``, growing the shared arrays if needed."""
+    def _fit(self, i: int, heights: np.ndarray, inputs: ScenarioInputs) -> None:
+        """Copy a road and the input series into slot ``i``, growing the shared arrays if needed."""
+        n_series = inputs.series.shape[0]
         if heights.size > self.road.shape[1]:
             grown = np.empty((self.n_envs, heights.size))
             grown[:, : self.road.shape[1]] = self.road
             grown[:, self.road.shape[1]:] = self.road[:, -1:]
             self.road = grown
-        if series.shape[0] > self.series.shape[1]:
-            grown = np.empty((self.n_envs, series.shape[0], SERIES_COLUMNS))
+        if n_series > self.series.shape[1]:
+            grown = np.empty((self.n_envs, n_series, SERIES_COLUMNS))
             grown[:, : self.series.shape[1]] = self.series
             grown[:, self.series.shape[1]:] = self.series[:, -1:]
             self.series = grown
         self.road[i, : heights.size] = heights
         self.road[i, heights.size:] = heights[-1]
-        self.series[i, : series.shape[0]] = series
-        self.series[i, series.shape[0]:] = series[-1]
+        inputs.kernel_series(out=self.series[i, :n_series])
+        self.series[i, n_series:] = self.series[i, n_series - 1]
 
     # ------------------------------------------------------------------ stepping
     def advance(self, command_n_s_per_m: np.ndarray | None = None, substeps: int | None = None) -> None:

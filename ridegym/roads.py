@@ -74,10 +74,7 @@ class RoadProfile:
 
     def height_at(self, distance_m: np.ndarray | float) -> np.ndarray:
         """Linearly interpolated height [m] at ``distance_m`` (end heights held outside)."""
-        h = self.heights_m
-        u = np.clip((np.asarray(distance_m, dtype=np.float64) - self.start_m) / self.dx_m, 0.0, h.size - 1.0)
-        j = np.minimum(u.astype(np.int64), h.size - 2)
-        return h[j] + (u - j) * (h[j + 1] - h[j])
+        return _interp_uniform(self.heights_m, self.start_m, self.dx_m, distance_m)
 
     def __add__(self, other: RoadProfile) -> RoadProfile:
         """Pointwise sum over the union of both grids (both on the same spacing)."""
@@ -91,6 +88,13 @@ class RoadProfile:
             start, self.dx_m, self.height_at(x) + other.height_at(x),
             f"{self.description} + {other.description}",
         )
+
+
+def _interp_uniform(h: np.ndarray, start_m: float, dx_m: float, distance_m: np.ndarray | float) -> np.ndarray:
+    """Linear interpolation of samples ``h`` taken every ``dx_m`` from ``start_m``; ends held."""
+    u = np.clip((np.asarray(distance_m, dtype=np.float64) - start_m) / dx_m, 0.0, h.size - 1.0)
+    j = np.minimum(u.astype(np.int64), h.size - 2)
+    return h[j] + (u - j) * (h[j + 1] - h[j])
 
 
 def _grid(start_m: float, end_m: float, dx_m: float) -> np.ndarray:
@@ -172,7 +176,7 @@ def iso8608_road(
     spectrum[k0:k1 + 1] = amplitude * (n_fft / 2.0) * np.exp(1j * phase)
     heights = scipy_fft.irfft(spectrum, n_fft)[:n_samples]
     # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
-    heights -= RoadProfile(start_m, dx_m, heights).height_at(0.0)
+    heights -= _interp_uniform(heights, start_m, dx_m, 0.0)
     k = min(n_samples, int(math.ceil((1.0 - start_m) / dx_m)) + 1)  # samples up to 1 m
     heights[:k] *= np.clip((start_m + dx_m * np.arange(k)) / 1.0, 0.0, 1.0)
     return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")

@@ -57,15 +57,17 @@ class ScenarioInputs:
     duration_s: float
     scenario: Scenario
 
-    def kernel_series(self) -> np.ndarray:
+    def kernel_series(self, out: np.ndarray | None = None) -> np.ndarray:
         """(K, 5): the series with cos(bank) and 1/cos(bank) appended, sampled with the bank
-        angle so the kernel needs no cos() per substep (derived here, never stored)."""
+        angle so the kernel needs no cos() per substep (derived here, never stored); written
+        into ``out`` (a (K, 5) view) when given."""
         s = np.asarray(self.series, dtype=np.float64)
         if s.ndim != 2 or s.shape[1] != 3 or s.shape[0] < 2:
             raise ValueError(f"series must have shape (K >= 2, 3), got {s.shape}")
         if not np.all(np.isfinite(s)):
             raise ValueError("series holds non-finite values")
-        out = np.empty((s.shape[0], 5))
+        if out is None:
+            out = np.empty((s.shape[0], 5))
         out[:, :3] = s
         if np.any(s[:, 1] != 0.0):
             np.cos(s[:, 1], out=out[:, 3])
