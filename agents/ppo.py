@@ -229,6 +229,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None) -> dic
     evals = evaluation.history
     card = {
         "algo": "PPO",
+        "git_commit": _git_commit(),
         "env_id": ENV_ID,
         "settings": settings,
         "damping_range": asdict(DampingRange()),
@@ -246,6 +247,18 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None) -> dic
     atomic_write_bytes(out / "card.json", json.dumps(card, indent=2, default=str).encode())
     venv.close()
     return card
+
+
+def _git_commit() -> str:
+    """The checkout's commit, or "" outside a git checkout (provenance only)."""
+    import subprocess
+
+    try:
+        done = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                              text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return done.stdout.strip() if done.returncode == 0 else ""
 
 
 def _stats(venv) -> dict[str, Any]:
