@@ -502,7 +502,7 @@ def section_delay(res: dict) -> tuple[str, list]:  # noqa: C901
          (f"also at 20 and 40 kHz ({'physical' if physical else 'not at 20/40 kHz: numerical'}): a delayed damper "
           "of that strength feeds the ~26 Hz wheel hop; ridegym's softer optimum completes to "
           f"{max((d for d, v in zip(delays, own10, strict=True) if np.isfinite(v)), default=0)} ms")),
-        ("App. C / 4.9: 1 kHz physics departs from 10 kHz beyond 3 ms (thesis: 'dramatically inaccurate')",
+        ("App. C / 4.9: 1 kHz physics departs from 10 kHz beyond 3 ms (thesis: 1 kHz judged badly inaccurate there)",
          f"max gap {th_gap.max():.0f} % (at 12 ms)", f"max gap {np.nanmax(ours_gap):.1f} %",
          bool(np.nanmax(ours_gap) > 5.0), ""),
     ]

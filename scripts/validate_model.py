@@ -314,7 +314,7 @@ if __name__ == "__main__":
         "reproduced" if abs(z95 - 1.08) < 0.005 and abs(f95 - 4.398) < 0.002 else "not reproduced",
         "95 kN/m in series with the 400 kN/m tyre gives the printed 76 767.68 N/m: the arithmetic used 95 kN/m",
     )
-    for cs, claim in ((3000.0, "3000 N s/m: no ratio printed"), (6000.0, "6000 N s/m 'provides a 1.08 damping ratio'")):
+    for cs, claim in ((3000.0, "3000 N s/m: no ratio printed"), (6000.0, "6000 N s/m: ratio 1.08 stated")):
         z, f, _ = ride_zeta_fn(38_640, 400_000, cs, 82.5, 18)
         fe, ze, hop = quarter_car_eigen(38_640, 400_000, cs, 400.0, 82.5, 18)
         f_und = quarter_car_eigen(38_640, 400_000, 0.0, 0.0, 82.5, 18)[0]
