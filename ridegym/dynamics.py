@@ -541,11 +541,13 @@ def control_step(actions, lo, hi, log_map, active, weights, command, state, para
         for c in range(4):
             u = (min(max(actions[i, c], -1.0), 1.0) + 1.0) * 0.5
             command[i, c] = lo * ratio**u if log_map else lo + u * (hi - lo)
+    was_running = np.empty(n, dtype=np.bool_)
     for i in range(n):
+        was_running[i] = active[i] and status[i] == 0
         if not active[i] and status[i] == 0:
             status[i] = -1  # paused for this step
     advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, end_step, valve_alpha,
-                delay_buf, delay_pos, acc, block, status, trace)
+            delay_buf, delay_pos, acc, block, status, trace)
     for i in range(n):
         if status[i] == -1:
             status[i] = 0
@@ -553,9 +555,12 @@ def control_step(actions, lo, hi, log_map, active, weights, command, state, para
         q[i, 0] = block[i, B_DLCF] / m
         q[i, 1] = block[i, B_DLCR] / m
         q[i, 2] = block[i, B_AZ2] / m
-        reward[i] = -(weights[0] * q[i, 0] + weights[1] * q[i, 1] + weights[2] * q[i, 2])
         if active[i]:
             steps[i] += 1
+        # a failure in this step forfeits the rest of the episode at weights[3] per control step,
+        # so ending an episode early never pays (the per-step rewards are all <= 0)
+        q[i, 3] = float(max_steps[i] - steps[i]) if (was_running[i] and status[i] > 0) else 0.0
+        reward[i] = -(weights[0] * q[i, 0] + weights[1] * q[i, 1] + weights[2] * q[i, 2] + weights[3] * q[i, 3])
         terminated[i] = status[i] > 0
         truncated[i] = (not terminated[i]) and steps[i] >= max_steps[i]
     write_observations(state, params, obs)

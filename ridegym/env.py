@@ -65,7 +65,9 @@ class Motorcycle5DOFEnv(gym.Env):
     Dense: minus the mean squared dynamic tyre load (fraction of static load, about the
     quasi-static load) over the step, weighted by ``objective`` (average / front / rear), minus
     ``comfort_weight`` times the mean squared heave acceleration [g^2]. Components in
-    ``info["reward_front"]``, ``info["reward_rear"]``, ``info["reward_comfort"]``.
+    ``info["reward_front"]``, ``info["reward_rear"]``, ``info["reward_comfort"]``. A failure
+    costs ``failure_penalty_per_step`` (default 1.0) per control step left, in
+    ``info["reward_failure"]`` at the end, so crashing never beats riding on.
 
     ## Starting State
 
@@ -83,7 +85,7 @@ class Motorcycle5DOFEnv(gym.Env):
 
     ``gymnasium.make("ridegym/Motorcycle5DOF-v0", scenario="training", physics_hz=10_000,
     control_hz=100, damper_delay_s=0.0, valve_lag_s=0.0, params=VehicleParams(),
-    damping_range=DampingRange(), objective="average", comfort_weight=0.0,
+    damping_range=DampingRange(), objective="average", comfort_weight=0.0, failure_penalty_per_step=1.0,
     observation="sensors", render_mode=None)``. Per episode:
     ``reset(options={"scenario": ..., "initial_damping_n_s_per_m": ...})``.
     """
@@ -117,11 +119,12 @@ class Motorcycle5DOFEnv(gym.Env):
         self._action[0] = a
         reward, terminated, truncated, q = self._batch.step(self._action)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
-        q_f, q_r, q_c = self._batch._q[0].tolist()
+        q_f, q_r, q_c, q_fail = self._batch._q[0].tolist()
         info = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         if terminated or truncated:
             info["episode_metrics"] = self._batch.episode_info(0)
             info["failure"] = self._batch.failure(0)
+            info["reward_failure"] = -q_fail * self.settings.failure_penalty_per_step
         return self._batch.engine.obs[0].copy(), float(reward[0]), terminated, truncated, info
 
 

@@ -9,7 +9,10 @@ Reward (dense, per control step): ``-(w_f q_f + w_r q_r) - w_c q_c`` where ``q_f
 are the mean squared dynamic tyre load over the step, as a fraction of static load, about the
 quasi-static load (static plus brake load transfer), and ``q_c`` the mean squared heave
 acceleration in g. It is the per-step share of the variance behind the thesis's grip index
-(4.6.1), so the episode return ranks dampings as the grip index does (tested).
+(4.6.1), so the episode return ranks dampings as the grip index does (tested). A numerical
+failure ends the episode with ``failure_penalty_per_step`` times the control steps left (default
+1.0, the per-step penalty of both tyres unloaded): the per-step rewards are never positive, so
+without it ending an episode early would raise the return.
 ``objective="average"`` weighs front and rear equally (the thesis's average grip index),
 ``"front"`` uses the front alone (its braking objective), ``"rear"`` the rear.
 """
@@ -46,6 +49,8 @@ class EnvSettings:
     :param valve_lag_s: first-order valve time constant [s].
     :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip.
     :param comfort_weight: weight of the heave-acceleration term (0: grip only).
+    :param failure_penalty_per_step: reward lost per control step left when an episode fails
+        (1.0: as if both tyres carried no load for the rest of it), so failing never pays.
     :param observation: ``"sensors"`` or ``"full"``.
     :param initial_damping_n_s_per_m: damping applied before the first action.
     """
@@ -59,6 +64,7 @@ class EnvSettings:
     damping_range: DampingRange = field(default_factory=DampingRange)
     objective: str = "average"
     comfort_weight: float = 0.0
+    failure_penalty_per_step: float = 1.0
     observation: str = "sensors"
     initial_damping_n_s_per_m: tuple[float, float, float, float] = tuple(BASE_DAMPING_N_S_PER_M)
 
@@ -77,6 +83,8 @@ class EnvSettings:
             math.isfinite(self.comfort_weight) and self.comfort_weight >= 0
         ):
             raise ValueError(f"comfort_weight must be a finite number >= 0, got {self.comfort_weight!r}")
+        if not _is_number(self.failure_penalty_per_step) or self.failure_penalty_per_step < 0:
+            raise ValueError(f"failure_penalty_per_step must be a finite number >= 0, got {self.failure_penalty_per_step!r}")
         observation_names(self.observation)
         c = np.asarray(self.initial_damping_n_s_per_m, dtype=np.float64)
         if c.shape != (4,) or not np.all(np.isfinite(c)) or np.any(c <= 0):
@@ -111,11 +119,11 @@ class EpisodeBatch:
         self.steps = np.zeros(n, dtype=np.int64)
         self.max_steps = np.zeros(n, dtype=np.int64)
         w_f, w_r = OBJECTIVES[settings.objective]
-        self.weights = np.array([w_f, w_r, float(settings.comfort_weight)])
+        self.weights = np.array([w_f, w_r, float(settings.comfort_weight), float(settings.failure_penalty_per_step)])
         self.initial_damping = np.asarray(settings.initial_damping_n_s_per_m)
         self._all_active = np.ones(n, dtype=np.bool_)
         self._reward = np.zeros(n)
-        self._q = np.zeros((n, 3))
+        self._q = np.zeros((n, 4))
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
 
@@ -144,7 +152,7 @@ class EpisodeBatch:
         """Advance every slot (or only ``active`` ones) one control step.
 
         One numba call maps the actions, runs the kernel and computes rewards and flags.
-        :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort)) arrays of length n
+        :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort, q_failure)) arrays of length n
             (views, overwritten by the next step); ``engine.obs`` holds the new observations.
         """
         a = np.asarray(actions, dtype=np.float64)
@@ -162,7 +170,7 @@ class EpisodeBatch:
         )
         if not ok:
             raise ValueError(f"action holds NaN: {actions!r}")
-        return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2])
+        return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2], self._q[:, 3])
 
     def episode_info(self, i: int) -> dict:
         """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario."""

@@ -76,9 +76,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         if resetting is not None and resetting.any():
             for i in np.flatnonzero(resetting):
                 batch.reset_slot(int(i))
-            reward, terminated, truncated, (q_f, q_r, q_c) = batch.step(a, active=~resetting)
+            reward, terminated, truncated, (q_f, q_r, q_c, q_fail) = batch.step(a, active=~resetting)
         else:
-            reward, terminated, truncated, (q_f, q_r, q_c) = batch.step(a)
+            reward, terminated, truncated, (q_f, q_r, q_c, q_fail) = batch.step(a)
         # the batch's arrays are reused every step: hand out copies
         reward, terminated, truncated = reward.copy(), terminated.copy(), truncated.copy()
         if resetting is not None and resetting.any():
@@ -91,7 +91,8 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
                 final_obs = batch.engine.obs.copy()
             for i in np.flatnonzero(done):
-                end_info = {"episode_metrics": batch.episode_info(int(i)), "failure": batch.failure(int(i))}
+                end_info = {"episode_metrics": batch.episode_info(int(i)), "failure": batch.failure(int(i)),
+                            "reward_failure": -float(q_fail[i]) * self.settings.failure_penalty_per_step}
                 if self.autoreset_mode == AutoresetMode.SAME_STEP:
                     infos = self._add_info(infos, {"final_obs": final_obs[i], "final_info": end_info}, int(i))
                     batch.reset_slot(int(i))
