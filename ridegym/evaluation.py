@@ -34,8 +34,9 @@ def evaluate_batch(
     returns = np.zeros(n)
     running = np.ones(n, dtype=bool)
     results: list[dict | None] = [None] * n
+    obs = batch.engine.observe()  # after the resets; each step then writes engine.obs itself
     while running.any():
-        actions = np.asarray(act(batch.engine.observe().copy()), dtype=np.float64).reshape(n, 4)
+        actions = np.asarray(act(obs.copy()), dtype=np.float64).reshape(n, 4)
         reward, terminated, truncated, _ = batch.step(actions, active=running)
         returns[running] += reward[running]
         for i in np.flatnonzero(running & (terminated | truncated)):

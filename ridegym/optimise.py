@@ -39,7 +39,7 @@ from .actions import DampingRange
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
-from .simulate import Controller, simulate_batch
+from .simulate import Controller, drive_controllers, simulate_batch
 
 __all__ = [
     "OBJECTIVES",
@@ -305,16 +305,6 @@ def optimise_passive(
 
 
 # ---------------------------------------------------------------------------- controllers
-def _check_commands(commands: list, n: int) -> np.ndarray:
-    """Stack one step's commands (n, 4); ValueError unless all are finite and >= 0 N s/m."""
-    c = np.asarray(commands, dtype=np.float64)
-    if c.shape != (n, N_DAMPERS) or not (c.min() >= 0.0 and math.isfinite(float(c.sum()))):
-        bad = next((x for x in commands if np.shape(x) != (N_DAMPERS,) or not np.all(np.isfinite(x))
-                    or np.any(np.asarray(x) < 0)), commands)
-        raise ValueError(f"a controller must return 4 finite damping values >= 0 N s/m, got {bad!r}")
-    return c
-
-
 def run_controllers(
     scenario: object,
     controllers: Sequence[Controller],
@@ -346,19 +336,7 @@ def run_controllers(
     for i, controller in enumerate(controllers):
         controller.reset()
         engine.load(i, inputs)
-    n_total = int(round(scen.duration_s * physics_hz))
-    lo, hi = rng.min_n_s_per_m, rng.max_n_s_per_m
-    command = engine.command.copy()
-    done = 0
-    while done < n_total and np.any(engine.status == 0):
-        obs = engine.observe()
-        alive = engine.status == 0
-        rows = [controller.act(obs[i].copy()) if alive[i] else command[i]
-                for i, controller in enumerate(controllers)]
-        command = np.clip(_check_commands(rows, n), lo, hi)
-        step = min(engine.substeps, n_total - done)
-        engine.advance(command, substeps=step)
-        done += step
+    drive_controllers(engine, list(controllers), int(round(scen.duration_s * physics_hz)), rng)
     return [engine.metrics(i) for i in range(n)]
 
 
