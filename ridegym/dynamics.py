@@ -40,6 +40,7 @@ __all__ = [
     "pack_params",
     "advance",
     "control_step",
+    "control_step_threaded",
     "write_observations",
     "static_offsets",
 ]
@@ -564,6 +565,29 @@ def control_step(actions, lo, hi, log_map, active, weights, command, state, para
         terminated[i] = status[i] > 0
         truncated[i] = (not terminated[i]) and steps[i] >= max_steps[i]
     write_observations(state, params, obs)
+    return True
+
+
+@nb.njit(cache=True, parallel=True)
+def control_step_threaded(n_parts, actions, lo, hi, log_map, active, weights, command, state, params, road, road_start,
+                          road_dx, series, series_dt, dt, n_sub, end_step, valve_alpha, delay_buf, delay_pos, acc, block,
+                          status, trace, steps, max_steps, reward, q, terminated, truncated, obs):
+    """:func:`control_step` with the slots split into ``n_parts`` contiguous parts run on numba's
+    threads. Every slot is independent of the others, so the result is the same bit for bit as
+    one :func:`control_step` call. Returns False (nothing changed) on a NaN action."""
+    if np.isnan(actions).any():  # before any part moves, so a rejected step changes nothing
+        return False
+    n = actions.shape[0]
+    per = (n + n_parts - 1) // n_parts
+    for part in nb.prange(n_parts):
+        i0 = part * per
+        i1 = min(n, i0 + per)
+        if i0 < i1:
+            control_step(actions[i0:i1], lo, hi, log_map, active[i0:i1], weights, command[i0:i1], state[i0:i1], params,
+                         road[i0:i1], road_start[i0:i1], road_dx, series[i0:i1], series_dt, dt, n_sub, end_step[i0:i1],
+                         valve_alpha, delay_buf[i0:i1], delay_pos[i0:i1], acc[i0:i1], block[i0:i1], status[i0:i1],
+                         trace[i0:i1], steps[i0:i1], max_steps[i0:i1], reward[i0:i1], q[i0:i1], terminated[i0:i1],
+                         truncated[i0:i1], obs[i0:i1])
     return True
 
 

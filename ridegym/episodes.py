@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -30,12 +31,13 @@ from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, _is_number, validate_rat
 from .observation import observation_bounds, observation_names
 from .params import VehicleParams
 from .roads import ROAD_DX_M
-from .scenarios import INPUT_DT_S, Scenario, TrainingSampler, resolve_scenario
+from .scenarios import INPUT_DT_S, Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
 
-__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES"]
+__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "check_num_threads"]
 
 
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
+BUILT_CACHE_SIZE = 16  # fixed scenarios whose built road and inputs a batch keeps
 
 
 @dataclass(frozen=True)
@@ -104,11 +106,23 @@ class EnvSettings:
         return observation_bounds(self.observation, self.damping_range.max_n_s_per_m, self.params)
 
 
+def check_num_threads(num_threads: object) -> int:
+    """Validate a thread count for the kernel (1: the calling thread alone) against the threads
+    numba may use (``NUMBA_NUM_THREADS``, the number of cores by default)."""
+    import numba
+
+    limit = numba.config.NUMBA_NUM_THREADS
+    if not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or not 1 <= num_threads <= limit:
+        raise ValueError(f"num_threads must be an integer in [1, {limit}] (numba's thread limit), got {num_threads!r}")
+    return int(num_threads)
+
+
 class EpisodeBatch:
     """``n`` independent episodes stepped together; slot ``i`` is reset with :meth:`reset_slot`."""
 
-    def __init__(self, n: int, settings: EnvSettings) -> None:
+    def __init__(self, n: int, settings: EnvSettings, num_threads: int = 1) -> None:
         self.settings = settings
+        self.num_threads = check_num_threads(num_threads)
         self.engine = RideEngine(
             n, settings.params, settings.physics_hz, settings.control_hz, settings.damper_delay_s,
             settings.valve_lag_s, observation=settings.observation,
@@ -126,9 +140,35 @@ class EpisodeBatch:
         self._q = np.zeros((n, 4))
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
+        self._built: dict[Scenario, ScenarioInputs] = {}
 
     # ------------------------------------------------------------------ reset
     def reset_slot(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
+        """Start a new episode in slot ``i`` (``seed`` re-seeds its scenario draws)."""
+        self.reset_slots([i], [seed], options)
+
+    def reset_slots(self, slots, seeds=None, options: dict | None = None) -> None:
+        """Start new episodes in ``slots`` (one seed per slot, or None), the same as
+        :meth:`reset_slot` on each in turn. The scenarios are drawn slot by slot; their roads are
+        then built shortest first, so that equal FFT lengths follow one another and reuse the
+        FFT library's cached plans (the realisations do not depend on the order)."""
+        slots = [int(i) for i in slots]
+        seeds = [None] * len(slots) if seeds is None else list(seeds)
+        drawn = [self._draw(i, seed, options) for i, seed in zip(slots, seeds)]
+        order = sorted(range(len(slots)), key=lambda k: drawn[k][0].speed_mps * drawn[k][0].duration_s)
+        built = {}
+        for k in order:
+            scenario, initial, fixed = drawn[k]
+            built[k] = self._build(scenario, fixed)
+        for k, i in enumerate(slots):
+            scenario, initial, _ = drawn[k]
+            self.engine.load(i, built[k], initial)
+            self.scenarios[i] = scenario
+            self.steps[i] = 0
+            self.max_steps[i] = int(math.ceil(self.engine.total_substeps[i] / self.engine.substeps - 1e-9))
+
+    def _draw(self, i: int, seed: int | None, options: dict | None) -> tuple[Scenario, np.ndarray, bool]:
+        """Slot ``i``'s next scenario and initial damping; whether the scenario is a fixed one."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
         options = dict(options or {})
@@ -136,16 +176,26 @@ class EpisodeBatch:
         damping = options.pop("initial_damping_n_s_per_m", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; known: scenario, initial_damping_n_s_per_m")
-        scenario = spec.sample(self.rngs[i]) if isinstance(spec, TrainingSampler) else spec
+        sampled = isinstance(spec, TrainingSampler)
+        scenario = spec.sample(self.rngs[i]) if sampled else spec
         initial = self.initial_damping if damping is None else np.asarray(damping, dtype=np.float64)
         if initial.shape != (4,) or not np.all(np.isfinite(initial)) or np.any(initial <= 0):
             raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {damping!r}")
         rng = self.settings.damping_range
-        initial = np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m)
-        self.engine.load(i, scenario.build(self.settings.params.wheelbase_m), initial)
-        self.scenarios[i] = scenario
-        self.steps[i] = 0
-        self.max_steps[i] = int(math.ceil(self.engine.total_substeps[i] / self.engine.substeps - 1e-9))
+        return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), not sampled
+
+    def _build(self, scenario: Scenario, fixed: bool) -> ScenarioInputs:
+        """The scenario's road and inputs; a fixed scenario's are built once and kept (the
+        engine copies them, so one build serves every reset)."""
+        if not fixed:
+            return scenario.build(self.settings.params.wheelbase_m)
+        inputs = self._built.get(scenario)
+        if inputs is None:
+            inputs = scenario.build(self.settings.params.wheelbase_m)
+            if len(self._built) >= BUILT_CACHE_SIZE:
+                self._built.pop(next(iter(self._built)))  # the oldest
+            self._built[scenario] = inputs
+        return inputs
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, active: np.ndarray | None = None):
@@ -162,7 +212,11 @@ class EpisodeBatch:
         rng = self.settings.damping_range
         if active is None:
             active = self._all_active
-        ok = dyn.control_step(
+        if self.num_threads > 1 and self.n > 1:
+            step_fn = partial(dyn.control_step_threaded, min(self.num_threads, self.n))
+        else:
+            step_fn = dyn.control_step
+        ok = step_fn(
             a, rng.min_n_s_per_m, rng.max_n_s_per_m, rng.mapping == "log", active, self.weights,
             e.command, e.state, e.packed, e.road, e.road_start, ROAD_DX_M, e.series, INPUT_DT_S, e.dt_s,
             e.substeps, e.total_substeps, e.valve_alpha, e.delay_buf, e.delay_pos, e.acc, e.block, e.status, e.trace,

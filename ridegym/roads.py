@@ -10,6 +10,7 @@ their sum, and profiles read from a CSV file of distance against height.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -169,17 +170,26 @@ def iso8608_road(
     # only the harmonics inside the band carry amplitude: draw phases for those alone
     k0 = int(math.ceil(n_min_cycles_per_m / dn - 1e-9))
     k1 = min(int(math.floor(n_max_cycles_per_m / dn + 1e-9)), n_fft // 2 - 1)
-    n_band = np.arange(k0, k1 + 1) * dn
-    amplitude = np.sqrt(2.0 * iso8608_psd(road_class, n_band) * dn)
-    phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, n_band.size)
+    phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, k1 + 1 - k0)
     spectrum = np.zeros(n_fft // 2 + 1, dtype=np.complex128)
-    spectrum[k0:k1 + 1] = amplitude * (n_fft / 2.0) * np.exp(1j * phase)
+    spectrum[k0:k1 + 1] = _band_amplitude(road_class, n_fft, dx_m, k0, k1) * np.exp(1j * phase)
     heights = scipy_fft.irfft(spectrum, n_fft)[:n_samples]
     # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
     heights -= _interp_uniform(heights, start_m, dx_m, 0.0)
     k = min(n_samples, int(math.ceil((1.0 - start_m) / dx_m)) + 1)  # samples up to 1 m
     heights[:k] *= np.clip((start_m + dx_m * np.arange(k)) / 1.0, 0.0, 1.0)
     return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")
+
+
+@functools.lru_cache(maxsize=256)
+def _band_amplitude(road_class: str, n_fft: int, dx_m: float, k0: int, k1: int) -> np.ndarray:
+    """Harmonic amplitudes ``sqrt(2 G(n) dn)`` of bins ``k0..k1`` of an ``n_fft``-point inverse
+    FFT, scaled by ``n_fft / 2`` for it (read-only; cached, as the sampler's lengths recur)."""
+    dn = 1.0 / (n_fft * dx_m)
+    n_band = np.arange(k0, k1 + 1) * dn
+    amplitude = np.sqrt(2.0 * iso8608_psd(road_class, n_band) * dn) * (n_fft / 2.0)
+    amplitude.setflags(write=False)
+    return amplitude
 
 
 def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:

@@ -24,12 +24,16 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
     the step after an episode ends resets that sub-env and ignores its action) or ``SAME_STEP``
     (reset at once; the final observation and info in ``info["final_obs"]``,
     ``info["final_info"]``). Sub-env ``i`` is seeded with ``seed + i``.
+
+    ``num_threads`` > 1 splits the sub-envs into that many contiguous parts stepped on numba's
+    threads (one core each); the results are bit-identical to ``num_threads=1``. Worth it from
+    a few dozen sub-envs up, on cores not already busy (with PPO, torch uses the other core).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, **settings: Any) -> None:
+                 render_mode: str | None = None, num_threads: int = 1, **settings: Any) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if render_mode is not None:
@@ -41,7 +45,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.settings = EnvSettings.from_kwargs(**settings)
         self.num_envs = int(num_envs)
-        self._batch = EpisodeBatch(self.num_envs, self.settings)
+        self._batch = EpisodeBatch(self.num_envs, self.settings, num_threads=num_threads)
         low, high = self.settings.observation_bounds()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
@@ -60,8 +64,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
                 raise ValueError(f"seed list must have {self.num_envs} entries, got {len(seeds)}")
         if seed is not None:
             self._np_random_seed = seeds[0]
-        for i in range(self.num_envs):
-            self._batch.reset_slot(i, seeds[i], options)
+        self._batch.reset_slots(range(self.num_envs), seeds, options)
         self._needs_reset[:] = False
         return self._batch.engine.observe().copy(), {}
 
@@ -74,8 +77,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         batch = self._batch
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
         if resetting is not None and resetting.any():
-            for i in np.flatnonzero(resetting):
-                batch.reset_slot(int(i))
+            batch.reset_slots(np.flatnonzero(resetting))
             reward, terminated, truncated, (q_f, q_r, q_c, q_fail) = batch.step(a, active=~resetting)
         else:
             reward, terminated, truncated, (q_f, q_r, q_c, q_fail) = batch.step(a)
@@ -95,9 +97,10 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
                             "reward_failure": -float(q_fail[i]) * self.settings.failure_penalty_per_step}
                 if self.autoreset_mode == AutoresetMode.SAME_STEP:
                     infos = self._add_info(infos, {"final_obs": final_obs[i], "final_info": end_info}, int(i))
-                    batch.reset_slot(int(i))
                 else:
                     infos = self._add_info(infos, end_info, int(i))
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                batch.reset_slots(np.flatnonzero(done))
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
             obs = batch.engine.obs.copy()  # written by the step

@@ -15,7 +15,8 @@ also given as a ratio to its reference measured in the same run:
    and physics substeps per second over two whole episodes, beside the kernel alone
    (``RideEngine.advance``: no actions, rewards, observations or resets) and the bare minimal
    numba loop of ``scripts/bench_physics.py`` (same equations and road lookup, nothing else), both
-   called once per 100 Hz control step like the env.
+   called once per 100 Hz control step like the env, on one thread; the env also with
+   ``num_threads=2`` (``--vector-threads``), whose ratio is also given per core.
 3. SB3 PPO (``MlpPolicy``, the same settings) learning on ``make_sb3_vec_env(8)`` against a
    ``DummyVecEnv`` of 8 ``gymnasium.make`` envs, torch on one thread.
 
@@ -52,6 +53,8 @@ class Args:
     """steps per single env (timed in blocks of 1000, the envs taking turns)"""
     vector_sizes: str = "1,16,64,256"
     """numbers of sub-envs of the native vector env"""
+    vector_threads: str = "1,2"
+    """numba threads of the native vector env (num_threads); each count > 1 is run beside 1"""
     vector_steps: int = 1000
     """control steps per vector-env measurement (1000 = two 5 s episodes at 100 Hz)"""
     ppo_steps: int = 4096
@@ -349,46 +352,54 @@ def bare_run(engine: RideEngine, steps: int, plain: bool = False) -> list[float]
     return timed_blocks(step, reload, steps, per_episode)
 
 
-venvs = {n: Motorcycle5DOFVectorEnv(n) for n in sizes}
+thread_counts = sorted({int(t) for t in args.vector_threads.split(",")} | {1})
+venvs = {(n, th): Motorcycle5DOFVectorEnv(n, num_threads=th) for n in sizes for th in thread_counts
+         if th == 1 or n >= 2 * th}
 engines = {n: kernel_engine(n) for n in sizes}
 substeps = engines[sizes[0]].substeps
-for n in sizes:  # warm-up
-    vector_env_run(venvs[n], vec_actions[n][:10], args.seed)
+for (n, th), venv in venvs.items():  # warm-up
+    vector_env_run(venv, vec_actions[n][:10], args.seed)
+for n in sizes:
     kernel_run(engines[n], 10)
     bare_run(engines[n], 10)
     bare_run(engines[n], 10, plain=True)
-vec_runs: dict[int, list] = {n: [] for n in sizes}
+env_runs: dict[tuple, list] = {key: [] for key in venvs}
+ref_runs: dict[int, list] = {n: [] for n in sizes}
 for r in range(args.repeats):
     for n in sizes:
-        vec_runs[n].append((vector_env_run(venvs[n], vec_actions[n], args.seed + r),
-                            kernel_run(engines[n], args.vector_steps), bare_run(engines[n], args.vector_steps),
+        for key in [k for k in venvs if k[0] == n]:
+            env_runs[key].append(vector_env_run(venvs[key], vec_actions[n], args.seed + r))
+        ref_runs[n].append((kernel_run(engines[n], args.vector_steps), bare_run(engines[n], args.vector_steps),
                             bare_run(engines[n], args.vector_steps, plain=True)))
 print(f"2. Native vector env (NEXT_STEP autoreset, training sampler, random actions), {args.vector_steps} control "
       f"steps per run; {substeps} physics substeps per control step")
 print(f"   kernel alone = RideEngine.advance per control step (no episode logic); bare = {BARE_NAME},")
 print("   both on the random_road scenario's road, one call per control step as the env makes, timed in blocks")
-print("   of 100 steps (the env: whole runs, as its runs hold the auto-resets)")
-print("   'reset share': time of the steps that auto-reset sub-envs (new road per sub-env) over the env's total")
-print(f"{'N':>4} {'env steps/s':>12} {'env substeps/s':>15} {'kernel substeps/s':>18} {'bare substeps/s':>16} "
-      f"{'env/bare':>9} {'kernel/bare':>12} {'env/kernel':>11} {'reset share':>12} {'plain bare':>12} {'env/plain':>10}")
-ratios: dict[int, tuple[float, float]] = {}
-for n in sizes:
-    t_env = pick(r[0][0] for r in vec_runs[n])
-    t_reset = pick(r[0][1] for r in vec_runs[n])
+print("   of 100 steps (the env: whole runs, as its runs hold the auto-resets); kernel and bare loops on one thread")
+print("   'reset share': time of the steps that auto-reset sub-envs (new road per sub-env) over the env's total;")
+print("   'per core': env/bare divided by the env's threads (the bare loop runs on one core)")
+print(f"{'N':>4} {'threads':>7} {'env steps/s':>12} {'env substeps/s':>15} {'kernel substeps/s':>18} {'bare substeps/s':>16} "
+      f"{'env/bare':>9} {'per core':>9} {'kernel/bare':>12} {'env/kernel':>11} {'reset share':>12} {'plain bare':>12} "
+      f"{'env/plain':>10}")
+ratios: dict[tuple, tuple[float, float]] = {}
+for (n, th) in venvs:
+    t_env = pick(r[0] for r in env_runs[n, th])
+    t_reset = pick(r[1] for r in env_runs[n, th])
     # kernel and bare: the chosen 100-step block, scaled to the run's length
-    t_kernel = pick(b for r in vec_runs[n] for b in r[1]) * args.vector_steps
-    t_bare = pick(b for r in vec_runs[n] for b in r[2]) * args.vector_steps
-    t_plain = pick(b for r in vec_runs[n] for b in r[3]) * args.vector_steps
+    t_kernel = pick(b for r in ref_runs[n] for b in r[0]) * args.vector_steps
+    t_bare = pick(b for r in ref_runs[n] for b in r[1]) * args.vector_steps
+    t_plain = pick(b for r in ref_runs[n] for b in r[2]) * args.vector_steps
     env_sps = n * args.vector_steps / t_env
     work = n * args.vector_steps * substeps
-    print(f"{n:>4} {env_sps:>12,.0f} {work / t_env / 1e6:>13.2f} M {work / t_kernel / 1e6:>16.2f} M "
-          f"{work / t_bare / 1e6:>14.2f} M {t_bare / t_env:>9.2f} {t_bare / t_kernel:>12.2f} {t_kernel / t_env:>11.2f} "
-          f"{t_reset / t_env:>12.1%} {work / t_plain / 1e6:>10.2f} M {t_plain / t_env:>10.2f}")
+    print(f"{n:>4} {th:>7} {env_sps:>12,.0f} {work / t_env / 1e6:>13.2f} M {work / t_kernel / 1e6:>16.2f} M "
+          f"{work / t_bare / 1e6:>14.2f} M {t_bare / t_env:>9.2f} {t_bare / t_env / th:>9.2f} {t_bare / t_kernel:>12.2f} "
+          f"{t_kernel / t_env:>11.2f} {t_reset / t_env:>12.1%} {work / t_plain / 1e6:>10.2f} M {t_plain / t_env:>10.2f}")
     if n >= 64:
-        ratios[n] = (t_bare / t_env, t_plain / t_env)
-for n, (fast, plain) in ratios.items():
-    print(f"target N={n}: env >= 0.5 x bare loop -> fastmath bare {fast:.2f} ({'met' if fast >= 0.5 else 'NOT met'}), "
-          f"plain bare {plain:.2f} ({'met' if plain >= 0.5 else 'NOT met'})")
+        ratios[n, th] = (t_bare / t_env, t_plain / t_env)
+for (n, th), (fast, plain) in ratios.items():
+    print(f"target N={n}, {th} thread{'s' if th > 1 else ''}: env >= 0.5 x bare loop -> fastmath bare {fast:.2f} "
+          f"({'met' if fast >= 0.5 else 'NOT met'}), plain bare {plain:.2f} ({'met' if plain >= 0.5 else 'NOT met'})"
+          + (f"; per core {fast / th:.2f}" if th > 1 else ""))
 print()
 
 

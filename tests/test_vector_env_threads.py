@@ -1,0 +1,111 @@
+"""The vector env on several threads (``num_threads``) and the batched resets behind it: the
+results are bit-identical to one thread and to resetting slot by slot."""
+
+from __future__ import annotations
+
+import gymnasium
+import numba
+import numpy as np
+import pytest
+
+import ridegym
+from ridegym.episodes import EnvSettings, EpisodeBatch
+from ridegym.metrics import METRIC_NAMES
+from ridegym.vector_env import Motorcycle5DOFVectorEnv
+
+needs_two_threads = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba allows one thread here")
+
+
+def run(venv, actions, seed):
+    """Every output of a run of ``actions`` (with autoresets), and the number of failures."""
+    out = [venv.reset(seed=seed)[0]]
+    failures = 0
+    for a in actions:
+        obs, reward, terminated, truncated, info = venv.step(a)
+        out += [obs, reward, terminated, truncated]
+        if "failure" in info:
+            out += [info["failure"], info["_failure"], info["reward_failure"]]
+            out += [info["episode_metrics"][k] for k in METRIC_NAMES]
+        failures += int(terminated.sum())
+    return out, failures
+
+
+@needs_two_threads
+@pytest.mark.parametrize("autoreset_mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("kwargs", [{}, {"damper_delay_s": 0.003, "valve_lag_s": 0.002}])
+def test_threads_bit_identical_to_one_thread(kwargs, autoreset_mode):
+    """Uneven parts (7 sub-envs on 2 threads), autoresets, and with the delay the runaways that
+    stiff damping causes (the failure path) all come out the same bit for bit."""
+    n, steps = 7, 130
+    scenario = ridegym.make_scenario("random_road", duration_s=0.5)
+    actions = np.random.default_rng(3).uniform(-1.0, 1.0, (steps, n, 4)).astype(np.float32)
+    results = []
+    for threads in (1, 2):
+        venv = Motorcycle5DOFVectorEnv(n, autoreset_mode=autoreset_mode, num_threads=threads,
+                                       scenario=ridegym.TrainingSampler(duration_s=0.5) if not kwargs else scenario,
+                                       **kwargs)
+        results.append(run(venv, actions, seed=11))
+    (one, failures), (two, _) = results
+    assert len(one) == len(two)
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a, b)
+    if kwargs:  # the stiff half of the random actions must have driven some sub-env unstable
+        assert failures > 0
+
+
+@needs_two_threads
+def test_threads_via_make_vec_and_nan_action_changes_nothing():
+    venv = gymnasium.make_vec(ridegym.ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", num_threads=2)
+    engine = venv.unwrapped.engine
+    assert venv.unwrapped._batch.num_threads == 2
+    venv.reset(seed=0)
+    venv.step(np.zeros((4, 4), np.float32))
+    state, acc = engine.state.copy(), engine.acc.copy()
+    bad = np.zeros((4, 4), np.float32)
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        venv.step(bad)
+    np.testing.assert_array_equal(engine.state, state)
+    np.testing.assert_array_equal(engine.acc, acc)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2", 10_000])
+def test_bad_num_threads_raise(bad):
+    with pytest.raises(ValueError, match="num_threads"):
+        Motorcycle5DOFVectorEnv(2, num_threads=bad)
+
+
+@pytest.mark.parametrize("scenario", ["training", "braking"])
+def test_reset_slots_equals_slot_by_slot(scenario):
+    """Batched resets (roads built shortest first, fixed scenarios built once) leave the engine
+    exactly as resetting each slot alone, in slot order, does."""
+    settings = EnvSettings(scenario=scenario, damper_delay_s=0.001)
+    n = 6
+    a, b = EpisodeBatch(n, settings), EpisodeBatch(n, settings)
+    for rep in range(2):
+        seeds = [100 + i for i in range(n)] if rep == 0 else None
+        a.reset_slots(range(n), seeds)
+        for i in range(n):
+            b.reset_slot(i, None if seeds is None else seeds[i])
+        for name in ("state", "road", "road_start", "series", "acc", "status", "delay_buf", "total_substeps"):
+            np.testing.assert_array_equal(getattr(a.engine, name), getattr(b.engine, name), err_msg=name)
+        np.testing.assert_array_equal(a.max_steps, b.max_steps)
+        assert a.scenarios == b.scenarios
+    if scenario == "training":  # sampled roads differ from slot to slot
+        assert len({s.road_seed for s in a.scenarios}) == n
+    else:  # one fixed scenario: built once, the same inputs object reused
+        assert len(a._built) == 1
+
+
+def test_fixed_scenario_cache_is_bounded_and_keyed_by_scenario():
+    batch = EpisodeBatch(1, EnvSettings(scenario="random_road"))
+    seen = []
+    for k in range(20):
+        sc = ridegym.make_scenario("random_road", road_seed=k)
+        batch.reset_slot(0, options={"scenario": sc})
+        seen.append(sc)
+    assert len(batch._built) == 16
+    assert seen[-1] in batch._built and seen[0] not in batch._built
+    fresh = EpisodeBatch(1, EnvSettings(scenario=seen[-1]))
+    fresh.reset_slot(0)
+    np.testing.assert_array_equal(fresh.engine.road[0], batch.engine.road[0])
