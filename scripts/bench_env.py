@@ -357,7 +357,7 @@ venvs = {(n, th): Motorcycle5DOFVectorEnv(n, num_threads=th) for n in sizes for 
          if th == 1 or n >= 2 * th}
 engines = {n: kernel_engine(n) for n in sizes}
 substeps = engines[sizes[0]].substeps
-for (n, th), venv in venvs.items():  # warm-up
+for (n, _), venv in venvs.items():  # warm-up
     vector_env_run(venv, vec_actions[n][:10], args.seed)
 for n in sizes:
     kernel_run(engines[n], 10)
