@@ -28,6 +28,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
     ``num_threads`` > 1 splits the sub-envs into that many contiguous parts stepped on numba's
     threads (one core each); the results are bit-identical to ``num_threads=1``. Worth it from
     a few dozen sub-envs up, on cores not already busy (with PPO, torch uses the other core).
+    Numba's threads come from GNU OpenMP where TBB is not installed, which does not survive
+    ``fork()``: a process forked after its parent used threads must keep ``num_threads=1``
+    (SB3's SubprocVecEnv starts its workers by forkserver, which is safe).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
