@@ -109,3 +109,31 @@ def test_fixed_scenario_cache_is_bounded_and_keyed_by_scenario():
     fresh = EpisodeBatch(1, EnvSettings(scenario=seen[-1]))
     fresh.reset_slot(0)
     np.testing.assert_array_equal(fresh.engine.road[0], batch.engine.road[0])
+
+
+def _child_steps(queue):
+    venv = Motorcycle5DOFVectorEnv(3, num_threads=1)
+    venv.reset(seed=5)
+    queue.put(venv.step(np.zeros((3, 4), np.float32))[0])
+
+
+@needs_two_threads
+def test_forked_child_on_one_thread_after_parent_used_threads():
+    """The documented limit of GNU OpenMP: after the parent has used threads, a forked child
+    still runs the single-threaded kernel (only threaded calls are unsafe there)."""
+    import multiprocessing
+
+    parent = Motorcycle5DOFVectorEnv(3, num_threads=2)
+    parent.reset(seed=5)
+    parent.step(np.zeros((3, 4), np.float32))
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_child_steps, args=(queue,))
+    child.start()
+    obs = queue.get(timeout=120)
+    child.join(60)
+    assert child.exitcode == 0
+    reference = Motorcycle5DOFVectorEnv(3)
+    reference.reset(seed=5)
+    expected = reference.step(np.zeros((3, 4), np.float32))[0]
+    np.testing.assert_array_equal(obs, expected)
