@@ -161,3 +161,28 @@ def test_road_from_csv_rejects_bad_files(tmp_path, text, message):
 def test_road_from_csv_missing_file(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         road_from_csv(tmp_path / "nope.csv")
+
+
+# heights of seeded roads as the road generator first produced them (commit 3702b32): every
+# committed result (benchmark, lookup tables, trained policies) rides on these realisations,
+# so a speed-up of the generator must leave them unchanged
+PINNED_ROADS = [
+    ("B", 2, 152.0, 15541, {1000: -0.005530110736705518, 5001: 0.006704887765660193, 7770: -0.0012274090079319785,
+                            15540: 0.0012194416998794026}),
+    ("A", 17, 60.0, 9092, {1000: 0.0029121231426309665, 5001: 0.004309669278525631, 4546: 0.0008081445719998272,
+                           9091: 0.0012586844325695788}),
+    ("C", 123456, 175.0, 17841, {1000: -0.00423072223129678, 5001: 0.0016574942058305495, 8920: 0.020419522745490457,
+                                 17840: -0.0024479266041656164}),
+    ("D", 999999, 97.3, 10071, {1000: 0.04980726064975485, 5001: 0.007060835007724316, 5035: -0.008994844827966426,
+                                10070: -0.023611032292336527}),
+    ("E", 1000007, 130.1, 13351, {1000: -0.025738913237169016, 5001: -0.18588725544788548, 6675: -0.10114386822891168,
+                                  13350: -0.00922899937483048}),
+]
+
+
+@pytest.mark.parametrize("road_class, seed, end_m, n, heights", PINNED_ROADS)
+def test_seeded_road_realisations_are_pinned(road_class, seed, end_m, n, heights):
+    for _ in range(2):  # the second time from the cached band amplitudes
+        h = iso8608_road(road_class, seed, -3.4, end_m).heights_m
+        assert h.size == n
+        np.testing.assert_allclose([h[i] for i in heights], list(heights.values()), rtol=1e-12, atol=1e-16)
