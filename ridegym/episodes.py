@@ -141,6 +141,9 @@ class EpisodeBatch:
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._built: dict[Scenario, ScenarioInputs] = {}
+        # one kernel call per control step: on the calling thread, or split over numba's threads
+        parts = min(self.num_threads, n)
+        self._control_step = partial(dyn.control_step_threaded, parts) if parts > 1 else dyn.control_step
 
     # ------------------------------------------------------------------ reset
     def reset_slot(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
@@ -156,10 +159,7 @@ class EpisodeBatch:
         seeds = [None] * len(slots) if seeds is None else list(seeds)
         drawn = [self._draw(i, seed, options) for i, seed in zip(slots, seeds)]
         order = sorted(range(len(slots)), key=lambda k: drawn[k][0].speed_mps * drawn[k][0].duration_s)
-        built = {}
-        for k in order:
-            scenario, initial, fixed = drawn[k]
-            built[k] = self._build(scenario, fixed)
+        built = {k: self._build(drawn[k][0], cache=drawn[k][2]) for k in order}
         for k, i in enumerate(slots):
             scenario, initial, _ = drawn[k]
             self.engine.load(i, built[k], initial)
@@ -168,7 +168,8 @@ class EpisodeBatch:
             self.max_steps[i] = int(math.ceil(self.engine.total_substeps[i] / self.engine.substeps - 1e-9))
 
     def _draw(self, i: int, seed: int | None, options: dict | None) -> tuple[Scenario, np.ndarray, bool]:
-        """Slot ``i``'s next scenario and initial damping; whether the scenario is a fixed one."""
+        """Slot ``i``'s next scenario and initial damping, and whether its build may be kept: a
+        fixed scenario (not drawn by a sampler) whose road is not read from a file."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
         options = dict(options or {})
@@ -182,12 +183,13 @@ class EpisodeBatch:
         if initial.shape != (4,) or not np.all(np.isfinite(initial)) or np.any(initial <= 0):
             raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {damping!r}")
         rng = self.settings.damping_range
-        return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), not sampled
+        keep = not sampled and scenario.road_csv is None
+        return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), keep
 
-    def _build(self, scenario: Scenario, fixed: bool) -> ScenarioInputs:
-        """The scenario's road and inputs; a fixed scenario's are built once and kept (the
-        engine copies them, so one build serves every reset)."""
-        if not fixed:
+    def _build(self, scenario: Scenario, cache: bool) -> ScenarioInputs:
+        """The scenario's road and inputs; with ``cache``, built once and kept (the engine copies
+        them, so one build serves every reset of that scenario)."""
+        if not cache:
             return scenario.build(self.settings.params.wheelbase_m)
         inputs = self._built.get(scenario)
         if inputs is None:
@@ -212,11 +214,7 @@ class EpisodeBatch:
         rng = self.settings.damping_range
         if active is None:
             active = self._all_active
-        if self.num_threads > 1 and self.n > 1:
-            step_fn = partial(dyn.control_step_threaded, min(self.num_threads, self.n))
-        else:
-            step_fn = dyn.control_step
-        ok = step_fn(
+        ok = self._control_step(
             a, rng.min_n_s_per_m, rng.max_n_s_per_m, rng.mapping == "log", active, self.weights,
             e.command, e.state, e.packed, e.road, e.road_start, ROAD_DX_M, e.series, INPUT_DT_S, e.dt_s,
             e.substeps, e.total_substeps, e.valve_alpha, e.delay_buf, e.delay_pos, e.acc, e.block, e.status, e.trace,
