@@ -10,11 +10,17 @@ Per substep (semi-implicit Euler, fixed ``dt``):
 
 * inputs: brake [bar], bank [rad], speed [m/s] interpolated from the scenario series; road
   height and slope at the front contact (``x``) and the rear one (``x - L``);
-* suspension force = spring ``K (sag + travel) k_bank`` + damper ``C(v_d) v_d`` + bump stop,
-  where ``v_d`` is the travel rate ``damper_delay`` earlier (thesis 4.9) and ``C`` the
-  compression or rebound coefficient by the sign of ``v_d`` (model-notes 2.7);
-* tyre force = ``max(0, K_t defl k_bank + C_t defl_rate)`` while in contact, else 0 (2.9);
-* brake load transfer ``F_bf h / L`` down at the front, up at the rear (Eq 4-48, 4-49);
+* suspension force = spring + damper + bump stop (:func:`_suspension_force`). The spring is
+  ``K (sag + travel) k_bank``, held at >= 0 by its seat with ``spring_model="seated"``; the damper
+  is ``C v`` with ``C`` the compression or rebound coefficient by the sign of ``v`` (MODEL.md
+  section 2), under one of three delay models (MODEL.md section 10): ``"thesis"`` (``v`` the travel
+  rate ``damper_delay`` earlier, thesis 4.9), ``"command"`` (``C`` the coefficient commanded
+  ``damper_delay`` earlier, ``v`` the present rate) or ``"hydraulic"`` (the force relaxes to
+  ``C v`` with time constant ``damper_delay``);
+* tyre force = ``max(0, K_t defl k_bank + C_t defl_rate)`` while in contact, else 0
+  (:func:`_tyre_force`);
+* brake load transfer ``F_bf h / L`` down at the front, up at the rear (Eq 4-48, 4-49), and
+  optionally the pro-dive force ``F_bf tan(caster)`` along the fork;
 * bank: ``k_bank = cos(bank)`` on the spring terms (thesis) or load factor ``1 / cos(bank)`` on
   gravity with the road projected by ``cos(bank)`` (``bank_model="load_factor"``);
 * optional first-order valve lag on the commanded coefficients.
@@ -41,8 +47,11 @@ __all__ = [
     "advance",
     "control_step",
     "control_step_threaded",
+    "action_to_damping_scalar",
+    "static_residual",
     "write_observations",
     "static_offsets",
+    "DELAY_MODELS",
 ]
 
 # LLVM may fuse multiply-adds and ignore the sign of zero; NaN and inf keep their IEEE meaning,
@@ -60,7 +69,13 @@ S_UF, S_UR = 18, 19  # last road heights under the wheels [m]
 S_AIRF, S_AIRR = 20, 21  # continuous time in the air [s]
 S_STEP = 22  # substeps taken this episode
 S_BRAKE, S_BANK, S_SPEED = 23, 24, 25  # inputs at the current time
-STATE_SIZE = 26
+S_HYDF, S_HYDR = 26, 27  # damper forces of the hydraulic-lag delay model [N]
+S_FSF, S_FSR = 28, 29  # last spring forces [N]
+STATE_SIZE = 30
+
+# damper delay models (MODEL.md section 10); the kernel takes the index
+DELAY_MODELS = ("thesis", "command", "hydraulic")
+DELAY_THESIS, DELAY_COMMAND, DELAY_HYDRAULIC = 0, 1, 2
 
 # ----------------------------------------------------------------------------- params layout
 (
@@ -70,8 +85,9 @@ STATE_SIZE = 26
     P_LFC, P_LFR, P_LRC, P_LRR, P_KBS, P_CBS,
     P_BRAKE, P_BANKMODEL, P_DAMPSCALE,
     P_MAX_TRAVEL, P_MAX_PITCH, P_MAX_RATE, P_MAX_AIR, P_MAX_PITCH_RATE,
-) = range(34)
-PARAMS_SIZE = 34
+    P_SEATED, P_PRODIVE, P_FORKCOS,
+) = range(37)
+PARAMS_SIZE = 37
 
 # runaway limits: beyond them the episode ends with a reason (never a NaN)
 MAX_TRAVEL_M = 0.35  # |suspension travel| [m]: the stops hold well inside this
@@ -86,8 +102,11 @@ TYRE_FORCE_RANGE_N = 100_000.0  # tyre-force full scale in the 'full' observatio
 (
     A_N, A_SF1, A_SF2, A_SR1, A_SR2, A_SAZ1, A_SAZ2, A_SAP1, A_SAP2,
     A_LIFTF, A_LIFTR, A_BUMPF, A_BUMPR, A_MAXCF, A_MAXRF, A_MAXCR, A_MAXRR,
-) = range(17)
-ACC_SIZE = 17
+    A_WK1, A_WK2, A_WKN, A_UNSEATF, A_UNSEATR,
+) = range(22)
+ACC_SIZE = 22
+# comfort filter state per slot: box sum, box count, then two states per second-order section
+WK_BOX, WK_COUNT, WK_Z = 0, 1, 2
 B_N, B_DLCF, B_DLCR, B_AZ2 = range(4)
 BLOCK_SIZE = 4
 
@@ -110,6 +129,7 @@ TRACE_COLUMNS = (
     "heave_accel_mps2", "pitch_accel_degps2",
     "front_compression_damping_nspm", "front_rebound_damping_nspm",
     "rear_compression_damping_nspm", "rear_rebound_damping_nspm",
+    "front_spring_force_n", "rear_spring_force_n", "front_fork_travel_m",
 )
 TRACE_SIZE = len(TRACE_COLUMNS)
 
@@ -126,8 +146,8 @@ def pack_params(p: VehicleParams) -> np.ndarray:
     out[P_SAGF], out[P_SAGR] = p.front_sag_m, p.rear_sag_m
     out[P_DTF], out[P_DTR] = p.front_tyre_static_deflection_m, p.rear_tyre_static_deflection_m
     out[P_WF], out[P_WR] = p.front_static_tyre_load_n, p.rear_static_tyre_load_n
-    out[P_LFC], out[P_LFR] = p.front_compression_limit_m, p.front_rebound_limit_m
-    out[P_LRC], out[P_LRR] = p.rear_compression_limit_m, p.rear_rebound_limit_m
+    out[P_LFC], out[P_LFR] = p.front_compression_limit_m, p.front_topout_m
+    out[P_LRC], out[P_LRR] = p.rear_compression_limit_m, p.rear_topout_m
     out[P_KBS], out[P_CBS] = p.bump_stop_stiffness_n_per_m, p.bump_stop_damping_n_s_per_m
     out[P_BRAKE] = p.brake_force_per_bar_n
     out[P_BANKMODEL] = 0.0 if p.bank_model == "thesis" else 1.0
@@ -135,6 +155,9 @@ def pack_params(p: VehicleParams) -> np.ndarray:
     out[P_MAX_TRAVEL], out[P_MAX_PITCH] = MAX_TRAVEL_M, MAX_PITCH_RAD
     out[P_MAX_RATE], out[P_MAX_AIR] = MAX_RATE_M_PER_S, MAX_AIRBORNE_S
     out[P_MAX_PITCH_RATE] = MAX_PITCH_RATE_RAD_PER_S
+    out[P_SEATED] = 1.0 if p.spring_model == "seated" else 0.0
+    out[P_PRODIVE] = p.pro_dive_factor
+    out[P_FORKCOS] = math.cos(math.radians(p.caster_angle_deg))
     return out
 
 
@@ -175,35 +198,99 @@ def _road_at(road, i, start, inv_dx, x):
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH)
-def _wheel_forces(travel, rate, rate_delayed, c_comp, c_reb, k_spring, sag, lim_c, lim_r, k_bs, c_bs,
-                  k_scale, road, road_rate, z_u, v_u, k_tyre, c_tyre, defl0):
-    """Suspension (spring + damper + stop) and tyre forces at one corner [N]."""
+def _spring_force(k_spring, sag, travel, k_scale, seated):
+    """Coil spring [N], compression positive: ``K (sag + travel) k_bank`` (Eq 4-46 to 4-51); with
+    ``seated`` it rests on its seat and never pulls (MODEL.md section 2)."""
     spring = k_spring * (sag + travel) * k_scale
-    damper = (c_comp if rate_delayed > 0.0 else c_reb) * rate_delayed
+    if seated and spring < 0.0:
+        spring = 0.0
+    return spring
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _damper_force(c_comp, c_reb, rate):
+    """Damper [N]: the compression or rebound coefficient by the sign of ``rate`` (MODEL.md 2)."""
+    return (c_comp if rate > 0.0 else c_reb) * rate
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _stop_force(travel, rate, lim_c, lim_r, k_bs, c_bs):
+    """Bump stop beyond ``lim_c`` of compression, top-out beyond ``lim_r`` of rebound [N]: a soft
+    spring with large damping that pushes and never holds (thesis section 5)."""
     stop = 0.0
     pen = travel - lim_c
     if pen > 0.0:
         stop = k_bs * pen + c_bs * rate
-        if stop < 0.0:  # a stop pushes, never holds
+        if stop < 0.0:
             stop = 0.0
     else:
         pen = -lim_r - travel
         if pen > 0.0:
             stop = k_bs * pen - c_bs * rate
             stop = -stop if stop > 0.0 else 0.0
+    return stop
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _tyre_force(defl0, road, road_rate, z_u, v_u, k_tyre, c_tyre, k_scale):
+    """Tyre contact force [N]: linear spring and damper while in contact, never pulling (MODEL.md 2)."""
     defl = defl0 + road - z_u
     tyre = 0.0
     if defl > 0.0:
         tyre = k_tyre * defl * k_scale + c_tyre * (road_rate - v_u)
-        if tyre < 0.0:  # a tyre cannot pull the wheel down
+        if tyre < 0.0:
             tyre = 0.0
-    return spring + damper + stop, damper, stop, tyre
+    return tyre
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _failure_code(nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru, ntf, ntr, nair_f, nair_r,
+                  max_travel, max_pitch, max_rate, max_pitch_rate, max_air):
+    """0 while the new state is sound, else a ``FAILURE_REASONS`` code. One chain of comparisons
+    on the hot path (NaN fails every comparison, so it lands here too; every position enters the
+    travels and the pitch); the reason is worked out only when something is wrong."""
+    ok = ((abs(ntf) <= max_travel) & (abs(ntr) <= max_travel) & (abs(nth) <= max_pitch)
+          & (abs(nvz) <= max_rate) & (abs(nvfu) <= max_rate) & (abs(nvru) <= max_rate)
+          & (abs(nvth) <= max_pitch_rate) & (nair_f <= max_air) & (nair_r <= max_air))
+    if ok:
+        return 0
+    if not (math.isfinite(nz) and math.isfinite(nth) and math.isfinite(nzfu) and math.isfinite(nzru)
+            and math.isfinite(nvz) and math.isfinite(nvth) and math.isfinite(nvfu) and math.isfinite(nvru)):
+        return 1
+    if abs(ntf) > max_travel or abs(ntr) > max_travel:
+        return 2
+    if abs(nth) > max_pitch:
+        return 3
+    if nair_f > max_air:
+        return 5
+    if nair_r > max_air:
+        return 6
+    return 4
+
+
+@nb.njit(cache=True, inline="always")
+def _wk_update(wk, sos, x):
+    """One sample ``x`` through the comfort filter's second-order sections (transposed direct form
+    II, states in ``wk[WK_Z:]``); returns the filtered sample."""
+    for s in range(sos.shape[0]):
+        z1 = wk[WK_Z + 2 * s]
+        z2 = wk[WK_Z + 2 * s + 1]
+        y = sos[s, 0] * x + z1
+        wk[WK_Z + 2 * s] = sos[s, 1] * x - sos[s, 4] * y + z2
+        wk[WK_Z + 2 * s + 1] = sos[s, 2] * x - sos[s, 5] * y
+        x = y
+    return x
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, end_step,
-            valve_alpha, delay_buf, delay_pos, acc, block, status, trace):
-    """Advance every active environment ``n_sub`` substeps of ``dt`` with ``command`` held.
+def advance(kernel, n_sub, i0, i1):
+    """Advance the active slots ``i0:i1`` ``n_sub`` substeps of ``dt`` with ``command`` held.
+
+    ``kernel`` is the tuple :attr:`ridegym.engine.RideEngine.kernel_args` (the engine is the one
+    caller of the kernel, so its argument list is spelled out there alone):
+    ``(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step,
+    valve_alpha, delay_mode, hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc,
+    block, status, trace)``.
 
     :param state: (N, STATE_SIZE) float64, updated in place.
     :param command: (N, 4) commanded damping [N s/m]: front comp, front reb, rear comp, rear reb.
@@ -212,13 +299,19 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     :param series: (N, K, 5) brake [bar], bank [rad], speed [m/s], cos(bank), 1/cos(bank) every
         ``series_dt`` [s].
     :param end_step: (N,) int64, the substep count at which each episode ends: never passed.
-    :param valve_alpha: per-substep first-order lag factor, 1.0 for no lag.
-    :param delay_buf: (N, D, 2) past travel rates for the damper delay (D = 0: no delay).
+    :param valve_alpha: per-substep first-order lag factor of the valve, 1.0 for no lag.
+    :param delay_mode: ``DELAY_THESIS``, ``DELAY_COMMAND`` or ``DELAY_HYDRAULIC``.
+    :param hyd_alpha: per-substep relaxation factor of the hydraulic-lag damper force.
+    :param delay_buf: (N, D, 4) ring buffer of the delay (D = 0: no delay): past travel rates
+        (thesis model, columns 0-1) or past commanded coefficients (command model).
+    :param wk_sos: (S, 6) second-order sections of the comfort weighting at the rate of one
+        sample per ``wk_every`` substeps (S = 0: off); ``wk_state``: (N, 2 + 2 S).
     :param acc: (N, ACC_SIZE) episode accumulators; ``block``: (N, BLOCK_SIZE) per-call sums.
     :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
     :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
     """
-    n_env = state.shape[0]
+    (state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha, delay_mode,
+     hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace) = kernel
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
     a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
     wheelbase = a + b
@@ -231,7 +324,14 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     brake_gain = params[P_BRAKE]
     load_factor_model = params[P_BANKMODEL] > 0.5
     dscale = params[P_DAMPSCALE]
+    seated = params[P_SEATED] > 0.5
+    pro_dive = params[P_PRODIVE]
+    inv_fork_cos = 1.0 / params[P_FORKCOS]
     n_delay = delay_buf.shape[1]
+    rate_delay = n_delay > 0 and delay_mode == DELAY_THESIS
+    command_delay = n_delay > 0 and delay_mode == DELAY_COMMAND
+    hydraulic = delay_mode == DELAY_HYDRAULIC
+    n_wk = wk_sos.shape[0]
     n_trace = trace.shape[1]
     rad2deg = 180.0 / math.pi
 
@@ -242,8 +342,9 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     has_lag = valve_alpha < 1.0
     inv_ms, inv_iyy, inv_mfu, inv_mru = 1.0 / ms, 1.0 / iyy, 1.0 / mfu, 1.0 / mru
     inv_wf, inv_wr, inv_g = 1.0 / wf, 1.0 / wr, 1.0 / g
+    inv_wk_every = 1.0 / wk_every
 
-    for i in range(n_env):
+    for i in range(i0, i1):
         for c in range(BLOCK_SIZE):
             block[i, c] = 0.0
         if status[i] != 0:
@@ -256,15 +357,20 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         air_f, air_r = state[i, S_AIRF], state[i, S_AIRR]
         az, ath, ft_f, ft_r, uf, ur = (state[i, S_AZ], state[i, S_APITCH], state[i, S_FTF], state[i, S_FTR],
                                        state[i, S_UF], state[i, S_UR])
+        hyd_f, hyd_r = state[i, S_HYDF], state[i, S_HYDR]
+        fs_f, fs_r = state[i, S_FSF], state[i, S_FSR]
         # caster projection applies to the fork only; the rear shock's command is the wheel rate
         cmd_fc, cmd_fr = command[i, 0] * dscale, command[i, 1] * dscale
         cmd_rc, cmd_rr = command[i, 2], command[i, 3]
-        if not has_lag:  # the valve follows the command at once
+        # what the valve is asked for at each substep: the command, or the one of a delay ago
+        tgt_fc, tgt_fr, tgt_rc, tgt_rr = cmd_fc, cmd_fr, cmd_rc, cmd_rr
+        if not has_lag and not command_delay:  # the valve follows the command at once
             cfc, cfr, crc, crr = cmd_fc, cmd_fr, cmd_rc, cmd_rr
         n_acc = 0.0
         sf1 = sf2 = sr1 = sr2 = saz1 = saz2 = sap1 = sap2 = 0.0
-        lift_f = lift_r = bump_f = bump_r = 0.0
+        lift_f = lift_r = bump_f = bump_r = unseat_f = unseat_r = 0.0
         maxcf, maxrf, maxcr, maxrr = acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR]
+        wk1 = wk2 = wkn = 0.0
         blk_f = blk_r = blk_c = 0.0
         road_start_i = road_start[i]
         pos = delay_pos[i]
@@ -314,13 +420,10 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             rate_f = vfu - (vz + a * vth)
             rate_r = vru - (vz - b * vth)
 
-            if has_lag:  # first-order valve lag on the commanded coefficients
-                cfc += valve_alpha * (cmd_fc - cfc)
-                cfr += valve_alpha * (cmd_fr - cfr)
-                crc += valve_alpha * (cmd_rc - crc)
-                crr += valve_alpha * (cmd_rr - crr)
-
-            if n_delay > 0:  # transport delay of the damper (thesis 4.9)
+            # damper delay (MODEL.md section 10): the rate the damper sees, or the coefficient
+            # the valve is asked for, a delay ago
+            vd_f, vd_r = rate_f, rate_r
+            if rate_delay:  # thesis 4.9: transport delay of the travel rate
                 vd_f = delay_buf[i, pos, 0]
                 vd_r = delay_buf[i, pos, 1]
                 delay_buf[i, pos, 0] = rate_f
@@ -328,24 +431,46 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
                 pos += 1
                 if pos == n_delay:
                     pos = 0
-            else:
-                vd_f = rate_f
-                vd_r = rate_r
+            elif command_delay:  # the valve receives the coefficient commanded a delay ago
+                tgt_fc, tgt_fr = delay_buf[i, pos, 0], delay_buf[i, pos, 1]
+                tgt_rc, tgt_rr = delay_buf[i, pos, 2], delay_buf[i, pos, 3]
+                delay_buf[i, pos, 0], delay_buf[i, pos, 1] = cmd_fc, cmd_fr
+                delay_buf[i, pos, 2], delay_buf[i, pos, 3] = cmd_rc, cmd_rr
+                pos += 1
+                if pos == n_delay:
+                    pos = 0
+                if not has_lag:
+                    cfc, cfr, crc, crr = tgt_fc, tgt_fr, tgt_rc, tgt_rr
+            if has_lag:  # first-order valve lag on the coefficients the valve is asked for
+                cfc += valve_alpha * (tgt_fc - cfc)
+                cfr += valve_alpha * (tgt_fr - cfr)
+                crc += valve_alpha * (tgt_rc - crc)
+                crr += valve_alpha * (tgt_rr - crr)
 
-            fs_f, fd_f, fb_f, ft_f = _wheel_forces(
-                travel_f, rate_f, vd_f, cfc, cfr, kf, sagf, lfc, lfr, kbs, cbs,
-                k_scale, uf, duf, zfu, vfu, ktf, ctf, dtf)
-            fs_r, fd_r, fb_r, ft_r = _wheel_forces(
-                travel_r, rate_r, vd_r, crc, crr, kr, sagr, lrc, lrr, kbs, cbs,
-                k_scale, ur, dur, zru, vru, ktr, ctr, dtr)
+            fs_f = _spring_force(kf, sagf, travel_f, k_scale, seated)
+            fs_r = _spring_force(kr, sagr, travel_r, k_scale, seated)
+            fd_f = _damper_force(cfc, cfr, vd_f)
+            fd_r = _damper_force(crc, crr, vd_r)
+            if hydraulic:  # the force relaxes to C v through the oil's series compliance
+                hyd_f += hyd_alpha * (fd_f - hyd_f)
+                hyd_r += hyd_alpha * (fd_r - hyd_r)
+                fd_f, fd_r = hyd_f, hyd_r
+            fb_f = _stop_force(travel_f, rate_f, lfc, lfr, kbs, cbs)
+            fb_r = _stop_force(travel_r, rate_r, lrc, lrr, kbs, cbs)
+            ft_f = _tyre_force(dtf, uf, duf, zfu, vfu, ktf, ctf, k_scale)
+            ft_r = _tyre_force(dtr, ur, dur, zru, vru, ktr, ctr, k_scale)
 
             brake_force = brake * brake_gain  # Eq 4-52 (corrected)
             transfer = brake_force * h / wheelbase  # Eq 4-48, 4-49
+            # front suspension as the body feels it: the fork's force less the brake's pro-dive
+            # component along the fork, which compresses it (0 unless brake_pro_dive)
+            susp_f = fs_f + fd_f + fb_f - brake_force * pro_dive
+            susp_r = fs_r + fd_r + fb_r
             # body: heave at the CoG and pitch; the load transfer is a nose-down moment F_bf h
-            az = (fs_f + fs_r - ms * g_eff) * inv_ms
-            ath = (a * fs_f - b * fs_r - brake_force * h) * inv_iyy
-            afu = (ft_f - fs_f) * inv_mfu - g_eff
-            aru = (ft_r - fs_r) * inv_mru - g_eff
+            az = (susp_f + susp_r - ms * g_eff) * inv_ms
+            ath = (a * susp_f - b * susp_r - brake_force * h) * inv_iyy
+            afu = (ft_f - susp_f) * inv_mfu - g_eff
+            aru = (ft_r - susp_r) * inv_mru - g_eff
 
             # semi-implicit Euler into new locals; committed only if the new state is sound, so a
             # failed environment keeps its last finite, in-bounds state
@@ -359,30 +484,9 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             nzru = zru + nvru * dt
             nair_f = air_f + dt if ft_f == 0.0 else 0.0
             nair_r = air_r + dt if ft_r == 0.0 else 0.0
-            # one chain of comparisons on the hot path (NaN fails every comparison, so it lands
-            # here too); the reason is worked out only when something is wrong
-            ntf = nzfu - nz - a * nth
-            ntr = nzru - nz + b * nth
-            # (every position enters the two travels and the pitch, so a non-finite position fails
-            # there; & rather than `and`: one branch, not nine)
-            ok = ((abs(ntf) <= max_travel) & (abs(ntr) <= max_travel) & (abs(nth) <= max_pitch)
-                  & (abs(nvz) <= max_rate) & (abs(nvfu) <= max_rate) & (abs(nvru) <= max_rate)
-                  & (abs(nvth) <= max_pitch_rate) & (nair_f <= max_air) & (nair_r <= max_air))
-            if not ok:
-                if not (math.isfinite(nz) and math.isfinite(nth) and math.isfinite(nzfu) and math.isfinite(nzru)
-                        and math.isfinite(nvz) and math.isfinite(nvth) and math.isfinite(nvfu)
-                        and math.isfinite(nvru)):
-                    code = 1
-                elif abs(ntf) > max_travel or abs(ntr) > max_travel:
-                    code = 2
-                elif abs(nth) > max_pitch:
-                    code = 3
-                elif nair_f > max_air:
-                    code = 5
-                elif nair_r > max_air:
-                    code = 6
-                else:
-                    code = 4
+            code = _failure_code(nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru, nzfu - nz - a * nth, nzru - nz + b * nth,
+                                 nair_f, nair_r, max_travel, max_pitch, max_rate, max_pitch_rate, max_air)
+            if code != 0:
                 status[i] = code
                 break
             # the substep stands: record it (trace row and sums describe the state at time t)
@@ -416,6 +520,9 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
                     row[23] = cfr
                     row[24] = crc
                     row[25] = crr
+                    row[26] = fs_f
+                    row[27] = fs_r
+                    row[28] = (lfr + travel_f) * inv_fork_cos
 
             # episode sums (thesis indexes, section 4.6.1-4.6.3, and ride metrics)
             e_f = ft_f - wf
@@ -438,11 +545,28 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
                 bump_f += 1.0
             if fb_r != 0.0:
                 bump_r += 1.0
+            if fs_f == 0.0:
+                unseat_f += 1.0
+            if fs_r == 0.0:
+                unseat_r += 1.0
             # largest travels: compression front/rear and rebound front/rear
             maxcf = travel_f if travel_f > maxcf else maxcf
             maxrf = -travel_f if -travel_f > maxrf else maxrf
             maxcr = travel_r if travel_r > maxcr else maxcr
             maxrr = -travel_r if -travel_r > maxrr else maxrr
+            # ISO 2631-1 comfort: the heave acceleration averaged over each comfort sample
+            # interval (a box filter before decimation), then weighted
+            if n_wk > 0:
+                wk = wk_state[i]
+                wk[WK_BOX] += az
+                wk[WK_COUNT] += 1.0
+                if wk[WK_COUNT] >= wk_every:
+                    y = _wk_update(wk, wk_sos, wk[WK_BOX] * inv_wk_every)
+                    wk[WK_BOX] = 0.0
+                    wk[WK_COUNT] = 0.0
+                    wk1 += y
+                    wk2 += y * y
+                    wkn += 1.0
             # reward sums: dynamic load about the quasi-static load (static + brake transfer)
             load_factor = g_eff * inv_g
             q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
@@ -465,6 +589,8 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
         state[i, S_UF], state[i, S_UR] = uf, ur
         state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
+        state[i, S_HYDF], state[i, S_HYDR] = hyd_f, hyd_r
+        state[i, S_FSF], state[i, S_FSR] = fs_f, fs_r
         delay_pos[i] = pos
         acc[i, A_N] += n_acc
         acc[i, A_SF1] += sf1
@@ -479,6 +605,11 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         acc[i, A_LIFTR] += lift_r
         acc[i, A_BUMPF] += bump_f
         acc[i, A_BUMPR] += bump_r
+        acc[i, A_UNSEATF] += unseat_f
+        acc[i, A_UNSEATR] += unseat_r
+        acc[i, A_WK1] += wk1
+        acc[i, A_WK2] += wk2
+        acc[i, A_WKN] += wkn
         acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR] = maxcf, maxrf, maxcr, maxrr
         block[i, B_N] = n_acc
         block[i, B_DLCF] = blk_f
@@ -489,11 +620,12 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
 
 
 @nb.njit(cache=True)
-def write_observations(state, params, obs):
-    """Fill ``obs`` (N, 16 or 26) float32 from the kernel state (layout in the module table)."""
+def write_observations(state, params, obs, i0, i1):
+    """Fill rows ``i0:i1`` of ``obs`` (N, 16 or 26) float32 from the kernel state (layout:
+    :mod:`ridegym.observation`)."""
     a, b = params[P_A], params[P_B]
     acc_max = ACCEL_RANGE_MPS2  # accelerometer full scale (+-50 g)
-    for i in range(state.shape[0]):
+    for i in range(i0, i1):
         s = state[i]
         o = obs[i]
         o[0] = s[S_BRAKE]
@@ -512,7 +644,7 @@ def write_observations(state, params, obs):
         o[13] = s[S_CFR]
         o[14] = s[S_CRC]
         o[15] = s[S_CRR]
-        if obs.shape[1] > 16:
+        if obs.shape[1] > N_SENSOR_OBS:
             o[16] = s[S_Z]
             o[17] = s[S_PITCH]
             o[18] = s[S_ZFU]
@@ -525,31 +657,39 @@ def write_observations(state, params, obs):
             o[25] = s[S_T]
 
 
+N_SENSOR_OBS = 16  # entries of the "sensors" observation; "full" appends the model state
+
+
+@nb.njit(cache=True, inline="always")
+def action_to_damping_scalar(action, lo, hi, log_map):
+    """One action in [-1, 1] (clipped) -> damping [N s/m]: ``lo (hi / lo) ** u`` (log) or
+    ``lo + u (hi - lo)`` (linear) with ``u = (a + 1) / 2`` (:mod:`ridegym.actions`)."""
+    u = (min(max(action, -1.0), 1.0) + 1.0) * 0.5
+    return lo * (hi / lo) ** u if log_map else lo + u * (hi - lo)
+
+
 @nb.njit(cache=True)
-def control_step(actions, lo, hi, log_map, active, weights, command, state, params, road, road_start, road_dx,
-                  series, series_dt, dt, n_sub, end_step, valve_alpha, delay_buf, delay_pos, acc, block, status, trace,
-                  steps, max_steps, reward, q, terminated, truncated, obs):
-    """Actions -> damping (as :func:`ridegym.actions.action_to_damping`), one kernel block for
-    the active slots, rewards, end flags and observations. Returns False (nothing changed) on a
-    NaN action."""
-    n = actions.shape[0]
-    ratio = hi / lo
-    for i in range(n):
+def control_step(kernel, n_sub, i0, i1, actions, active, episode):
+    """Slots ``i0:i1``: actions -> damping, one kernel block for the active slots, rewards, end
+    flags and observations. ``kernel`` is :attr:`ridegym.engine.RideEngine.kernel_args`,
+    ``episode`` the episode arrays of :class:`ridegym.episodes.EpisodeBatch`. Returns False
+    (nothing changed) on a NaN action."""
+    command, params, block, status, state = kernel[1], kernel[2], kernel[19], kernel[20], kernel[0]
+    lo, hi, log_map, weights, steps, max_steps, reward, q, terminated, truncated, obs = episode
+    for i in range(i0, i1):
         for c in range(4):
             if np.isnan(actions[i, c]):
                 return False
-    for i in range(n):
+    for i in range(i0, i1):
         for c in range(4):
-            u = (min(max(actions[i, c], -1.0), 1.0) + 1.0) * 0.5
-            command[i, c] = lo * ratio**u if log_map else lo + u * (hi - lo)
-    was_running = np.empty(n, dtype=np.bool_)
-    for i in range(n):
-        was_running[i] = active[i] and status[i] == 0
+            command[i, c] = action_to_damping_scalar(actions[i, c], lo, hi, log_map)
+    was_running = np.empty(i1 - i0, dtype=np.bool_)
+    for i in range(i0, i1):
+        was_running[i - i0] = active[i] and status[i] == 0
         if not active[i] and status[i] == 0:
             status[i] = -1  # paused for this step
-    advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, n_sub, end_step, valve_alpha,
-            delay_buf, delay_pos, acc, block, status, trace)
-    for i in range(n):
+    advance(kernel, n_sub, i0, i1)
+    for i in range(i0, i1):
         if status[i] == -1:
             status[i] = 0
         m = max(block[i, B_N], 1.0)
@@ -560,18 +700,16 @@ def control_step(actions, lo, hi, log_map, active, weights, command, state, para
             steps[i] += 1
         # a failure in this step forfeits the rest of the episode at weights[3] per control step,
         # so ending an episode early never pays (the per-step rewards are all <= 0)
-        q[i, 3] = float(max_steps[i] - steps[i]) if (was_running[i] and status[i] > 0) else 0.0
+        q[i, 3] = float(max_steps[i] - steps[i]) if (was_running[i - i0] and status[i] > 0) else 0.0
         reward[i] = -(weights[0] * q[i, 0] + weights[1] * q[i, 1] + weights[2] * q[i, 2] + weights[3] * q[i, 3])
         terminated[i] = status[i] > 0
         truncated[i] = (not terminated[i]) and steps[i] >= max_steps[i]
-    write_observations(state, params, obs)
+    write_observations(state, params, obs, i0, i1)
     return True
 
 
 @nb.njit(cache=True, parallel=True)
-def control_step_threaded(n_parts, actions, lo, hi, log_map, active, weights, command, state, params, road, road_start,
-                          road_dx, series, series_dt, dt, n_sub, end_step, valve_alpha, delay_buf, delay_pos, acc, block,
-                          status, trace, steps, max_steps, reward, q, terminated, truncated, obs):
+def control_step_threaded(n_parts, kernel, n_sub, actions, active, episode):
     """:func:`control_step` with the slots split into ``n_parts`` contiguous parts run on numba's
     threads. Every slot is independent of the others, so the result is the same bit for bit as
     one :func:`control_step` call. Returns False (nothing changed) on a NaN action."""
@@ -583,21 +721,43 @@ def control_step_threaded(n_parts, actions, lo, hi, log_map, active, weights, co
         i0 = part * per
         i1 = min(n, i0 + per)
         if i0 < i1:
-            control_step(actions[i0:i1], lo, hi, log_map, active[i0:i1], weights, command[i0:i1], state[i0:i1], params,
-                         road[i0:i1], road_start[i0:i1], road_dx, series[i0:i1], series_dt, dt, n_sub, end_step[i0:i1],
-                         valve_alpha, delay_buf[i0:i1], delay_pos[i0:i1], acc[i0:i1], block[i0:i1], status[i0:i1],
-                         trace[i0:i1], steps[i0:i1], max_steps[i0:i1], reward[i0:i1], q[i0:i1], terminated[i0:i1],
-                         truncated[i0:i1], obs[i0:i1])
+            control_step(kernel, n_sub, i0, i1, actions, active, episode)
     return True
 
 
-def static_offsets(params: VehicleParams, bank_rad: float = 0.0, road_front_m: float = 0.0,
-                   road_rear_m: float = 0.0) -> np.ndarray:
-    """Equilibrium positions ``[z, theta, z_fu, z_ru]`` for a held bank angle and road offset.
+@nb.njit(cache=True)
+def static_residual(q, params, brake_bar, cos_bank, road_front_m, road_rear_m):
+    """Net forces [N, N m, N, N] on ``[z, theta, z_fu, z_ru]`` at rest, by the kernel's own force
+    laws (seated or thesis springs, stops, tyres that cannot pull, brake load transfer and
+    pro-dive): zero at static equilibrium."""
+    z, th, zfu, zru = q[0], q[1], q[2], q[3]
+    a, b, h, g = params[P_A], params[P_B], params[P_H], params[P_G]
+    if params[P_BANKMODEL] > 0.5:
+        k_scale, g_eff, r_scale = 1.0, g / cos_bank, cos_bank
+    else:
+        k_scale, g_eff, r_scale = cos_bank, g, 1.0
+    seated = params[P_SEATED] > 0.5
+    travel_f = zfu - (z + a * th)
+    travel_r = zru - (z - b * th)
+    fs_f = (_spring_force(params[P_KF], params[P_SAGF], travel_f, k_scale, seated)
+            + _stop_force(travel_f, 0.0, params[P_LFC], params[P_LFR], params[P_KBS], params[P_CBS]))
+    fs_r = (_spring_force(params[P_KR], params[P_SAGR], travel_r, k_scale, seated)
+            + _stop_force(travel_r, 0.0, params[P_LRC], params[P_LRR], params[P_KBS], params[P_CBS]))
+    ft_f = _tyre_force(params[P_DTF], road_front_m * r_scale, 0.0, zfu, 0.0, params[P_KTF], 0.0, k_scale)
+    ft_r = _tyre_force(params[P_DTR], road_rear_m * r_scale, 0.0, zru, 0.0, params[P_KTR], 0.0, k_scale)
+    brake_force = brake_bar * params[P_BRAKE]
+    susp_f = fs_f - brake_force * params[P_PRODIVE]
+    out = np.empty(4)
+    out[0] = susp_f + fs_r - params[P_MS] * g_eff
+    out[1] = a * susp_f - b * fs_r - brake_force * h
+    out[2] = ft_f - susp_f - params[P_MFU] * g_eff
+    out[3] = ft_r - fs_r - params[P_MRU] * g_eff
+    return out
 
-    Solves the linear static balance of the kernel's force laws (no stop engaged, no brake);
-    zero for level road at zero bank by construction.
-    """
+
+def _linear_static_offsets(params: VehicleParams, bank_rad: float, road_front_m: float, road_rear_m: float,
+                           brake_bar: float) -> np.ndarray:
+    """The static balance solved as if every spring and tyre were linear and no stop engaged."""
     a, b = params.cog_to_front_axle_m, params.cog_to_rear_axle_m
     g = params.gravity_m_per_s2
     cb = math.cos(bank_rad)
@@ -624,4 +784,55 @@ def static_offsets(params: VehicleParams, bank_rad: float = 0.0, road_front_m: f
         ftf0 - fsf0 - params.front_unsprung_mass_kg * g_eff,
         ftr0 - fsr0 - params.rear_unsprung_mass_kg * g_eff,
     ])
+    if brake_bar != 0.0:  # load transfer F_bf h (Eq 4-48, 4-49) and the fork's pro-dive force
+        brake_force = brake_bar * params.brake_force_per_bar_n
+        pro_dive = brake_force * params.pro_dive_factor
+        rhs += np.array([-pro_dive, -(a * pro_dive + brake_force * params.cog_height_m), pro_dive, 0.0])
     return np.linalg.solve(A, rhs)
+
+
+def static_offsets(params: VehicleParams, bank_rad: float = 0.0, road_front_m: float = 0.0,
+                   road_rear_m: float = 0.0, brake_bar: float = 0.0) -> np.ndarray:
+    """Equilibrium positions ``[z, theta, z_fu, z_ru]`` for a held bank angle, brake pressure and
+    road offset; exactly zero for a level road at zero bank and no brake.
+
+    The linear balance is solved first; where a spring would pull, a stop engage or a tyre lift
+    at that point, Newton's method on :func:`static_residual` (the kernel's own force laws)
+    finishes the job.
+
+    :raises ValueError: when no equilibrium is found (e.g. a load the bike cannot carry).
+    """
+    if bank_rad == 0.0 and road_front_m == 0.0 and road_rear_m == 0.0 and brake_bar == 0.0:
+        return np.zeros(4)
+    packed = pack_params(params)
+    args = (packed, float(brake_bar), math.cos(bank_rad), float(road_front_m), float(road_rear_m))
+    tol = 1e-9 * params.total_mass_kg * params.gravity_m_per_s2  # [N]
+    q = _linear_static_offsets(params, bank_rad, road_front_m, road_rear_m, brake_bar)
+    r = static_residual(q, *args)
+    step = 1e-7  # finite-difference step [m] / [rad]
+    for _ in range(100):
+        if np.max(np.abs(r)) < tol:
+            return q
+        jac = np.empty((4, 4))
+        for j in range(4):
+            dq = np.zeros(4)
+            dq[j] = step
+            jac[:, j] = (static_residual(q + dq, *args) - static_residual(q - dq, *args)) / (2 * step)
+        try:
+            delta = np.linalg.solve(jac, -r)
+        except np.linalg.LinAlgError:
+            break
+        norm, scale = np.linalg.norm(r), 1.0  # backtrack: the force laws are piecewise linear
+        for _ in range(40):
+            trial = q + scale * delta
+            r_trial = static_residual(trial, *args)
+            if np.linalg.norm(r_trial) < norm:
+                break
+            scale *= 0.5
+        q, r = trial, r_trial
+    if np.max(np.abs(r)) < 1e3 * tol:
+        return q
+    raise ValueError(
+        f"no static equilibrium at brake {brake_bar} bar, bank {math.degrees(bank_rad):.1f} deg "
+        f"(residual {np.max(np.abs(r)):.3g} N)"
+    )

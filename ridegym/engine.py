@@ -12,105 +12,126 @@ import math
 import numpy as np
 
 from . import dynamics as dyn
+from .comfort import wk_sos
 from .metrics import metrics_from_sums
 from .observation import N_FULL, N_SENSORS, write_observations
 from .params import VehicleParams
 from .roads import ROAD_DX_M
 from .scenarios import INPUT_DT_S, SERIES_COLUMNS, ScenarioInputs
+from .settings import RideSettings
 
-__all__ = ["RideEngine", "validate_rates", "BASE_DAMPING_N_S_PER_M"]
+__all__ = ["RideEngine", "validate_rates", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
+
+COMFORT_RATE_HZ = 1_000.0  # sample rate of the ISO 2631-1 comfort filter [Hz]
+DELAY_INDEX = {name: i for i, name in enumerate(dyn.DELAY_MODELS)}
+
+
+def check_num_threads(num_threads: object) -> int:
+    """Validate a thread count for the kernel (1: the calling thread alone) against the threads
+    numba may use (``NUMBA_NUM_THREADS``, the number of cores by default)."""
+    import numba
+
+    limit = numba.config.NUMBA_NUM_THREADS
+    if not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or not 1 <= num_threads <= limit:
+        raise ValueError(f"num_threads must be an integer in [1, {limit}] (numba's thread limit), got {num_threads!r}")
+    return int(num_threads)
 
 # thesis base setting, section 4.1: 2.5 N s/mm compression, 3.0 N s/mm rebound, front and rear
 BASE_DAMPING_N_S_PER_M = np.array([2500.0, 3000.0, 2500.0, 3000.0])
 
 
-def _is_number(x: object) -> bool:
-    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def validate_rates(physics_hz: float, control_hz: float, damper_delay_s: float, valve_lag_s: float) -> tuple[int, int]:
-    """Check the timing settings; return (substeps per control step, delay in substeps)."""
-    if not _is_number(physics_hz) or not 1_000 <= physics_hz <= 200_000:
-        raise ValueError(f"physics_hz must be in [1000, 200000] Hz, got {physics_hz!r}")
-    if not _is_number(control_hz) or not 1 <= control_hz <= physics_hz:
-        raise ValueError(f"control_hz must be in [1, physics_hz = {physics_hz}] Hz, got {control_hz!r}")
-    ratio = physics_hz / control_hz
-    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
-        raise ValueError(
-            f"control_hz ({control_hz}) must divide physics_hz ({physics_hz}) into a whole number of substeps"
-        )
-    if not _is_number(damper_delay_s) or not 0.0 <= damper_delay_s <= 0.05:
-        raise ValueError(f"damper_delay_s must be in [0, 0.05] s, got {damper_delay_s!r}")
-    delay_steps = damper_delay_s * physics_hz
-    if damper_delay_s > 0 and delay_steps < 1.0 - 1e-9:
-        raise ValueError(
-            f"damper_delay_s ({damper_delay_s}) is shorter than the physics step ({1 / physics_hz} s)"
-        )
-    if abs(delay_steps - round(delay_steps)) > 1e-6:
-        raise ValueError(
-            f"damper_delay_s ({damper_delay_s}) must be a whole number of physics steps (1/{physics_hz} s)"
-        )
-    if not _is_number(valve_lag_s) or not 0.0 <= valve_lag_s <= 0.1:
-        raise ValueError(f"valve_lag_s must be in [0, 0.1] s, got {valve_lag_s!r}")
-    return int(round(ratio)), int(round(delay_steps))
+    """Check the timing settings (by :class:`RideSettings`'s rules); return (substeps per control
+    step, delay in substeps)."""
+    s = RideSettings(physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
+                     valve_lag_s=valve_lag_s)
+    return s.substeps, s.delay_steps
+
+
+def comfort_decimation(physics_hz: float) -> int:
+    """Physics steps averaged into one sample of the ISO 2631-1 comfort filter (about 1 kHz)."""
+    return max(1, int(round(physics_hz / COMFORT_RATE_HZ)))
 
 
 class RideEngine:
-    """``n_envs`` bikes advanced together by the one kernel.
+    """``n_envs`` bikes advanced together by the one kernel; the only caller of the kernel.
 
-    :param params: vehicle parameters (shared by all slots).
-    :param physics_hz: integration rate [Hz]; ``control_hz``: rate at which damping may change.
-    :param damper_delay_s: transport delay of the damper force (thesis 4.9) [s].
-    :param valve_lag_s: first-order time constant of the damping valve [s] (0: none).
+    :param settings: a :class:`~ridegym.settings.RideSettings` (or an
+        :class:`~ridegym.episodes.EnvSettings`); the positional and keyword settings after
+        ``n_envs`` override its fields (``params, physics_hz, control_hz, damper_delay_s,
+        valve_lag_s``, ``observation``, ``delay_model``, ``damping_range``).
     :param trace_steps: substeps of trace to keep per slot (0: no trace).
-    :param observation: ``"sensors"`` or ``"full"`` (see :mod:`ridegym.observation`).
+    :param num_threads: numba threads that :meth:`control_step` splits the slots over (1: the
+        calling thread; results are bit-identical either way).
     """
 
     def __init__(
         self,
         n_envs: int,
         params: VehicleParams | None = None,
-        physics_hz: float = 10_000,
-        control_hz: float = 100,
-        damper_delay_s: float = 0.0,
-        valve_lag_s: float = 0.0,
+        physics_hz: float | None = None,
+        control_hz: float | None = None,
+        damper_delay_s: float | None = None,
+        valve_lag_s: float | None = None,
         trace_steps: int = 0,
-        observation: str = "sensors",
+        observation: str | None = None,
+        *,
+        delay_model: str | None = None,
+        damping_range: object | None = None,
+        settings: RideSettings | None = None,
+        num_threads: int = 1,
     ) -> None:
-        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        if not isinstance(n_envs, (int, np.integer)) or isinstance(n_envs, bool) or n_envs < 1:
             raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
-        if params is None:
-            params = VehicleParams()
-        if not isinstance(params, VehicleParams):
-            raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
-        self.substeps, delay_steps = validate_rates(physics_hz, control_hz, damper_delay_s, valve_lag_s)
-        if observation not in ("sensors", "full"):
-            raise ValueError(f"observation must be 'sensors' or 'full', got {observation!r}")
+        if not isinstance(trace_steps, (int, np.integer)) or trace_steps < 0:
+            raise ValueError(f"trace_steps must be an integer >= 0, got {trace_steps!r}")
+        s = RideSettings.resolve(
+            settings, params=params, physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
+            valve_lag_s=valve_lag_s, observation=observation, delay_model=delay_model, damping_range=damping_range,
+        )
+        self.settings = s
+        self.num_threads = check_num_threads(num_threads)
         self.n_envs = int(n_envs)
-        self.params = params
-        self.physics_hz = float(physics_hz)
-        self.control_hz = float(control_hz)
-        self.dt_s = 1.0 / self.physics_hz
-        self.damper_delay_s = float(damper_delay_s)
-        self.valve_lag_s = float(valve_lag_s)
-        self.valve_alpha = 1.0 if valve_lag_s == 0 else 1.0 - math.exp(-self.dt_s / valve_lag_s)
-        self.packed = dyn.pack_params(params)
+        self.params = s.params
+        self.physics_hz = float(s.physics_hz)
+        self.control_hz = float(s.control_hz)
+        self.substeps = s.substeps
+        self.dt_s = s.dt_s
+        self.damper_delay_s = float(s.damper_delay_s)
+        self.delay_model = s.delay_model
+        self.valve_lag_s = float(s.valve_lag_s)
+        self.valve_alpha = s.valve_alpha
+        self.packed = dyn.pack_params(s.params)
         n = self.n_envs
         self.state = np.zeros((n, dyn.STATE_SIZE))
         self.command = np.tile(BASE_DAMPING_N_S_PER_M, (n, 1))
         self.acc = np.zeros((n, dyn.ACC_SIZE))
         self.block = np.zeros((n, dyn.BLOCK_SIZE))
         self.status = np.zeros(n, dtype=np.int64)
-        self.delay_buf = np.zeros((n, delay_steps, 2))
+        buffered = s.delay_model in ("thesis", "command")
+        self.delay_buf = np.zeros((n, s.delay_steps if buffered else 0, 4))
         self.delay_pos = np.zeros(n, dtype=np.int64)
+        self.wk_every = comfort_decimation(self.physics_hz)
+        self.wk_sos = np.ascontiguousarray(wk_sos(self.physics_hz / self.wk_every), dtype=np.float64)
+        self.wk_state = np.zeros((n, dyn.WK_Z + 2 * self.wk_sos.shape[0]))
         self.road = np.zeros((n, 2))
         self.road_start = np.zeros(n)
         self.series = np.zeros((n, 2, SERIES_COLUMNS))
         self.series[:, :, 3:] = 1.0  # cos(0), 1/cos(0)
         self.trace = np.zeros((n, int(trace_steps), dyn.TRACE_SIZE))
-        self.obs = np.zeros((n, N_FULL if observation == "full" else N_SENSORS), dtype=np.float32)
+        self.obs = np.zeros((n, N_FULL if s.observation == "full" else N_SENSORS), dtype=np.float32)
         self.inputs: list[ScenarioInputs | None] = [None] * n
         self.total_substeps = np.zeros(n, dtype=np.int64)
+
+    @property
+    def kernel_args(self) -> tuple:
+        """The kernel's arguments (:func:`ridegym.dynamics.advance`), spelled out here alone."""
+        return (
+            self.state, self.command, self.packed, self.road, self.road_start, ROAD_DX_M, self.series, INPUT_DT_S,
+            self.dt_s, self.total_substeps, self.valve_alpha, DELAY_INDEX[self.delay_model],
+            self.settings.hydraulic_alpha, self.delay_buf, self.delay_pos, self.wk_sos, self.wk_every, self.wk_state,
+            self.acc, self.block, self.status, self.trace,
+        )
 
     # ------------------------------------------------------------------ loading
     def load(self, i: int, inputs: ScenarioInputs, initial_damping_n_s_per_m: np.ndarray | None = None) -> None:
@@ -118,16 +139,18 @@ class RideEngine:
         road = inputs.road
         if not math.isclose(road.dx_m, ROAD_DX_M):
             raise ValueError("all roads in one engine must share dx_m")
+        if self.params.tyre_contact == "enveloping":  # the road as the contact patch sees it
+            from .roads import envelope_road
+
+            road = envelope_road(road, self.params.tyre_contact_length_m)
         self._fit(i, road.heights_m, inputs)
         self.road_start[i] = road.start_m
         self.inputs[i] = inputs
         brake, bank, speed = inputs.series[0]
         wheelbase = self.params.wheelbase_m
         u_front, u_rear = road.height_at(np.array([0.0, -wheelbase]))
-        if bank == 0.0 and u_front == 0.0 and u_rear == 0.0:
-            q = np.zeros(4)  # level road at zero bank: the equilibrium positions are the origin
-        else:
-            q = dyn.static_offsets(self.params, bank, u_front, u_rear)
+        # the start is in equilibrium under the inputs of t = 0 (bank, brake, the road under the wheels)
+        q = dyn.static_offsets(self.params, bank, u_front, u_rear, brake)
         s = self.state[i]
         s[:] = 0.0
         s[dyn.S_Z:dyn.S_ZRU + 1] = q
@@ -138,10 +161,15 @@ class RideEngine:
         applied[:2] *= self.packed[dyn.P_DAMPSCALE]  # caster projection: fork only
         s[dyn.S_CFC:dyn.S_CRR + 1] = applied
         self.command[i] = damping
+
         self.acc[i] = 0.0
         self.status[i] = 0
+        # the delay line starts at rest: no travel rate, or the initial command already in the valve
         self.delay_buf[i] = 0.0
+        if self.delay_model == "command":
+            self.delay_buf[i] = applied
         self.delay_pos[i] = 0
+        self.wk_state[i] = 0.0
         self.total_substeps[i] = int(round(inputs.duration_s * self.physics_hz))
         if self.trace.shape[1]:
             self.trace[i] = 0.0
@@ -169,16 +197,21 @@ class RideEngine:
         """Advance every healthy slot one control step (or ``substeps``) with the command held."""
         if command_n_s_per_m is not None:
             self.command[:] = command_n_s_per_m
-        dyn.advance(
-            self.state, self.command, self.packed, self.road, self.road_start, ROAD_DX_M, self.series,
-            INPUT_DT_S, self.dt_s, self.substeps if substeps is None else int(substeps), self.total_substeps,
-            self.valve_alpha,
-            self.delay_buf, self.delay_pos, self.acc, self.block, self.status, self.trace,
-        )
+        dyn.advance(self.kernel_args, self.substeps if substeps is None else int(substeps), 0, self.n_envs)
+
+    def control_step(self, actions: np.ndarray, active: np.ndarray, episode: tuple) -> bool:
+        """Actions in [-1, 1] -> damping, one control step, rewards and observations, for
+        :class:`ridegym.episodes.EpisodeBatch` (``episode``: its arrays). On the calling thread,
+        or split over ``num_threads`` numba threads (bit-identical). False on a NaN action
+        (nothing changed)."""
+        parts = min(self.num_threads, self.n_envs)
+        if parts > 1:
+            return dyn.control_step_threaded(parts, self.kernel_args, self.substeps, actions, active, episode)
+        return dyn.control_step(self.kernel_args, self.substeps, 0, self.n_envs, actions, active, episode)
 
     def observe(self) -> np.ndarray:
         """Observations of every slot (a view, overwritten by the next call)."""
-        write_observations(self.state, self.packed, self.obs)
+        write_observations(self.state, self.packed, self.obs, 0, self.n_envs)
         return self.obs
 
     # ------------------------------------------------------------------ read-out

@@ -119,7 +119,7 @@ class Motorcycle5DOFEnv(gym.Env):
         self._action[0] = a
         reward, terminated, truncated, q = self._batch.step(self._action)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
-        q_f, q_r, q_c, q_fail = self._batch._q[0].tolist()
+        q_f, q_r, q_c, q_fail = (float(part[0]) for part in q)
         info = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         if terminated or truncated:
             info["episode_metrics"] = self._batch.episode_info(0)

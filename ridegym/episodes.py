@@ -20,20 +20,17 @@ without it ending an episode early would raise the return.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from functools import partial
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import dynamics as dyn
-from .actions import DampingRange
-from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, _is_number, validate_rates
-from .observation import observation_bounds, observation_names
-from .params import VehicleParams
-from .roads import ROAD_DX_M
-from .scenarios import INPUT_DT_S, Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
+from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, check_num_threads
+from .observation import observation_bounds
+from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
+from .settings import RideSettings, is_number
 
-__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "check_num_threads"]
+__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "check_num_threads"]  # check_num_threads: see engine
 
 
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
@@ -41,53 +38,35 @@ BUILT_CACHE_SIZE = 16  # fixed scenarios whose built road and inputs a batch kee
 
 
 @dataclass(frozen=True)
-class EnvSettings:
-    """Settings of the env and the vector env (validated at construction).
+class EnvSettings(RideSettings):
+    """Settings of the env and the vector env (validated at construction): the simulation
+    settings of :class:`~ridegym.settings.RideSettings` (params, physics_hz, control_hz,
+    damper_delay_s, delay_model, valve_lag_s, damping_range, observation; one range each, stated
+    there) and the episode's own:
 
     :param scenario: a scenario name, a :class:`Scenario`, ``"training"`` or a :class:`TrainingSampler`.
-    :param physics_hz: integration rate [Hz] (default 10 kHz, thesis 4.9).
-    :param control_hz: damping command rate [Hz], 50-1000, dividing ``physics_hz``.
-    :param damper_delay_s: damper transport delay [s] (thesis 4.9: 0.003).
-    :param valve_lag_s: first-order valve time constant [s].
     :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip.
     :param comfort_weight: weight of the heave-acceleration term (0: grip only).
     :param failure_penalty_per_step: reward lost per control step left when an episode fails
         (1.0: as if both tyres carried no load for the rest of it), so failing never pays.
-    :param observation: ``"sensors"`` or ``"full"``.
     :param initial_damping_n_s_per_m: damping applied before the first action.
     """
 
     scenario: object = "training"
-    physics_hz: float = 10_000
-    control_hz: float = 100
-    damper_delay_s: float = 0.0
-    valve_lag_s: float = 0.0
-    params: VehicleParams = field(default_factory=VehicleParams)
-    damping_range: DampingRange = field(default_factory=DampingRange)
     objective: str = "average"
     comfort_weight: float = 0.0
     failure_penalty_per_step: float = 1.0
-    observation: str = "sensors"
     initial_damping_n_s_per_m: tuple[float, float, float, float] = tuple(BASE_DAMPING_N_S_PER_M)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         object.__setattr__(self, "scenario", resolve_scenario(self.scenario))
-        if not _is_number(self.control_hz) or not 50 <= self.control_hz <= 1000:
-            raise ValueError(f"control_hz must be in [50, 1000] Hz, got {self.control_hz!r}")
-        validate_rates(self.physics_hz, self.control_hz, self.damper_delay_s, self.valve_lag_s)
-        if not isinstance(self.params, VehicleParams):
-            raise ValueError(f"params must be a VehicleParams, got {type(self.params).__name__}")
-        if not isinstance(self.damping_range, DampingRange):
-            raise ValueError(f"damping_range must be a DampingRange, got {type(self.damping_range).__name__}")
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {self.objective!r}")
-        if not _is_number(self.comfort_weight) or not (
-            math.isfinite(self.comfort_weight) and self.comfort_weight >= 0
-        ):
+        if not is_number(self.comfort_weight) or self.comfort_weight < 0:
             raise ValueError(f"comfort_weight must be a finite number >= 0, got {self.comfort_weight!r}")
-        if not _is_number(self.failure_penalty_per_step) or self.failure_penalty_per_step < 0:
+        if not is_number(self.failure_penalty_per_step) or self.failure_penalty_per_step < 0:
             raise ValueError(f"failure_penalty_per_step must be a finite number >= 0, got {self.failure_penalty_per_step!r}")
-        observation_names(self.observation)
         c = np.asarray(self.initial_damping_n_s_per_m, dtype=np.float64)
         if c.shape != (4,) or not np.all(np.isfinite(c)) or np.any(c <= 0):
             raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {self.initial_damping_n_s_per_m!r}")
@@ -106,27 +85,13 @@ class EnvSettings:
         return observation_bounds(self.observation, self.damping_range.max_n_s_per_m, self.params)
 
 
-def check_num_threads(num_threads: object) -> int:
-    """Validate a thread count for the kernel (1: the calling thread alone) against the threads
-    numba may use (``NUMBA_NUM_THREADS``, the number of cores by default)."""
-    import numba
-
-    limit = numba.config.NUMBA_NUM_THREADS
-    if not isinstance(num_threads, (int, np.integer)) or isinstance(num_threads, bool) or not 1 <= num_threads <= limit:
-        raise ValueError(f"num_threads must be an integer in [1, {limit}] (numba's thread limit), got {num_threads!r}")
-    return int(num_threads)
-
-
 class EpisodeBatch:
     """``n`` independent episodes stepped together; slot ``i`` is reset with :meth:`reset_slot`."""
 
     def __init__(self, n: int, settings: EnvSettings, num_threads: int = 1) -> None:
         self.settings = settings
-        self.num_threads = check_num_threads(num_threads)
-        self.engine = RideEngine(
-            n, settings.params, settings.physics_hz, settings.control_hz, settings.damper_delay_s,
-            settings.valve_lag_s, observation=settings.observation,
-        )
+        self.engine = RideEngine(n, settings=settings, num_threads=num_threads)
+        self.num_threads = self.engine.num_threads
         self.n = n
         self.rngs = [np.random.default_rng() for _ in range(n)]
         self.scenarios: list[Scenario | None] = [None] * n
@@ -141,9 +106,11 @@ class EpisodeBatch:
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._built: dict[Scenario, ScenarioInputs] = {}
-        # one kernel call per control step: on the calling thread, or split over numba's threads
-        parts = min(self.num_threads, n)
-        self._control_step = partial(dyn.control_step_threaded, parts) if parts > 1 else dyn.control_step
+        rng = settings.damping_range
+        self._episode = (
+            float(rng.min_n_s_per_m), float(rng.max_n_s_per_m), rng.mapping == "log", self.weights, self.steps,
+            self.max_steps, self._reward, self._q, self._terminated, self._truncated, self.engine.obs,
+        )
 
     # ------------------------------------------------------------------ reset
     def reset_slot(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
@@ -210,17 +177,9 @@ class EpisodeBatch:
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.n, 4):
             raise ValueError(f"actions must have shape ({self.n}, 4), got {a.shape}")
-        e = self.engine
-        rng = self.settings.damping_range
         if active is None:
             active = self._all_active
-        ok = self._control_step(
-            a, rng.min_n_s_per_m, rng.max_n_s_per_m, rng.mapping == "log", active, self.weights,
-            e.command, e.state, e.packed, e.road, e.road_start, ROAD_DX_M, e.series, INPUT_DT_S, e.dt_s,
-            e.substeps, e.total_substeps, e.valve_alpha, e.delay_buf, e.delay_pos, e.acc, e.block, e.status, e.trace,
-            self.steps, self.max_steps, self._reward, self._q, self._terminated, self._truncated, e.obs,
-        )
-        if not ok:
+        if not self.engine.control_step(a, active, self._episode):
             raise ValueError(f"action holds NaN: {actions!r}")
         return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2], self._q[:, 3])
 

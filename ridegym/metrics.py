@@ -5,7 +5,10 @@
   means); average grip index = (front + rear) / 2;
 * heave comfort = 5 - 1 / RMS(z'' - mean z'') [m/s^2], pitch comfort = 5 - 1 / RMS(theta'' -
   mean theta'') [deg/s^2] (Eq 4-36 to 4-45 as the thesis computed them: larger means larger
-  accelerations, whatever the prose says); plain RMS values are reported beside them.
+  accelerations, whatever the prose says); plain RMS values are reported beside them;
+* ``heave_wk_rms_mps2``: the ISO 2631-1 frequency-weighted (Wk) RMS of the heave acceleration
+  at the CoG, the standard's comfort measure (:mod:`ridegym.comfort`);
+* ``front_spring_unseated_time_s`` / ``rear_...``: time a seated spring spent off its seat.
 
 Indexes compare only runs of equal duration and sample rate (the rest period raises them).
 An RMS below ``RMS_FLOOR`` is taken as the floor, so an undisturbed run gives a large, finite
@@ -54,11 +57,12 @@ METRIC_NAMES = (
     "rms_heave_accel_mps2", "rms_pitch_accel_degps2", "front_rms_dynamic_load_ratio", "rear_rms_dynamic_load_ratio",
     "front_liftoff_time_s", "rear_liftoff_time_s", "front_bump_stop_time_s", "rear_bump_stop_time_s",
     "front_max_compression_m", "front_max_rebound_m", "rear_max_compression_m", "rear_max_rebound_m", "duration_s",
+    "heave_wk_rms_mps2", "front_spring_unseated_time_s", "rear_spring_unseated_time_s",
 )
 
 
 def _assemble(params: VehicleParams, rms_f: float, rms_r: float, rms_az: float, rms_ap: float, counts: dict,
-              dt_s: float, n: float) -> dict[str, float]:
+              dt_s: float, n: float, wk_rms: float) -> dict[str, float]:
     gf, gr = grip_index(rms_f), grip_index(rms_r)
     return {
         "front_grip_index": gf,
@@ -79,6 +83,9 @@ def _assemble(params: VehicleParams, rms_f: float, rms_r: float, rms_az: float, 
         "rear_max_compression_m": counts["maxc_r"],
         "rear_max_rebound_m": counts["maxr_r"],
         "duration_s": n * dt_s,
+        "heave_wk_rms_mps2": wk_rms,
+        "front_spring_unseated_time_s": counts["unseat_f"] * dt_s,
+        "rear_spring_unseated_time_s": counts["unseat_r"] * dt_s,
     }
 
 
@@ -88,6 +95,7 @@ def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float) -> di
     counts = dict(
         lift_f=acc[dyn.A_LIFTF], lift_r=acc[dyn.A_LIFTR], bump_f=acc[dyn.A_BUMPF], bump_r=acc[dyn.A_BUMPR],
         maxc_f=acc[dyn.A_MAXCF], maxr_f=acc[dyn.A_MAXRF], maxc_r=acc[dyn.A_MAXCR], maxr_r=acc[dyn.A_MAXRR],
+        unseat_f=acc[dyn.A_UNSEATF], unseat_r=acc[dyn.A_UNSEATR],
     )
     return _assemble(
         params,
@@ -98,6 +106,7 @@ def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float) -> di
         {k: float(v) for k, v in counts.items()},
         dt_s,
         float(n),
+        _rms_from_sums(acc[dyn.A_WKN], acc[dyn.A_WK1], acc[dyn.A_WK2]),
     )
 
 
@@ -113,8 +122,28 @@ def metrics_from_trace(trace, params: VehicleParams, dt_s: float) -> dict[str, f
         bump_r=float(np.sum(trace["rear_bump_stop_force_n"].to_numpy() != 0.0)),
         maxc_f=max(float(tf.max()), 0.0), maxr_f=max(float(-tf.min()), 0.0),
         maxc_r=max(float(tr.max()), 0.0), maxr_r=max(float(-tr.min()), 0.0),
+        unseat_f=float(np.sum(trace["front_spring_force_n"].to_numpy() == 0.0)),
+        unseat_r=float(np.sum(trace["rear_spring_force_n"].to_numpy() == 0.0)),
     )
     return _assemble(
         params, rms_about_mean(ff), rms_about_mean(fr), rms_about_mean(trace["heave_accel_mps2"].to_numpy()),
         rms_about_mean(trace["pitch_accel_degps2"].to_numpy()), counts, dt_s, float(len(trace)),
+        heave_wk_rms_from_trace(trace["heave_accel_mps2"].to_numpy(), dt_s),
     )
+
+
+def heave_wk_rms_from_trace(heave_accel_mps2: np.ndarray, dt_s: float) -> float:
+    """The kernel's comfort measure recomputed from a physics-rate heave acceleration: averaged
+    over each comfort sample interval (the kernel's box filter), weighted by Wk, RMS about the mean."""
+    from .comfort import wk_sos
+    from .engine import comfort_decimation
+
+    every = comfort_decimation(1.0 / dt_s)
+    n = len(heave_accel_mps2) // every
+    sos = wk_sos(1.0 / (dt_s * every))
+    if n == 0 or sos.shape[0] == 0:
+        return 0.0
+    from scipy.signal import sosfilt
+
+    boxed = np.asarray(heave_accel_mps2[: n * every], dtype=np.float64).reshape(n, every).mean(axis=1)
+    return rms_about_mean(sosfilt(sos, boxed))

@@ -108,6 +108,7 @@ class PassiveOptimum:
     damper_delay_s: float
     message: str = ""
     settings: dict = field(default_factory=dict)
+    delay_model: str = "command"
 
     def to_dict(self) -> dict:
         """JSON-ready summary (damping in N s/m and, for reading, N s/mm)."""
@@ -115,6 +116,7 @@ class PassiveOptimum:
             "scenario": self.scenario,
             "objective": self.objective,
             "damper_delay_ms": round(self.damper_delay_s * 1e3, 6),
+            "delay_model": self.delay_model,
             "physics_hz": self.physics_hz,
             "damping_n_s_per_m": [round(float(c), 3) for c in self.damping_n_s_per_m],
             "damping_n_s_per_mm": [round(float(c) / 1000.0, 4) for c in self.damping_n_s_per_m],
@@ -215,14 +217,15 @@ def optimise_passive(
     scenario_seed: int | None = None,
     free_dampers: Sequence[int] | None = None,
     fixed_n_s_per_m: Sequence[float] | None = None,
+    delay_model: str | None = None,
 ) -> PassiveOptimum:
     """Optimise the four passive coefficients for ``scenario`` and ``objective``.
 
     :param scenario: a name, a :class:`~ridegym.scenarios.Scenario` or a sampler (drawn with
         ``scenario_seed``).
     :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip index (thesis 4.6.1).
-    :param engine: a reusable engine (``n_envs`` = :func:`passive_batch_width`, its physics rate
-        and damper delay are used); built here when None (default 10 kHz, no delay).
+    :param engine: a reusable engine (``n_envs`` = :func:`passive_batch_width`, its physics rate,
+        damper delay and delay model are used); built here when None (default 10 kHz, no delay).
     :param starts_n_s_per_m: extra start points [N s/m] screened with the base setting.
     :param bounds_n_s_per_m: search box for every coefficient (default 200-30 000 N s/m).
     :param free_dampers: indices (``DAMPING_ORDER``) of the coefficients optimised, e.g. ``(0, 1)``
@@ -241,12 +244,14 @@ def optimise_passive(
     if engine is None:
         engine = RideEngine(width, params, 10_000 if physics_hz is None else physics_hz,
                             10_000 if physics_hz is None else physics_hz,
-                            0.0 if damper_delay_s is None else damper_delay_s, valve_lag_s)
+                            0.0 if damper_delay_s is None else damper_delay_s, valve_lag_s, delay_model=delay_model)
     else:
         for name, asked, have in (("physics_hz", physics_hz, engine.physics_hz),
                                   ("damper_delay_s", damper_delay_s, engine.damper_delay_s)):
             if asked is not None and not math.isclose(asked, have, abs_tol=1e-12):
                 raise ValueError(f"{name}={asked!r} differs from the engine's {have!r}")
+        if delay_model is not None and delay_model != engine.delay_model:
+            raise ValueError(f"delay_model={delay_model!r} differs from the engine's {engine.delay_model!r}")
         if params is not None and params != engine.params:
             raise ValueError("params differ from the engine's params")
     chunk = engine.n_envs
@@ -296,6 +301,7 @@ def optimise_passive(
         time_s=time.perf_counter() - t0,
         physics_hz=engine.physics_hz,
         damper_delay_s=engine.damper_delay_s,
+        delay_model=engine.delay_model,
         message=info["message"],
         settings={"n_screen": n_screen, "seed": seed, "local_starts": local_starts,
                   "free_dampers": free.tolist(), "fixed_n_s_per_m": fixed.tolist(),

@@ -13,6 +13,20 @@ Options documented in ``docs/MODEL.md``:
   ``"load_factor"`` (steady turn: in-plane load factor 1/cos(bank), road projected by cos(bank)).
 * ``caster_projection``: fork rates projected onto the wheel by cos^2(caster) when True.
 * brake disc and pad-face counts (Eq 4-52 as printed counts both faces of one disc).
+* ``spring_model``: ``"seated"`` (a coil spring rests on its seat: it pushes or carries nothing,
+  never pulls) or ``"thesis"`` (the linear law ``K (sag + travel)`` of Eq 4-46 to 4-51, which pulls
+  once the wheel extends past the spring's free length).
+* ``front_spring_preload_m`` / ``rear_spring_preload_m``: the spring's compression at full
+  extension. ``None`` keeps the thesis's geometry (top-out ``*_rebound_limit_m`` above the static
+  ride height, the free length ``sag`` above it); a number places the top-out ``sag - preload``
+  above the static ride height, and the top-out stop carries the spring's remaining force there.
+* ``brake_pro_dive``: the brake force's component along the inclined fork, ``F_bf tan(caster)``
+  in wheel-travel terms, compresses the fork (absent from the thesis).
+* ``tyre_contact``: ``"point"`` (the thesis) or ``"enveloping"`` (the road seen through a
+  contact patch of ``tyre_contact_length_m``, :func:`ridegym.roads.envelope_road`).
+
+:meth:`VehicleParams.preset` gives named parameter sets: ``"thesis"`` (the defaults) and
+``"knock_hill_2013"`` (calibrated to the thesis's logged brake dive, docs/MODEL.md section 11).
 """
 
 from __future__ import annotations
@@ -20,10 +34,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-__all__ = ["VehicleParams", "PITCH_INERTIA_MODELS", "BANK_MODELS"]
+__all__ = ["VehicleParams", "PITCH_INERTIA_MODELS", "BANK_MODELS", "SPRING_MODELS", "TYRE_CONTACTS", "PRESETS"]
 
 PITCH_INERTIA_MODELS = ("thesis", "point_masses", "radius_of_gyration")
 BANK_MODELS = ("thesis", "load_factor")
+SPRING_MODELS = ("seated", "thesis")
+TYRE_CONTACTS = ("point", "enveloping")
+
+# Knock Hill 2013 logged-dive calibration (docs/MODEL.md section 11; fitted by
+# ``python -m ridegym.calibration``): the fork rate along its axis that puts the braking scenario's
+# 12 bar hold at the logged 105-110 mm of fork travel, with the fork's inclination (caster
+# projection) and the brake force's pro-dive component along the fork switched on.
+KNOCK_HILL_FORK_SCALE = 0.1826  # fitted: 0.18261 (fork rates 7.06 + 7.43 kN/m along the fork)
 
 
 @dataclass(frozen=True)
@@ -62,6 +84,9 @@ class VehicleParams:
     # bump stop and top-out: soft spring, large damping, never pulls (thesis section 5)
     bump_stop_stiffness_n_per_m: float = 100_000.0
     bump_stop_damping_n_s_per_m: float = 8_000.0
+    spring_model: str = "seated"
+    front_spring_preload_m: float | None = None  # compression at full extension [m]; None: thesis geometry
+    rear_spring_preload_m: float | None = None
 
     # --- tyres (thesis 4.1): linear spring and damper, no tension ---
     front_tyre_stiffness_n_per_m: float = 400_000.0  # Kfu
@@ -72,6 +97,10 @@ class VehicleParams:
     front_tyre_aspect_pct: float = 70.0
     front_rim_diameter_in: float = 17.0
     road_friction_coefficient: float = 0.97  # muground: recorded, not applied (MODEL.md)
+    tyre_contact: str = "point"
+    # contact patch length along the road [m] for tyre_contact="enveloping": a sport tyre at its
+    # static load carries a patch of roughly 0.08-0.12 m (docs/MODEL.md section 12)
+    tyre_contact_length_m: float = 0.1
 
     # --- brakes (thesis Eq 4-52) ---
     brake_piston_diameters_m: tuple[float, ...] = (0.027, 0.027)  # dp1, dp2 [m]
@@ -81,6 +110,7 @@ class VehicleParams:
     brake_pad_friction: float = 0.35  # mupad [-]
     front_brake_discs: int = 2  # ZX-10R: two front discs (Eq 4-52 as printed counts one)
     pad_faces_per_disc: int = 2  # a caliper clamps both faces (Eq 4-52's 2 pi term)
+    brake_pro_dive: bool = False  # fork-axis component of the brake force (not in the thesis)
 
     # --- bank model ---
     bank_model: str = "thesis"
@@ -95,6 +125,7 @@ class VehicleParams:
             "rear_rebound_limit_m", "front_tyre_stiffness_n_per_m", "rear_tyre_stiffness_n_per_m",
             "front_tyre_width_mm", "front_tyre_aspect_pct", "front_rim_diameter_in",
             "brake_disc_outer_diameter_m", "brake_pad_radial_depth_m", "brake_pad_friction",
+            "tyre_contact_length_m",
         )
         non_negative = (
             "bump_stop_stiffness_n_per_m", "bump_stop_damping_n_s_per_m",
@@ -121,6 +152,29 @@ class VehicleParams:
             )
         if self.bank_model not in BANK_MODELS:
             raise ValueError(f"bank_model must be one of {BANK_MODELS}, got {self.bank_model!r}")
+        if self.spring_model not in SPRING_MODELS:
+            raise ValueError(f"spring_model must be one of {SPRING_MODELS}, got {self.spring_model!r}")
+        if self.tyre_contact not in TYRE_CONTACTS:
+            raise ValueError(f"tyre_contact must be one of {TYRE_CONTACTS}, got {self.tyre_contact!r}")
+        for name in ("caster_projection", "brake_pro_dive"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        defaults = {f.name: f.default for f in fields(self)}
+        for corner in ("front", "rear"):
+            preload = getattr(self, f"{corner}_spring_preload_m")
+            if preload is None:
+                continue
+            if isinstance(preload, bool) or not isinstance(preload, (int, float)) or not math.isfinite(preload):
+                raise ValueError(f"{corner}_spring_preload_m must be a finite number or None, got {preload!r}")
+            limit = f"{corner}_rebound_limit_m"
+            if getattr(self, limit) != defaults[limit]:
+                raise ValueError(f"give {corner}_spring_preload_m or {limit}, not both: a preload places the top-out")
+            sag = getattr(self, f"{corner}_sag_m")
+            if not 0.0 <= preload < sag:
+                raise ValueError(
+                    f"{corner}_spring_preload_m must be in [0, sag = {sag:.4f} m) so that the bike sits off its "
+                    f"top-out, got {preload!r}"
+                )
         if self.brake_pad_radial_depth_m >= self.brake_disc_outer_diameter_m / 2:
             raise ValueError(
                 "brake_pad_radial_depth_m must be smaller than the disc radius "
@@ -180,6 +234,45 @@ class VehicleParams:
     def front_spring_n_per_m(self) -> float:
         """Kfseff = Kfs1 + Kfs2 [N/m] as a wheel rate."""
         return (self.fork_spring_left_n_per_m + self.fork_spring_right_n_per_m) * self.caster_factor
+
+    @property
+    def front_topout_m(self) -> float:
+        """Rebound travel from the static ride height to full extension [m]: ``front_rebound_limit_m``,
+        or ``sag - preload`` when a preload is given."""
+        if self.front_spring_preload_m is None:
+            return self.front_rebound_limit_m
+        return self.front_sag_m - self.front_spring_preload_m
+
+    @property
+    def rear_topout_m(self) -> float:
+        """Rebound travel from the static ride height to full extension [m] (as the front)."""
+        if self.rear_spring_preload_m is None:
+            return self.rear_rebound_limit_m
+        return self.rear_sag_m - self.rear_spring_preload_m
+
+    @property
+    def front_preload_at_topout_m(self) -> float:
+        """The front spring's compression at full extension [m] (negative: it leaves its seat that
+        far before the top-out, as in the thesis's geometry)."""
+        return self.front_sag_m - self.front_topout_m
+
+    @property
+    def rear_preload_at_topout_m(self) -> float:
+        return self.rear_sag_m - self.rear_topout_m
+
+    @property
+    def pro_dive_factor(self) -> float:
+        """Fork compression force per newton of front brake force, in wheel-travel terms:
+        ``tan(caster)`` with ``brake_pro_dive`` (virtual work of the rearward contact force on an
+        axle that moves up and back along the fork), else 0."""
+        return math.tan(math.radians(self.caster_angle_deg)) if self.brake_pro_dive else 0.0
+
+    @classmethod
+    def preset(cls, name: str, **overrides: object) -> VehicleParams:
+        """A named parameter set (:data:`PRESETS`) with keyword overrides."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
+        return cls(**(PRESETS[name] | overrides))
 
     # ---------------------------------------------------------------- static state
     @property
@@ -257,3 +350,17 @@ class VehicleParams:
     def brake_load_transfer_per_bar_n(self) -> float:
         """Load moved from rear to front per bar: F_bf h / (a + b) [N/bar] (Eq 4-48, 4-49)."""
         return self.brake_force_per_bar_n * self.cog_height_m / self.wheelbase_m
+
+
+PRESETS: dict[str, dict] = {
+    "thesis": {},
+    # thesis parameters except: the fork rates read as rates along the fork axis (projected onto
+    # the wheel by cos^2 of the 24 deg caster), the brake force's pro-dive component on, and the two
+    # fork springs scaled by one fitted factor (the one number the logged dive pins down)
+    "knock_hill_2013": dict(
+        caster_projection=True,
+        brake_pro_dive=True,
+        fork_spring_left_n_per_m=38_640.0 * KNOCK_HILL_FORK_SCALE,
+        fork_spring_right_n_per_m=40_674.0 * KNOCK_HILL_FORK_SCALE,
+    ),
+}

@@ -18,6 +18,7 @@ from .actions import DampingRange
 from .engine import RideEngine
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
+from .settings import RideSettings
 
 __all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch", "drive_controllers"]
 
@@ -87,36 +88,51 @@ def drive_controllers(engine: RideEngine, controllers: list, n_total: int, dampi
         done += step
 
 
+def _settings_for(controller: object, settings: RideSettings | None, overrides: dict) -> RideSettings:
+    """The run's settings: ``settings`` with the caller's overrides; for a controller that says
+    how it was trained (``trained_settings``: a dict of settings such as ``control_hz``,
+    ``damper_delay_s``, ``delay_model``, ``observation``), those fill what the caller left unset."""
+    trained = dict(getattr(controller, "trained_settings", None) or {}) if controller is not None else {}
+    given = {k: v for k, v in overrides.items() if v is not None}
+    if settings is not None:
+        return RideSettings.resolve(settings, **given)
+    return RideSettings.resolve(None, **(trained | given))
+
+
 def simulate(
     scenario: object,
     damping: object | None = None,
     controller: Controller | None = None,
     params: VehicleParams | None = None,
-    physics_hz: float = 10_000,
-    control_hz: float = 100,
-    damper_delay_s: float = 0.0,
-    valve_lag_s: float = 0.0,
+    physics_hz: float | None = None,
+    control_hz: float | None = None,
+    damper_delay_s: float | None = None,
+    valve_lag_s: float | None = None,
     damping_range: DampingRange | None = None,
-    observation: str = "sensors",
+    observation: str | None = None,
     record_trace: bool = True,
     seed: int | None = None,
+    *,
+    delay_model: str | None = None,
+    settings: RideSettings | None = None,
 ) -> SimulationResult:
     """Simulate ``scenario`` (a name, a :class:`Scenario`, or ``"training"`` drawn with ``seed``).
 
-    Give either ``damping`` (4 fixed coefficients [N s/m]) or ``controller``. A controller's
-    commands are clipped to ``damping_range`` like the env's actions.
+    Give either ``damping`` (4 fixed coefficients [N s/m]) or ``controller``. The settings are
+    ``settings`` (a :class:`~ridegym.settings.RideSettings`, default the defaults) with the keyword
+    arguments as overrides; a controller that records how it was trained (a loaded policy) runs
+    at its own control rate, delay, delay model and observation unless the caller says otherwise.
+    A controller's commands are clipped to ``damping_range`` like the env's actions.
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
+    s = _settings_for(controller, settings, dict(
+        params=params, physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
+        valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model))
     scen = _scenario(scenario, seed)
-    p = params if params is not None else VehicleParams()
-    rng = damping_range if damping_range is not None else DampingRange()
-    n_total = int(round(scen.duration_s * physics_hz))
-    engine = RideEngine(
-        1, p, physics_hz, control_hz, damper_delay_s, valve_lag_s,
-        trace_steps=n_total if record_trace else 0, observation=observation,
-    )
-    inputs = scen.build(p.wheelbase_m)
+    n_total = int(round(scen.duration_s * s.physics_hz))
+    engine = RideEngine(1, settings=s, trace_steps=n_total if record_trace else 0)
+    inputs = scen.build(s.params.wheelbase_m)
     if controller is None:
         fixed = _check_damping(damping)
         engine.load(0, inputs, fixed)
@@ -124,7 +140,7 @@ def simulate(
     else:
         controller.reset()
         engine.load(0, inputs)
-        drive_controllers(engine, [controller], n_total, rng)
+        drive_controllers(engine, [controller], n_total, s.damping_range)
     metrics = engine.metrics(0)
     trace = engine.trace_frame(0) if record_trace else None
     return SimulationResult(scen, metrics, trace)
@@ -134,32 +150,39 @@ def simulate_batch(
     scenario: object,
     dampings: np.ndarray,
     params: VehicleParams | None = None,
-    physics_hz: float = 10_000,
-    damper_delay_s: float = 0.0,
-    valve_lag_s: float = 0.0,
+    physics_hz: float | None = None,
+    damper_delay_s: float | None = None,
+    valve_lag_s: float | None = None,
     seed: int | None = None,
     engine: RideEngine | None = None,
+    *,
+    delay_model: str | None = None,
+    settings: RideSettings | None = None,
 ) -> list[dict]:
     """Metrics of ``scenario`` for each row of ``dampings`` (N, 4) [N s/m], in one kernel call.
 
-    Pass ``engine`` (built with ``n_envs >= N``) to reuse its arrays across calls; its physics
-    rate, delay and valve lag are then used, and ``physics_hz`` / ``damper_delay_s`` /
-    ``valve_lag_s`` are not read.
+    Pass ``engine`` (built with ``n_envs >= N``) to reuse its arrays across calls; its settings
+    then rule, and a setting passed here that contradicts them is an error.
     """
     scen = _scenario(scenario, seed)
     d = np.atleast_2d(np.asarray(dampings, dtype=np.float64))
     c = _check_damping(d, d.shape[0])
     n = c.shape[0]
+    overrides = dict(params=params, physics_hz=physics_hz, damper_delay_s=damper_delay_s, valve_lag_s=valve_lag_s,
+                     delay_model=delay_model)
     if engine is not None:
         # the engine's own settings rule; contradicting arguments are an error, not ignored
-        if params is not None and params != engine.params:
-            raise ValueError("params differ from the engine's: pass one or the other")
+        for name, value in overrides.items():
+            if value is not None and value != getattr(engine.settings, name):
+                raise ValueError(f"{name} differs from the engine's: pass one or the other")
+        if settings is not None and settings.ride_settings() != engine.settings.ride_settings():
+            raise ValueError("settings differ from the engine's: pass one or the other")
         if engine.n_envs < n:
             raise ValueError(f"engine has {engine.n_envs} slots, {n} dampings given")
-        p = engine.params
     else:
-        p = params if params is not None else VehicleParams()
-        engine = RideEngine(n, p, physics_hz, physics_hz, damper_delay_s, valve_lag_s)
+        s = RideSettings.resolve(settings, **overrides)
+        engine = RideEngine(n, settings=s.replace(control_hz=s.physics_hz))
+    p = engine.params
     inputs = scen.build(p.wheelbase_m)
     command = np.tile(c[-1], (engine.n_envs, 1))
     command[:n] = c

@@ -85,7 +85,7 @@ def actions_for(k: int, n: int, rng: np.random.Generator) -> np.ndarray:
 
 def run_soak(steps: int = 1_000_000, num_envs: int = 64, damper_delay_s: float = 0.003, control_hz: float = 100,
              sample_every: int = 50_000, warmup: int = 100_000, max_growth: float = 0.05, seed: int = 0,
-             log=print) -> dict:
+             log=print, delay_model: str = "thesis") -> dict:
     """Run the soak; return the report (see the module docstring)."""
     import gymnasium
     from gymnasium.vector import AutoresetMode
@@ -97,7 +97,8 @@ def run_soak(steps: int = 1_000_000, num_envs: int = 64, damper_delay_s: float =
     known = set(FAILURE_REASONS.values()) - {""}
     venv = gymnasium.make_vec(
         ridegym.ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario="training",
-        damper_delay_s=damper_delay_s, control_hz=control_hz, autoreset_mode=AutoresetMode.SAME_STEP,
+        damper_delay_s=damper_delay_s, delay_model=delay_model, control_hz=control_hz,
+        autoreset_mode=AutoresetMode.SAME_STEP,
     )
     space, single = venv.observation_space, venv.single_observation_space
     rng = np.random.default_rng(seed)
@@ -172,6 +173,7 @@ def run_soak(steps: int = 1_000_000, num_envs: int = 64, damper_delay_s: float =
         "env_steps": env_steps,
         "num_envs": num_envs,
         "damper_delay_s": damper_delay_s,
+        "delay_model": delay_model,
         "control_hz": control_hz,
         "seed": seed,
         "wall_s": round(wall, 1),

@@ -64,10 +64,11 @@ def _flat_inputs(p, duration_s, speed_mps=20.0):
     return Scenario(duration_s=duration_s, speed_mps=speed_mps).build(p.wheelbase_m)
 
 
-def _run(p, inputs, damping, n_steps, hz=HZ, setup=None, delay_s=0.0):
+def _run(p, inputs, damping, n_steps, hz=HZ, setup=None, delay_s=0.0, delay_model="thesis"):
     """Load ``inputs``, let ``setup(state_row)`` perturb the state, advance ``n_steps`` substeps."""
     damping = np.asarray(damping, dtype=np.float64)
-    engine = RideEngine(1, p, physics_hz=hz, control_hz=100, damper_delay_s=delay_s, trace_steps=n_steps)
+    engine = RideEngine(1, p, physics_hz=hz, control_hz=100, damper_delay_s=delay_s, trace_steps=n_steps,
+                        delay_model=delay_model)
     engine.load(0, inputs, damping)
     if setup is not None:
         setup(engine.state[0])
@@ -423,6 +424,7 @@ def test_tyre_force_is_zero_in_the_air_and_never_negative():
 # ----------------------------------------------------------------------------- (8) damper delay
 @pytest.mark.parametrize("side", ["front", "rear"])
 def test_damper_delay_is_a_transport_delay(side):
+    """The thesis's delay model (4.9): the damper sees the travel rate of 3 ms ago."""
     delay_steps = 30  # 3 ms at 10 kHz
     tr = _random_road_trace(delay_s=0.003)
     comp, reb = COEFFS[side]

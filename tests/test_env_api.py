@@ -197,7 +197,9 @@ def test_out_of_range_action_equals_bound():
     "kwargs, field",
     [
         ({"control_hz": 30}, "control_hz"),
-        ({"control_hz": 2000}, "control_hz"),
+        ({"control_hz": 20_000}, "control_hz"),  # above the physics rate
+        ({"control_hz": 0}, "control_hz"),
+        ({"delay_model": "magic"}, "delay_model"),
         ({"control_hz": 300}, "control_hz"),  # does not divide 10 kHz
         ({"control_hz": 300, "physics_hz": 10_000}, "control_hz"),
         ({"physics_hz": 500}, "physics_hz"),

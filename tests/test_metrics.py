@@ -84,7 +84,7 @@ def test_pitch_accel_is_reported_in_degrees():
 def test_indexes_from_trace_when_an_episode_fails():
     """Stiff damping behind a 12 ms transport delay feeds the wheel hop until the run stops early;
     the metrics must still describe exactly the samples the trace holds."""
-    result = ridegym.simulate("random_road", damping=[30_000.0] * 4, damper_delay_s=0.012)
+    result = ridegym.simulate("random_road", damping=[30_000.0] * 4, damper_delay_s=0.012, delay_model="thesis")
     assert result.metrics["failure"] in ("velocity runaway", "suspension travel runaway",
                                          "front wheel airborne too long", "rear wheel airborne too long")
     assert result.metrics["duration_s"] < 5.0

@@ -209,7 +209,7 @@ def test_single_env_vector_env_and_simulate_agree(kwargs):
 
 def test_failure_agrees_between_single_vector_and_simulate():
     """Stiffest damping with a 12 ms damper delay runs away; all three end at the same substep."""
-    kwargs = dict(scenario="random_road", damper_delay_s=0.012)
+    kwargs = dict(scenario="random_road", damper_delay_s=0.012, delay_model="thesis")
     a = np.ones(4, np.float32)
     env = gymnasium.make(ENV_ID, **kwargs)
     env.reset(seed=0)
@@ -226,7 +226,8 @@ def test_failure_agrees_between_single_vector_and_simulate():
     assert info["failure"] == v_info["failure"][0] == info["episode_metrics"]["failure"] != ""
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
     assert vector_metrics(v_info, 0) == metrics_only(info["episode_metrics"])
-    result = ridegym.simulate("random_road", damping=action_to_damping(a), damper_delay_s=0.012, record_trace=False)
+    result = ridegym.simulate("random_road", damping=action_to_damping(a), damper_delay_s=0.012, delay_model="thesis",
+                              record_trace=False)
     assert result.metrics["failure"] == info["failure"]
     assert result.metrics["duration_s"] == pytest.approx(info["episode_metrics"]["duration_s"])
 
@@ -378,7 +379,7 @@ def test_sb3_adapter_episode_end():
 
 def test_sb3_adapter_terminated_episode_is_not_time_limit():
     """A failed episode (runaway) ends terminated: TimeLimit.truncated is False."""
-    venv = make_sb3_vec_env(2, seed=0, scenario="random_road", damper_delay_s=0.012)
+    venv = make_sb3_vec_env(2, seed=0, scenario="random_road", damper_delay_s=0.012, delay_model="thesis")
     venv.reset()
     for _ in range(200):
         _, _, dones, infos = venv.step(np.ones((2, 4), np.float32))  # stiffest damping, long delay

@@ -32,7 +32,7 @@ def run(venv, actions, seed):
 
 @needs_two_threads
 @pytest.mark.parametrize("autoreset_mode", ["NextStep", "SameStep"])
-@pytest.mark.parametrize("kwargs", [{}, {"damper_delay_s": 0.003, "valve_lag_s": 0.002}])
+@pytest.mark.parametrize("kwargs", [{}, {"damper_delay_s": 0.003, "valve_lag_s": 0.002, "delay_model": "thesis"}])
 def test_threads_bit_identical_to_one_thread(kwargs, autoreset_mode):
     """Uneven parts (7 sub-envs on 2 threads), autoresets, and with the delay the runaways that
     stiff damping causes (the failure path) all come out the same bit for bit."""
