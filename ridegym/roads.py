@@ -28,6 +28,8 @@ __all__ = [
     "iso8608_road",
     "iso8608_psd",
     "road_from_csv",
+    "read_csv_columns",
+    "CsvColumns",
 ]
 
 ROAD_DX_M = 0.01  # grid spacing of every profile [m]
@@ -192,42 +194,96 @@ def _band_amplitude(road_class: str, n_fft: int, dx_m: float, k0: int, k1: int) 
     return amplitude
 
 
-def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
-    """Read a CSV with columns ``distance_m`` and ``height_m`` and resample it onto the grid.
+@dataclass(frozen=True, eq=False)
+class CsvColumns:
+    """Numeric columns read by :func:`read_csv_columns`, with what is needed to point at a cell.
 
-    Raises :class:`ValueError` naming the file and the fault for an empty file, missing
-    columns, non-numeric or NaN values, or distances that do not strictly increase.
+    ``values[name]`` is the column as float64; :meth:`error` builds a :class:`ValueError` naming
+    the file, the data row, the file's line and the column of a faulty cell.
+    """
+
+    path: Path
+    what: str
+    values: dict[str, np.ndarray]
+    column_numbers: dict[str, int]  # 1-based position of each column in the header
+
+    def locate(self, row: int, column: str) -> str:
+        """``"data row R (line L, column C)"`` for data row ``row`` (0-based) of ``column``."""
+        return f"data row {row} (line {_file_line(self.path, row)}, column {self.column_numbers[column]})"
+
+    def error(self, row: int, column: str, message: str) -> ValueError:
+        """``"<what> <path>: <column> <message> at data row R (line L, column C)"``."""
+        return ValueError(f"{self.what} {self.path}: {column} {message} at {self.locate(row, column)}")
+
+
+def _file_line(path: Path, row: int) -> int:
+    """The 1-based file line of data row ``row``: the header is the first non-blank line and,
+    like pandas, blank or white-space lines are skipped (only read when an error is reported)."""
+    nonblank = [k + 1 for k, line in enumerate(path.read_bytes().splitlines()) if line.strip()]
+    return nonblank[row + 1] if row + 1 < len(nonblank) else row + 2
+
+
+def read_csv_columns(
+    path: str | Path,
+    columns: tuple[str, ...],
+    what: str = "CSV",
+    min_rows: int = 2,
+    max_bytes: int | None = None,
+) -> CsvColumns:
+    """Read the numeric ``columns`` of a CSV file with a header line (other columns are ignored).
+
+    The one CSV reader behind road profiles and logged inputs. Raises :class:`ValueError`
+    starting ``"<what> <path>"`` for a missing, oversized, empty or unreadable file, a missing
+    column, fewer than ``min_rows`` data rows, and a non-numeric, NaN or infinite cell (naming
+    the data row, the file line and the column).
     """
     import pandas as pd
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"road CSV {path} does not exist")
+        raise ValueError(f"{what} {path} does not exist")
+    if max_bytes is not None and path.stat().st_size > max_bytes:
+        raise ValueError(f"{what} {path} is larger than {max_bytes} bytes ({path.stat().st_size})")
     try:
         frame = pd.read_csv(path)
     except pd.errors.EmptyDataError as exc:
-        raise ValueError(f"road CSV {path} is empty") from exc
+        raise ValueError(f"{what} {path} is empty") from exc
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise ValueError(f"road CSV {path} is not a readable CSV: {exc}") from exc
-    for column in ("distance_m", "height_m"):
+        raise ValueError(f"{what} {path} is not a readable CSV: {exc}") from exc
+    for column in columns:
         if column not in frame.columns:
-            raise ValueError(f"road CSV {path} has no column {column!r} (columns: {list(frame.columns)})")
-    if len(frame) < 2:
-        raise ValueError(f"road CSV {path} needs at least 2 rows, has {len(frame)}")
-    values = {}
-    for column in ("distance_m", "height_m"):
+            raise ValueError(f"{what} {path} has no column {column!r} (columns: {list(frame.columns)})")
+    if len(frame) < min_rows:
+        raise ValueError(f"{what} {path} needs at least {min_rows} rows, has {len(frame)}")
+    numbers = {c: int(k) + 1 for k, c in enumerate(frame.columns) if c in columns}
+    out = CsvColumns(path, what, {}, numbers)
+    for column in columns:
         numeric = pd.to_numeric(frame[column], errors="coerce")
         bad = numeric.isna() & frame[column].notna()
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise ValueError(f"road CSV {path}: non-numeric {column} at data row {row}: {frame[column].iloc[row]!r}")
+            raise ValueError(f"{what} {path}: non-numeric {column} at {out.locate(row, column)}: "
+                             f"{frame[column].iloc[row]!r}")
         if numeric.isna().any() or not np.all(np.isfinite(numeric.to_numpy())):
             row = int(np.flatnonzero(~np.isfinite(numeric.to_numpy()))[0])
-            raise ValueError(f"road CSV {path}: {column} is NaN or infinite at data row {row}")
-        values[column] = numeric.to_numpy(dtype=np.float64)
-    distance = values["distance_m"]
+            raise out.error(row, column, "is NaN or infinite")
+        out.values[column] = numeric.to_numpy(dtype=np.float64)
+    return out
+
+
+def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
+    """Read a CSV with columns ``distance_m`` and ``height_m`` and resample it onto the grid.
+
+    Raises :class:`ValueError` naming the file and the fault for an empty file, missing
+    columns, non-numeric or NaN values, or distances that do not strictly increase (naming the
+    data row, line and column; see :func:`read_csv_columns`).
+    """
+    path = Path(path)
+    table = read_csv_columns(path, ("distance_m", "height_m"), "road CSV")
+    distance = table.values["distance_m"]
     if np.any(np.diff(distance) <= 0):
         row = int(np.flatnonzero(np.diff(distance) <= 0)[0]) + 1
-        raise ValueError(f"road CSV {path}: distance_m must strictly increase (fails at data row {row})")
+        raise ValueError(f"road CSV {path}: distance_m must strictly increase (fails at "
+                         f"{table.locate(row, 'distance_m')})")
     x = _grid(float(distance[0]), float(distance[-1]), dx_m)
-    return RoadProfile(float(distance[0]), dx_m, np.interp(x, distance, values["height_m"]), f"CSV {path.name}")
+    return RoadProfile(float(distance[0]), dx_m, np.interp(x, distance, table.values["height_m"]), f"CSV {path.name}")

@@ -22,16 +22,20 @@ trail_braking  braking trailing into the bank (12 bar, 50 deg)                  
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
 
 import numpy as np
 
+from .inputs_log import InputsLog, read_inputs_log
 from .roads import ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
 
 __all__ = [
     "INPUT_DT_S",
     "Scenario",
+    "distance_travelled_m",
     "ScenarioInputs",
     "SCENARIO_NAMES",
     "STUDY_NAMES",
@@ -43,6 +47,14 @@ __all__ = [
 
 INPUT_DT_S = 1e-3  # sample interval of the brake / bank / speed series [s]
 MAX_DURATION_S = 600.0  # longest scenario [s]
+DEFAULT_DURATION_S = 5.0  # duration of a scenario without a log, unless given [s]
+MAX_POINTS = 10_000  # breakpoints of one programme (longer inputs: inputs_csv)
+# allowed values of the breakpoint programmes: (low, high, unit), the ranges of the trapezoid fields
+POINT_RANGES = {
+    "brake_points": (0.0, 20.0, "bar"),
+    "bank_points": (-60.0, 60.0, "deg"),
+    "speed_points": (1.0, 100.0, "m/s"),
+}
 SERIES_COLUMNS = 5  # brake [bar], bank [rad], speed [m/s], cos(bank), 1 / cos(bank)
 ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
 THESIS_ROAD_CLASS = "B"  # about 8 mm RMS over 0.011-10 cycle/m: the "about 10 mm" of the 2-DOF study
@@ -77,6 +89,70 @@ class ScenarioInputs:
         return out
 
 
+def distance_travelled_m(speed_mps: np.ndarray, dt_s: float, t_s: float) -> float:
+    """Distance [m] covered by ``t_s`` at the speeds ``speed_mps`` sampled every ``dt_s`` from
+    t = 0: the trapezoidal integral on that grid (linear speed between samples, the last held
+    beyond it), which the kernel's ``x += speed dt`` approximates. A constant speed gives
+    ``speed * t_s`` exactly (so constant-speed roads are as before)."""
+    v = np.asarray(speed_mps, dtype=np.float64)
+    if v[0] == v[-1] and np.all(v == v[0]):
+        return float(v[0] * t_s)
+    k = min(int(t_s / dt_s), v.size - 1)
+    covered = float(np.sum(0.5 * (v[1:k + 1] + v[:k])) * dt_s) if k > 0 else 0.0
+    rest_s = t_s - k * dt_s  # into segment k (or beyond the last sample)
+    v_k = v[k]
+    if k < v.size - 1:
+        slope = (v[k + 1] - v_k) / dt_s
+        return covered + v_k * rest_s + 0.5 * slope * rest_s * rest_s
+    return covered + v_k * rest_s
+
+
+def _check_points(scenario: str, name: str, points: object, lo: float, hi: float, unit: str):
+    """``points`` as a tuple of (t_s, value) float pairs; ValueError naming the field otherwise."""
+    if points is None:
+        return None
+    where = f"scenario {scenario!r}: {name}"
+    try:
+        pairs = tuple((float(t), float(v)) for t, v in points)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where} must be a sequence of (t_s, value) pairs, got {points!r}") from exc
+    if not pairs:
+        raise ValueError(f"{where} must hold at least one (t_s, value) pair")
+    if len(pairs) > MAX_POINTS:
+        raise ValueError(f"{where} holds {len(pairs)} points, more than {MAX_POINTS} (use inputs_csv)")
+    for k, (t, v) in enumerate(pairs):
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise ValueError(f"{where} point {k} must be finite, got {(t, v)!r}")
+        if t < 0.0:
+            raise ValueError(f"{where} point {k}: time must be >= 0 s, got {t!r}")
+        if not lo <= v <= hi:
+            raise ValueError(f"{where} point {k}: value must be in [{lo:g}, {hi:g}] {unit}, got {v!r}")
+        if k > 0 and t <= pairs[k - 1][0]:
+            raise ValueError(f"{where} point {k}: times must strictly increase, got {t!r} after {pairs[k - 1][0]!r}")
+    return pairs
+
+
+def _interp_points(points: tuple[tuple[float, float], ...], t_s: np.ndarray) -> np.ndarray:
+    """Piecewise-linear programme through ``points``, held before the first and after the last."""
+    p = np.asarray(points, dtype=np.float64)
+    return np.interp(np.asarray(t_s, dtype=np.float64), p[:, 0], p[:, 1])
+
+
+def _log(path: str) -> InputsLog:
+    """The log at ``path``, read once per file version (path, size and modification time)."""
+    resolved = Path(path).resolve()
+    try:
+        stat = resolved.stat()
+    except OSError:
+        return read_inputs_log(path)  # (its error names the missing file)
+    return _read_log_cached(str(resolved), stat.st_size, stat.st_mtime_ns, str(path))
+
+
+@functools.lru_cache(maxsize=16)
+def _read_log_cached(resolved: str, size: int, mtime_ns: int, given: str) -> InputsLog:
+    return read_inputs_log(given)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A scripted episode. All times from the episode start [s].
@@ -84,12 +160,20 @@ class Scenario:
     Road: ``road_class`` (ISO 8608 A-H, or None for a smooth road) with ``road_seed``, plus an
     optional step (``step_height_m`` reached over ``step_rise_time_s`` at ``speed_mps``, the
     front wheel reaching the ramp at ``step_time_s``), or ``road_csv`` (distance_m, height_m).
-    Brake: trapezoid to ``brake_peak_bar`` (ramp, hold, release) from ``brake_start_s``.
-    Bank: raised cosine from ``bank_start_s`` over ``bank_duration_s`` peaking at ``bank_peak_deg``.
+    Brake: trapezoid to ``brake_peak_bar`` (ramp, hold, release) from ``brake_start_s``, or
+    ``brake_points`` ((t_s, bar), ...), a piecewise-linear programme that overrides the trapezoid.
+    Bank: raised cosine from ``bank_start_s`` over ``bank_duration_s`` peaking at ``bank_peak_deg``,
+    or ``bank_points`` ((t_s, deg), ...). Speed: ``speed_mps``, or ``speed_points`` ((t_s, m/s), ...).
+    Breakpoint programmes are linear between points and hold their first and last values; their
+    times must be >= 0 and strictly increase, their values obey the trapezoid fields' ranges.
+    Or ``inputs_csv``, a data log (:mod:`ridegym.inputs_log`) giving all three; the log is read
+    and checked at construction, ``duration_s`` defaults to its span and may only be shorter,
+    and no ``*_points`` may be given with it. Without a log ``duration_s`` defaults to 5 s.
+    The road always reaches the distance actually travelled (integral of the speed).
     """
 
     name: str = "custom"
-    duration_s: float = 5.0
+    duration_s: float | None = None  # None: 5 s, or the log's span with inputs_csv
     speed_mps: float = 20.0
     road_class: str | None = None
     road_seed: int = 0
@@ -105,6 +189,10 @@ class Scenario:
     bank_peak_deg: float = 0.0
     bank_start_s: float = 0.0
     bank_duration_s: float = 5.0
+    brake_points: tuple[tuple[float, float], ...] | None = None  # ((t_s, bar), ...)
+    bank_points: tuple[tuple[float, float], ...] | None = None  # ((t_s, deg), ...)
+    speed_points: tuple[tuple[float, float], ...] | None = None  # ((t_s, m/s), ...)
+    inputs_csv: str | None = None  # data log: time_s, brake_pressure_bar, bank_angle_deg, speed_mps
     tags: tuple[str, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
@@ -112,6 +200,21 @@ class Scenario:
             if not ok:
                 raise ValueError(f"scenario {self.name!r}: {name} {rule}, got {getattr(self, name)!r}")
 
+        for name, (lo, hi, unit) in POINT_RANGES.items():
+            object.__setattr__(self, name, _check_points(self.name, name, getattr(self, name), lo, hi, unit))
+        if self.inputs_csv is not None:
+            given = [n for n in POINT_RANGES if getattr(self, n) is not None]
+            if given:
+                raise ValueError(f"scenario {self.name!r}: {given[0]} cannot be combined with inputs_csv "
+                                 "(the log gives brake, bank and speed)")
+            span_s = _log(self.inputs_csv).duration_s
+            if self.duration_s is None:
+                object.__setattr__(self, "duration_s", span_s)
+            elif isinstance(self.duration_s, (int, float)) and self.duration_s > span_s:
+                raise ValueError(f"scenario {self.name!r}: duration_s must not exceed the span of inputs_csv "
+                                 f"{self.inputs_csv} ({span_s:g} s), got {self.duration_s!r}")
+        elif self.duration_s is None:
+            object.__setattr__(self, "duration_s", DEFAULT_DURATION_S)
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value):
@@ -141,7 +244,10 @@ class Scenario:
 
     # ------------------------------------------------------------------ programmes
     def brake_pressure_bar(self, t_s: np.ndarray) -> np.ndarray:
-        """Trapezoidal brake programme (thesis 4.8.6: ramp 0.75 s, hold 1.25 s, release 1.5 s)."""
+        """Brake programme [bar]: ``brake_points`` (linear between them, ends held) when given,
+        else the trapezoid (thesis 4.8.6: ramp 0.75 s, hold 1.25 s, release 1.5 s)."""
+        if self.brake_points is not None:
+            return _interp_points(self.brake_points, t_s)
         t = np.asarray(t_s, dtype=np.float64) - self.brake_start_s
         r, hold, rel = self.brake_ramp_s, self.brake_hold_s, self.brake_release_s
         up = np.clip(t / r, 0.0, 1.0) if r > 0 else (t >= 0).astype(np.float64)
@@ -149,23 +255,50 @@ class Scenario:
         return self.brake_peak_bar * np.where(t < 0, 0.0, up * (1.0 - down))
 
     def bank_angle_rad(self, t_s: np.ndarray) -> np.ndarray:
-        """Raised-cosine bank programme peaking mid-way (thesis Figure 4-69: peak at 2.5 s of 5 s)."""
+        """Bank programme [rad]: ``bank_points`` (given in deg; linear between them, ends held)
+        when given, else a raised cosine peaking mid-way (thesis Figure 4-69: peak at 2.5 s of 5 s)."""
+        if self.bank_points is not None:
+            return np.radians(_interp_points(self.bank_points, t_s))
         u = (np.asarray(t_s, dtype=np.float64) - self.bank_start_s) / self.bank_duration_s
         shape = np.where((u > 0) & (u < 1), 0.5 - 0.5 * np.cos(2.0 * np.pi * u), 0.0)
         return np.radians(self.bank_peak_deg) * shape
 
-    def build(self, wheelbase_m: float) -> ScenarioInputs:
-        """Road profile and input series for a bike of wheelbase ``wheelbase_m``."""
+    def speed_at_mps(self, t_s: np.ndarray) -> np.ndarray:
+        """Speed programme [m/s]: ``speed_points`` (linear between them, ends held) when given,
+        else the constant ``speed_mps``."""
+        if self.speed_points is not None:
+            return _interp_points(self.speed_points, t_s)
+        return np.full(np.shape(t_s), float(self.speed_mps))
+
+    def input_series(self) -> np.ndarray:
+        """(K, 3) brake [bar], bank [rad], speed [m/s] every ``INPUT_DT_S`` from t = 0, covering
+        ``duration_s`` (the log resampled linearly with ``inputs_csv``, else the programmes)."""
         n = int(math.ceil(self.duration_s / INPUT_DT_S)) + 2
+        if self.inputs_csv is not None:
+            return _log(self.inputs_csv).resample(INPUT_DT_S, n)
         t = np.arange(n) * INPUT_DT_S
         series = np.zeros((n, 3))
-        if self.brake_peak_bar != 0.0:  # (a zero programme is zero: skip the arithmetic)
+        if self.brake_peak_bar != 0.0 or self.brake_points is not None:  # (a zero programme is zero)
             series[:, 0] = self.brake_pressure_bar(t)
-        if self.bank_peak_deg != 0.0:
+        if self.bank_peak_deg != 0.0 or self.bank_points is not None:
             series[:, 1] = self.bank_angle_rad(t)
-        series[:, 2] = self.speed_mps
+        if self.speed_points is not None:
+            series[:, 2] = self.speed_at_mps(t)
+        else:
+            series[:, 2] = self.speed_mps
+        return series
+
+    def build(self, wheelbase_m: float) -> ScenarioInputs:
+        """Road profile and input series for a bike of wheelbase ``wheelbase_m``.
+
+        The road reaches the distance travelled (:func:`distance_travelled_m` of the speed
+        series) plus ``ROAD_MARGIN_M``; the step lies where the front wheel is at
+        ``step_time_s`` and spans the distance covered in ``step_rise_time_s``.
+        """
+        series = self.input_series()
+        distance = functools.partial(distance_travelled_m, series[:, 2], INPUT_DT_S)
         start = -wheelbase_m - ROAD_MARGIN_M
-        end = self.speed_mps * self.duration_s + ROAD_MARGIN_M
+        end = distance(self.duration_s) + ROAD_MARGIN_M
         if self.road_csv is not None:
             road = road_from_csv(self.road_csv, ROAD_DX_M)
         elif self.road_class is not None:
@@ -173,8 +306,11 @@ class Scenario:
         else:
             road = flat_road(start, end, ROAD_DX_M)
         if self.step_height_m != 0.0:
-            step = step_road(self.step_height_m, self.speed_mps * self.step_time_s,
-                             self.speed_mps * self.step_rise_time_s, road.start_m, road.end_m, ROAD_DX_M)
+            ramp_start_m = distance(self.step_time_s)
+            ramp_length_m = distance(self.step_time_s + self.step_rise_time_s) - ramp_start_m
+            if series[0, 2] == series[-1, 2] and np.all(series[:, 2] == series[0, 2]):
+                ramp_length_m = series[0, 2] * self.step_rise_time_s  # constant speed: speed x rise time
+            step = step_road(self.step_height_m, ramp_start_m, ramp_length_m, road.start_m, road.end_m, ROAD_DX_M)
             road = RoadProfile(road.start_m, ROAD_DX_M, road.heights_m + step.heights_m[: road.heights_m.size],
                                f"{road.description} + {step.description}")
         return ScenarioInputs(road=road, series=series, duration_s=self.duration_s, scenario=self)
