@@ -16,6 +16,10 @@ held_out        random scenarios from seeds never trained on               32
 Each controller runs at each damper delay (0 and 3 ms) and, for feedback controllers, at each
 control rate; a row of the result is one (controller, delay, rate, scenario) episode with the
 thesis's indexes. ``quick=True`` keeps two scenarios per family (the CI variant).
+
+The families are the built-in suite file ``ridegym/suite_files/benchmark.yaml``; a user's own
+suite (named, parameterised and logged-ride scenarios by family, :mod:`ridegym.suites`) runs with
+``BenchmarkConfig(suite=PATH)`` or ``scripts/benchmark.py --suite PATH``.
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ import pandas as pd
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
 from ridegym.files import atomic_write_bytes
-from ridegym.scenarios import Scenario, TrainingSampler, study
+from ridegym.scenarios import Scenario
+from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "POLICY_DIR"]
 
@@ -47,30 +52,23 @@ class BenchmarkConfig:
     quick: bool = False
     delays_ms: tuple[int, ...] = (0, 3)
     control_rates_hz: tuple[int, ...] = (100, 1000)
-    held_out_count: int = 32
+    held_out_count: int | None = None  # None: as the suite file says (built-in: 32)
     workers: int = 2
     policy_dir: str = str(POLICY_DIR)
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
+    suite: str | None = None  # suite file (ridegym.suites); None: the built-in families
 
 
-def benchmark_suite(quick: bool = False, held_out_count: int = 32) -> list[tuple[str, Scenario]]:
-    """(family, scenario) pairs of the benchmark."""
-    rng = np.random.default_rng(BENCHMARK_SEED)
-    sampler = TrainingSampler(split="held_out")
-    families = {
-        "step": study("step_sweep"),
-        "random_roads": study("random_roads"),
-        "braking": study("braking_sweep"),
-        "banking": study("banking_sweep"),
-        "bank_brake": study("bank_brake_grid"),
-        "held_out": [sampler.sample(rng).replace(name=f"held_out_{i}") for i in range(held_out_count)],
-    }
-    out = []
-    for family, scenarios in families.items():
-        if quick:
-            scenarios = [scenarios[0], scenarios[-1]]
-        out += [(family, s) for s in scenarios]
-    return out
+def benchmark_suite(quick: bool = False, held_out_count: int | None = None,
+                    suite: str | Path | None = None) -> list[tuple[str, Scenario]]:
+    """(family, scenario) pairs of the benchmark: the suite file ``suite`` (see
+    :mod:`ridegym.suites`), by default the built-in one (the families of the module table).
+
+    ``held_out_count`` replaces the count of the suite's held-out draws (the built-in suite: 32,
+    seed ``BENCHMARK_SEED``); ``quick`` keeps the first and last scenario of each family.
+    """
+    pairs = load_suite(BUILTIN_SUITE if suite is None else suite, held_out_count)
+    return quick_selection(pairs) if quick else pairs
 
 
 def _ppo_folders(policy_dir: Path, delay_ms: int) -> list[Path]:
@@ -164,7 +162,7 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFram
 
     from tqdm import tqdm
 
-    suite = benchmark_suite(config.quick, config.held_out_count)
+    suite = benchmark_suite(config.quick, config.held_out_count, config.suite)
     specs = controller_specs(config)
     rows: list[dict] = []
     bar = tqdm(total=len(specs), desc="benchmark", unit="job", disable=not progress)

@@ -3,6 +3,7 @@ and held-out random scenarios, with and without the 3 ms damper delay.
 
     python scripts/benchmark.py            # full run -> results/
     python scripts/benchmark.py --quick    # two scenarios per family (CI)
+    python scripts/benchmark.py --suite my_suite.yaml   # your own scenarios (ridegym/suites.py)
 
 Writes results/benchmark.csv (one row per episode), results/summary.md (average grip index
 relative to passive base, by family) and PNG plots; prints the summary.
@@ -32,7 +33,10 @@ def parse_args() -> BenchmarkConfig:
     p.add_argument("--delays-ms", type=int, nargs="+", default=list(d.delays_ms))
     p.add_argument("--control-rates-hz", type=int, nargs="+", default=list(d.control_rates_hz),
                    help="rates for the feedback (semi-active) laws")
-    p.add_argument("--held-out-count", type=int, default=d.held_out_count)
+    p.add_argument("--held-out-count", type=int, default=d.held_out_count,
+                   help="held-out draws of each held_out entry (default: as the suite says; built-in 32)")
+    p.add_argument("--suite", default=d.suite, metavar="FILE",
+                   help="YAML suite of scenarios by family (format: ridegym/suites.py); default: the built-in families")
     p.add_argument("--workers", type=int, default=d.workers)
     p.add_argument("--policy-dir", default=d.policy_dir)
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers")
@@ -42,7 +46,8 @@ def parse_args() -> BenchmarkConfig:
     WRITE_DOCS = a.docs
     return BenchmarkConfig(out_dir=a.out_dir, quick=a.quick, delays_ms=tuple(a.delays_ms),
                            control_rates_hz=tuple(a.control_rates_hz), held_out_count=a.held_out_count,
-                           workers=a.workers, policy_dir=a.policy_dir, controllers=tuple(a.controllers))
+                           workers=a.workers, policy_dir=a.policy_dir, controllers=tuple(a.controllers),
+                           suite=a.suite)
 
 
 if __name__ == "__main__":
