@@ -88,7 +88,7 @@ def read_inputs_log(path: str | Path) -> InputsLog:
         outside = (v < lo) | (v > hi)
         if outside.any():
             row = int(np.flatnonzero(outside)[0])
-            raise table.error(row, column, f"must be in [{lo:g}, {hi:g}] (got {v[row]!r})")
+            raise table.error(row, column, f"must be in [{lo:g}, {hi:g}] (got {float(v[row])!r})")
     time = time - time[0]
     if not MIN_LOG_DURATION_S <= time[-1] <= MAX_LOG_DURATION_S:
         raise ValueError(f"{what} {path}: the log spans {time[-1]:g} s; it must span "

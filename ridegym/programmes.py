@@ -101,7 +101,8 @@ def pulsed_braking(
 ) -> Scenario:
     """ABS-like pulsed braking: from ``start_s`` for ``braking_s``, the pressure cycles at
     ``pulse_hz`` between ``peak_bar`` (``duty`` of each period, edges of ``edge_s``) and
-    ``low_bar``; it rises from 0 over ``edge_s`` at the start and falls to 0 after the last pulse."""
+    ``low_bar``, for the whole pulses that fit; it rises from 0 over ``edge_s`` at the start and
+    falls to 0 over ``edge_s`` at the end of the last pulse's high phase."""
     for field_name, value in (("pulse_hz", pulse_hz), ("edge_s", edge_s), ("braking_s", braking_s)):
         _positive(field_name, value)
     if not 0.0 < duty < 1.0:
@@ -113,12 +114,16 @@ def pulsed_braking(
     if min(high_s, low_s) <= 2.0 * edge_s:
         raise ValueError(f"edge_s {edge_s!r} too long for pulses of {high_s:.4g} s high and {low_s:.4g} s low")
     points = [(start_s, 0.0)]
-    t = start_s
-    end = start_s + braking_s
-    while t + period <= end + 1e-12:
-        points += [(t + edge_s, peak_bar), (t + high_s - edge_s, peak_bar), (t + high_s, low_bar), (t + period, low_bar)]
-        t += period
-    points[-1] = (points[-1][0], 0.0)  # release after the last pulse
+    n_pulses = int(math.floor(braking_s / period + 1e-9))
+    if n_pulses < 1:
+        raise ValueError(f"braking_s {braking_s!r} is shorter than one pulse period ({period:.4g} s)")
+    for k in range(n_pulses):
+        t = start_s + k * period
+        points += [(t + edge_s, peak_bar), (t + high_s - edge_s, peak_bar)]
+        if k < n_pulses - 1:  # down to the low pressure until the next pulse
+            points += [(t + high_s, low_bar), (t + period, low_bar)]
+        else:  # released after the last pulse
+            points.append((t + high_s, 0.0))
     return _with_programme(points, name, base, deceleration_mps2_per_bar, overrides)
 
 
