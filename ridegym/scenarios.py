@@ -163,7 +163,7 @@ def _log(path: str) -> InputsLog:
     return _read_log_cached(str(resolved), stat.st_size, stat.st_mtime_ns, str(path))
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=4)
 def _read_log_cached(resolved: str, size: int, mtime_ns: int, given: str) -> InputsLog:
     return read_inputs_log(given)
 
@@ -218,6 +218,7 @@ class Scenario:
         for name, (lo, hi, unit) in POINT_RANGES.items():
             object.__setattr__(self, name, _check_points(self.name, name, getattr(self, name), lo, hi, unit))
         if self.inputs_csv is not None:
+            object.__setattr__(self, "inputs_csv", str(self.inputs_csv))  # a Path is kept as its text
             given = [n for n in POINT_RANGES if getattr(self, n) is not None]
             if given:
                 raise ValueError(f"scenario {self.name!r}: {given[0]} cannot be combined with inputs_csv "
