@@ -324,7 +324,7 @@ class Scenario:
         if self.step_height_m != 0.0:
             ramp_start_m = distance(self.step_time_s)
             ramp_length_m = distance(self.step_time_s + self.step_rise_time_s) - ramp_start_m
-            if series[0, 2] == series[-1, 2] and np.all(series[:, 2] == series[0, 2]):
+            if np.all(series[:, 2] == series[0, 2]):
                 ramp_length_m = series[0, 2] * self.step_rise_time_s  # constant speed: speed x rise time
             step = step_road(self.step_height_m, ramp_start_m, ramp_length_m, road.start_m, road.end_m, ROAD_DX_M)
             road = RoadProfile(road.start_m, ROAD_DX_M, road.heights_m + step.heights_m[: road.heights_m.size],

@@ -61,6 +61,17 @@ def test_speed_points_size_the_road_by_the_integral():
     assert trace.speed_mps.sum() * 1e-4 == pytest.approx(90.0, abs=30.0 * 1e-4)
 
 
+def test_constant_speed_roads_are_as_before():
+    """speed x duration sizes a constant-speed road, bit for bit, and places the step."""
+    from ridegym.roads import iso8608_road, step_road
+
+    scen = make_scenario("road_step", speed_mps=23.7, duration_s=3.3, step_time_s=0.7, step_rise_time_s=0.13)
+    road = scen.build(1.4).road
+    plain = iso8608_road("B", 2, -1.4 - 2.0, 23.7 * 3.3 + 2.0)
+    step = step_road(0.1, 23.7 * 0.7, 23.7 * 0.13, plain.start_m, plain.end_m)
+    assert road.start_m == plain.start_m and np.array_equal(road.heights_m, plain.heights_m + step.heights_m)
+
+
 def test_constant_speed_distance_is_exact():
     v = np.full(5002, 23.7)
     assert distance_travelled_m(v, INPUT_DT_S, 5.0) == 23.7 * 5.0
