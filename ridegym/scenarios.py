@@ -16,21 +16,22 @@ banking        road 2, bank to 50 deg and back, peak at 2.5 s                   
 trail_braking  braking trailing into the bank (12 bar, 50 deg)                     4.8.9
 ============== =================================================================== =========
 
-Beyond the thesis's programmes (none of them named; any named scenario takes them as overrides):
+Beyond the thesis's programmes (fields of any scenario, named or not):
 
-=================== ============================================================== ===========
-field               what                                                           see
-=================== ============================================================== ===========
-``brake_points``    piecewise-linear brake pressure ((t_s, bar), ...), replaces      :mod:`.programmes`
-                    the trapezoid (pulses, panic stops, several phases)
+=================== ============================================================ ==================
+field               what                                                         see
+=================== ============================================================ ==================
+``brake_points``    piecewise-linear brake pressure ((t_s, bar), ...) replacing  :mod:`.programmes`
+                    the trapezoid: pulses, panic stops, several phases
 ``bank_points``     piecewise-linear bank angle ((t_s, deg), ...)
 ``speed_points``    piecewise-linear speed ((t_s, m/s), ...), e.g. falling under
                     braking
-``inputs_csv``      a data log: time_s, brake_pressure_bar, bank_angle_deg,         :mod:`.inputs_log`
-                    speed_mps (duration: the log's span, or shorter)
-=================== ============================================================== ===========
+``inputs_csv``      a data log of time_s, brake_pressure_bar, bank_angle_deg,    :mod:`.inputs_log`
+                    speed_mps; lasts the log's span (or a shorter duration_s)
+=================== ============================================================ ==================
 
 The road is sampled at the distance actually travelled (:func:`distance_travelled_m`).
+
 :func:`study` gives the thesis's sweeps (step rise times, brake peaks, bank peaks) and
 :class:`TrainingSampler` draws seeded random scenarios for training.
 """
