@@ -136,7 +136,7 @@ class EpisodeBatch:
 
     def _draw(self, i: int, seed: int | None, options: dict | None) -> tuple[Scenario, np.ndarray, bool]:
         """Slot ``i``'s next scenario and initial damping, and whether its build may be kept: a
-        fixed scenario (not drawn by a sampler) whose road is not read from a file."""
+        fixed scenario (not drawn by a sampler) whose road and inputs are not read from files."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
         options = dict(options or {})
@@ -150,7 +150,7 @@ class EpisodeBatch:
         if initial.shape != (4,) or not np.all(np.isfinite(initial)) or np.any(initial <= 0):
             raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {damping!r}")
         rng = self.settings.damping_range
-        keep = not sampled and scenario.road_csv is None
+        keep = not sampled and scenario.road_csv is None and scenario.inputs_csv is None
         return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), keep
 
     def _build(self, scenario: Scenario, cache: bool) -> ScenarioInputs:
