@@ -70,8 +70,7 @@ S_AIRF, S_AIRR = 20, 21  # continuous time in the air [s]
 S_STEP = 22  # substeps taken this episode
 S_BRAKE, S_BANK, S_SPEED = 23, 24, 25  # inputs at the current time
 S_HYDF, S_HYDR = 26, 27  # damper forces of the hydraulic-lag delay model [N]
-S_FSF, S_FSR = 28, 29  # last spring forces [N]
-STATE_SIZE = 30
+STATE_SIZE = 28
 
 # damper delay models (MODEL.md section 10); the kernel takes the index
 DELAY_MODELS = ("thesis", "command", "hydraulic")
@@ -102,9 +101,9 @@ TYRE_FORCE_RANGE_N = 100_000.0  # tyre-force full scale in the 'full' observatio
 (
     A_N, A_SF1, A_SF2, A_SR1, A_SR2, A_SAZ1, A_SAZ2, A_SAP1, A_SAP2,
     A_LIFTF, A_LIFTR, A_BUMPF, A_BUMPR, A_MAXCF, A_MAXRF, A_MAXCR, A_MAXRR,
-    A_WK1, A_WK2, A_WKN, A_UNSEATF, A_UNSEATR,
-) = range(22)
-ACC_SIZE = 22
+    A_WK1, A_WK2, A_WKN,
+) = range(20)
+ACC_SIZE = 20
 # comfort filter state per slot: box sum, box count, then two states per second-order section
 WK_BOX, WK_COUNT, WK_Z = 0, 1, 2
 B_N, B_DLCF, B_DLCR, B_AZ2 = range(4)
@@ -198,13 +197,11 @@ def _road_at(road, i, start, inv_dx, x):
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH)
-def _spring_force(k_spring, sag, travel, k_scale, seated):
-    """Coil spring [N], compression positive: ``K (sag + travel) k_bank`` (Eq 4-46 to 4-51); with
-    ``seated`` it rests on its seat and never pulls (MODEL.md section 2)."""
-    spring = k_spring * (sag + travel) * k_scale
-    if seated and spring < 0.0:
-        spring = 0.0
-    return spring
+def _spring_force(k_spring, sag, travel, k_scale, floor):
+    """Coil spring [N], compression positive: ``K (sag + travel) k_bank`` (Eq 4-46 to 4-51), held
+    at or above ``floor``: 0 for a spring that rests on its seat and never pulls, -inf for the
+    thesis's linear law (MODEL.md section 2)."""
+    return max(k_spring * (sag + travel) * k_scale, floor)
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -283,7 +280,8 @@ def _wk_update(wk, sos, x):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def advance(kernel, n_sub, i0, i1):
+def advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha, delay_mode,
+            hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace, n_sub, i0, i1):
     """Advance the active slots ``i0:i1`` ``n_sub`` substeps of ``dt`` with ``command`` held.
 
     ``kernel`` is the tuple :attr:`ridegym.engine.RideEngine.kernel_args` (the engine is the one
@@ -310,8 +308,6 @@ def advance(kernel, n_sub, i0, i1):
     :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
     :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
     """
-    (state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha, delay_mode,
-     hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace) = kernel
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
     a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
     wheelbase = a + b
@@ -324,7 +320,7 @@ def advance(kernel, n_sub, i0, i1):
     brake_gain = params[P_BRAKE]
     load_factor_model = params[P_BANKMODEL] > 0.5
     dscale = params[P_DAMPSCALE]
-    seated = params[P_SEATED] > 0.5
+    spring_floor = 0.0 if params[P_SEATED] > 0.5 else -math.inf
     pro_dive = params[P_PRODIVE]
     inv_fork_cos = 1.0 / params[P_FORKCOS]
     n_delay = delay_buf.shape[1]
@@ -357,8 +353,6 @@ def advance(kernel, n_sub, i0, i1):
         air_f, air_r = state[i, S_AIRF], state[i, S_AIRR]
         az, ath, ft_f, ft_r, uf, ur = (state[i, S_AZ], state[i, S_APITCH], state[i, S_FTF], state[i, S_FTR],
                                        state[i, S_UF], state[i, S_UR])
-        hyd_f, hyd_r = state[i, S_HYDF], state[i, S_HYDR]
-        fs_f, fs_r = state[i, S_FSF], state[i, S_FSR]
         # caster projection applies to the fork only; the rear shock's command is the wheel rate
         cmd_fc, cmd_fr = command[i, 0] * dscale, command[i, 1] * dscale
         cmd_rc, cmd_rr = command[i, 2], command[i, 3]
@@ -368,12 +362,13 @@ def advance(kernel, n_sub, i0, i1):
             cfc, cfr, crc, crr = cmd_fc, cmd_fr, cmd_rc, cmd_rr
         n_acc = 0.0
         sf1 = sf2 = sr1 = sr2 = saz1 = saz2 = sap1 = sap2 = 0.0
-        lift_f = lift_r = bump_f = bump_r = unseat_f = unseat_r = 0.0
+        lift_f = lift_r = bump_f = bump_r = 0.0
         maxcf, maxrf, maxcr, maxrr = acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR]
-        wk1 = wk2 = wkn = 0.0
         blk_f = blk_r = blk_c = 0.0
         road_start_i = road_start[i]
         pos = delay_pos[i]
+        wk_box = wk_state[i, WK_BOX]
+        wk_left = wk_every - int(wk_state[i, WK_COUNT])
         n_here = min(n_sub, max(int(end_step[i] - step), 0))
         n_series = series.shape[1]
         seg_end = -1.0  # substep index at which the current input segment ends
@@ -447,14 +442,14 @@ def advance(kernel, n_sub, i0, i1):
                 crc += valve_alpha * (tgt_rc - crc)
                 crr += valve_alpha * (tgt_rr - crr)
 
-            fs_f = _spring_force(kf, sagf, travel_f, k_scale, seated)
-            fs_r = _spring_force(kr, sagr, travel_r, k_scale, seated)
+            fs_f = _spring_force(kf, sagf, travel_f, k_scale, spring_floor)
+            fs_r = _spring_force(kr, sagr, travel_r, k_scale, spring_floor)
             fd_f = _damper_force(cfc, cfr, vd_f)
             fd_r = _damper_force(crc, crr, vd_r)
             if hydraulic:  # the force relaxes to C v through the oil's series compliance
-                hyd_f += hyd_alpha * (fd_f - hyd_f)
-                hyd_r += hyd_alpha * (fd_r - hyd_r)
-                fd_f, fd_r = hyd_f, hyd_r
+                fd_f = state[i, S_HYDF] + hyd_alpha * (fd_f - state[i, S_HYDF])
+                fd_r = state[i, S_HYDR] + hyd_alpha * (fd_r - state[i, S_HYDR])
+                state[i, S_HYDF], state[i, S_HYDR] = fd_f, fd_r
             fb_f = _stop_force(travel_f, rate_f, lfc, lfr, kbs, cbs)
             fb_r = _stop_force(travel_r, rate_r, lrc, lrr, kbs, cbs)
             ft_f = _tyre_force(dtf, uf, duf, zfu, vfu, ktf, ctf, k_scale)
@@ -545,10 +540,6 @@ def advance(kernel, n_sub, i0, i1):
                 bump_f += 1.0
             if fb_r != 0.0:
                 bump_r += 1.0
-            if fs_f == 0.0:
-                unseat_f += 1.0
-            if fs_r == 0.0:
-                unseat_r += 1.0
             # largest travels: compression front/rear and rebound front/rear
             maxcf = travel_f if travel_f > maxcf else maxcf
             maxrf = -travel_f if -travel_f > maxrf else maxrf
@@ -556,17 +547,16 @@ def advance(kernel, n_sub, i0, i1):
             maxrr = -travel_r if -travel_r > maxrr else maxrr
             # ISO 2631-1 comfort: the heave acceleration averaged over each comfort sample
             # interval (a box filter before decimation), then weighted
-            if n_wk > 0:
-                wk = wk_state[i]
-                wk[WK_BOX] += az
-                wk[WK_COUNT] += 1.0
-                if wk[WK_COUNT] >= wk_every:
-                    y = _wk_update(wk, wk_sos, wk[WK_BOX] * inv_wk_every)
-                    wk[WK_BOX] = 0.0
-                    wk[WK_COUNT] = 0.0
-                    wk1 += y
-                    wk2 += y * y
-                    wkn += 1.0
+            wk_box += az
+            wk_left -= 1
+            if wk_left == 0:
+                wk_left = wk_every
+                if n_wk > 0:
+                    y = _wk_update(wk_state[i], wk_sos, wk_box * inv_wk_every)
+                    acc[i, A_WK1] += y
+                    acc[i, A_WK2] += y * y
+                    acc[i, A_WKN] += 1.0
+                wk_box = 0.0
             # reward sums: dynamic load about the quasi-static load (static + brake transfer)
             load_factor = g_eff * inv_g
             q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
@@ -589,9 +579,9 @@ def advance(kernel, n_sub, i0, i1):
         state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
         state[i, S_UF], state[i, S_UR] = uf, ur
         state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
-        state[i, S_HYDF], state[i, S_HYDR] = hyd_f, hyd_r
-        state[i, S_FSF], state[i, S_FSR] = fs_f, fs_r
         delay_pos[i] = pos
+        wk_state[i, WK_BOX] = wk_box
+        wk_state[i, WK_COUNT] = wk_every - wk_left
         acc[i, A_N] += n_acc
         acc[i, A_SF1] += sf1
         acc[i, A_SF2] += sf2
@@ -605,11 +595,6 @@ def advance(kernel, n_sub, i0, i1):
         acc[i, A_LIFTR] += lift_r
         acc[i, A_BUMPF] += bump_f
         acc[i, A_BUMPR] += bump_r
-        acc[i, A_UNSEATF] += unseat_f
-        acc[i, A_UNSEATR] += unseat_r
-        acc[i, A_WK1] += wk1
-        acc[i, A_WK2] += wk2
-        acc[i, A_WKN] += wkn
         acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR] = maxcf, maxrf, maxcr, maxrr
         block[i, B_N] = n_acc
         block[i, B_DLCF] = blk_f
@@ -688,7 +673,7 @@ def control_step(kernel, n_sub, i0, i1, actions, active, episode):
         was_running[i - i0] = active[i] and status[i] == 0
         if not active[i] and status[i] == 0:
             status[i] = -1  # paused for this step
-    advance(kernel, n_sub, i0, i1)
+    advance(*kernel, n_sub, i0, i1)
     for i in range(i0, i1):
         if status[i] == -1:
             status[i] = 0
@@ -736,12 +721,12 @@ def static_residual(q, params, brake_bar, cos_bank, road_front_m, road_rear_m):
         k_scale, g_eff, r_scale = 1.0, g / cos_bank, cos_bank
     else:
         k_scale, g_eff, r_scale = cos_bank, g, 1.0
-    seated = params[P_SEATED] > 0.5
+    floor = 0.0 if params[P_SEATED] > 0.5 else -math.inf
     travel_f = zfu - (z + a * th)
     travel_r = zru - (z - b * th)
-    fs_f = (_spring_force(params[P_KF], params[P_SAGF], travel_f, k_scale, seated)
+    fs_f = (_spring_force(params[P_KF], params[P_SAGF], travel_f, k_scale, floor)
             + _stop_force(travel_f, 0.0, params[P_LFC], params[P_LFR], params[P_KBS], params[P_CBS]))
-    fs_r = (_spring_force(params[P_KR], params[P_SAGR], travel_r, k_scale, seated)
+    fs_r = (_spring_force(params[P_KR], params[P_SAGR], travel_r, k_scale, floor)
             + _stop_force(travel_r, 0.0, params[P_LRC], params[P_LRR], params[P_KBS], params[P_CBS]))
     ft_f = _tyre_force(params[P_DTF], road_front_m * r_scale, 0.0, zfu, 0.0, params[P_KTF], 0.0, k_scale)
     ft_r = _tyre_force(params[P_DTR], road_rear_m * r_scale, 0.0, zru, 0.0, params[P_KTR], 0.0, k_scale)

@@ -122,10 +122,17 @@ class RideEngine:
         self.obs = np.zeros((n, N_FULL if s.observation == "full" else N_SENSORS), dtype=np.float32)
         self.inputs: list[ScenarioInputs | None] = [None] * n
         self.total_substeps = np.zeros(n, dtype=np.int64)
+        self._kernel_args: tuple | None = None
 
     @property
     def kernel_args(self) -> tuple:
-        """The kernel's arguments (:func:`ridegym.dynamics.advance`), spelled out here alone."""
+        """The kernel's arguments (:func:`ridegym.dynamics.advance`), spelled out here alone;
+        built once, and again when :meth:`load` grows the road or input arrays."""
+        if self._kernel_args is None:
+            self._kernel_args = self._build_kernel_args()
+        return self._kernel_args
+
+    def _build_kernel_args(self) -> tuple:
         return (
             self.state, self.command, self.packed, self.road, self.road_start, ROAD_DX_M, self.series, INPUT_DT_S,
             self.dt_s, self.total_substeps, self.valve_alpha, DELAY_INDEX[self.delay_model],
@@ -182,11 +189,13 @@ class RideEngine:
             grown[:, : self.road.shape[1]] = self.road
             grown[:, self.road.shape[1]:] = self.road[:, -1:]
             self.road = grown
+            self._kernel_args = None
         if n_series > self.series.shape[1]:
             grown = np.empty((self.n_envs, n_series, SERIES_COLUMNS))
             grown[:, : self.series.shape[1]] = self.series
             grown[:, self.series.shape[1]:] = self.series[:, -1:]
             self.series = grown
+            self._kernel_args = None
         self.road[i, : heights.size] = heights
         self.road[i, heights.size:] = heights[-1]
         inputs.kernel_series(out=self.series[i, :n_series])
@@ -197,7 +206,7 @@ class RideEngine:
         """Advance every healthy slot one control step (or ``substeps``) with the command held."""
         if command_n_s_per_m is not None:
             self.command[:] = command_n_s_per_m
-        dyn.advance(self.kernel_args, self.substeps if substeps is None else int(substeps), 0, self.n_envs)
+        dyn.advance(*self.kernel_args, self.substeps if substeps is None else int(substeps), 0, self.n_envs)
 
     def control_step(self, actions: np.ndarray, active: np.ndarray, episode: tuple) -> bool:
         """Actions in [-1, 1] -> damping, one control step, rewards and observations, for

@@ -8,7 +8,6 @@
   accelerations, whatever the prose says); plain RMS values are reported beside them;
 * ``heave_wk_rms_mps2``: the ISO 2631-1 frequency-weighted (Wk) RMS of the heave acceleration
   at the CoG, the standard's comfort measure (:mod:`ridegym.comfort`);
-* ``front_spring_unseated_time_s`` / ``rear_...``: time a seated spring spent off its seat.
 
 Indexes compare only runs of equal duration and sample rate (the rest period raises them).
 An RMS below ``RMS_FLOOR`` is taken as the floor, so an undisturbed run gives a large, finite
@@ -57,7 +56,7 @@ METRIC_NAMES = (
     "rms_heave_accel_mps2", "rms_pitch_accel_degps2", "front_rms_dynamic_load_ratio", "rear_rms_dynamic_load_ratio",
     "front_liftoff_time_s", "rear_liftoff_time_s", "front_bump_stop_time_s", "rear_bump_stop_time_s",
     "front_max_compression_m", "front_max_rebound_m", "rear_max_compression_m", "rear_max_rebound_m", "duration_s",
-    "heave_wk_rms_mps2", "front_spring_unseated_time_s", "rear_spring_unseated_time_s",
+    "heave_wk_rms_mps2",
 )
 
 
@@ -84,8 +83,6 @@ def _assemble(params: VehicleParams, rms_f: float, rms_r: float, rms_az: float, 
         "rear_max_rebound_m": counts["maxr_r"],
         "duration_s": n * dt_s,
         "heave_wk_rms_mps2": wk_rms,
-        "front_spring_unseated_time_s": counts["unseat_f"] * dt_s,
-        "rear_spring_unseated_time_s": counts["unseat_r"] * dt_s,
     }
 
 
@@ -95,7 +92,6 @@ def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float) -> di
     counts = dict(
         lift_f=acc[dyn.A_LIFTF], lift_r=acc[dyn.A_LIFTR], bump_f=acc[dyn.A_BUMPF], bump_r=acc[dyn.A_BUMPR],
         maxc_f=acc[dyn.A_MAXCF], maxr_f=acc[dyn.A_MAXRF], maxc_r=acc[dyn.A_MAXCR], maxr_r=acc[dyn.A_MAXRR],
-        unseat_f=acc[dyn.A_UNSEATF], unseat_r=acc[dyn.A_UNSEATR],
     )
     return _assemble(
         params,
@@ -122,8 +118,6 @@ def metrics_from_trace(trace, params: VehicleParams, dt_s: float) -> dict[str, f
         bump_r=float(np.sum(trace["rear_bump_stop_force_n"].to_numpy() != 0.0)),
         maxc_f=max(float(tf.max()), 0.0), maxr_f=max(float(-tf.min()), 0.0),
         maxc_r=max(float(tr.max()), 0.0), maxr_r=max(float(-tr.min()), 0.0),
-        unseat_f=float(np.sum(trace["front_spring_force_n"].to_numpy() == 0.0)),
-        unseat_r=float(np.sum(trace["rear_spring_force_n"].to_numpy() == 0.0)),
     )
     return _assemble(
         params, rms_about_mean(ff), rms_about_mean(fr), rms_about_mean(trace["heave_accel_mps2"].to_numpy()),
