@@ -1,0 +1,152 @@
+"""Where the thesis's damper delay runs away: quarter-car root analysis against the kernel.
+
+Prints, for delays 0-12 ms:
+
+1. the analytic critical damping per corner (D-subdivision of the quasi-polynomial, with the
+   Pade root-tracking cross-check) and the crossing frequency;
+2. a direct check: the delayed quarter car integrated just below and above the critical damping;
+3. the energy check: the net energy the damper absorbs over a free decay (negative = injected),
+   on the quarter car and on the full kernel (a 2 mm step on a smooth road);
+4. with ``--measured``: the kernel's runaway threshold on ``random_road``, per delay model
+   (bisection on one corner's constant damping, the other at the thesis base).
+
+Usage::
+
+    python scripts/delay_stability.py                       # 1-3 (a few seconds)
+    python scripts/delay_stability.py --measured            # + 4 with the kernel's default delay model
+    python scripts/delay_stability.py --measured --delay-model thesis command hydraulic
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from ridegym.delay_stability import (
+    CORNERS,
+    critical_damping,
+    critical_damping_pade,
+    damper_energy_j,
+    measured_threshold,
+    quarter_car,
+    simulate_quarter_car,
+)
+
+DELAYS_MS = tuple(range(13))
+
+
+def _fmt(c_n_s_per_m: float) -> str:
+    return "none" if math.isinf(c_n_s_per_m) else ("base fails" if math.isnan(c_n_s_per_m) else f"{c_n_s_per_m / 1000:.3f}")
+
+
+def analytic_table() -> dict[tuple[str, int], tuple[float, float]]:
+    print("1. Quarter-car critical damping, thesis transport delay F = c sdot(t - tau)")
+    print("   (sprung share m_t b/L front, m_t a/L rear; c_crit in N s/mm, crossing frequency in Hz)")
+    print(f"   {'tau ms':>6} | {'front c_crit':>12} {'f Hz':>7} {'Pade':>9} | {'rear c_crit':>11} {'f Hz':>7} {'Pade':>9}")
+    out = {}
+    for tau_ms in DELAYS_MS:
+        row = []
+        for corner in CORNERS:
+            qc = quarter_car(corner=corner)
+            c, f = critical_damping(qc, tau_ms / 1000)
+            cp, _ = critical_damping_pade(qc, tau_ms / 1000) if tau_ms else (math.inf, math.nan)
+            out[(corner, tau_ms)] = (c, f)
+            row.append(f"{_fmt(c):>12} {f:7.1f} {_fmt(cp):>9}")
+        print(f"   {tau_ms:6d} | {row[0]} | {row[1][1:]}")
+    return out
+
+
+def _growth(travel: np.ndarray, dt_s: float) -> tuple[float, float]:
+    """Amplitude ratio (last 0.1 s over 0.1-0.2 s) and frequency [Hz] from zero crossings."""
+    n = int(round(0.1 / dt_s))
+    late, early = np.abs(travel[-n:]).max(), np.abs(travel[n:2 * n]).max()
+    seg = travel[-4 * n:]
+    zc = np.flatnonzero(np.signbit(seg[:-1]) != np.signbit(seg[1:]))
+    f = (zc.size - 1) / (2.0 * (zc[-1] - zc[0]) * dt_s) if zc.size > 2 else math.nan
+    return late / early, f
+
+
+def simulation_check(table: dict, tau_ms: int = 3, dt_s: float = 1e-4) -> None:
+    print(f"\n2. Direct integration of the delayed quarter car (semi-implicit Euler, dt = {dt_s:g} s, tau = {tau_ms} ms,"
+          " 1 mm initial travel, 1 s)")
+    for corner in CORNERS:
+        qc = quarter_car(corner=corner)
+        c_crit, f_crit = table[(corner, tau_ms)]
+        for factor in (0.97, 1.03):
+            out = simulate_quarter_car(qc, factor * c_crit, tau_ms / 1000, dt_s=dt_s, duration_s=1.0)
+            ratio, f = _growth(out["travel_m"], dt_s)
+            print(f"   {corner:5s} c = {factor:.2f} c_crit = {factor * c_crit / 1000:.3f} N s/mm: amplitude x{ratio:.3g}"
+                  f" over 0.8 s, oscillation {f:.1f} Hz (analytic crossing {f_crit:.1f} Hz)")
+
+
+def energy_check(table: dict, tau_ms: int = 3) -> None:
+    print(f"\n3. Energy the damper absorbs, integral of F_damper * sdot(t) (negative = injected), tau = {tau_ms} ms")
+    dt = 1e-4
+    for corner in CORNERS:
+        qc = quarter_car(corner=corner)
+        c_crit = table[(corner, tau_ms)][0]
+        for c in (3000.0, 0.9 * c_crit, 1.1 * c_crit):
+            out = simulate_quarter_car(qc, c, tau_ms / 1000, dt_s=dt, duration_s=0.25)
+            e_delay = damper_energy_j(out["damper_force_n"], out["travel_rate_mps"], dt)
+            out0 = simulate_quarter_car(qc, c, 0.0, dt_s=dt, duration_s=0.25)
+            e0 = damper_energy_j(out0["damper_force_n"], out0["travel_rate_mps"], dt)
+            print(f"   quarter car {corner:5s} c = {c / 1000:6.3f} N s/mm, 1 mm free decay over 0.25 s:"
+                  f" {e_delay * 1000:+10.4g} mJ with the delay, {e0 * 1000:+.4g} mJ without")
+    _kernel_energy(table, tau_ms)
+
+
+def _kernel_energy(table: dict, tau_ms: int) -> None:
+    from ridegym import simulate
+    from ridegym.engine import BASE_DAMPING_N_S_PER_M
+    from ridegym.scenarios import Scenario
+
+    scen = Scenario(name="free_decay", duration_s=1.5, step_height_m=0.002, step_rise_time_s=0.005, step_time_s=0.1)
+    t0 = 0.1 + 1.4 / scen.speed_mps + 0.02  # after the rear wheel has climbed the step
+    for corner in CORNERS:
+        j = 0 if corner == "front" else 2
+        c_crit = table[(corner, tau_ms)][0]
+        for c in (0.9 * c_crit, 1.1 * c_crit):
+            d = BASE_DAMPING_N_S_PER_M.copy()
+            d[j] = d[j + 1] = c
+            r = simulate(scen, damping=d, damper_delay_s=tau_ms / 1000)
+            tr = r.trace
+            after = tr["time_s"].to_numpy() >= t0
+            e = damper_energy_j(tr[f"{corner}_damper_force_n"].to_numpy()[after],
+                                tr[f"{corner}_travel_rate_mps"].to_numpy()[after], 1e-4)
+            end = r.metrics["failure"] or "no failure"
+            print(f"   kernel {corner:5s} c = {c / 1000:6.3f} N s/mm (other corner base), 2 mm step, free decay from"
+                  f" {t0:.2f} s: {e * 1000:+.4g} mJ ({end} at {tr['time_s'].iloc[-1]:.3f} s)")
+
+
+def measured_table(delay_models: list[str | None], table: dict) -> None:
+    print("\n4. Kernel runaway threshold on random_road (smallest failing constant damping at one corner, the other")
+    print("   at the thesis base 2.5/3.0 N s/mm; bisection to 0.025 N s/mm; N s/mm; 'base fails': the other corner's")
+    print("   base damping alone ends the episode; 'none': no failure up to 30 N s/mm)")
+    print(f"   {'model':>9} {'tau ms':>6} | {'front':>10} {'analytic':>9} | {'rear':>10} {'analytic':>9}")
+    for model in delay_models:
+        label = model if model is not None else "default"
+        for tau_ms in DELAYS_MS:
+            cells = []
+            for corner in CORNERS:
+                c = measured_threshold(corner, tau_ms / 1000, delay_model=model)
+                cells.append(f"{_fmt(c):>10} {_fmt(table[(corner, tau_ms)][0]):>9}")
+            print(f"   {label:>9} {tau_ms:6d} | {cells[0]} | {cells[1]}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--measured", action="store_true", help="also run the kernel's runaway sweep on random_road")
+    ap.add_argument("--delay-model", nargs="+", default=None,
+                    help="delay models for the sweep (passed as simulate(delay_model=...)); default: omit it")
+    args = ap.parse_args(argv)
+    table = analytic_table()
+    simulation_check(table)
+    energy_check(table)
+    if args.measured:
+        measured_table(args.delay_model if args.delay_model else [None], table)
+
+
+if __name__ == "__main__":
+    main()
