@@ -47,7 +47,10 @@ __all__ = [
     "simulate_quarter_car",
     "damper_energy_j",
     "measured_threshold",
+    "kernel_linear_threshold",
+    "simulated_threshold",
     "CORNERS",
+    "SPRUNG_MASS_MODELS",
 ]
 
 CORNERS = ("front", "rear")
@@ -73,24 +76,35 @@ class QuarterCar:
             raise ValueError(f"tyre_damping_n_s_per_m must be a finite number >= 0, got {c_t!r}")
 
 
-def quarter_car(params: VehicleParams | None = None, corner: str = "front") -> QuarterCar:
+SPRUNG_MASS_MODELS = ("static_share", "apparent")
+
+
+def quarter_car(params: VehicleParams | None = None, corner: str = "front", sprung_mass: str = "static_share") -> QuarterCar:
     """The quarter car of ``corner`` (``"front"`` or ``"rear"``) of ``params``.
 
-    Sprung share: the static split of the rigid body, ``m_t b / L`` front and ``m_t a / L`` rear
-    (the thesis's point masses, Eq 4-48 and 4-49); spring: the wheel rate (both fork legs, front).
+    ``sprung_mass``: ``"static_share"``, the static split of the rigid body, ``m_t b / L`` front
+    and ``m_t a / L`` rear (the thesis's point masses, Eq 4-48 and 4-49); or ``"apparent"``, the
+    body's apparent mass at the corner, ``1 / (1 / m_t + a^2 / I_yy)`` front (``b`` rear): what
+    the wheel pushes against at frequencies far above the body modes, where the other corner's
+    spring barely holds the body (with the thesis's ``I_yy = 193`` it is 123 kg front, 105 kg rear,
+    against 91 and 69 kg of static share). Spring: the wheel rate (both fork legs, front).
     """
     p = params if params is not None else VehicleParams()
-    if corner == "front":
-        return QuarterCar(
-            p.sprung_mass_kg * p.cog_to_rear_axle_m / p.wheelbase_m, p.front_unsprung_mass_kg,
-            p.front_spring_n_per_m, p.front_tyre_stiffness_n_per_m, p.front_tyre_damping_n_s_per_m,
-        )
-    if corner == "rear":
-        return QuarterCar(
-            p.sprung_mass_kg * p.cog_to_front_axle_m / p.wheelbase_m, p.rear_unsprung_mass_kg,
-            p.rear_spring_n_per_m, p.rear_tyre_stiffness_n_per_m, p.rear_tyre_damping_n_s_per_m,
-        )
-    raise ValueError(f"corner must be one of {CORNERS}, got {corner!r}")
+    if sprung_mass not in SPRUNG_MASS_MODELS:
+        raise ValueError(f"sprung_mass must be one of {SPRUNG_MASS_MODELS}, got {sprung_mass!r}")
+    if corner not in CORNERS:
+        raise ValueError(f"corner must be one of {CORNERS}, got {corner!r}")
+    front = corner == "front"
+    arm = p.cog_to_front_axle_m if front else p.cog_to_rear_axle_m
+    if sprung_mass == "static_share":
+        m_s = p.sprung_mass_kg * (p.wheelbase_m - arm) / p.wheelbase_m
+    else:
+        m_s = 1.0 / (1.0 / p.sprung_mass_kg + arm * arm / p.pitch_inertia_kg_m2)
+    if front:
+        return QuarterCar(m_s, p.front_unsprung_mass_kg, p.front_spring_n_per_m,
+                          p.front_tyre_stiffness_n_per_m, p.front_tyre_damping_n_s_per_m)
+    return QuarterCar(m_s, p.rear_unsprung_mass_kg, p.rear_spring_n_per_m,
+                      p.rear_tyre_stiffness_n_per_m, p.rear_tyre_damping_n_s_per_m)
 
 
 def _check_delay(delay_s: float) -> float:
@@ -323,6 +337,112 @@ def measured_threshold(
     while hi - lo > tol_n_s_per_m:
         mid = 0.5 * (lo + hi)
         if _fails(scenario, damping(mid), delay_s, delay_model, physics_hz):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _grows(corner: str, damping: np.ndarray, delay_s: float, delay_model: str | None, physics_hz: float,
+           band_hz: tuple[float, float]) -> bool:
+    """Free decay after a 0.2 mm step on a smooth road: does ``corner``'s travel rate oscillation grow?"""
+    from .scenarios import Scenario
+    from .simulate import simulate
+
+    scen = Scenario(name="free_decay", duration_s=1.2, step_height_m=0.0002, step_rise_time_s=0.005, step_time_s=0.1)
+    kwargs = {} if delay_model is None else {"delay_model": delay_model}
+    result = simulate(scen, damping=damping, damper_delay_s=delay_s, physics_hz=physics_hz, **kwargs)
+    if result.metrics["failure"] != "":
+        return True
+    return _late_growth(result.trace["time_s"].to_numpy(), result.trace[f"{corner}_travel_rate_mps"].to_numpy(), band_hz)
+
+
+def _late_growth(t_s: np.ndarray, rate: np.ndarray, band_hz: tuple[float, float], window_s: float = 0.25) -> bool:
+    """True if the RMS of ``rate`` band-passed to ``band_hz`` over the last ``window_s`` exceeds
+    that of the window before it.
+
+    The band (4th-order Butterworth, zero phase) brackets the analytic crossing frequency: the
+    body modes (3-5 Hz), which beat against each other when lightly damped, are removed, and
+    what is left late in the record is the mode that crosses. A record that has decayed to
+    below 1e-6 of its peak has not grown.
+    """
+    from scipy import signal
+
+    dt = float(t_s[1] - t_s[0])
+    sos = signal.butter(4, band_hz, btype="bandpass", fs=1.0 / dt, output="sos")
+    r = signal.sosfiltfilt(sos, rate)
+    end = t_s[-1] - 0.05  # clear of the zero-phase filter's end effects
+    late = r[(t_s >= end - window_s) & (t_s < end)]
+    before = r[(t_s >= end - 2 * window_s) & (t_s < end - window_s)]
+    late_ms, before_ms = np.mean(late * late), np.mean(before * before)
+    if late_ms < 1e-12 * np.max(r * r):
+        return False
+    return bool(late_ms > before_ms)
+
+
+def kernel_linear_threshold(
+    corner: str, delay_s: float, delay_model: str | None = None, other_fraction: float = 0.5,
+    c_hi_n_s_per_m: float = 30_000.0, rel_tol: float = 0.005, physics_hz: float = 10_000,
+) -> float:
+    """The kernel's small-amplitude stability limit [N s/m] at ``corner``: the smallest constant
+    damping (compression = rebound) at which the free decay after a 0.2 mm step grows instead of
+    decaying (or fails), by bisection to ``rel_tol``; ``inf`` if ``c_hi_n_s_per_m`` decays.
+
+    The other corner is held at ``other_fraction`` of its own quarter-car critical damping (or
+    the thesis base if that is lower), so it stays stable at every delay and the figure is this
+    corner's alone: the full 5-DOF kernel's counterpart of :func:`critical_damping`.
+    """
+    from .engine import BASE_DAMPING_N_S_PER_M
+
+    if corner not in CORNERS:
+        raise ValueError(f"corner must be one of {CORNERS}, got {corner!r}")
+    j = 0 if corner == "front" else 2
+    other = "rear" if corner == "front" else "front"
+    k = 2 - j
+    c_other, _ = critical_damping(quarter_car(corner=other), delay_s)
+    c_own, f_own = critical_damping(quarter_car(corner=corner), delay_s)
+    band = (0.7 * f_own, 1.4 * f_own) if math.isfinite(f_own) else (15.0, 400.0)
+    base = BASE_DAMPING_N_S_PER_M.copy()
+    base[k:k + 2] = np.minimum(base[k:k + 2], other_fraction * c_other)
+
+    def damping(c: float) -> np.ndarray:
+        d = base.copy()
+        d[j] = d[j + 1] = c
+        return d
+
+    lo = 0.5 * c_own if math.isfinite(c_own) else 1000.0
+    hi = float(c_hi_n_s_per_m)
+    if _grows(corner, damping(lo), delay_s, delay_model, physics_hz, band):
+        return math.nan
+    if not _grows(corner, damping(hi), delay_s, delay_model, physics_hz, band):
+        return math.inf
+    while hi - lo > rel_tol * hi:
+        mid = math.sqrt(lo * hi)
+        if _grows(corner, damping(mid), delay_s, delay_model, physics_hz, band):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def simulated_threshold(qc: QuarterCar, delay_s: float, dt_s: float = 1e-4, rel_tol: float = 0.002) -> float:
+    """The quarter car's limit [N s/m] when integrated by :func:`simulate_quarter_car` at ``dt_s``:
+    the smallest damping whose 1 s free response grows (bisection about the analytic value).
+    Its difference from :func:`critical_damping` is the integration's, nothing else."""
+    c_crit, f_crit = critical_damping(qc, delay_s)
+    if math.isinf(c_crit):
+        return math.inf
+
+    def grows(c: float) -> bool:
+        out = simulate_quarter_car(qc, c, delay_s, dt_s=dt_s, duration_s=1.0)
+        return _late_growth(out["time_s"], out["travel_rate_mps"], (0.7 * f_crit, 1.4 * f_crit))
+
+    lo, hi = 0.8 * c_crit, 1.25 * c_crit
+    if grows(lo) or not grows(hi):
+        raise ValueError(f"the simulated limit lies outside [0.8, 1.25] x the analytic {c_crit:.1f} N s/m")
+    while hi - lo > rel_tol * hi:
+        mid = 0.5 * (lo + hi)
+        if grows(mid):
             hi = mid
         else:
             lo = mid

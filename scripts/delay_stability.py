@@ -3,17 +3,20 @@
 Prints, for delays 0-12 ms:
 
 1. the analytic critical damping per corner (D-subdivision of the quasi-polynomial, with the
-   Pade root-tracking cross-check) and the crossing frequency;
-2. a direct check: the delayed quarter car integrated just below and above the critical damping;
-3. the energy check: the net energy the damper absorbs over a free decay (negative = injected),
+   Pade root-tracking cross-check) and the crossing frequency, for the static sprung share and
+   for the body's apparent mass at the corner;
+2. the same limit found by integration: the quarter car at 10 kHz, and the full 5-DOF kernel's
+   small-amplitude limit (free decay after a 0.2 mm step grows or decays);
+3. a direct check: the delayed quarter car integrated just below and above the critical damping;
+4. the energy check: the net energy the damper absorbs over a free decay (negative = injected),
    on the quarter car and on the full kernel (a 2 mm step on a smooth road);
-4. with ``--measured``: the kernel's runaway threshold on ``random_road``, per delay model
+5. with ``--measured``: the kernel's runaway threshold on ``random_road``, per delay model
    (bisection on one corner's constant damping, the other at the thesis base).
 
 Usage::
 
-    python scripts/delay_stability.py                       # 1-3 (a few seconds)
-    python scripts/delay_stability.py --measured            # + 4 with the kernel's default delay model
+    python scripts/delay_stability.py                       # 1-4 (about 20 s)
+    python scripts/delay_stability.py --measured            # + 5 with the kernel's default delay model
     python scripts/delay_stability.py --measured --delay-model thesis command hydraulic
 """
 
@@ -29,9 +32,11 @@ from ridegym.delay_stability import (
     critical_damping,
     critical_damping_pade,
     damper_energy_j,
+    kernel_linear_threshold,
     measured_threshold,
     quarter_car,
     simulate_quarter_car,
+    simulated_threshold,
 )
 
 DELAYS_MS = tuple(range(13))
@@ -42,9 +47,11 @@ def _fmt(c_n_s_per_m: float) -> str:
 
 
 def analytic_table() -> dict[tuple[str, int], tuple[float, float]]:
-    print("1. Quarter-car critical damping, thesis transport delay F = c sdot(t - tau)")
-    print("   (sprung share m_t b/L front, m_t a/L rear; c_crit in N s/mm, crossing frequency in Hz)")
-    print(f"   {'tau ms':>6} | {'front c_crit':>12} {'f Hz':>7} {'Pade':>9} | {'rear c_crit':>11} {'f Hz':>7} {'Pade':>9}")
+    print("1. Quarter-car critical damping, thesis transport delay F = c sdot(t - tau), analytic")
+    print("   (c_crit in N s/mm, crossing frequency in Hz; 'share': sprung mass m_t b/L front, m_t a/L rear;")
+    print("   'apparent': 1/(1/m_t + a^2/Iyy) front, b rear, the body's mass as the wheel sees it at high frequency)")
+    print(f"   {'tau ms':>6} | {'front share':>11} {'f Hz':>6} {'Pade':>8} {'apparent':>8} {'f Hz':>6}"
+          f" | {'rear share':>10} {'f Hz':>6} {'Pade':>8} {'apparent':>8} {'f Hz':>6}")
     out = {}
     for tau_ms in DELAYS_MS:
         row = []
@@ -52,10 +59,28 @@ def analytic_table() -> dict[tuple[str, int], tuple[float, float]]:
             qc = quarter_car(corner=corner)
             c, f = critical_damping(qc, tau_ms / 1000)
             cp, _ = critical_damping_pade(qc, tau_ms / 1000) if tau_ms else (math.inf, math.nan)
+            ca, fa = critical_damping(quarter_car(corner=corner, sprung_mass="apparent"), tau_ms / 1000)
             out[(corner, tau_ms)] = (c, f)
-            row.append(f"{_fmt(c):>12} {f:7.1f} {_fmt(cp):>9}")
-        print(f"   {tau_ms:6d} | {row[0]} | {row[1][1:]}")
+            out[(corner + "_apparent", tau_ms)] = (ca, fa)
+            row.append(f"{_fmt(c):>10} {f:6.1f} {_fmt(cp):>8} {_fmt(ca):>8} {fa:6.1f}")
+        print(f"   {tau_ms:6d} | {row[0]} | {row[1]}")
     return out
+
+
+def integration_table(table: dict) -> None:
+    print("\n2. The same limit by integration (N s/mm): quarter car (apparent mass) by semi-implicit Euler at 10 kHz,")
+    print("   and the full kernel (5-DOF, 10 kHz): free decay after a 0.2 mm step on a smooth road, the other corner")
+    print("   at half its own critical damping (or base if lower); smallest damping whose oscillation grows")
+    print(f"   {'tau ms':>6} | {'front analytic':>14} {'QC 10 kHz':>9} {'kernel':>8}"
+          f" | {'rear analytic':>13} {'QC 10 kHz':>9} {'kernel':>8}")
+    for tau_ms in DELAYS_MS:
+        row = []
+        for corner in CORNERS:
+            ca = table[(corner + "_apparent", tau_ms)][0]
+            qs = simulated_threshold(quarter_car(corner=corner, sprung_mass="apparent"), tau_ms / 1000)
+            kl = kernel_linear_threshold(corner, tau_ms / 1000)
+            row.append(f"{_fmt(ca):>8} {_fmt(qs):>9} {_fmt(kl):>8}")
+        print(f"   {tau_ms:6d} | {row[0]:>34} | {row[1]:>33}", flush=True)
 
 
 def _growth(travel: np.ndarray, dt_s: float) -> tuple[float, float]:
@@ -69,7 +94,7 @@ def _growth(travel: np.ndarray, dt_s: float) -> tuple[float, float]:
 
 
 def simulation_check(table: dict, tau_ms: int = 3, dt_s: float = 1e-4) -> None:
-    print(f"\n2. Direct integration of the delayed quarter car (semi-implicit Euler, dt = {dt_s:g} s, tau = {tau_ms} ms,"
+    print(f"\n3. Direct integration of the delayed quarter car (semi-implicit Euler, dt = {dt_s:g} s, tau = {tau_ms} ms,"
           " 1 mm initial travel, 1 s)")
     for corner in CORNERS:
         qc = quarter_car(corner=corner)
@@ -82,7 +107,7 @@ def simulation_check(table: dict, tau_ms: int = 3, dt_s: float = 1e-4) -> None:
 
 
 def energy_check(table: dict, tau_ms: int = 3) -> None:
-    print(f"\n3. Energy the damper absorbs, integral of F_damper * sdot(t) (negative = injected), tau = {tau_ms} ms")
+    print(f"\n4. Energy the damper absorbs, integral of F_damper * sdot(t) (negative = injected), tau = {tau_ms} ms")
     dt = 1e-4
     for corner in CORNERS:
         qc = quarter_car(corner=corner)
@@ -121,12 +146,12 @@ def _kernel_energy(table: dict, tau_ms: int) -> None:
 
 
 def measured_table(delay_models: list[str | None], table: dict) -> None:
-    print("\n4. Kernel runaway threshold on random_road (smallest failing constant damping at one corner, the other")
+    print("\n5. Kernel runaway threshold on random_road (smallest failing constant damping at one corner, the other")
     print("   at the thesis base 2.5/3.0 N s/mm; bisection to 0.025 N s/mm; N s/mm; 'base fails': the other corner's")
     print("   base damping alone ends the episode; 'none': no failure up to 30 N s/mm)")
     print(f"   {'model':>9} {'tau ms':>6} | {'front':>10} {'analytic':>9} | {'rear':>10} {'analytic':>9}")
     for model in delay_models:
-        label = model if model is not None else "default"
+        label = model if model is not None else "(default)"
         for tau_ms in DELAYS_MS:
             cells = []
             for corner in CORNERS:
@@ -142,6 +167,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="delay models for the sweep (passed as simulate(delay_model=...)); default: omit it")
     args = ap.parse_args(argv)
     table = analytic_table()
+    integration_table(table)
     simulation_check(table)
     energy_check(table)
     if args.measured:
