@@ -231,3 +231,60 @@ def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
         raise ValueError(f"road CSV {path}: distance_m must strictly increase (fails at data row {row})")
     x = _grid(float(distance[0]), float(distance[-1]), dx_m)
     return RoadProfile(float(distance[0]), dx_m, np.interp(x, distance, values["height_m"]), f"CSV {path.name}")
+
+
+# ---------------------------------------------------------------- tyre contact enveloping
+__all__ += ["envelope_road", "MAX_CONTACT_LENGTH_M"]
+
+MAX_CONTACT_LENGTH_M = 1.0  # a tyre's contact patch is a few centimetres to about 0.15 m long
+
+
+def envelope_road(road: RoadProfile, contact_length_m: float) -> RoadProfile:
+    """The road as a tyre with a contact patch of length ``contact_length_m`` [m] feels it.
+
+    The point contact of the thesis (MODEL.md section 3) follows every feature of the road; a
+    real tyre spreads its load over a patch and bridges what is shorter than it (its enveloping
+    behaviour). The standard first model, used here, is the road height averaged over the patch:
+    ``u_e(x) = (1 / l) * integral of u over [x - l/2, x + l/2]``, a centred window, so no phase
+    shift. It acts as the spatial low-pass filter ``|sin(pi n l) / (pi n l)|`` (n in cycles/m):
+    a wavelength much longer than the patch passes, one equal to the patch (or an integer
+    fraction of it) is removed, a constant stays, and a step becomes a ramp of the patch's length.
+
+    The average is exact for the profile as the kernel reads it (linear between the grid points,
+    end heights held beyond the grid): it is the difference of the profile's running integral at
+    the two ends of the patch, so any ``contact_length_m`` works, not only whole grid steps. The
+    result has the same grid (start, spacing, samples) as ``road``. ``contact_length_m = 0`` is
+    the point contact and returns ``road`` itself.
+
+    More elaborate enveloping models (the tandem elliptical cam of Schmeitz, 2004, which also
+    lengthens the effective profile over sharp obstacles) change the response to steps and
+    cleats; for the random roads' texture, the moving average is what the spatial-filter models
+    of tyre enveloping reduce to at first order.
+    """
+    if not isinstance(road, RoadProfile):
+        raise ValueError(f"road must be a RoadProfile, got {type(road).__name__}")
+    length = contact_length_m
+    if isinstance(length, bool) or not isinstance(length, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(length) or not 0.0 <= length <= MAX_CONTACT_LENGTH_M:
+        raise ValueError(f"contact_length_m must be in [0, {MAX_CONTACT_LENGTH_M}] m, got {contact_length_m!r}")
+    if length == 0.0:
+        return road
+    h, dx = road.heights_m, road.dx_m
+    # running integral of the piecewise-linear profile at the grid points [m^2]
+    nodes = np.concatenate([[0.0], np.cumsum(0.5 * (h[:-1] + h[1:]) * dx)])
+    half = 0.5 * length / dx  # half the patch, in grid steps
+    u = np.arange(h.size, dtype=np.float64)
+    average = (_running_integral(h, nodes, dx, u + half) - _running_integral(h, nodes, dx, u - half)) / length
+    return RoadProfile(road.start_m, dx, average, f"{road.description}, enveloped over {length:g} m")
+
+
+def _running_integral(h: np.ndarray, nodes: np.ndarray, dx: float, u: np.ndarray) -> np.ndarray:
+    """Integral of the linearly interpolated profile from grid point 0 to position ``u`` (in grid
+    steps, any real value; the end heights are held outside the grid) [m^2]."""
+    last = h.size - 1
+    j = np.clip(np.floor(u), 0, last - 1).astype(np.int64)
+    d = np.clip(u, 0.0, float(last)) - j  # fraction of segment j covered, 0..1
+    inside = nodes[j] + dx * (h[j] * d + 0.5 * (h[j + 1] - h[j]) * d * d)
+    below = h[0] * np.minimum(u, 0.0) * dx  # u < 0: the first height held
+    above = h[-1] * np.maximum(u - last, 0.0) * dx  # u > last: the last height held
+    return inside + below + above
