@@ -14,7 +14,8 @@ transfer functions, with ``w_i = 2 pi f_i``:
 
 and gain ``K = 1``. (Parameters as tabulated for Wk in ISO 8041's table of weighting parameters,
 reproduced e.g. in the Larson Davis HVM200 reference manual, Table 3.1.) :func:`wk_magnitude`
-evaluates ``|Wk|`` and reproduces ISO 2631-1 Table 3's factors to 3 figures (tests/test_comfort.py).
+evaluates ``|Wk|`` and reproduces ISO 2631-1 Table 3's factors within 0.5 % from 0.5 to 100 Hz
+(tests/test_comfort.py).
 
 The digital filter (:func:`wk_sos`) is the matched z-transform of this analogue filter: every
 pole and zero mapped by ``z = exp(s / fs)``, one zero added at ``z = -1`` (the filter has three

@@ -43,6 +43,7 @@ __all__ = [
     "boundary_damping",
     "critical_damping",
     "max_root_real_part_pade",
+    "max_root_real_part_hydraulic",
     "critical_damping_pade",
     "simulate_quarter_car",
     "damper_energy_j",
@@ -192,6 +193,27 @@ def max_root_real_part_pade(qc: QuarterCar, damping_n_s_per_m: float, delay_s: f
         num, den = _pade_exp(tau, order)
     poly = npoly.polyadd(npoly.polymul(det_a, den), damping_n_s_per_m * npoly.polymul([0.0, 1.0], npoly.polymul(p, num)))
     # scale the variable (s = w0 x) so the companion matrix is well conditioned
+    w0 = math.sqrt(kt / mu)
+    scaled = poly * w0 ** np.arange(poly.size)
+    roots = npoly.polyroots(scaled / scaled[-1]) * w0
+    return float(np.max(roots.real))
+
+
+def max_root_real_part_hydraulic(qc: QuarterCar, damping_n_s_per_m: float, lag_s: float) -> float:
+    """Largest real part [1/s] of the quarter car's roots with the passive hydraulic lag: the
+    damper force relaxes to ``c sdot`` with time constant ``lag_s`` (``tau F' + F = c sdot``, a
+    damper in series with the compliance ``k = c / tau``), so ``det A(s) (1 + s tau) + c s P(s) = 0``.
+
+    A spring, a damper and masses in any arrangement are passive, so this is negative for every
+    ``c > 0`` and ``tau >= 0``: the hydraulic form has no critical damping (tests check it).
+    """
+    from numpy.polynomial import polynomial as npoly
+
+    tau = _check_delay(lag_s)
+    ms, mu, k, kt, ct = (qc.sprung_mass_kg, qc.unsprung_mass_kg, qc.spring_n_per_m,
+                         qc.tyre_stiffness_n_per_m, qc.tyre_damping_n_s_per_m)
+    det_a = npoly.polysub(npoly.polymul([k, 0.0, ms], [k + kt, ct, mu]), [k * k])
+    poly = npoly.polyadd(npoly.polymul(det_a, [1.0, tau]), damping_n_s_per_m * npoly.polymul([0.0, 1.0], [kt, ct, ms + mu]))
     w0 = math.sqrt(kt / mu)
     scaled = poly * w0 ** np.arange(poly.size)
     roots = npoly.polyroots(scaled / scaled[-1]) * w0

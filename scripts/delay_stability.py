@@ -11,7 +11,8 @@ Prints, for delays 0-12 ms:
 4. the energy check: the net energy the damper absorbs over a free decay (negative = injected),
    on the quarter car and on the full kernel (a 2 mm step on a smooth road);
 5. with ``--measured``: the kernel's runaway threshold on ``random_road``, per delay model
-   (bisection on one corner's constant damping, the other at the thesis base).
+   (bisection on one corner's constant damping, the other at the thesis base), and how the
+   3 ms rear runaway depends on the integration rate (10-80 kHz).
 
 Usage::
 
@@ -33,6 +34,7 @@ from ridegym.delay_stability import (
     critical_damping_pade,
     damper_energy_j,
     kernel_linear_threshold,
+    max_root_real_part_hydraulic,
     measured_threshold,
     quarter_car,
     simulate_quarter_car,
@@ -64,6 +66,11 @@ def analytic_table() -> dict[tuple[str, int], tuple[float, float]]:
             out[(corner + "_apparent", tau_ms)] = (ca, fa)
             row.append(f"{_fmt(c):>10} {f:6.1f} {_fmt(cp):>8} {_fmt(ca):>8} {fa:6.1f}")
         print(f"   {tau_ms:6d} | {row[0]} | {row[1]}")
+    worst = max(max_root_real_part_hydraulic(quarter_car(corner=corner), float(c), tau_ms / 1000)
+                for corner in CORNERS for tau_ms in DELAYS_MS[1:] for c in np.geomspace(100.0, 1e6, 40))
+    print("   Other delay models, analytic: 'command' (the coefficient acts tau late, the force uses the present rate)")
+    print("   leaves a constant damping unchanged: no critical damping. 'hydraulic' (tau F' + F = c sdot, a damper in")
+    print(f"   series with a compliance) is passive: rightmost root over c = 0.1-1000 N s/mm, tau = 1-12 ms: {worst:.2f} 1/s")
     return out
 
 
@@ -160,6 +167,30 @@ def measured_table(delay_models: list[str | None], table: dict) -> None:
             print(f"   {label:>9} {tau_ms:6d} | {cells[0]} | {cells[1]}", flush=True)
 
 
+def rate_sensitivity(tau_ms: int = 3, model: str | None = None) -> None:
+    from ridegym import simulate
+    from ridegym.engine import BASE_DAMPING_N_S_PER_M
+
+    print(f"\n6. random_road, rear damping c (front at base), tau = {tau_ms} ms, by integration rate: outcome, damper net")
+    print("   energy over the episode (negative = injected), the share of time the rear tyre is unloaded and the")
+    print("   rear travel rate's frequency over the last 0.2 s")
+    kwargs = {} if model is None else {"delay_model": model}
+    for c in (6300.0, 6500.0, 7000.0):
+        for hz in (10_000, 20_000, 40_000, 80_000):
+            d = BASE_DAMPING_N_S_PER_M.copy()
+            d[2] = d[3] = c
+            r = simulate("random_road", damping=d, damper_delay_s=tau_ms / 1000, physics_hz=hz, **kwargs)
+            tr = r.trace
+            e = damper_energy_j(tr["rear_damper_force_n"].to_numpy(), tr["rear_travel_rate_mps"].to_numpy(), 1.0 / hz)
+            air = float(np.mean(tr["rear_tyre_force_n"].to_numpy() == 0.0))
+            late = tr["rear_travel_rate_mps"].to_numpy()[-round(0.2 * hz):]
+            zc = np.flatnonzero(np.signbit(late[:-1]) != np.signbit(late[1:]))
+            f_late = (zc.size - 1) / (2.0 * (zc[-1] - zc[0]) / hz) if zc.size > 2 else math.nan
+            end = f"{r.metrics['failure']} at {tr['time_s'].iloc[-1]:.2f} s" if r.metrics["failure"] else "no failure"
+            print(f"   c = {c / 1000:.2f} N s/mm, {hz // 1000:2d} kHz: {end:28s} damper {e:+8.0f} J,"
+                  f" rear unloaded {100 * air:4.1f} %, last 0.2 s at {f_late:.1f} Hz")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--measured", action="store_true", help="also run the kernel's runaway sweep on random_road")
@@ -171,7 +202,10 @@ def main(argv: list[str] | None = None) -> None:
     simulation_check(table)
     energy_check(table)
     if args.measured:
-        measured_table(args.delay_model if args.delay_model else [None], table)
+        models = args.delay_model if args.delay_model else [None]
+        measured_table(models, table)
+        for model in models:
+            rate_sensitivity(model=model)
 
 
 if __name__ == "__main__":

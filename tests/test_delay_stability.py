@@ -16,6 +16,7 @@ from ridegym.delay_stability import (
     critical_damping_pade,
     damper_energy_j,
     kernel_linear_threshold,
+    max_root_real_part_hydraulic,
     max_root_real_part_pade,
     quarter_car,
     simulate_quarter_car,
@@ -128,3 +129,11 @@ def test_bad_input():
         QuarterCar(0.0, 18.0, 8e4, 4e5, 300.0)
     with pytest.raises(ValueError, match="whole number"):
         simulate_quarter_car(quarter_car(), 1000.0, 0.00015, dt_s=1e-4)
+
+
+@pytest.mark.parametrize("corner", CORNERS)
+def test_hydraulic_lag_is_stable_for_every_damping(corner):
+    qc = quarter_car(corner=corner)
+    for lag_ms in (1, 3, 12):
+        for c in np.geomspace(100.0, 1e6, 30):
+            assert max_root_real_part_hydraulic(qc, float(c), lag_ms / 1000) < 0.0
