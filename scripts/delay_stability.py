@@ -78,8 +78,8 @@ def integration_table(table: dict) -> None:
     print("\n2. The same limit by integration (N s/mm): quarter car (apparent mass) by semi-implicit Euler at 10 kHz,")
     print("   and the full kernel (5-DOF, 10 kHz): free decay after a 0.2 mm step on a smooth road, the other corner")
     print("   at half its own critical damping (or base if lower); smallest damping whose oscillation grows")
-    print(f"   {'tau ms':>6} | {'front analytic':>14} {'QC 10 kHz':>9} {'kernel':>8}"
-          f" | {'rear analytic':>13} {'QC 10 kHz':>9} {'kernel':>8}")
+    print(f"   {'tau ms':>6} | {'front apparent':>14} {'QC 10 kHz':>9} {'kernel':>8}"
+          f" | {'rear apparent':>13} {'QC 10 kHz':>9} {'kernel':>8}")
     for tau_ms in DELAYS_MS:
         row = []
         for corner in CORNERS:
