@@ -4,6 +4,10 @@ An action is four numbers in [-1, 1] (front compression, front rebound, rear com
 rear rebound). The default ``"log"`` mapping spreads the 150:1 range of the thesis optimiser
 (0.2-30 N s/mm) evenly in ratio: ``c = c_min (c_max / c_min) ** ((a + 1) / 2)``; ``"linear"``
 maps ``c = c_min + (a + 1) / 2 (c_max - c_min)``. Out-of-range actions are clipped; NaN raises.
+
+The map is written once, as the numba scalar function :func:`action_to_damping_scalar`: the
+kernel inlines it and :func:`action_to_damping` loops it over an array, so the env's numba step
+and the numpy callers give the same damping to the last bit.
 """
 
 from __future__ import annotations
@@ -11,9 +15,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
-__all__ = ["DampingRange", "DAMPING_ORDER", "action_to_damping", "damping_to_action"]
+__all__ = ["DampingRange", "DAMPING_ORDER", "action_to_damping", "action_to_damping_scalar", "damping_to_action"]
 
 DAMPING_ORDER = ("front_compression", "front_rebound", "rear_compression", "rear_rebound")
 
@@ -36,16 +41,36 @@ class DampingRange:
             raise ValueError(f"mapping must be 'log' or 'linear', got {self.mapping!r}")
 
 
+@nb.njit(cache=True, inline="always")
+def action_to_damping_scalar(a: float, lo: float, hi: float, log_map: bool) -> float:
+    """Damping [N s/m] of one action ``a`` (clipped to [-1, 1]) between ``lo`` and ``hi`` [N s/m];
+    ``log_map``: the log mapping, else the linear one. ``a`` must not be NaN (callers check).
+
+    Call it from numba code compiled without fastmath: contraction into a fused multiply-add
+    would change the last bit of the linear map.
+    """
+    u = (min(max(a, -1.0), 1.0) + 1.0) * 0.5
+    if log_map:
+        return lo * (hi / lo) ** u
+    return lo + u * (hi - lo)
+
+
+@nb.njit(cache=True)
+def _map_actions(actions: np.ndarray, lo: float, hi: float, log_map: bool, out: np.ndarray) -> None:
+    for k in range(actions.size):
+        out[k] = action_to_damping_scalar(actions[k], lo, hi, log_map)
+
+
 def action_to_damping(action: np.ndarray, damping_range: DampingRange = DampingRange()) -> np.ndarray:
-    """Map actions in [-1, 1] (clipped) to damping [N s/m]; NaN raises ValueError."""
+    """Map actions in [-1, 1] (clipped), any shape, to damping [N s/m]; NaN raises ValueError."""
     a = np.asarray(action, dtype=np.float64)
     if np.isnan(a).any():
         raise ValueError(f"action holds NaN: {action!r}")
-    u = (np.clip(a, -1.0, 1.0) + 1.0) * 0.5
-    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
-    if damping_range.mapping == "log":
-        return lo * (hi / lo) ** u
-    return lo + u * (hi - lo)
+    flat = np.ascontiguousarray(a).reshape(-1)
+    out = np.empty(flat.size)
+    _map_actions(flat, float(damping_range.min_n_s_per_m), float(damping_range.max_n_s_per_m),
+                 damping_range.mapping == "log", out)
+    return out.reshape(a.shape)[()]
 
 
 def damping_to_action(damping_n_s_per_m: np.ndarray, damping_range: DampingRange = DampingRange()) -> np.ndarray:
