@@ -1,7 +1,8 @@
 """ridegym's damping controllers: the thesis's passive settings and lookup tables, ridegym's own
 optima and tables, and the classic semi-active laws.
 
-:func:`baseline_controllers` names them all; :func:`baseline_grip_table` runs them over the
+:mod:`agents.registry` names them all (one name per controller, read by the benchmark too);
+:func:`baseline_controllers` gives the baselines' factories, :func:`baseline_grip_table` runs them over the
 named scenarios and reports the average grip index relative to the thesis base setting
 (base passive = 1.00), at 0 and 3 ms damper delay. Nothing here imports torch (the PPO agent
 lives in :mod:`agents.ppo`, behind the training extra).
@@ -17,7 +18,6 @@ from .base import DampingController, DampingRange, action_to_damping, damping_to
 from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
 from .passive import PassiveController
 from .semi_active import (
-    SEMI_ACTIVE_LAWS,
     AccelerationDrivenDamper,
     Groundhook,
     HybridSkyhookGroundhook,
@@ -42,37 +42,21 @@ __all__ = [
     "format_baseline_table",
 ]
 
-BASE = "passive_thesis_base"
+BASE = "passive_base"
 
 
-def baseline_controllers(delay_ms: int = 0) -> dict[str, Callable[[], DampingController]]:
-    """Factories of every baseline for a run at ``delay_ms`` damper delay (0 or 3).
+def baseline_controllers(delay_ms: int = 0, control_hz: float = 1_000) -> dict[str, Callable[[], DampingController]]:
+    """Factories of the baselines (:mod:`agents.registry`, group ``"baselines"``) for a run at
+    ``delay_ms`` damper delay and ``control_hz``.
 
     Tables and optima are taken for the run's delay where the thesis or ridegym has one (the
     thesis's Appendix B / D, ridegym's ``ridegym_no_delay`` / ``ridegym_delay_3ms`` tables and
-    passive optima), so each baseline is compared like for like. ``regenerated_lookup`` is
-    listed once its table has been generated.
+    passive optima), so each baseline is compared like for like.
     """
-    from lookup_tables import TABLE_DIR
+    from .registry import RunSettings, controller_names, make_controller
 
-    from .lookup import REGENERATED_GRID_FILES
-    from .semi_active import load_gains, make_law
-
-    table_delay = 3 if delay_ms == 3 else 0
-    factories: dict[str, Callable[[], DampingController]] = {
-        BASE: PassiveController.thesis_base,
-        "passive_thesis_road2": PassiveController.thesis_road2_optimum,
-        "passive_ridegym_random_road": lambda: PassiveController.ridegym_optimum(
-            "random_road", "average", float(table_delay)),
-        "thesis_lookup_grid": lambda: ThesisLookupTable(table_delay, "grid"),
-        "thesis_lookup_bank_plus_brake": lambda: ThesisLookupTable(table_delay, "bank_plus_brake"),
-    }
-    if (TABLE_DIR / REGENERATED_GRID_FILES[table_delay]).is_file():  # after scripts/make_lookup_table.py
-        factories["regenerated_lookup"] = lambda: RegeneratedLookupTable(table_delay)
-    for key in SEMI_ACTIVE_LAWS:
-        factories[key] = (lambda k: lambda: make_law(k, {n: v for n, v in load_gains(k).items()
-                                                         if n in ("gain_n_s_per_m", "off_n_s_per_m", "alpha")}))(key)
-    return factories
+    run = RunSettings(damper_delay_ms=delay_ms, control_hz=control_hz)
+    return {name: (lambda n: lambda: make_controller(n, run))(name) for name in controller_names("baselines")}
 
 
 def baseline_grip_table(
@@ -96,20 +80,25 @@ def baseline_grip_table(
     from ridegym.optimise import run_controllers
     from ridegym.scenarios import SCENARIO_NAMES
 
+    from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
+
     names = list(scenarios) if scenarios is not None else list(SCENARIO_NAMES)
+    known = controller_names("baselines")
+    if baselines is not None and set(baselines) - set(known):
+        raise ValueError(f"unknown baseline(s) {sorted(set(baselines) - set(known))}; known: {', '.join(known)}")
+    chosen = [b for b in known if baselines is None or b in baselines]
     rows = []
     for delay_ms in delays_ms:
-        factories = baseline_controllers(delay_ms)
-        chosen = [b for b in factories if baselines is None or b in baselines]
         groups: dict[float, list[str]] = {}
         for b in chosen:
-            rates = semi_active_rates_hz if b in SEMI_ACTIVE_LAWS else (control_hz,)
+            rates = semi_active_rates_hz if CONTROLLERS[b].feedback else (control_hz,)
             for hz in rates:
                 groups.setdefault(float(hz), []).append(b)
         for scenario in names:
             for hz, group in groups.items():
-                metrics = run_controllers(scenario, [factories[b]() for b in group], physics_hz=physics_hz,
-                                               control_hz=hz, damper_delay_s=delay_ms / 1e3)
+                run = RunSettings(damper_delay_ms=delay_ms, control_hz=hz)
+                metrics = run_controllers(scenario, [make_controller(b, run) for b in group], physics_hz=physics_hz,
+                                          control_hz=hz, damper_delay_s=delay_ms / 1e3, names=group)
                 label = scenario if isinstance(scenario, str) else scenario.name
                 for b, m in zip(group, metrics, strict=True):
                     rows.append({"baseline": b, "control_hz": hz, "scenario": label, "damper_delay_ms": delay_ms,

@@ -34,11 +34,14 @@ from ridegym.evaluation import evaluate_controllers
 from ridegym.files import atomic_write_bytes
 from ridegym.scenarios import Scenario, TrainingSampler, study
 
+from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
+
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "POLICY_DIR"]
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
 BENCHMARK_SEED = 8_608  # held-out benchmark scenarios (not the training evaluation seed)
-FEEDBACK = ("skyhook", "groundhook", "hybrid", "hybrid_continuous", "add")
+#: the classic feedback laws of the benchmark (run at each control rate), from the registry
+FEEDBACK = tuple(n for n in controller_names("benchmark") if CONTROLLERS[n].feedback and CONTROLLERS[n].policies is None)
 
 
 @dataclass
@@ -73,57 +76,44 @@ def benchmark_suite(quick: bool = False, held_out_count: int = 32) -> list[tuple
     return out
 
 
-def _ppo_folders(policy_dir: Path, delay_ms: int) -> list[Path]:
-    return sorted(p for p in policy_dir.glob(f"ppo_delay{delay_ms}ms_seed*") if (p / "policy.zip").is_file())
+def _policy_folders(policy_dir: Path, pattern: str) -> list[Path]:
+    return sorted(p for p in policy_dir.glob(pattern) if (p / "policy.zip").is_file())
 
 
 def controller_specs(config: BenchmarkConfig) -> list[dict]:
-    """Jobs: one per (controller, delay, control rate)."""
+    """Jobs: one per (controller, delay, control rate), for the registry's ``"benchmark"``
+    controllers (:mod:`agents.registry`); a trained policy runs once per policy folder, at its
+    card's control rate. ``config.controllers`` picks by name (ValueError for an unknown one)."""
+    names = controller_names("benchmark")
+    unknown = [n for n in config.controllers if n not in names]
+    if unknown:
+        raise ValueError(f"unknown controller(s) {unknown}; the benchmark's controllers: {', '.join(names)}")
+    if config.controllers:
+        names = [n for n in names if n in config.controllers]
     specs = []
-    names = ["passive_base", "passive_thesis_road2", "thesis_lookup_0ms", "thesis_lookup_3ms",
-             "regenerated_lookup_0ms", "regenerated_lookup_3ms", *FEEDBACK]
     policy_dir = Path(config.policy_dir)
     for delay in config.delays_ms:
         for name in names:
-            rates = config.control_rates_hz if name in FEEDBACK else (100,)
-            specs += [dict(name=name, delay_ms=delay, control_hz=r) for r in rates]
-        for train_delay in (0, 3):
-            for folder in _ppo_folders(policy_dir, train_delay):
+            entry = CONTROLLERS[name]
+            if entry.policies is None:
+                rates = config.control_rates_hz if entry.feedback else (100,)
+                specs += [dict(name=name, delay_ms=delay, control_hz=r) for r in rates]
+                continue
+            for folder in _policy_folders(policy_dir, entry.policies):
                 card = json.loads((folder / "card.json").read_text())
-                specs.append(dict(name=f"ppo_{train_delay}ms", delay_ms=delay,
-                                  control_hz=int(card["settings"]["control_hz"]), policy=str(folder)))
-    if config.controllers:
-        specs = [s for s in specs if s["name"] in config.controllers]
+                specs.append(dict(name=name, delay_ms=delay, control_hz=int(card["settings"]["control_hz"]),
+                                  policy=str(folder)))
     return specs
 
 
 def _factory(spec: dict) -> Callable[[], object]:
-    from . import lookup, passive, semi_active
-
+    """The controller factory of a job: the registry's, for the job's delay, rate and policy."""
     name = spec["name"]
-    simple = {
-        "passive_base": passive.PassiveController.thesis_base,
-        "passive_thesis_road2": passive.PassiveController.thesis_road2_optimum,
-        "thesis_lookup_0ms": lambda: lookup.ThesisLookupTable(delay_ms=0),
-        "thesis_lookup_3ms": lambda: lookup.ThesisLookupTable(delay_ms=3),
-        "regenerated_lookup_0ms": lambda: lookup.RegeneratedLookupTable(0),
-        "regenerated_lookup_3ms": lambda: lookup.RegeneratedLookupTable(3),
-        "skyhook": semi_active.Skyhook,
-        "groundhook": semi_active.Groundhook,
-        "hybrid": semi_active.HybridSkyhookGroundhook,
-        "hybrid_continuous": lambda: semi_active.HybridSkyhookGroundhook(form="continuous"),
-        "add": semi_active.AccelerationDrivenDamper,
-    }
-    if name in simple:
-        # every baseline is stateless: one instance serves all slots through its act_batch
-        instance = simple[name]()
+    run = RunSettings(damper_delay_ms=spec["delay_ms"], control_hz=spec["control_hz"], policy=spec.get("policy"))
+    if name in CONTROLLERS and CONTROLLERS[name].stateless:
+        instance = make_controller(name, run)  # one instance serves all slots through its act_batch
         return lambda: instance
-    if name.startswith("ppo_"):
-        from .ppo import PPOController
-
-        controller = PPOController.load(spec["policy"])
-        return lambda: controller  # stateless; one instance serves every slot (batched act)
-    raise ValueError(f"unknown controller {name!r}")
+    return lambda: make_controller(name, run)
 
 
 def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
@@ -141,7 +131,8 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     factory = _factory(spec)
     results: list[dict | None] = [None] * len(suite)
     for idx in by_duration.values():
-        for k, m in zip(idx, evaluate_controllers(factory, [suite[k][1] for k in idx], settings)):
+        scenarios = [suite[k][1] for k in idx]
+        for k, m in zip(idx, evaluate_controllers(factory, scenarios, settings, name=spec["name"])):
             results[k] = m
     elapsed = time.perf_counter() - t0
     for (family, scenario), m in zip(suite, results):

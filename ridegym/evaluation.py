@@ -1,29 +1,175 @@
-"""Evaluate a controller on many scenarios at once: one env slot per scenario, one kernel call
-per control step. Used by the training callback and the benchmark.
+"""The one evaluation loop: controllers (or a policy's actions) drive loaded engine slots to the
+end of their episodes, one kernel call per control step.
+
+:func:`drive` is the loop. Its ``decide(observations, running)`` returns the damping [N s/m] of
+every slot, which goes to the kernel as it is (clipped to the damping range, like the env's
+actions); only :func:`evaluate_batch`, the entry for a policy that outputs the env's actions,
+maps actions to damping first (:func:`ridegym.actions.action_to_damping`, the kernel's own map).
+Behind it:
+
+* :func:`evaluate_controllers`: one controller on many scenarios (the benchmark);
+* :func:`evaluate_batch`: a policy's actions on many scenarios (the training callback);
+* :func:`ridegym.optimise.run_controllers`: many controllers on one scenario (gain tuning);
+* :func:`ridegym.simulate`: one controller on one scenario, with a trace.
+
+A controller's output is checked at every step (:func:`check_damping_output`): ``act`` must
+return exactly 4 values, ``act_batch`` exactly (N, 4), all finite and >= 0 N s/m; anything else
+stops the run with a ValueError naming the controller. Nothing is reshaped, and a negative or
+infinite value is never clipped into range (a valid value outside the damping range is clipped
+to it, as the env does with its actions).
+
+The return is the env's (see :mod:`ridegym.episodes`): per control step ``-(w_f q_f + w_r q_r
++ w_c q_c)`` from the kernel's block sums, and on a failure ``w_fail`` times the control steps
+left, so it equals what the env's step would have summed.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .actions import damping_to_action
+from . import dynamics as dyn
+from .actions import DampingRange, action_to_damping
+from .engine import RideEngine
 from .episodes import EnvSettings, EpisodeBatch
 from .scenarios import Scenario
 
-__all__ = ["evaluate_batch", "evaluate_controllers"]
+__all__ = [
+    "Decide",
+    "check_damping_output",
+    "controller_label",
+    "controller_decider",
+    "drive",
+    "evaluate_batch",
+    "evaluate_controllers",
+]
+
+#: ``decide(observations (N, d) float32, running (N,) bool) -> damping (N, 4) [N s/m]``; rows of
+#: slots that are not running are not read
+Decide = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def evaluate_batch(
-    act: Callable[[np.ndarray], np.ndarray],
-    scenarios: Sequence[Scenario],
-    settings: EnvSettings | None = None,
-) -> list[dict]:
-    """Run one episode per scenario; ``act`` maps observations (N, d) to actions (N, 4) in [-1, 1].
+def controller_label(controller: object, name: str | None = None) -> str:
+    """How errors name ``controller``: its registry name (``name``, else the ``registry_name``
+    the registry gives the instances it makes, else its ``name`` attribute) and its class."""
+    label = name if name is not None else getattr(controller, "registry_name", None)
+    if label is None:
+        label = getattr(controller, "name", None)
+    cls = type(controller).__name__
+    return f"controller {label!r} ({cls})" if isinstance(label, str) and label else f"controller of class {cls}"
 
-    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
+
+def check_damping_output(value: object, shape: tuple[int, ...], label: str, method: str) -> np.ndarray:
+    """``value`` as float64 damping of exactly ``shape``, finite and >= 0 [N s/m].
+
+    :param label: the controller, as :func:`controller_label` names it; ``method``: what returned
+        ``value`` (``"act"``, ``"act_batch"``).
+    :raises ValueError: naming the controller and what is wrong; nothing is reshaped or clipped.
     """
+    try:
+        c = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label}: {method} returned {type(value).__name__}, not {shape} numbers "
+                         f"[N s/m] ({exc})") from None
+    if c.shape != shape:
+        raise ValueError(f"{label}: {method} returned shape {c.shape}, expected exactly {shape} "
+                         "(front compression, front rebound, rear compression, rear rebound) [N s/m]")
+    finite = np.isfinite(c)
+    if not finite.all():
+        where = tuple(int(k) for k in np.argwhere(~finite)[0])
+        raise ValueError(f"{label}: {method} returned {c[where]!r} at index {where}: damping must be finite "
+                         "and >= 0 N s/m")
+    if (c < 0).any():
+        where = tuple(int(k) for k in np.argwhere(c < 0)[0])
+        raise ValueError(f"{label}: {method} returned {c[where]!r} at index {where}: damping must be finite "
+                         "and >= 0 N s/m")
+    return c
+
+
+def controller_decider(controllers: Sequence[object], names: Sequence[str | None] | None = None) -> Decide:
+    """The :data:`Decide` of one controller per slot (``controllers[i]`` drives slot ``i``).
+
+    When every slot holds the same instance and it has ``act_batch``, that is called once per
+    step for all slots (a stateless controller); otherwise each running slot's ``act``.
+    ``names`` (registry names, per slot) label errors; see :func:`controller_label`.
+    """
+    n = len(controllers)
+    names = [None] * n if names is None else list(names)
+    if len(names) != n:
+        raise ValueError(f"{len(names)} names given for {n} controllers")
+    first = controllers[0] if n else None
+    batched = getattr(first, "act_batch", None)
+    if n and batched is not None and all(c is first for c in controllers):
+        label = controller_label(first, names[0])
+
+        def decide_batch(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
+            return check_damping_output(batched(observations), (n, 4), label, "act_batch")
+
+        return decide_batch
+    labels = [controller_label(c, name) for c, name in zip(controllers, names, strict=True)]
+    command = np.zeros((n, 4))
+
+    def decide_each(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
+        for i in np.flatnonzero(running):
+            command[i] = check_damping_output(controllers[i].act(observations[i]), (4,), labels[i], "act")
+        return command
+
+    return decide_each
+
+
+def _step_reward(block: np.ndarray, failed_now: np.ndarray, steps_left: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The env's reward of the control step just run (as :func:`ridegym.dynamics.control_step`)."""
+    m = np.maximum(block[:, dyn.B_N], 1.0)
+    q_front, q_rear, q_comfort = block[:, dyn.B_DLCF] / m, block[:, dyn.B_DLCR] / m, block[:, dyn.B_AZ2] / m
+    q_failure = np.where(failed_now, steps_left.astype(np.float64), 0.0)
+    return -(weights[0] * q_front + weights[1] * q_rear + weights[2] * q_comfort + weights[3] * q_failure)
+
+
+def drive(
+    engine: RideEngine,
+    decide: Decide,
+    damping_range: DampingRange,
+    weights: np.ndarray | None = None,
+    max_steps: np.ndarray | None = None,
+) -> np.ndarray:
+    """Run every loaded slot of ``engine`` to the end of its episode under ``decide``.
+
+    Each control step: ``decide`` sees the observations and which slots still run, its damping
+    [N s/m] of the running slots is clipped to ``damping_range`` and the engine advances one
+    control step; a slot stops at a failure or after ``max_steps`` control steps (default: its
+    scenario's duration). A stopped slot is no longer driven.
+
+    :param weights: ``(w_front, w_rear, w_comfort, w_failure)`` of the env's reward
+        (:attr:`ridegym.episodes.EpisodeBatch.weights`); None: no return is summed.
+    :returns: each slot's return (zeros without ``weights``).
+    """
+    n = engine.n_envs
+    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
+    if max_steps is None:
+        max_steps = np.array([math.ceil(t / engine.substeps - 1e-9) for t in engine.total_substeps], dtype=np.int64)
+    steps = np.zeros(n, dtype=np.int64)
+    returns = np.zeros(n)
+    running = (engine.status == 0) & (steps < max_steps)
+    obs = engine.observe()
+    while running.any():
+        damping = decide(obs.copy(), running.copy())
+        engine.command[running] = np.clip(damping[running], lo, hi)
+        engine.advance()  # a stopped slot does not move: failed (status) or at its end step
+        steps[running] += 1
+        if weights is not None:
+            failed_now = running & (engine.status > 0)
+            reward = _step_reward(engine.block, failed_now, max_steps - steps, weights)
+            returns[running] += reward[running]
+        running &= (engine.status == 0) & (steps < max_steps)
+        obs = engine.observe()
+    return returns
+
+
+def _run_scenarios(make_decide: Callable[[int], Decide], scenarios: Sequence[Scenario],
+                   settings: EnvSettings | None) -> list[dict]:
+    """One episode per scenario in one engine, under ``make_decide(n)``; metrics and return."""
     settings = settings if settings is not None else EnvSettings()
     n = len(scenarios)
     if n == 0:
@@ -31,48 +177,56 @@ def evaluate_batch(
     batch = EpisodeBatch(n, settings)
     for i, scenario in enumerate(scenarios):
         batch.reset_slot(i, options={"scenario": scenario})
-    returns = np.zeros(n)
-    running = np.ones(n, dtype=bool)
-    results: list[dict | None] = [None] * n
-    obs = batch.engine.observe()  # after the resets; each step then writes engine.obs itself
-    while running.any():
-        actions = np.asarray(act(obs.copy()), dtype=np.float64).reshape(n, 4)
-        reward, terminated, truncated, _ = batch.step(actions, active=running)
-        returns[running] += reward[running]
-        for i in np.flatnonzero(running & (terminated | truncated)):
-            metrics = batch.episode_info(int(i))
-            metrics["return"] = float(returns[i])
-            results[i] = metrics
-            running[i] = False
-    return results  # type: ignore[return-value]
+    returns = drive(batch.engine, make_decide(n), settings.damping_range, batch.weights, batch.max_steps)
+    results = []
+    for i in range(n):
+        metrics = batch.episode_info(i)
+        metrics["return"] = float(returns[i])
+        results.append(metrics)
+    return results
 
 
 def evaluate_controllers(
     make_controller: Callable[[], object],
     scenarios: Sequence[Scenario],
     settings: EnvSettings | None = None,
+    name: str | None = None,
 ) -> list[dict]:
-    """:func:`evaluate_batch` for a per-observation controller (``reset`` / ``act`` -> N s/m).
+    """Run one episode per scenario under a controller (``reset`` / ``act`` -> N s/m).
 
-    Each slot gets its own controller instance from ``make_controller``, so stateful controllers
-    never share state across episodes; a factory that returns one stateless controller with an
-    ``act_batch(observations) -> (N, 4) damping`` method is called once per step for all slots.
+    Each slot gets its own controller from ``make_controller``, so stateful controllers never
+    share state across episodes; a factory that returns one stateless instance with an
+    ``act_batch(observations) -> (N, 4)`` method is called once per step for all slots.
+    ``name`` (the registry name) labels errors.
+
+    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
     """
-    settings = settings if settings is not None else EnvSettings()
     controllers = [make_controller() for _ in scenarios]
     for c in controllers:
         c.reset()
+    return _run_scenarios(lambda n: controller_decider(controllers, [name] * n), scenarios, settings)
+
+
+def evaluate_batch(
+    act: Callable[[np.ndarray], np.ndarray],
+    scenarios: Sequence[Scenario],
+    settings: EnvSettings | None = None,
+) -> list[dict]:
+    """Run one episode per scenario under a policy: ``act`` maps observations (N, d) to the env's
+    actions, exactly (N, 4) in [-1, 1] (clipped; NaN raises), mapped to damping as the env does.
+
+    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
+    """
+    settings = settings if settings is not None else EnvSettings()
     damping_range = settings.damping_range
-    batched = getattr(controllers[0], "act_batch", None) if controllers else None
-    if batched is not None and all(c is controllers[0] for c in controllers):
-        # one stateless controller for every slot: a single batched call per step
 
-        def act(obs: np.ndarray) -> np.ndarray:
-            return damping_to_action(batched(obs), damping_range)
+    def make_decide(n: int) -> Decide:
+        def decide(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
+            actions = np.asarray(act(observations), dtype=np.float64)
+            if actions.shape != (n, 4):
+                raise ValueError(f"the policy returned actions of shape {actions.shape}, expected exactly ({n}, 4)")
+            return action_to_damping(actions, damping_range)
 
-        return evaluate_batch(act, scenarios, settings)
+        return decide
 
-    def act(obs: np.ndarray) -> np.ndarray:
-        return np.stack([damping_to_action(c.act(o), damping_range) for c, o in zip(controllers, obs)])
-
-    return evaluate_batch(act, scenarios, settings)
+    return _run_scenarios(make_decide, scenarios, settings)

@@ -37,9 +37,10 @@ from scipy.stats import qmc
 
 from .actions import DampingRange
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
+from .evaluation import controller_decider, drive
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
-from .simulate import Controller, drive_controllers, simulate_batch
+from .simulate import Controller, simulate_batch
 
 __all__ = [
     "OBJECTIVES",
@@ -316,14 +317,16 @@ def run_controllers(
     damping_range: DampingRange | None = None,
     observation: str = "sensors",
     scenario_seed: int | None = None,
+    names: Sequence[str] | None = None,
 ) -> list[dict]:
     """Metrics of each controller over ``scenario``, all advanced together in one engine.
 
     (Many controllers on one scenario; :func:`ridegym.evaluation.evaluate_controllers` is the
-    converse, one controller on many scenarios through the env's episode machinery.)
+    converse, one controller on many scenarios. Both run :func:`ridegym.evaluation.drive`.)
 
-    Same stepping as ``simulate(scenario, controller=c, ...)`` (commands clipped to
+    Same stepping as ``simulate(scenario, controller=c, ...)`` (commands checked and clipped to
     ``damping_range``, a failed slot stops being driven), so the metrics match it exactly.
+    ``names`` (registry names, one per controller) label a controller's bad output.
     """
     if len(controllers) == 0:
         return []
@@ -336,7 +339,7 @@ def run_controllers(
     for i, controller in enumerate(controllers):
         controller.reset()
         engine.load(i, inputs)
-    drive_controllers(engine, list(controllers), int(round(scen.duration_s * physics_hz)), rng)
+    drive(engine, controller_decider(list(controllers), names), rng)
     return [engine.metrics(i) for i in range(n)]
 
 

@@ -16,10 +16,11 @@ import numpy as np
 
 from .actions import DampingRange
 from .engine import RideEngine
+from .evaluation import controller_decider, drive
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
 
-__all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch", "drive_controllers"]
+__all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch"]
 
 
 @runtime_checkable
@@ -57,36 +58,6 @@ def _check_damping(damping: object, n: int | None = None) -> np.ndarray:
     return c
 
 
-def _check_commands(commands: list, n: int) -> np.ndarray:
-    """Stack one step's controller commands (n, 4); ValueError unless all are finite and >= 0."""
-    c = np.asarray(commands, dtype=np.float64)
-    if c.shape != (n, 4) or not (c.min() >= 0.0 and np.isfinite(c).all()):
-        bad = next((x for x in commands if np.shape(x) != (4,) or not np.all(np.isfinite(x))
-                    or np.any(np.asarray(x) < 0)), commands)
-        raise ValueError(f"controller damping must be finite, >= 0 N s/m and 4 values, got {bad!r}")
-    return c
-
-
-def drive_controllers(engine: RideEngine, controllers: list, n_total: int, damping_range: DampingRange) -> None:
-    """Run slot ``i`` of a loaded ``engine`` under ``controllers[i]`` for ``n_total`` substeps.
-
-    Each healthy controller acts once per control step on its slot's observation; its command is
-    clipped to ``damping_range``; a failed slot is no longer driven. The one loop behind
-    :func:`simulate` and :func:`ridegym.optimise.run_controllers`.
-    """
-    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
-    command = engine.command.copy()
-    done = 0
-    while done < n_total and np.any(engine.status == 0):
-        obs = engine.observe()
-        alive = engine.status == 0
-        rows = [c.act(obs[i].copy()) if alive[i] else command[i] for i, c in enumerate(controllers)]
-        command = np.clip(_check_commands(rows, len(controllers)), lo, hi)
-        step = min(engine.substeps, n_total - done)
-        engine.advance(command, substeps=step)
-        done += step
-
-
 def simulate(
     scenario: object,
     damping: object | None = None,
@@ -103,8 +74,9 @@ def simulate(
 ) -> SimulationResult:
     """Simulate ``scenario`` (a name, a :class:`Scenario`, or ``"training"`` drawn with ``seed``).
 
-    Give either ``damping`` (4 fixed coefficients [N s/m]) or ``controller``. A controller's
-    commands are clipped to ``damping_range`` like the env's actions.
+    Give either ``damping`` (4 fixed coefficients [N s/m]) or ``controller``. A controller runs
+    in :func:`ridegym.evaluation.drive`: its commands are checked (4 finite values >= 0, else
+    ValueError naming it) and clipped to ``damping_range`` like the env's actions.
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
@@ -124,7 +96,7 @@ def simulate(
     else:
         controller.reset()
         engine.load(0, inputs)
-        drive_controllers(engine, [controller], n_total, rng)
+        drive(engine, controller_decider([controller]), rng)
     metrics = engine.metrics(0)
     trace = engine.trace_frame(0) if record_trace else None
     return SimulationResult(scen, metrics, trace)

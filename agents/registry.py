@@ -1,0 +1,171 @@
+"""The controller registry: one name per controller, one factory per name.
+
+A factory takes the run's settings (:class:`RunSettings`: damper delay, control rate and, for a
+trained policy, its folder) and returns a controller (``reset`` / ``act`` -> damping [N s/m],
+optionally ``act_batch``). The benchmark (:func:`agents.benchmark.controller_specs`), the
+baseline table (:func:`agents.baseline_grip_table`) and the policy report all read this table.
+
+A new controller is one file (its class, e.g. ``agents/my_law.py``) and one line here::
+
+    register("my_law", lambda run: load("agents.my_law:MyLaw")(), feedback=True)
+
+Entries:
+
+* ``feedback``: the controller reads the observation, so the benchmark runs it at each control
+  rate (passive settings and tables run at one rate);
+* ``groups``: ``"benchmark"`` (in the benchmark's default set) and/or ``"baselines"`` (in
+  :func:`agents.baseline_grip_table`);
+* ``policies``: a glob of policy folders (trained policies): the benchmark runs one job per folder
+  it finds, and the factory gets the folder in ``run.policy``;
+* ``stateless``: one instance may serve every slot of a batch (through its ``act_batch``).
+
+Tables that exist for several damper delays come in two forms: the table for the run's delay
+(``thesis_lookup``, ``regenerated_lookup``: like for like), and one entry per table delay
+(``thesis_lookup_0ms``, ``thesis_lookup_3ms``, ...: that table at any run delay), made by
+:func:`at_delay` from the same factory.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from .lookup import REGENERATED_GRID_FILES, THESIS_GRID_FILES, RegeneratedLookupTable, ThesisLookupTable
+from .passive import PassiveController
+from .semi_active import AccelerationDrivenDamper, Groundhook, HybridSkyhookGroundhook, Skyhook
+
+__all__ = [
+    "RunSettings",
+    "ControllerEntry",
+    "CONTROLLERS",
+    "register",
+    "make_controller",
+    "controller_names",
+    "at_delay",
+    "load",
+]
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What a factory may read of the run: damper delay [ms], control rate [Hz], policy folder."""
+
+    damper_delay_ms: float = 0.0
+    control_hz: float = 100.0
+    policy: str | None = None
+
+    @property
+    def table_delay_ms(self) -> int:
+        """The delay of the table made for this run: 3 ms tables for a 3 ms run, else 0 ms."""
+        return 3 if self.damper_delay_ms == 3 else 0
+
+
+Factory = Callable[[RunSettings], object]
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One registered controller (see the module docstring for the fields)."""
+
+    name: str
+    make: Factory
+    feedback: bool = False
+    groups: tuple[str, ...] = ("benchmark", "baselines")
+    policies: str | None = None
+    stateless: bool = True
+
+
+#: name -> entry, in the order the benchmark lists them
+CONTROLLERS: dict[str, ControllerEntry] = {}
+GROUPS = ("benchmark", "baselines")
+
+
+def register(name: str, make: Factory, *, feedback: bool = False, groups: tuple[str, ...] = GROUPS,
+             policies: str | None = None, stateless: bool = True) -> ControllerEntry:
+    """Add a controller; ValueError for a name already taken or an unknown group."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"controller name must be an identifier, got {name!r}")
+    if name in CONTROLLERS:
+        raise ValueError(f"controller {name!r} is already registered")
+    unknown = set(groups) - set(GROUPS)
+    if unknown:
+        raise ValueError(f"controller {name!r}: unknown group(s) {sorted(unknown)}; known: {GROUPS}")
+    entry = ControllerEntry(name, make, feedback, tuple(groups), policies, stateless)
+    CONTROLLERS[name] = entry
+    return entry
+
+
+def controller_names(group: str | None = None) -> list[str]:
+    """Registered names (of ``group`` only, when given), in registry order."""
+    if group is not None and group not in GROUPS:
+        raise ValueError(f"unknown group {group!r}; known: {GROUPS}")
+    return [n for n, e in CONTROLLERS.items() if group is None or group in e.groups]
+
+
+def make_controller(name: str, run: RunSettings | None = None) -> object:
+    """The controller ``name`` for ``run``, carrying its name as ``registry_name`` (errors about
+    its output name it). ValueError for an unknown name, listing the known ones."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
+    entry = CONTROLLERS[name]
+    run = run if run is not None else RunSettings()
+    if entry.policies is not None and run.policy is None:
+        raise ValueError(f"controller {name!r} is a trained policy: give its folder (RunSettings.policy)")
+    controller = entry.make(run)
+    controller.registry_name = name
+    return controller
+
+
+def at_delay(make: Factory, delay_ms: int) -> Factory:
+    """``make`` with the run's damper delay replaced by ``delay_ms`` (a table made for that
+    delay, run at whatever delay the run has)."""
+    return lambda run: make(replace(run, damper_delay_ms=delay_ms))
+
+
+def load(target: str) -> object:
+    """The object ``"package.module:attribute"`` names, imported when first needed."""
+    module, _, attribute = target.partition(":")
+    return getattr(importlib.import_module(module), attribute)
+
+
+def _ppo(run: RunSettings) -> object:
+    from .ppo import PPOController  # torch, only when a policy is run
+
+    return PPOController.load(run.policy)
+
+
+def _thesis_lookup(run: RunSettings) -> object:
+    return ThesisLookupTable(run.table_delay_ms)
+
+
+def _regenerated_lookup(run: RunSettings) -> object:
+    return RegeneratedLookupTable(run.table_delay_ms)
+
+
+# ---------------------------------------------------------------------------- the controllers
+BENCHMARK_ONLY = ("benchmark",)
+BASELINES_ONLY = ("baselines",)
+
+register("passive_base", lambda run: PassiveController.thesis_base())
+register("passive_thesis_road2", lambda run: PassiveController.thesis_road2_optimum())
+register("passive_ridegym_random_road", lambda run: PassiveController.ridegym_optimum(
+    "random_road", "average", float(run.table_delay_ms)), groups=BASELINES_ONLY)
+register("thesis_lookup", _thesis_lookup, groups=BASELINES_ONLY)
+for _delay in sorted(THESIS_GRID_FILES):
+    register(f"thesis_lookup_{_delay}ms", at_delay(_thesis_lookup, _delay), groups=BENCHMARK_ONLY)
+register("thesis_lookup_bank_plus_brake", lambda run: ThesisLookupTable(run.table_delay_ms, "bank_plus_brake"),
+         groups=BASELINES_ONLY)
+register("regenerated_lookup", _regenerated_lookup, groups=BASELINES_ONLY)
+for _delay in sorted(REGENERATED_GRID_FILES):
+    register(f"regenerated_lookup_{_delay}ms", at_delay(_regenerated_lookup, _delay), groups=BENCHMARK_ONLY)
+register("skyhook", lambda run: Skyhook(), feedback=True)
+register("skyhook_continuous", lambda run: Skyhook(form="continuous"), feedback=True, groups=BASELINES_ONLY)
+register("groundhook", lambda run: Groundhook(), feedback=True)
+register("groundhook_continuous", lambda run: Groundhook(form="continuous"), feedback=True, groups=BASELINES_ONLY)
+register("hybrid", lambda run: HybridSkyhookGroundhook(), feedback=True)
+register("hybrid_continuous", lambda run: HybridSkyhookGroundhook(form="continuous"), feedback=True)
+register("add", lambda run: AccelerationDrivenDamper(), feedback=True)
+register("ppo_0ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay0ms_seed*")
+register("ppo_3ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_seed*")
+del _delay
