@@ -15,7 +15,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from ridegym.actions import DAMPING_ORDER, DampingRange, action_to_damping, damping_to_action
+from ridegym.actions import DAMPING_ORDER, DampingRange, action_to_damping, check_damping, damping_to_action
 
 __all__ = [
     "DampingController",
@@ -32,12 +32,7 @@ def as_damping(values: object, name: str = "damping_n_s_per_m") -> np.ndarray:
 
     :raises ValueError: naming ``name`` for a wrong shape, NaN/inf or a negative value.
     """
-    c = np.array(values, dtype=np.float64)
-    if c.shape != (4,):
-        raise ValueError(f"{name} must hold 4 values {DAMPING_ORDER} [N s/m], got shape {c.shape}")
-    if not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ValueError(f"{name} must be finite and >= 0 N s/m, got {c.tolist()}")
-    return c
+    return check_damping(values, (4,), name)
 
 
 class DampingController(ABC):
@@ -49,6 +44,9 @@ class DampingController(ABC):
 
     #: short machine name used in tables and JSON files
     name: str = "controller"
+    #: the name in :mod:`agents.registry` of an instance it made (None otherwise); errors about
+    #: the controller's output name it
+    registry_name: str | None = None
 
     def __init__(self, damping_range: DampingRange | None = None) -> None:
         self.damping_range = damping_range if damping_range is not None else DampingRange()
@@ -58,7 +56,10 @@ class DampingController(ABC):
 
     @abstractmethod
     def act(self, observation: np.ndarray) -> np.ndarray:
-        """Damping [N s/m], shape (4,), in :data:`DAMPING_ORDER`, for ``observation``."""
+        """Damping [N s/m], exactly shape (4,), in :data:`DAMPING_ORDER`, finite and >= 0, for
+        ``observation``. (An ``act_batch(observations)`` method, if a subclass has one, returns
+        exactly (N, 4).) The evaluation loop checks every output and stops the run with a
+        ValueError naming the controller otherwise (:func:`ridegym.evaluation.check_damping_output`)."""
 
     def action(self, observation: np.ndarray) -> np.ndarray:
         """The env's normalised action (float32 in [-1, 1]) for the damping :meth:`act` returns."""

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["DampingRange", "DAMPING_ORDER", "action_to_damping", "action_to_damping_scalar", "damping_to_action"]
+__all__ = ["DampingRange", "DAMPING_ORDER", "action_to_damping", "action_to_damping_scalar", "damping_to_action",
+           "check_damping"]
 
 DAMPING_ORDER = ("front_compression", "front_rebound", "rear_compression", "rear_rebound")
 
@@ -39,6 +40,29 @@ class DampingRange:
             raise ValueError(f"max_n_s_per_m must be finite and > min_n_s_per_m, got {hi!r}")
         if self.mapping not in ("log", "linear"):
             raise ValueError(f"mapping must be 'log' or 'linear', got {self.mapping!r}")
+
+
+def check_damping(value: object, shape: tuple[int, ...], subject: str = "damping") -> np.ndarray:
+    """``value`` as float64 damping of exactly ``shape`` (last axis in :data:`DAMPING_ORDER`),
+    finite and >= 0 [N s/m]; never reshaped or clipped.
+
+    :param subject: what ``value`` is, for the message (e.g. ``"damping"``, or a controller's
+        name and method).
+    :raises ValueError: naming ``subject``, the shape found or the first bad value and its index.
+    """
+    try:
+        c = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{subject}: got {type(value).__name__} ({exc}); damping must have shape {shape} "
+                         "[N s/m]") from None
+    if c.shape != shape:
+        raise ValueError(f"{subject}: got shape {c.shape}; damping must have shape {shape} exactly "
+                         f"({', '.join(DAMPING_ORDER)}) [N s/m]")
+    bad = ~np.isfinite(c) | (c < 0)
+    if bad.any():
+        where = tuple(int(k) for k in np.argwhere(bad)[0])
+        raise ValueError(f"{subject}: got {float(c[where])!r} at index {where}; damping must be finite and >= 0 N s/m")
+    return c
 
 
 @nb.njit(cache=True, inline="always")

@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import dynamics as dyn
-from .actions import DampingRange, action_to_damping
+from .actions import DampingRange, action_to_damping, check_damping
 from .engine import RideEngine
 from .episodes import EnvSettings, EpisodeBatch
 from .scenarios import Scenario
@@ -62,30 +62,14 @@ def controller_label(controller: object, name: str | None = None) -> str:
 
 
 def check_damping_output(value: object, shape: tuple[int, ...], label: str, method: str) -> np.ndarray:
-    """``value`` as float64 damping of exactly ``shape``, finite and >= 0 [N s/m].
+    """A controller's output as float64 damping of exactly ``shape``, finite and >= 0 [N s/m]
+    (:func:`ridegym.actions.check_damping`).
 
     :param label: the controller, as :func:`controller_label` names it; ``method``: what returned
         ``value`` (``"act"``, ``"act_batch"``).
     :raises ValueError: naming the controller and what is wrong; nothing is reshaped or clipped.
     """
-    try:
-        c = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{label}: {method} returned {type(value).__name__}, not {shape} numbers "
-                         f"[N s/m] ({exc})") from None
-    if c.shape != shape:
-        raise ValueError(f"{label}: {method} returned shape {c.shape}, expected exactly {shape} "
-                         "(front compression, front rebound, rear compression, rear rebound) [N s/m]")
-    finite = np.isfinite(c)
-    if not finite.all():
-        where = tuple(int(k) for k in np.argwhere(~finite)[0])
-        raise ValueError(f"{label}: {method} returned {c[where]!r} at index {where}: damping must be finite "
-                         "and >= 0 N s/m")
-    if (c < 0).any():
-        where = tuple(int(k) for k in np.argwhere(c < 0)[0])
-        raise ValueError(f"{label}: {method} returned {c[where]!r} at index {where}: damping must be finite "
-                         "and >= 0 N s/m")
-    return c
+    return check_damping(value, shape, f"{label}, {method}")
 
 
 def controller_decider(controllers: Sequence[object], names: Sequence[str | None] | None = None) -> Decide:

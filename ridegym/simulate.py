@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .actions import DampingRange
+from .actions import DampingRange, check_damping
 from .engine import RideEngine
 from .evaluation import controller_decider, drive
 from .params import VehicleParams
@@ -46,16 +46,6 @@ def _scenario(scenario: object, seed: int | None) -> Scenario:
     if isinstance(spec, TrainingSampler):
         return spec.sample(np.random.default_rng(seed))
     return spec
-
-
-def _check_damping(damping: object, n: int | None = None) -> np.ndarray:
-    c = np.asarray(damping, dtype=np.float64)
-    shape = (4,) if n is None else (n, 4)
-    if c.shape != shape:
-        raise ValueError(f"damping must have shape {shape} [N s/m], got {c.shape}")
-    if not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ValueError(f"damping must be finite and >= 0 N s/m, got {damping!r}")
-    return c
 
 
 def simulate(
@@ -90,7 +80,7 @@ def simulate(
     )
     inputs = scen.build(p.wheelbase_m)
     if controller is None:
-        fixed = _check_damping(damping)
+        fixed = check_damping(damping, (4,))
         engine.load(0, inputs, fixed)
         engine.advance(fixed[None, :], substeps=n_total)
     else:
@@ -120,7 +110,7 @@ def simulate_batch(
     """
     scen = _scenario(scenario, seed)
     d = np.atleast_2d(np.asarray(dampings, dtype=np.float64))
-    c = _check_damping(d, d.shape[0])
+    c = check_damping(d, (d.shape[0], 4))
     n = c.shape[0]
     if engine is not None:
         # the engine's own settings rule; contradicting arguments are an error, not ignored

@@ -20,9 +20,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from agents.benchmark import POLICY_DIR  # noqa: E402
-from agents.lookup import RegeneratedLookupTable, ThesisLookupTable  # noqa: E402
-from agents.passive import PassiveController  # noqa: E402
 from agents.ppo import held_out_scenarios  # noqa: E402
+from agents.registry import RunSettings, make_controller  # noqa: E402
 from ridegym.episodes import EnvSettings  # noqa: E402
 from ridegym.evaluation import evaluate_controllers  # noqa: E402
 from ridegym.files import atomic_write_text  # noqa: E402
@@ -44,15 +43,11 @@ def parse_args() -> Args:
 def baseline_scores(delay_ms: int, control_hz: float, n_scenarios: int) -> dict[str, float]:
     settings = EnvSettings(damper_delay_s=delay_ms / 1000.0, control_hz=control_hz)
     scenarios = held_out_scenarios(n_scenarios)
-    makers = {
-        "passive_base": PassiveController.thesis_base,
-        f"thesis_lookup_{delay_ms}ms": lambda: ThesisLookupTable(delay_ms=delay_ms),
-        f"regenerated_lookup_{delay_ms}ms": lambda: RegeneratedLookupTable(delay_ms),
-    }
+    run = RunSettings(damper_delay_ms=delay_ms, control_hz=control_hz)
     out = {}
-    for name, make in makers.items():
-        instance = make()
-        results = evaluate_controllers(lambda instance=instance: instance, scenarios, settings)
+    for name in ("passive_base", f"thesis_lookup_{delay_ms}ms", f"regenerated_lookup_{delay_ms}ms"):
+        instance = make_controller(name, run)
+        results = evaluate_controllers(lambda instance=instance: instance, scenarios, settings, name=name)
         out[name] = float(np.mean([r["average_grip_index"] for r in results]))
     return out
 

@@ -134,12 +134,14 @@ def test_run_controllers_matches_simulate():
 def test_baseline_grip_table_is_relative_to_the_base_setting():
     from agents import baseline_controllers, baseline_grip_table, format_baseline_table
 
-    assert {"passive_thesis_base", "thesis_lookup_grid", "skyhook_on_off"} <= set(baseline_controllers(3))
+    assert {"passive_base", "thesis_lookup", "skyhook", "skyhook_continuous"} <= set(baseline_controllers(3))
     table = baseline_grip_table(scenarios=[SHORT], delays_ms=(0,), semi_active_rates_hz=(500,),
-                                baselines=["passive_thesis_base", "passive_thesis_road2", "add_on_off"])
-    base = table[table.baseline == "passive_thesis_base"]
+                                baselines=["passive_base", "passive_thesis_road2", "add"])
+    base = table[table.baseline == "passive_base"]
     assert base.relative_to_base.tolist() == [1.0]
     road2 = table[table.baseline == "passive_thesis_road2"].iloc[0]
     assert road2.relative_to_base == pytest.approx(road2.average_grip_index / base.average_grip_index.iloc[0])
     text = format_baseline_table(table)
-    assert "add_on_off @500 Hz" in text and "1.000" in text
+    assert "add @500 Hz" in text and "1.000" in text
+    with pytest.raises(ValueError, match=r"unknown baseline\(s\) \['passive_thesis_base'\]"):
+        baseline_grip_table(scenarios=[SHORT], baselines=["passive_thesis_base"])
