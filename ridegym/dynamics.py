@@ -35,6 +35,7 @@ import math
 import numba as nb
 import numpy as np
 
+from .actions import action_to_damping_scalar  # the one action map (not under fastmath: bit-exact)
 from .params import VehicleParams
 
 __all__ = [
@@ -47,7 +48,6 @@ __all__ = [
     "advance",
     "control_step",
     "control_step_threaded",
-    "action_to_damping_scalar",
     "static_residual",
     "write_observations",
     "static_offsets",
@@ -643,14 +643,6 @@ def write_observations(state, params, obs, i0, i1):
 
 
 N_SENSOR_OBS = 16  # entries of the "sensors" observation; "full" appends the model state
-
-
-@nb.njit(cache=True, inline="always")
-def action_to_damping_scalar(action, lo, hi, log_map):
-    """One action in [-1, 1] (clipped) -> damping [N s/m]: ``lo (hi / lo) ** u`` (log) or
-    ``lo + u (hi - lo)`` (linear) with ``u = (a + 1) / 2`` (:mod:`ridegym.actions`)."""
-    u = (min(max(action, -1.0), 1.0) + 1.0) * 0.5
-    return lo * (hi / lo) ** u if log_map else lo + u * (hi - lo)
 
 
 @nb.njit(cache=True)

@@ -14,13 +14,14 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .actions import DampingRange
+from .actions import DampingRange, check_damping
 from .engine import RideEngine
+from .evaluation import controller_decider, drive
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
 from .settings import RideSettings
 
-__all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch", "drive_controllers"]
+__all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch"]
 
 
 @runtime_checkable
@@ -46,46 +47,6 @@ def _scenario(scenario: object, seed: int | None) -> Scenario:
     if isinstance(spec, TrainingSampler):
         return spec.sample(np.random.default_rng(seed))
     return spec
-
-
-def _check_damping(damping: object, n: int | None = None) -> np.ndarray:
-    c = np.asarray(damping, dtype=np.float64)
-    shape = (4,) if n is None else (n, 4)
-    if c.shape != shape:
-        raise ValueError(f"damping must have shape {shape} [N s/m], got {c.shape}")
-    if not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ValueError(f"damping must be finite and >= 0 N s/m, got {damping!r}")
-    return c
-
-
-def _check_commands(commands: list, n: int) -> np.ndarray:
-    """Stack one step's controller commands (n, 4); ValueError unless all are finite and >= 0."""
-    c = np.asarray(commands, dtype=np.float64)
-    if c.shape != (n, 4) or not (c.min() >= 0.0 and np.isfinite(c).all()):
-        bad = next((x for x in commands if np.shape(x) != (4,) or not np.all(np.isfinite(x))
-                    or np.any(np.asarray(x) < 0)), commands)
-        raise ValueError(f"controller damping must be finite, >= 0 N s/m and 4 values, got {bad!r}")
-    return c
-
-
-def drive_controllers(engine: RideEngine, controllers: list, n_total: int, damping_range: DampingRange) -> None:
-    """Run slot ``i`` of a loaded ``engine`` under ``controllers[i]`` for ``n_total`` substeps.
-
-    Each healthy controller acts once per control step on its slot's observation; its command is
-    clipped to ``damping_range``; a failed slot is no longer driven. The one loop behind
-    :func:`simulate` and :func:`ridegym.optimise.run_controllers`.
-    """
-    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
-    command = engine.command.copy()
-    done = 0
-    while done < n_total and np.any(engine.status == 0):
-        obs = engine.observe()
-        alive = engine.status == 0
-        rows = [c.act(obs[i].copy()) if alive[i] else command[i] for i, c in enumerate(controllers)]
-        command = np.clip(_check_commands(rows, len(controllers)), lo, hi)
-        step = min(engine.substeps, n_total - done)
-        engine.advance(command, substeps=step)
-        done += step
 
 
 def _settings_for(controller: object, settings: RideSettings | None, overrides: dict) -> RideSettings:
@@ -122,7 +83,8 @@ def simulate(
     ``settings`` (a :class:`~ridegym.settings.RideSettings`, default the defaults) with the keyword
     arguments as overrides; a controller that records how it was trained (a loaded policy) runs
     at its own control rate, delay, delay model and observation unless the caller says otherwise.
-    A controller's commands are clipped to ``damping_range`` like the env's actions.
+    A controller runs in :func:`ridegym.evaluation.drive`: its commands are checked (4 finite
+    values >= 0, else ValueError naming it) and clipped to ``damping_range`` like the env's actions.
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
@@ -134,13 +96,13 @@ def simulate(
     engine = RideEngine(1, settings=s, trace_steps=n_total if record_trace else 0)
     inputs = scen.build(s.params.wheelbase_m)
     if controller is None:
-        fixed = _check_damping(damping)
+        fixed = check_damping(damping, (4,))
         engine.load(0, inputs, fixed)
         engine.advance(fixed[None, :], substeps=n_total)
     else:
         controller.reset()
         engine.load(0, inputs)
-        drive_controllers(engine, [controller], n_total, s.damping_range)
+        drive(engine, controller_decider([controller]), s.damping_range)
     metrics = engine.metrics(0)
     trace = engine.trace_frame(0) if record_trace else None
     return SimulationResult(scen, metrics, trace)
@@ -166,7 +128,7 @@ def simulate_batch(
     """
     scen = _scenario(scenario, seed)
     d = np.atleast_2d(np.asarray(dampings, dtype=np.float64))
-    c = _check_damping(d, d.shape[0])
+    c = check_damping(d, (d.shape[0], 4))
     n = c.shape[0]
     overrides = dict(params=params, physics_hz=physics_hz, damper_delay_s=damper_delay_s, valve_lag_s=valve_lag_s,
                      delay_model=delay_model)
