@@ -19,6 +19,8 @@ import numpy as np
 from scipy import fft as scipy_fft
 
 __all__ = [
+    "envelope_road",
+    "MAX_CONTACT_LENGTH_M",
     "ROAD_DX_M",
     "MAX_ROAD_HEIGHT_M",
     "ISO8608_CLASSES",
@@ -290,8 +292,6 @@ def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
 
 
 # ---------------------------------------------------------------- tyre contact enveloping
-__all__ += ["envelope_road", "MAX_CONTACT_LENGTH_M"]
-
 MAX_CONTACT_LENGTH_M = 1.0  # a tyre's contact patch is a few centimetres to about 0.15 m long
 
 

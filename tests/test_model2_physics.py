@@ -181,3 +181,23 @@ def test_knock_hill_preset_fork_travel_at_12_bar():
 def test_delay_model_is_validated():
     with pytest.raises(ValueError, match="delay_model"):
         ridegym.simulate("step", damping=BASE, delay_model="magic")
+
+
+def test_kernel_comfort_metric_equals_the_trace_recomputation():
+    """The kernel's running ISO 2631-1 filter (1 ms box average, then Wk) gives what the same
+    definition gives from the physics-rate trace."""
+    from ridegym.metrics import heave_wk_rms_from_trace
+
+    result = ridegym.simulate("road_step", damping=BASE)
+    kernel = result.metrics["heave_wk_rms_mps2"]
+    again = heave_wk_rms_from_trace(result.trace["heave_accel_mps2"].to_numpy(), 1e-4)
+    assert kernel > 0.1
+    np.testing.assert_allclose(kernel, again, rtol=1e-9)
+
+
+def test_enveloping_smooths_what_the_wheel_sees():
+    point = ridegym.simulate("random_road", damping=BASE, params=VehicleParams())
+    env = ridegym.simulate("random_road", damping=BASE, params=VehicleParams(tyre_contact="enveloping"))
+    road_rate = lambda tr: np.std(np.diff(tr["road_front_m"].to_numpy()))  # noqa: E731
+    assert road_rate(env.trace) < 0.8 * road_rate(point.trace)
+    assert env.metrics["average_grip_index"] > point.metrics["average_grip_index"]
