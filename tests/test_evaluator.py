@@ -22,7 +22,7 @@ SHORT = make_scenario("trail_braking", duration_s=0.3, brake_peak_bar=8.0, bank_
                       brake_ramp_s=0.1, brake_hold_s=0.1, brake_release_s=0.1)
 # unequal durations in one batch, and a run that fails (stiff dampers behind a 12 ms delay)
 SCENARIOS = [SHORT, make_scenario("step", duration_s=0.25), make_scenario("random_road", duration_s=2.0)]
-FAILING = EnvSettings(damper_delay_s=0.012)
+FAILING = EnvSettings(damper_delay_s=0.012, delay_model="thesis")  # the thesis form runs away
 
 
 def policy(obs: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from hypothesis import strategies as st
 
 import ridegym
 from ridegym.actions import DampingRange, action_to_damping
-from ridegym.dynamics import FAILURE_REASONS
+from ridegym.dynamics import DELAY_MODELS, FAILURE_REASONS
 from ridegym.metrics import METRIC_NAMES
 from ridegym.params import BANK_MODELS, PITCH_INERTIA_MODELS, VehicleParams
 
@@ -83,6 +83,8 @@ def vehicle_params(draw) -> VehicleParams:
     changes["bank_model"] = draw(st.sampled_from(BANK_MODELS), label="bank_model")
     changes["pitch_inertia_model"] = draw(st.sampled_from(PITCH_INERTIA_MODELS), label="pitch_inertia_model")
     changes["caster_projection"] = draw(st.booleans(), label="caster_projection")
+    changes["brake_pro_dive"] = draw(st.booleans(), label="brake_pro_dive")
+    changes["tyre_contact"] = draw(st.sampled_from(("point", "enveloping")), label="tyre_contact")
     return DEFAULTS.replace(**changes)
 
 
@@ -138,6 +140,7 @@ def action_at(kind: str, k: int, rng: np.random.Generator, cycle: np.ndarray | N
 env_settings = st.fixed_dictionaries({
     "control_hz": st.sampled_from([50, 100, 250, 1000]),
     "damper_delay_s": st.sampled_from([0.0, 0.003, 0.012]),
+    "delay_model": st.sampled_from(DELAY_MODELS),
     "valve_lag_s": st.sampled_from([0.0, 0.001, 0.005]),
     "observation": st.sampled_from(["sensors", "full"]),
     "objective": st.sampled_from(["average", "front", "rear"]),
@@ -268,10 +271,10 @@ damping_values = st.lists(st.floats(0.0, 50_000.0), min_size=4, max_size=4)
 @KERNEL_FUZZ
 @given(params=vehicle_params(), scenario=scenarios(max_duration_s=5.0), damping=damping_values,
        delay=st.sampled_from([0.0, 0.0001, 0.003, 0.012]), valve_lag=st.sampled_from([0.0, 0.002]),
-       physics_hz=st.sampled_from([10_000, 20_000]))
-def test_kernel_fixed_damping_properties(params, scenario, damping, delay, valve_lag, physics_hz):
+       physics_hz=st.sampled_from([10_000, 20_000]), delay_model=st.sampled_from(DELAY_MODELS))
+def test_kernel_fixed_damping_properties(params, scenario, damping, delay, valve_lag, physics_hz, delay_model):
     result = ridegym.simulate(scenario, damping=damping, params=params, physics_hz=physics_hz,
-                              damper_delay_s=delay, valve_lag_s=valve_lag, record_trace=False)
+                              damper_delay_s=delay, valve_lag_s=valve_lag, record_trace=False, delay_model=delay_model)
     m = result.metrics
     event(f"end: {m['failure'] or 'full duration'}")
     assert_finite_metrics(m)
@@ -283,13 +286,44 @@ def test_kernel_fixed_damping_properties(params, scenario, damping, delay, valve
 
 
 @bounded(15)
-@given(params=vehicle_params(), scenario=scenarios(max_duration_s=1.0), damping=damping_values)
-def test_kernel_trace_is_finite_and_matches_metrics(params, scenario, damping):
-    """With a trace: every recorded row is finite; the trace stops where a failure stopped the run."""
-    result = ridegym.simulate(scenario, damping=damping, params=params, damper_delay_s=0.003)
-    trace = result.trace.to_numpy()
-    assert np.all(np.isfinite(trace))
+@given(params=vehicle_params(), scenario=scenarios(max_duration_s=1.0), damping=damping_values,
+       delay_model=st.sampled_from(DELAY_MODELS))
+def test_kernel_trace_is_finite_and_matches_metrics(params, scenario, damping, delay_model):
+    """With a trace: every recorded row is finite; the trace stops where a failure stopped the run;
+    a seated spring never pulls (its force is >= 0 at every recorded substep)."""
+    result = ridegym.simulate(scenario, damping=damping, params=params, damper_delay_s=0.003, delay_model=delay_model)
+    trace = result.trace
+    assert np.all(np.isfinite(trace.to_numpy()))
     assert len(trace) == round(result.metrics["duration_s"] * 10_000)
+    assert trace["front_spring_force_n"].min() >= 0.0 and trace["rear_spring_force_n"].min() >= 0.0
+
+
+@bounded(20)
+@given(params=vehicle_params(), scenario=scenarios(max_duration_s=2.0), damping=damping_values,
+       delay=st.sampled_from([0.0, 0.003, 0.012]), delay_model=st.sampled_from(DELAY_MODELS),
+       bank_deg=st.floats(-45.0, 45.0), brake_bar=st.floats(0.0, 14.0))
+def test_no_spring_force_below_zero(params, scenario, damping, delay, delay_model, bank_deg, brake_bar):
+    """Seated springs (the default) never pull, over the whole property space, a braked and banked
+    start included; the start is in equilibrium wherever the statics have a solution."""
+    import dataclasses
+
+    from ridegym.engine import RideEngine
+
+    inputs = scenario.build(params.wheelbase_m)
+    series = inputs.series.copy()
+    series[0, 0], series[0, 1] = brake_bar, math.radians(bank_deg)  # the inputs at t = 0
+    inputs = dataclasses.replace(inputs, series=series)
+    n = int(round(scenario.duration_s * 10_000))
+    engine = RideEngine(1, params, damper_delay_s=delay, delay_model=delay_model, trace_steps=n)
+    try:
+        engine.load(0, inputs, np.asarray(damping))
+    except ValueError as exc:  # a start the bike cannot hold (it would flip under the brake)
+        assert "no static equilibrium" in str(exc)
+        return
+    engine.advance(np.asarray(damping)[None, :], substeps=n)
+    trace = engine.trace_frame(0)
+    assert trace["front_spring_force_n"].min() >= 0.0
+    assert trace["rear_spring_force_n"].min() >= 0.0
 
 
 @bounded(20)
