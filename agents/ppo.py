@@ -1,41 +1,67 @@
 """PPO (stable-baselines3) on the native vector env: training, resuming, and the controller.
 
-A trained policy lives in a folder::
+A trained policy is a folder of data files, each hashed in its card (see
+:mod:`agents.policy_format` and docs/SECURITY.md)::
 
-    policy.zip         the SB3 model
-    vecnormalize.pkl   observation / reward normalisation statistics
-    card.json          settings, command, seed, steps, wall time, evaluation scores
+    card.json  weights.safetensors  normalisation.json  policy.onnx  eval.json
 
-:class:`PPOController` loads such a folder and implements the controller interface, so a
-policy runs in ``ridegym.simulate`` and the benchmark like any other controller.
-Hyperparameters come from ``agents/hyperparams/ppo.yml``, the file RL Zoo reads too.
+:class:`PPOController` runs ``policy.onnx`` with onnxruntime, so inference needs neither torch
+nor stable-baselines3. :func:`train` needs the ``train`` extra (imported inside it); its run
+folder also holds ``run.json`` (the configuration it belongs to), ``checkpoints/step_<n>/``
+(whole, hashed pairs of model and statistics) and ``tb/``. Hyperparameters come from
+``agents/hyperparams/ppo.yml``, the file RL Zoo reads too.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
-import pickle
 import re
-import tempfile
+import sys
 import time
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
 
 from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import EnvSettings
-from ridegym.evaluation import evaluate_batch
-from ridegym.files import atomic_write_bytes
+from ridegym.files import atomic_write_bytes, output_set
 from ridegym.scenarios import Scenario, TrainingSampler
 
-__all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "HYPERPARAMS_PATH", "atomic_write_bytes"]
+from .policy_format import (
+    ACTIVATIONS,
+    CARD,
+    EVAL,
+    ONNX,
+    PolicyFolder,
+    check_normalisation,
+    numpy_actor,
+    parse_policy_kwargs,
+    policy_card_fields,
+    read_policy_folder,
+    sha256,
+    write_policy_files,
+)
+
+__all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_out_scenarios", "default_run_dir",
+           "HYPERPARAMS_PATH", "RUNS_DIR"]
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
+RUNS_DIR = Path("runs") / "ppo"
 ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack")
+RUN_FILE = "run.json"
+CHECKPOINT_RE = re.compile(r"step_(\d{9})")
+CHECKPOINT_MODEL = "model.pt"
+CHECKPOINT_STATS = "normalisation.json"
+CHECKPOINT_MANIFEST = "manifest.json"
+_ENV_FIELDS = {f.name: f for f in dataclasses.fields(EnvSettings)}
+# the env's own default; "thesis" (the delay model of the earlier code) when the env has no such setting
+DEFAULT_DELAY_MODEL = _ENV_FIELDS["delay_model"].default if "delay_model" in _ENV_FIELDS else "thesis"
 
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
@@ -49,8 +75,20 @@ def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dic
     return dict(data[env_id])
 
 
+def _policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    """The YAML's ``policy_kwargs`` as data (string parsed, never evaluated); activation as a name."""
+    value = hp.get("policy_kwargs", {})
+    kwargs = parse_policy_kwargs(value) if isinstance(value, str) else dict(value or {})
+    kwargs.setdefault("activation_fn", "Tanh")  # SB3's default for MlpPolicy
+    if kwargs["activation_fn"] not in ACTIVATIONS:
+        raise ValueError(f"policy_kwargs activation_fn must be one of {sorted(ACTIVATIONS)}, got {kwargs['activation_fn']!r}")
+    return kwargs
+
+
 def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """Zoo entry -> PPO keyword arguments (schedules like 'lin_3e-4' resolved)."""
+    """Zoo entry -> PPO keyword arguments (schedules like 'lin_3e-4' resolved, activation a torch class)."""
+    from torch import nn
+
     out = {}
     for key, value in hp.items():
         if key in ZOO_ONLY_KEYS:
@@ -58,27 +96,30 @@ def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
         if isinstance(value, str) and value.startswith("lin_"):
             start = float(value[4:])
             value = (lambda s: (lambda progress: progress * s))(start)
-        if key == "policy_kwargs" and isinstance(value, str):
-            import torch  # noqa: F401  (the zoo writes e.g. "dict(activation_fn=nn.Tanh, ...)")
-            from torch import nn
-
-            value = eval(value, {"dict": dict, "nn": nn})  # the zoo's own convention for this field
+        if key == "policy_kwargs":
+            value = _policy_kwargs(hp)
+            value["activation_fn"] = getattr(nn, value["activation_fn"])  # a name of the fixed table
         out[key] = value
     return out
 
 
 @dataclass
 class TrainConfig:
-    """Everything a training run depends on (saved in the policy card)."""
+    """Everything a training run depends on (saved in the run's ``run.json`` and the policy card).
 
-    out_dir: str = "runs/ppo"
+    ``out_dir`` None: ``runs/ppo/<name from the settings>`` (see :func:`default_run_dir`).
+    """
+
+    out_dir: str | None = None
     seed: int = 0
     total_timesteps: int | None = None  # default: the YAML's n_timesteps
     n_envs: int | None = None  # default: the YAML's n_envs
     damper_delay_s: float = 0.0
+    delay_model: str = DEFAULT_DELAY_MODEL
     control_hz: float = 100
     physics_hz: float = 10_000
     objective: str = "average"
+    observation: str = "sensors"
     scenario: str = "training"
     eval_freq_steps: int = 50_000
     n_eval_episodes: int = 16
@@ -89,8 +130,32 @@ class TrainConfig:
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
 
     def env_settings(self) -> dict[str, Any]:
-        return dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, control_hz=self.control_hz,
-                    physics_hz=self.physics_hz, objective=self.objective)
+        """The env's keyword settings (``delay_model`` only where the env has it)."""
+        out = dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, control_hz=self.control_hz,
+                   physics_hz=self.physics_hz, objective=self.objective, observation=self.observation)
+        if "delay_model" in _ENV_FIELDS:
+            out["delay_model"] = self.delay_model
+        elif self.delay_model != "thesis":
+            raise ValueError(f"delay_model {self.delay_model!r}: this ridegym's env has only the 'thesis' delay model")
+        return out
+
+    def card_settings(self) -> dict[str, Any]:
+        return self.env_settings() | {"delay_model": self.delay_model}
+
+    def run_dir(self) -> Path:
+        return Path(self.out_dir) if self.out_dir else default_run_dir(self)
+
+
+def default_run_dir(config: TrainConfig) -> Path:
+    """``runs/ppo/delay3ms_command_100hz_seed0`` (plus the objective / observation when not the default)."""
+    name = f"delay{config.damper_delay_s * 1000:g}ms_{config.delay_model}_{config.control_hz:g}hz"
+    if config.objective != "average":
+        name += f"_{config.objective}"
+    if config.observation != "sensors":
+        name += f"_{config.observation}"
+    if config.scenario != "training":
+        name += f"_{config.scenario}"
+    return RUNS_DIR / f"{name}_seed{config.seed}"
 
 
 EVAL_SEED = 20_131_001  # held-out evaluation scenarios are drawn with this seed
@@ -103,88 +168,166 @@ def held_out_scenarios(n: int, seed: int = EVAL_SEED) -> list[Scenario]:
     return [sampler.sample(rng).replace(name=f"held_out_{i}") for i in range(n)]
 
 
-class GripEvalCallback(BaseCallback):
-    """Every ``eval_freq_steps``, run the deterministic policy on fixed held-out scenarios.
+# ----------------------------------------------------------------------------- run records
 
-    Logs the mean average grip index (``eval/average_grip_index``) and return; keeps a
-    history; records the wall time at which each baseline's score is first passed.
+def _run_identity(config: TrainConfig, hp: dict[str, Any], n_envs: int) -> dict[str, Any]:
+    """What makes two runs the same run (a resume must match it; the step budget may grow)."""
+    return json.loads(json.dumps({
+        "settings": config.card_settings(), "seed": config.seed, "n_envs": n_envs,
+        "hyperparams": {k: v for k, v in hp.items() if k != "n_timesteps"},
+        "eval_freq_steps": config.eval_freq_steps, "n_eval_episodes": config.n_eval_episodes,
+    }, default=str))
+
+
+def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new), key=str):
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if key not in old or key not in new:
+                out.append(f"{name}: {old.get(key, '<absent>')!r} -> {new.get(key, '<absent>')!r}")
+            else:
+                out += _differences(old[key], new[key], name)
+        return out
+    return [] if old == new else [f"{prefix}: {old!r} -> {new!r}"]
+
+
+def _claim_run_dir(out: Path, identity: dict[str, Any]) -> None:
+    """Refuse a finished run or a run of another configuration; else record the configuration."""
+    if (out / CARD).exists():
+        raise ValueError(f"{out} holds a finished run ({CARD} present): it is never overwritten; "
+                         "choose another --out-dir")
+    run_file = out / RUN_FILE
+    if run_file.exists():
+        try:
+            saved = json.loads(run_file.read_text())["config"]
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+            raise ValueError(f"{run_file} is corrupt ({exc}): cannot tell which run {out} holds") from exc
+        diff = _differences(saved, identity)
+        if diff:
+            raise ValueError(f"{out} holds a run of another configuration; resuming it would mix them. "
+                             f"Differences (saved -> asked): {'; '.join(diff)}. Choose another --out-dir.")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(run_file, json.dumps({"config": identity}, indent=2).encode())
+
+
+def _vecnormalize_stats(venv) -> dict[str, Any]:
+    """VecNormalize's whole state as JSON-able data (observation and return statistics)."""
+    return {
+        "norm_obs": bool(venv.norm_obs), "norm_reward": bool(venv.norm_reward),
+        "obs_mean": np.asarray(venv.obs_rms.mean, dtype=np.float64).tolist(),
+        "obs_var": np.asarray(venv.obs_rms.var, dtype=np.float64).tolist(),
+        "obs_count": float(venv.obs_rms.count),
+        "ret_mean": float(np.asarray(venv.ret_rms.mean)), "ret_var": float(np.asarray(venv.ret_rms.var)),
+        "ret_count": float(venv.ret_rms.count),
+        "clip_obs": float(venv.clip_obs), "clip_reward": float(venv.clip_reward),
+        "gamma": float(venv.gamma), "epsilon": float(venv.epsilon),
+    }
+
+
+def _restore_vecnormalize(venv, stats: dict[str, Any]) -> None:
+    venv.obs_rms.mean = np.asarray(stats["obs_mean"], dtype=np.float64)
+    venv.obs_rms.var = np.asarray(stats["obs_var"], dtype=np.float64)
+    venv.obs_rms.count = float(stats["obs_count"])
+    venv.ret_rms.mean = np.float64(stats["ret_mean"])
+    venv.ret_rms.var = np.float64(stats["ret_var"])
+    venv.ret_rms.count = float(stats["ret_count"])
+
+
+def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
+    """``checkpoints/step_<n>/``: model + optimizer tensors, statistics, manifest; moved in whole."""
+    import torch
+
+    buf = io.BytesIO()
+    torch.save({"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}, buf)
+    blobs = {CHECKPOINT_MODEL: buf.getvalue(),
+             CHECKPOINT_STATS: json.dumps(_vecnormalize_stats(venv)).encode()}
+    manifest = {"timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates), "run": identity_sha,
+                "files": {name: sha256(blob) for name, blob in blobs.items()}}
+    final = ckpt_dir / f"step_{int(model.num_timesteps):09d}"
+    with output_set(final) as tmp:
+        for name, blob in blobs.items():
+            (tmp / name).write_bytes(blob)
+        (tmp / CHECKPOINT_MANIFEST).write_bytes(json.dumps(manifest).encode())
+    return final
+
+
+def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """(manifest, tensors, statistics) of a checkpoint folder, verified; ValueError naming the bad file."""
+    import torch
+
+    manifest_path = folder / CHECKPOINT_MANIFEST
+    try:
+        manifest = json.loads(manifest_path.read_bytes())
+        files, steps = manifest["files"], int(manifest["timesteps"])
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{manifest_path} is missing or corrupt ({exc})") from exc
+    if manifest.get("run") != identity_sha:
+        raise ValueError(f"{manifest_path} belongs to another run configuration")
+    if steps != int(CHECKPOINT_RE.fullmatch(folder.name).group(1)):
+        raise ValueError(f"{manifest_path} says {steps} steps, the folder name another")
+    data = {}
+    for name in (CHECKPOINT_MODEL, CHECKPOINT_STATS):
+        try:
+            data[name] = (folder / name).read_bytes()
+        except OSError as exc:
+            raise ValueError(f"{folder / name} is missing ({exc})") from exc
+        if sha256(data[name]) != files.get(name):
+            raise ValueError(f"{folder / name} does not match its SHA-256 in {CHECKPOINT_MANIFEST} (truncated or altered)")
+    try:
+        tensors = torch.load(io.BytesIO(data[CHECKPOINT_MODEL]), weights_only=True, map_location="cpu")
+        stats = check_normalisation(json.loads(data[CHECKPOINT_STATS]), where=str(folder / CHECKPOINT_STATS))
+    except Exception as exc:  # torch's unpickler-free loader raises several kinds
+        raise ValueError(f"{folder}: cannot read the checkpoint ({exc})") from exc
+    return manifest, tensors, stats
+
+
+def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None, list[str]]:
+    """The newest whole, verified checkpoint (manifest, tensors, stats) and the bad ones skipped.
+
+    Only folders named ``step_<9 digits>`` are considered; any other name is ignored.
     """
-
-    def __init__(self, scenarios: list[Scenario], settings: EnvSettings, eval_freq_steps: int, path: Path,
-                 baselines: dict[str, float]) -> None:
-        super().__init__(verbose=0)
-        self.scenarios = scenarios
-        self.settings = settings
-        self.eval_freq_steps = int(eval_freq_steps)
-        self.path = Path(path)
-        self.baselines = dict(baselines)
-        self.history: list[dict[str, float]] = []
-        self.passed: dict[str, float] = {}
-        self._next = 0
-        self._t0 = time.perf_counter()
-        if self.path.exists():  # resumed run: keep what was measured before
-            saved = json.loads(self.path.read_text())
-            self.history, self.passed = saved["history"], saved["passed"]
-
-    def _on_training_start(self) -> None:
-        self._next = self.num_timesteps + self.eval_freq_steps
-        self._wall_offset = self.history[-1]["wall_time_s"] if self.history else 0.0
-        self._t0 = time.perf_counter()
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
-            self._next += self.eval_freq_steps
-            self.evaluate()
-        return True
-
-    def _on_training_end(self) -> None:
-        if not self.history or self.history[-1]["timesteps"] != self.num_timesteps:
-            self.evaluate()
-
-    def evaluate(self) -> dict[str, float]:
-        venv = self.model.get_env()
-        policy = self.model.policy
-
-        def act(obs: np.ndarray) -> np.ndarray:
-            actions, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
-            return actions
-
-        results = evaluate_batch(act, self.scenarios, self.settings)
-        grip = float(np.mean([r["average_grip_index"] for r in results]))
-        wall = self._wall_offset + time.perf_counter() - self._t0
-        entry = {"timesteps": int(self.num_timesteps), "wall_time_s": round(wall, 1), "average_grip_index": grip,
-                 "mean_return": float(np.mean([r["return"] for r in results])),
-                 "failures": int(sum(bool(r["failure"]) for r in results))}
-        self.history.append(entry)
-        for name, score in self.baselines.items():
-            if name not in self.passed and grip > score:
-                self.passed[name] = entry["wall_time_s"]
-        self.logger.record("eval/average_grip_index", grip)
-        self.logger.record("eval/mean_return", entry["mean_return"])
-        atomic_write_bytes(self.path, json.dumps({"history": self.history, "passed": self.passed}).encode())
-        return entry
+    skipped: list[str] = []
+    if not ckpt_dir.is_dir():
+        return None, skipped
+    candidates = sorted((int(m.group(1)), p) for p in ckpt_dir.iterdir()
+                        if p.is_dir() and (m := CHECKPOINT_RE.fullmatch(p.name)))
+    for _, folder in reversed(candidates):
+        try:
+            return _read_checkpoint(folder, identity_sha), skipped
+        except ValueError as exc:
+            skipped.append(str(exc))
+            print(f"ridegym train: skipped checkpoint {folder.name}: {exc}", file=sys.stderr)
+    return None, skipped
 
 
-def _latest_checkpoint(ckpt_dir: Path) -> tuple[Path, Path] | None:
-    best = None
-    for zip_path in ckpt_dir.glob("ppo_*_steps.zip"):
-        m = re.match(r"ppo_(\d+)_steps\.zip", zip_path.name)
-        stats = ckpt_dir / f"ppo_vecnormalize_{m.group(1)}_steps.pkl"
-        if m and stats.exists() and (best is None or int(m.group(1)) > best[0]):
-            best = (int(m.group(1)), zip_path, stats)
-    return None if best is None else (best[1], best[2])
+# ----------------------------------------------------------------------------- training
+
+def _grip_of(results: list[dict]) -> float:
+    return float(np.mean([r["average_grip_index"] for r in results]))
 
 
-def train(config: TrainConfig, baselines: dict[str, float] | None = None) -> dict[str, Any]:
-    """Train (or resume) PPO; write the policy folder to ``config.out_dir``; return the card.
+def train(config: TrainConfig, baselines: dict[str, float] | None = None,
+          on_evaluation: Callable[[int, float], None] | None = None) -> dict[str, Any]:
+    """Train (or resume) PPO; write the policy folder into the run folder; return the card.
 
-    ``baselines`` maps a name to a baseline's mean average grip index on the held-out
-    evaluation scenarios; the card records the wall time at which PPO first passed each.
+    The run folder is ``config.out_dir`` or :func:`default_run_dir`. A folder holding a finished
+    run (``card.json``) is refused; one holding a run of another configuration is refused naming
+    the differences; otherwise training resumes from the newest whole, verified checkpoint and
+    keeps only the evaluations made up to it.
+
+    :param baselines: name -> a baseline's mean average grip index on the held-out evaluation
+        scenarios; the card records the wall time at which PPO first passed each.
+    :param on_evaluation: called after every held-out evaluation with (timesteps, mean average
+        grip index); an exception it raises ends training and propagates (the run stays resumable).
     """
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from ridegym.evaluation import evaluate_batch
 
     from .sb3_adapter import make_sb3_vec_env
 
@@ -192,61 +335,126 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None) -> dic
     hp = load_hyperparams(Path(config.hyperparams_path)) | config.extra_hyperparams
     total = int(config.total_timesteps or float(hp["n_timesteps"]))
     n_envs = int(config.n_envs or hp.get("n_envs", 8))
-    out = Path(config.out_dir)
-    ckpt_dir = out / "checkpoints"
-    ckpt_dir.mkdir(parents=True, exist_ok=True)
     settings = config.env_settings()
+    EnvSettings(**settings)  # bad settings fail before any file is written
+    ppo_kwargs = _ppo_kwargs(hp)
+    out = config.run_dir()
+    identity = _run_identity(config, hp, n_envs)
+    identity_sha = sha256(json.dumps(identity, sort_keys=True).encode())
+    _claim_run_dir(out, identity)
+    ckpt_dir = out / "checkpoints"
+    resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha)
 
-    venv = make_sb3_vec_env(n_envs, seed=config.seed, **settings)
-    resume = _latest_checkpoint(ckpt_dir)
-    if resume is not None:
-        zip_path, stats_path = resume
-        venv = VecNormalize.load(str(stats_path), venv)
-        model = PPO.load(str(zip_path), env=venv, device="cpu")
-    else:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=float(hp.get("gamma", 0.99)))
-        model = PPO(
-            hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
-            tensorboard_log=str(out / "tb") if config.tensorboard else None, **_ppo_kwargs(hp),
-        )
-    per_env = max(1, config.checkpoint_freq_steps // n_envs)
-    checkpoint = CheckpointCallback(per_env, str(ckpt_dir), name_prefix="ppo", save_vecnormalize=True)
-    evaluation = GripEvalCallback(
-        held_out_scenarios(config.n_eval_episodes), EnvSettings(**settings), config.eval_freq_steps,
-        out / "eval.json", baselines=baselines or {},
-    )
-    remaining = max(0, total - model.num_timesteps)
-    if remaining > 0:
-        model.learn(remaining, callback=CallbackList([checkpoint, evaluation]), progress_bar=config.progress_bar,
-                    reset_num_timesteps=resume is None, tb_log_name="ppo")
-    wall = evaluation.history[-1]["wall_time_s"] if evaluation.history else 0.0
+    venv = VecNormalize(make_sb3_vec_env(n_envs, seed=config.seed, **settings), norm_obs=True, norm_reward=True,
+                        gamma=float(hp.get("gamma", 0.99)))
+    try:
+        model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
+                    tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)
+        history: list[dict[str, Any]] = []
+        resumed_from = 0
+        if resume is not None:
+            manifest, tensors, stats = resume
+            model.policy.load_state_dict(tensors["policy"])
+            model.policy.optimizer.load_state_dict(tensors["optimizer"])
+            _restore_vecnormalize(venv, stats)
+            model.num_timesteps = resumed_from = int(manifest["timesteps"])
+            model._n_updates = int(manifest["n_updates"])
+            if (out / EVAL).is_file():
+                try:
+                    saved = json.loads((out / EVAL).read_text())["history"]
+                except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+                    saved = []
+                # the abandoned branch's evaluations (after the checkpoint) are dropped
+                history = [h for h in saved if int(h["timesteps"]) <= resumed_from]
+        passed: dict[str, float] = {}
+        for entry in history:
+            for name, score in (baselines or {}).items():
+                if name not in passed and entry["average_grip_index"] > score:
+                    passed[name] = entry["wall_time_s"]
+        scenarios = held_out_scenarios(config.n_eval_episodes)
+        eval_settings = EnvSettings(**settings)
 
-    # final artefacts, each written whole
-    with tempfile.TemporaryDirectory(dir=out) as tmp:
-        model.save(Path(tmp) / "policy.zip")
-        atomic_write_bytes(out / "policy.zip", (Path(tmp) / "policy.zip").read_bytes())
-    atomic_write_bytes(out / "vecnormalize.pkl", pickle.dumps(_stats(venv)))
-    evals = evaluation.history
-    card = {
-        "algo": "PPO",
-        "git_commit": _git_commit(),
-        "env_id": ENV_ID,
-        "settings": settings,
-        "damping_range": asdict(DampingRange()),
-        "seed": config.seed,
-        "timesteps": int(model.num_timesteps),
-        "n_envs": n_envs,
-        "wall_time_s": round(wall, 1),
-        "hyperparams": {k: v for k, v in hp.items()},
-        "evaluations": evals,
-        "passed_baselines_at_wall_s": evaluation.passed,
-        "command": f"python scripts/train.py --out-dir {config.out_dir} --seed {config.seed} "
-                   f"--damper-delay-s {config.damper_delay_s} --control-hz {config.control_hz} "
-                   f"--total-timesteps {total}",
-    }
-    atomic_write_bytes(out / "card.json", json.dumps(card, indent=2, default=str).encode())
-    venv.close()
-    return card
+        class RunCallback(BaseCallback):
+            """Held-out evaluations every ``eval_freq_steps``; a checkpoint at the first rollout
+            start after every ``checkpoint_freq_steps`` (weights just updated, so a consistent pair)."""
+
+            def _on_training_start(self) -> None:
+                self.next_eval = (self.num_timesteps // config.eval_freq_steps + 1) * config.eval_freq_steps
+                self.next_ckpt = (self.num_timesteps // config.checkpoint_freq_steps + 1) * config.checkpoint_freq_steps
+                self.wall_offset = history[-1]["wall_time_s"] if history else 0.0
+                self.t0 = time.perf_counter()
+
+            def _on_rollout_start(self) -> None:
+                if self.num_timesteps >= self.next_ckpt:
+                    _write_checkpoint(ckpt_dir, self.model, venv, identity_sha)
+                    self.next_ckpt = (self.num_timesteps // config.checkpoint_freq_steps + 1) * config.checkpoint_freq_steps
+
+            def _on_step(self) -> bool:
+                if self.num_timesteps >= self.next_eval:
+                    self.next_eval += config.eval_freq_steps
+                    self.evaluate()
+                return True
+
+            def _on_training_end(self) -> None:
+                if not history or history[-1]["timesteps"] != self.num_timesteps:
+                    self.evaluate()
+
+            def evaluate(self) -> None:
+                policy = self.model.policy
+
+                def act(obs: np.ndarray) -> np.ndarray:
+                    actions, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
+                    return actions
+
+                results = evaluate_batch(act, scenarios, eval_settings)
+                grip = _grip_of(results)
+                wall = self.wall_offset + time.perf_counter() - self.t0
+                entry = {"timesteps": int(self.num_timesteps), "wall_time_s": round(wall, 1), "average_grip_index": grip,
+                         "mean_return": float(np.mean([r["return"] for r in results])),
+                         "failures": int(sum(bool(r["failure"]) for r in results))}
+                history.append(entry)
+                for name, score in (baselines or {}).items():
+                    if name not in passed and grip > score:
+                        passed[name] = entry["wall_time_s"]
+                self.logger.record("eval/average_grip_index", grip)
+                self.logger.record("eval/mean_return", entry["mean_return"])
+                atomic_write_bytes(out / EVAL, json.dumps({"history": history, "passed": passed}).encode())
+                if on_evaluation is not None:
+                    on_evaluation(entry["timesteps"], grip)
+
+        callback = RunCallback()
+        remaining = max(0, total - model.num_timesteps)
+        if remaining > 0:
+            model.learn(remaining, callback=callback, progress_bar=config.progress_bar, reset_num_timesteps=False,
+                        tb_log_name="ppo")
+        wall = history[-1]["wall_time_s"] if history else 0.0
+        eval_json = json.dumps({"history": history, "passed": passed}).encode()
+        stats = _vecnormalize_stats(venv)
+        pk = _policy_kwargs(hp)
+        card = {
+            "algo": "PPO",
+            "git_commit": _git_commit(),
+            "env_id": ENV_ID,
+            **policy_card_fields(config.card_settings(), EnvSettings(**settings).damping_range,
+                                 ACTIVATIONS[pk["activation_fn"]], pk.get("net_arch"), stats),
+            "seed": config.seed,
+            "timesteps": int(model.num_timesteps),
+            "n_envs": n_envs,
+            "wall_time_s": round(wall, 1),
+            "hyperparams": dict(hp),
+            "evaluations": history,
+            "passed_baselines_at_wall_s": passed,
+            "resumed_from_timesteps": resumed_from,
+            "skipped_checkpoints": skipped,
+            "command": f"python scripts/train.py --out-dir {out} --seed {config.seed} "
+                       f"--damper-delay-s {config.damper_delay_s} --delay-model {config.delay_model} "
+                       f"--control-hz {config.control_hz} --total-timesteps {total}",
+        }
+        card["architecture"]["log_std_init"] = pk.get("log_std_init")
+        weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
+        return write_policy_files(out, card, weights, stats, eval_json)
+    finally:
+        venv.close()
 
 
 def _git_commit() -> str:
@@ -261,90 +469,112 @@ def _git_commit() -> str:
     return done.stdout.strip() if done.returncode == 0 else ""
 
 
-def _stats(venv) -> dict[str, Any]:
-    """The normalisation statistics a controller needs (plain arrays, no SB3 objects)."""
-    return {
-        "obs_mean": np.asarray(venv.obs_rms.mean, dtype=np.float64),
-        "obs_var": np.asarray(venv.obs_rms.var, dtype=np.float64),
-        "clip_obs": float(venv.clip_obs),
-        "epsilon": float(venv.epsilon),
-    }
+# ----------------------------------------------------------------------------- the controller
+
+_PROBE_SEED = 0
+_PROBE_COUNT = 8
+
+
+def _onnx_session(data: bytes):
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    options.inter_op_num_threads = 1
+    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    options.log_severity_level = 3
+    return ort.InferenceSession(data, sess_options=options, providers=["CPUExecutionProvider"])
 
 
 class PPOController:
-    """A trained policy as a damping controller (``reset`` / ``act`` -> N s/m).
+    """A trained policy as a damping controller (``reset`` / ``act`` -> N s/m), run by onnxruntime.
 
-    Use :meth:`load` on a policy folder. The observation is normalised with the saved
-    statistics, the deterministic action is mapped to damping with the card's range.
+    Use :meth:`load` on a policy folder. The card's settings are exposed (``control_hz``,
+    ``damper_delay_s``, ``delay_model``, ``observation``) so callers need not repeat them.
     """
 
-    def __init__(self, policy, stats: dict[str, Any], card: dict[str, Any]) -> None:
-        self.policy = policy
-        self.card = card
-        self.obs_mean = stats["obs_mean"]
-        self.obs_std = np.sqrt(stats["obs_var"] + stats["epsilon"])
-        self.clip_obs = stats["clip_obs"]
-        self.damping_range = DampingRange(**card["damping_range"])
-        self.settings = card["settings"]
+    def __init__(self, folder: PolicyFolder) -> None:
+        from .onnx_export import check_onnx
+
+        self.folder = folder
+        self.card = folder.card
+        self.settings: dict[str, Any] = dict(folder.card["settings"])
+        self.damping_range: DampingRange = folder.damping_range
+        self.observation: str = folder.observation_kind
+        self.obs_dim = len(folder.card["observation"]["names"])
+        where = str(folder.path / ONNX)
+        check_onnx(folder.onnx_bytes, self.obs_dim, where)
+        try:
+            self._session = _onnx_session(folder.onnx_bytes)
+        except Exception as exc:  # onnxruntime's own error types
+            raise ValueError(f"{where} cannot be run: {exc}") from exc
+        self._check_graph_matches_weights(where)
 
     @classmethod
     def load(cls, path: str | Path) -> PPOController:
-        """Load a policy folder; a missing or corrupt file raises ValueError naming it."""
-        import torch
-        from stable_baselines3 import PPO
+        """Load and verify a policy folder (hashes, formats, graph against weights).
 
-        torch.set_num_threads(1)
-        folder = Path(path)
-        files = {name: folder / name for name in ("policy.zip", "vecnormalize.pkl", "card.json")}
-        for name, f in files.items():
-            if not f.is_file():
-                raise ValueError(f"policy folder {folder} has no {name}")
-        try:
-            card = json.loads(files["card.json"].read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{files['card.json']} is not valid JSON: {exc}") from exc
-        try:
-            with open(files["vecnormalize.pkl"], "rb") as f:
-                stats = pickle.load(f)
-            if not {"obs_mean", "obs_var", "clip_obs", "epsilon"} <= set(stats):
-                raise ValueError("missing keys")
-        except Exception as exc:
-            raise ValueError(f"{files['vecnormalize.pkl']} is corrupt: {exc}") from exc
-        if not (isinstance(card, dict) and isinstance(card.get("settings"), dict)
-                and isinstance(card.get("damping_range"), dict)):
-            raise ValueError(f"{files['card.json']} must be an object with 'settings' and 'damping_range' entries")
-        try:
-            damping_range = DampingRange(**card["damping_range"])
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{files['card.json']} has an invalid damping_range: {exc}") from exc
-        try:
-            model = PPO.load(str(files["policy.zip"]), device="cpu")
-        except Exception as exc:
-            raise ValueError(f"{files['policy.zip']} is corrupt: {exc}") from exc
-        shape = model.policy.observation_space.shape
-        for key in ("obs_mean", "obs_var"):
-            if np.shape(stats[key]) != shape:
-                raise ValueError(f"{files['vecnormalize.pkl']}: {key} has shape {np.shape(stats[key])}, "
-                                 f"the policy observes {shape}")
-        del damping_range
-        return cls(model.policy, stats, card)
+        :raises ValueError: naming the file that is missing, unlisted, altered or malformed.
+        """
+        return cls(read_policy_folder(path))
+
+    # the card's settings
+    @property
+    def control_hz(self) -> float:
+        return self.settings["control_hz"]
+
+    @property
+    def physics_hz(self) -> float:
+        return self.settings.get("physics_hz", 10_000)
+
+    @property
+    def damper_delay_s(self) -> float:
+        return self.settings["damper_delay_s"]
+
+    @property
+    def delay_model(self) -> str:
+        return self.settings.get("delay_model", "thesis")  # cards written before the setting: the thesis model
+
+    def _check_graph_matches_weights(self, where: str) -> None:
+        """The graph must compute the policy of ``weights.safetensors`` (a few fixed probe inputs)."""
+        norm = self.folder.normalisation
+        rng = np.random.default_rng(_PROBE_SEED)
+        std = np.sqrt(norm["obs_var"] + norm["epsilon"])
+        probe = (norm["obs_mean"] + std * rng.normal(0.0, 1.5, (_PROBE_COUNT, self.obs_dim))).astype(np.float32)
+        action, damping = self._run(probe)
+        expected = numpy_actor(self.folder.weights, norm, self.folder.activation, probe)
+        if not (np.allclose(action, expected, rtol=0.0, atol=1e-4)
+                and np.allclose(damping, action_to_damping(action, self.damping_range), rtol=1e-6)):
+            raise ValueError(f"{where} does not compute the policy held in weights.safetensors: refused")
+
+    def _run(self, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        action, damping = self._session.run(None, {"observation": observations})
+        return action, damping
+
+    def _checked(self, observations: np.ndarray) -> np.ndarray:
+        obs = np.asarray(observations, dtype=np.float32)
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"observations must have shape (N, {self.obs_dim}), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("observation holds NaN or infinity")
+        return np.ascontiguousarray(obs)
 
     def reset(self) -> None:
         """Stateless policy: nothing to reset."""
 
-    def normalise(self, observation: np.ndarray) -> np.ndarray:
-        z = (np.asarray(observation, dtype=np.float64) - self.obs_mean) / self.obs_std
-        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
-
     def action(self, observation: np.ndarray) -> np.ndarray:
-        """The env action in [-1, 1] for ``observation``."""
-        act, _ = self.policy.predict(self.normalise(observation), deterministic=True)
-        return np.clip(np.asarray(act, dtype=np.float64), -1.0, 1.0)
+        """The env action in [-1, 1] for one observation (d,) or a batch (N, d)."""
+        obs = np.asarray(observation)
+        action, _ = self._run(self._checked(obs.reshape(1, -1) if obs.ndim == 1 else obs))
+        return action[0].astype(np.float64) if obs.ndim == 1 else action.astype(np.float64)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        return action_to_damping(self.action(observation), self.damping_range)
+        """Damping (4,) [N s/m] for one observation (d,)."""
+        obs = np.asarray(observation)
+        if obs.ndim != 1:
+            raise ValueError(f"act takes one observation ({self.obs_dim},), got shape {obs.shape}; use act_batch")
+        return self._run(self._checked(obs.reshape(1, -1)))[1][0]
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
-        """Damping (N, 4) [N s/m] for observations (N, d), one policy call."""
-        act, _ = self.policy.predict(self.normalise(observations), deterministic=True)
-        return action_to_damping(np.clip(np.asarray(act, dtype=np.float64), -1.0, 1.0), self.damping_range)
+        """Damping (N, 4) [N s/m] for observations (N, d), one graph call."""
+        return self._run(self._checked(observations))[1]

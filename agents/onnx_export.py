@@ -1,0 +1,167 @@
+"""The deployable ONNX graph of a policy, built from its arrays with ``onnx.helper`` (no torch).
+
+One graph, input ``observation`` float32 ``[batch, obs_dim]`` (the env's observation, see
+:mod:`ridegym.observation`), outputs ``action`` float32 ``[batch, 4]`` in [-1, 1] and
+``damping_n_s_per_m`` float64 ``[batch, 4]``:
+
+1. normalisation as VecNormalize does it, in float64: ``clip((obs - mean) / sqrt(var + eps), +-clip_obs)``;
+2. the actor MLP (SB3's ``policy_net`` then ``action_net``) in float32: the deterministic mean action;
+3. clip to [-1, 1] (what SB3's ``predict`` does for a Box action space);
+4. the action -> damping map of :func:`ridegym.actions.action_to_damping` for the card's range
+   (``log``: ``c_min (c_max / c_min) ** u``, ``linear``: ``c_min + u (c_max - c_min)``, ``u = (a + 1) / 2``).
+
+``ridegym export POLICY_DIR OUT.onnx`` writes the verified folder's graph (rebuilt from its
+weights) to ``OUT.onnx``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ridegym.actions import DampingRange
+from ridegym.files import atomic_write_bytes
+
+from .policy_format import actor_layers, read_policy_folder
+
+__all__ = ["OPSET", "INPUT", "OUTPUTS", "build_onnx", "check_onnx", "export", "main"]
+
+OPSET = 17
+IR_VERSION = 8
+INPUT = "observation"
+OUTPUTS = ("action", "damping_n_s_per_m")
+_ACTIVATION_OPS = {"tanh": ("Tanh", {}), "relu": ("Relu", {}), "elu": ("Elu", {"alpha": 1.0}),
+                   "leaky_relu": ("LeakyRelu", {"alpha": 0.01}), "sigmoid": ("Sigmoid", {})}
+
+
+def build_onnx(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, Any], card: Mapping[str, Any]) -> bytes:
+    """The serialised ONNX model of the policy described by ``weights``, ``normalisation`` and ``card``."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    layers = actor_layers(weights)
+    obs_dim = layers[0][0].shape[1]
+    damping_range = DampingRange(**card["damping_range"])
+    op, attrs = _ACTIVATION_OPS[card["architecture"]["activation"]]
+    inits: list = []
+    nodes: list = []
+
+    def const(name: str, value: Any, dtype: Any) -> str:
+        inits.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
+        return name
+
+    x = INPUT
+    if normalisation.get("norm_obs", True):
+        mean = np.asarray(normalisation["obs_mean"], dtype=np.float64)
+        std = np.sqrt(np.asarray(normalisation["obs_var"], dtype=np.float64) + float(normalisation["epsilon"]))
+        clip = float(normalisation["clip_obs"])
+        nodes += [
+            helper.make_node("Cast", [x], ["obs64"], to=TensorProto.DOUBLE),
+            helper.make_node("Sub", ["obs64", const("obs_mean", mean, np.float64)], ["centred"]),
+            helper.make_node("Div", ["centred", const("obs_std", std, np.float64)], ["scaled"]),
+            helper.make_node("Max", ["scaled", const("neg_clip_obs", -clip, np.float64)], ["clipped_low"]),
+            helper.make_node("Min", ["clipped_low", const("clip_obs", clip, np.float64)], ["clipped"]),
+            helper.make_node("Cast", ["clipped"], ["normalised"], to=TensorProto.FLOAT),
+        ]
+        x = "normalised"
+    for i, (w, b) in enumerate(layers):
+        out = f"layer{i}"
+        nodes.append(helper.make_node("Gemm", [x, const(f"w{i}", w, np.float32), const(f"b{i}", b, np.float32)],
+                                      [out], transB=1))
+        x = out
+        if i < len(layers) - 1:
+            nodes.append(helper.make_node(op, [x], [f"{out}_act"], **attrs))
+            x = f"{out}_act"
+    nodes += [
+        helper.make_node("Max", [x, const("minus_one", -1.0, np.float32)], ["action_low"]),
+        helper.make_node("Min", ["action_low", const("one", 1.0, np.float32)], [OUTPUTS[0]]),
+        helper.make_node("Cast", [OUTPUTS[0]], ["action64"], to=TensorProto.DOUBLE),
+        helper.make_node("Add", ["action64", const("one64", 1.0, np.float64)], ["action_plus_one"]),
+        helper.make_node("Mul", ["action_plus_one", const("half", 0.5, np.float64)], ["u"]),
+    ]
+    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
+    if damping_range.mapping == "log":
+        nodes += [helper.make_node("Mul", ["u", const("log_ratio", math.log(hi / lo), np.float64)], ["log_gain"]),
+                  helper.make_node("Exp", ["log_gain"], ["gain"]),
+                  helper.make_node("Mul", ["gain", const("c_min", lo, np.float64)], [OUTPUTS[1]])]
+    else:
+        nodes += [helper.make_node("Mul", ["u", const("c_span", hi - lo, np.float64)], ["above_min"]),
+                  helper.make_node("Add", ["above_min", const("c_min", lo, np.float64)], [OUTPUTS[1]])]
+    graph = helper.make_graph(
+        nodes, "ridegym_policy",
+        [helper.make_tensor_value_info(INPUT, TensorProto.FLOAT, ["batch", obs_dim])],
+        [helper.make_tensor_value_info(OUTPUTS[0], TensorProto.FLOAT, ["batch", 4]),
+         helper.make_tensor_value_info(OUTPUTS[1], TensorProto.DOUBLE, ["batch", 4])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="ridegym")
+    model.ir_version = IR_VERSION
+    names = card["observation"]["names"]
+    helper.set_model_props(model, {"observation_names": ",".join(names),
+                                   "damping_order": "front_compression,front_rebound,rear_compression,rear_rebound"})
+    onnx.checker.check_model(model)
+    return model.SerializeToString(deterministic=True)
+
+
+def check_onnx(data: bytes, obs_dim: int, where: str) -> None:
+    """Refuse a graph that is not plain standard-domain data of the expected interface.
+
+    No custom-op domain, no local functions, no external-data reference (which would make the
+    runtime read another file), input ``observation`` [batch, obs_dim], outputs as above.
+    """
+    import onnx
+    from onnx.external_data_helper import uses_external_data
+
+    try:
+        model = onnx.load_model_from_string(data)
+        onnx.checker.check_model(model)
+    except Exception as exc:  # protobuf DecodeError, ValidationError
+        raise ValueError(f"{where} is not a valid ONNX model: {exc}") from exc
+    graph = model.graph
+    if any(o.domain not in ("", "ai.onnx") for o in model.opset_import) or model.functions:
+        raise ValueError(f"{where} uses a non-standard operator domain or local functions: refused")
+    if any(n.domain not in ("", "ai.onnx") for n in graph.node) or any(n.op_type in ("If", "Loop", "Scan")
+                                                                       for n in graph.node):
+        raise ValueError(f"{where} holds operators outside the policy graph's set: refused")
+    if any(uses_external_data(t) for t in graph.initializer):
+        raise ValueError(f"{where} refers to external data files: refused")
+    inputs = [i.name for i in graph.input if i.name not in {t.name for t in graph.initializer}]
+    if inputs != [INPUT] or [o.name for o in graph.output] != list(OUTPUTS):
+        raise ValueError(f"{where} must have input {INPUT!r} and outputs {list(OUTPUTS)}, has {inputs} -> "
+                         f"{[o.name for o in graph.output]}")
+    dim = graph.input[0].type.tensor_type.shape.dim
+    if len(dim) != 2 or dim[1].dim_value != obs_dim:
+        raise ValueError(f"{where}: input {INPUT!r} must be [batch, {obs_dim}]")
+
+
+def export(policy_dir: str | Path, out_path: str | Path) -> Path:
+    """Verify ``policy_dir`` and write its graph, rebuilt from its weights, to ``out_path``."""
+    folder = read_policy_folder(policy_dir)
+    data = build_onnx(folder.weights, folder.normalisation, folder.card)
+    out = Path(out_path)
+    atomic_write_bytes(out, data)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ridegym export POLICY_DIR OUT.onnx``."""
+    parser = argparse.ArgumentParser(
+        prog="ridegym export",
+        description="Write a policy folder's ONNX graph (normalisation, actor, clip, action -> damping) to one file; "
+                    "input 'observation' float32 [batch, obs_dim], outputs 'action' and 'damping_n_s_per_m'.")
+    parser.add_argument("policy_dir")
+    parser.add_argument("out_onnx")
+    args = parser.parse_args(argv)
+    try:
+        out = export(args.policy_dir, args.out_onnx)
+    except ValueError as exc:
+        print(f"ridegym export: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0

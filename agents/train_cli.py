@@ -1,0 +1,84 @@
+"""``ridegym train``: train a PPO damping policy on the native vector env (resumes its own run).
+
+    ridegym train --seed 0 --damper-delay-s 0.003
+
+Writes the policy folder (card.json, weights.safetensors, normalisation.json, policy.onnx,
+eval.json) into --out-dir (default ``runs/ppo/<name from the settings>``), with run.json,
+checkpoints and tensorboard logs beside them. A finished run is never overwritten; a run of
+another configuration in the folder is refused. Needs the ``train`` extra.
+Hyperparameters: agents/hyperparams/ppo.yml (the RL Zoo file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import fields
+
+__all__ = ["build_parser", "parse_args", "main"]
+
+
+def build_parser():
+    from .ppo import TrainConfig
+
+    parser = argparse.ArgumentParser(prog="ridegym train", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    defaults = TrainConfig()
+    for f in fields(TrainConfig):
+        if f.name == "extra_hyperparams":
+            continue
+        value = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        if isinstance(value, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value)
+        else:
+            kind = int if f.name in ("total_timesteps", "n_envs") else type(value) if value is not None else str
+            parser.add_argument(flag, type=kind, default=value)
+    parser.add_argument("--hyperparam", action="append", default=[], metavar="KEY=JSON",
+                        help="override one YAML hyperparameter, e.g. --hyperparam gamma=0.99")
+    parser.add_argument("--baselines-json", default=None,
+                        help="JSON file {name: mean average grip index on the held-out set} to time PPO against")
+    return parser
+
+
+def parse_args(argv: list[str] | None = None):
+    """(TrainConfig, baselines) from the command line."""
+    from .ppo import TrainConfig
+
+    parser = build_parser()
+    args = vars(parser.parse_args(argv))
+    extra = {}
+    for item in args.pop("hyperparam"):
+        key, _, value = item.partition("=")
+        try:
+            extra[key] = json.loads(value)
+        except json.JSONDecodeError as exc:
+            parser.error(f"--hyperparam {item!r}: the value must be JSON ({exc})")
+    baselines_path = args.pop("baselines_json")
+    baselines = {}
+    if baselines_path:
+        with open(baselines_path) as f:
+            baselines = json.load(f)
+    return TrainConfig(**args, extra_hyperparams=extra), baselines
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run training; 0 on success, 2 when a setting or the run folder is refused."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        from .ppo import train
+    except ImportError as exc:  # pragma: no cover - depends on the installed extras
+        print(f"ridegym train needs the train extra (pip install 'ridegym[train]'): {exc}", file=sys.stderr)
+        return 2
+    config, baselines = parse_args(argv)
+    try:
+        card = train(config, baselines=baselines)
+    except ValueError as exc:
+        print(f"ridegym train: {exc}", file=sys.stderr)
+        return 2
+    last = card["evaluations"][-1] if card["evaluations"] else {}
+    print(f"trained {card['timesteps']} steps in {card['wall_time_s']} s into {config.run_dir()}; "
+          f"held-out average grip index {last.get('average_grip_index', float('nan')):.4f}")
+    return 0
