@@ -31,10 +31,11 @@ import pandas as pd
 
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
-from ridegym.files import atomic_write_bytes
+from ridegym.files import atomic_write_bytes, output_set
 from ridegym.scenarios import Scenario, TrainingSampler, study
 
-__all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "POLICY_DIR"]
+__all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored", "FAILURE_RULE",
+           "POLICY_DIR"]
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
 BENCHMARK_SEED = 8_608  # held-out benchmark scenarios (not the training evaluation seed)
@@ -74,7 +75,7 @@ def benchmark_suite(quick: bool = False, held_out_count: int = 32) -> list[tuple
 
 
 def _ppo_folders(policy_dir: Path, delay_ms: int) -> list[Path]:
-    return sorted(p for p in policy_dir.glob(f"ppo_delay{delay_ms}ms_seed*") if (p / "policy.zip").is_file())
+    return sorted(p for p in policy_dir.glob(f"ppo_delay{delay_ms}ms_seed*") if (p / "card.json").is_file())
 
 
 def controller_specs(config: BenchmarkConfig) -> list[dict]:
@@ -127,7 +128,8 @@ def _factory(spec: dict) -> Callable[[], object]:
 
 
 def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
-    """Evaluate one controller spec over the suite; rows of metrics."""
+    """Evaluate one controller spec over the suite; rows of metrics (``failure`` non-empty for an
+    episode that failed: it scores 0 in the summary, see :data:`FAILURE_RULE`)."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -183,42 +185,69 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFram
     return df.sort_values(["controller", "policy", "delay_ms", "control_hz", "family", "scenario"]).reset_index(drop=True)
 
 
+FAILURE_RULE = (
+    "A failed episode (the bike left the road or the model ran away) scores a grip index of 0 in every "
+    "average, so a failure never raises a controller's score; a cell's \"(n failed)\" counts the failed "
+    "episodes behind it (all seeds), and a cell without a count had none."
+)
+
+
+def scored(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with ``failed`` (bool) and ``score``: the average grip index, 0 for a failed episode."""
+    failure = df["failure"].fillna("").astype(str) if "failure" in df else pd.Series("", index=df.index)
+    failed = (failure != "").to_numpy()
+    return df.assign(failed=failed, score=np.where(failed, 0.0, df["average_grip_index"].to_numpy(dtype=float)))
+
+
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
-    """Mean average grip index per (controller, delay, rate) and family, relative to passive base
-    at the same delay (base = 1.00); PPO seeds averaged, with their spread (max - min)."""
-    df = df.assign(policy=df["policy"].fillna("").astype(str))
-    per = (df.groupby(["controller", "policy", "delay_ms", "control_hz", "family"])["average_grip_index"]
-             .mean().reset_index())
-    base = per[per.controller == "passive_base"].set_index(["delay_ms", "family"])["average_grip_index"]
-    per["ratio"] = per.apply(lambda r: r.average_grip_index / base.loc[(r.delay_ms, r.family)], axis=1)
-    seeds = per.groupby(["controller", "delay_ms", "control_hz", "family"])["ratio"]
+    """Mean score (average grip index, 0 for a failed episode: :data:`FAILURE_RULE`) per (controller,
+    delay, rate) and family, relative to passive base at the same delay (base = 1.00); PPO seeds
+    averaged, with their spread (max - min); ``failed_<family>`` / ``failed_all`` count failed episodes."""
+    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
+    per = (df.groupby(["controller", "policy", "delay_ms", "control_hz", "family"])
+             .agg(score=("score", "mean"), failed=("failed", "sum")).reset_index())
+    base = per[per.controller == "passive_base"].set_index(["delay_ms", "family"])["score"]
+    per["ratio"] = per.apply(lambda r: r.score / base.loc[(r.delay_ms, r.family)], axis=1)
+    keys = ["controller", "delay_ms", "control_hz", "family"]
+    seeds = per.groupby(keys)["ratio"]
     table = seeds.mean().unstack("family")
     spread = (seeds.max() - seeds.min()).unstack("family")
+    failed = per.groupby(keys)["failed"].sum().unstack("family").fillna(0).astype(int)
     table["all"] = table.mean(axis=1)
     spread["all"] = spread.mean(axis=1)
     n_policies = per.groupby(["controller", "delay_ms", "control_hz"])["policy"].nunique()
     table["seeds"] = n_policies
     table["spread_held_out"] = spread.get("held_out", np.nan)
+    for family in failed.columns:
+        table[f"failed_{family}"] = failed[family]
+    table["failed_all"] = failed.sum(axis=1)
     return table.reset_index()
 
 
+def _cell(value: float, n_failed: int) -> str:
+    """A table cell: the figure, and how many episodes behind it failed (when any did)."""
+    return f"{value:.3f}" + (f" ({int(n_failed)} failed)" if n_failed else "")
+
+
 def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> pd.DataFrame:
-    """CSV, Markdown summary and plots into ``config.out_dir`` (each file written whole)."""
-    out = Path(config.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(out / "benchmark.csv", df.to_csv(index=False).encode())
+    """CSV, Markdown summary and plots into ``config.out_dir``, written as a whole set: into a fresh
+    sibling folder, then moved into place (:func:`ridegym.files.output_set`)."""
     table = summarise(df)
     families = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if c in table]
     md = ["| controller | delay ms | control Hz | " + " | ".join(families) + " | all | seeds | held-out spread |",
           "|" + "---|" * (len(families) + 6)]
     for _, r in table.iterrows():
-        cells = [f"{r[f]:.3f}" for f in families]
+        cells = [_cell(r[f], r[f"failed_{f}"]) for f in families]
         md.append(f"| {r.controller} | {r.delay_ms} | {r.control_hz} | " + " | ".join(cells)
-                  + f" | {r['all']:.3f} | {int(r.seeds) if r.seeds else '-'} | {r.spread_held_out:.3f} |")
-    text = "\n".join(md) + "\n"
-    meta = {"config": asdict(config), "wall_time_s": round(wall_s, 1), "episodes": len(df)}
-    atomic_write_bytes(out / "summary.md", (text + f"\n<!-- {json.dumps(meta)} -->\n").encode())
-    _plots(df, out)
+                  + f" | {_cell(r['all'], r['failed_all'])} | {int(r.seeds) if r.seeds else '-'} "
+                  f"| {r.spread_held_out:.3f} |")
+    text = "\n".join(md) + "\n\n" + FAILURE_RULE + "\n"
+    meta = {"config": asdict(config), "wall_time_s": round(wall_s, 1), "episodes": len(df),
+            "failed_episodes": int(scored(df)["failed"].sum())}
+    with output_set(config.out_dir) as out:
+        atomic_write_bytes(out / "benchmark.csv", df.to_csv(index=False).encode())
+        atomic_write_bytes(out / "summary.md", (text + f"\n<!-- {json.dumps(meta)} -->\n").encode())
+        _plots(df, out)
     return table
 
 
@@ -246,15 +275,14 @@ def target_report(table: pd.DataFrame, delay_ms: int = 3) -> str:
 def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_episodes: int,
                       doc_path: Path, figure_dir: Path, notes: str = "") -> None:
     """docs/RESULTS.md: the summary table, the plots (copied beside it) and the command."""
-    import shutil
-
     figure_dir.mkdir(parents=True, exist_ok=True)
     out = Path(config.out_dir)
-    shutil.copyfile(out / "benchmark.csv", doc_path.parent / "benchmark_results.csv")
+    # every copy written whole (a temp file renamed into place)
+    atomic_write_bytes(doc_path.parent / "benchmark_results.csv", (out / "benchmark.csv").read_bytes())
     figures = []
     for png in sorted(out.glob("*.png")):
         target = figure_dir / f"results_{png.name}"
-        shutil.copyfile(png, target)
+        atomic_write_bytes(target, png.read_bytes())
         figures.append(target)
     rel = [f.relative_to(doc_path.parent) for f in figures]
     lines = [
@@ -269,6 +297,8 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "PPO training (throughput, wall time until each baseline was passed, seed spread):",
         "`docs/ppo_training.md`, made by `python scripts/policy_report.py --markdown docs/ppo_training.md`.",
         "Semi-active laws run at 100 and 1000 Hz; PPO, the tables and passive settings at 100 Hz.",
+        "",
+        f"Failures: {FAILURE_RULE}",
         "",
         table_md,
         notes,

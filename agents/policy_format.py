@@ -29,13 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from ridegym.actions import DampingRange, action_to_damping
+from ridegym.actions import DampingRange
 from ridegym.files import atomic_write_bytes, output_set
 from ridegym.observation import observation_names
 
 __all__ = [
     "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "ACTIVATIONS",
-    "PolicyFolder", "sha256", "parse_policy_kwargs", "actor_layers", "numpy_actor", "check_normalisation",
+    "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "actor_layers", "numpy_actor", "check_normalisation",
     "read_policy_folder", "write_policy_files", "write_policy_folder", "import_sb3", "import_main",
 ]
 

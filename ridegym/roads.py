@@ -192,11 +192,41 @@ def _band_amplitude(road_class: str, n_fft: int, dx_m: float, k0: int, k1: int) 
     return amplitude
 
 
-def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
+MAX_SPEED_MPS = 100.0  # top scenario speed [m/s] (Scenario's speed_mps bound)
+CSV_WHEELBASE_ALLOWANCE_M = 5.0  # room for any wheelbase behind distance 0 [m]
+
+
+def _max_csv_distance_m() -> float:
+    """The farthest distance [m] a road CSV may reach: the longest ride at the top speed
+    (``scenarios.MAX_DURATION_S`` x 100 m/s) plus the rear wheel's start behind 0 and the margins."""
+    from .scenarios import MAX_DURATION_S, ROAD_MARGIN_M
+
+    return MAX_DURATION_S * MAX_SPEED_MPS + CSV_WHEELBASE_ALLOWANCE_M + 2 * ROAD_MARGIN_M
+
+
+def _check_csv_span(path: Path, first_m: float, last_m: float, ride: tuple[float, float] | None) -> None:
+    """Refuse distances beyond the longest ride (they would ask for a huge grid) and, given the ride's
+    span ``(start_m, end_m)``, a CSV that does not cover it."""
+    limit = _max_csv_distance_m()
+    for name, value in (("first", first_m), ("last", last_m)):
+        if abs(value) > limit:
+            raise ValueError(f"road CSV {path}: {name} distance_m {value:g} m is beyond the longest possible ride "
+                             f"(|distance| <= {limit:g} m)")
+    if ride is not None:
+        start_m, end_m = ride
+        if first_m > start_m or last_m < end_m:
+            raise ValueError(f"road CSV {path} covers {first_m:g} to {last_m:g} m, the ride needs {start_m:g} to "
+                             f"{end_m:g} m (the rear wheel starts one wheelbase behind 0): extend the file")
+
+
+def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M, ride_m: tuple[float, float] | None = None) -> RoadProfile:
     """Read a CSV with columns ``distance_m`` and ``height_m`` and resample it onto the grid.
 
+    :param ride_m: the distances ``(start_m, end_m)`` the wheels travel over; the CSV must cover them.
+
     Raises :class:`ValueError` naming the file and the fault for an empty file, missing
-    columns, non-numeric or NaN values, or distances that do not strictly increase.
+    columns, non-numeric or NaN values, distances that do not strictly increase, distances
+    beyond the longest possible ride, or a file that does not cover ``ride_m``.
     """
     import pandas as pd
 
@@ -229,5 +259,6 @@ def road_from_csv(path: str | Path, dx_m: float = ROAD_DX_M) -> RoadProfile:
     if np.any(np.diff(distance) <= 0):
         row = int(np.flatnonzero(np.diff(distance) <= 0)[0]) + 1
         raise ValueError(f"road CSV {path}: distance_m must strictly increase (fails at data row {row})")
+    _check_csv_span(path, float(distance[0]), float(distance[-1]), ride_m)
     x = _grid(float(distance[0]), float(distance[-1]), dx_m)
     return RoadProfile(float(distance[0]), dx_m, np.interp(x, distance, values["height_m"]), f"CSV {path.name}")

@@ -167,7 +167,7 @@ class Scenario:
         start = -wheelbase_m - ROAD_MARGIN_M
         end = self.speed_mps * self.duration_s + ROAD_MARGIN_M
         if self.road_csv is not None:
-            road = road_from_csv(self.road_csv, ROAD_DX_M)
+            road = road_from_csv(self.road_csv, ROAD_DX_M, (-wheelbase_m, self.speed_mps * self.duration_s))
         elif self.road_class is not None:
             road = iso8608_road(self.road_class, int(self.road_seed), start, end, ROAD_DX_M)
         else:

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import pickle
-from dataclasses import asdict
 from pathlib import Path
 
 import gymnasium
@@ -216,34 +214,31 @@ def test_malformed_road_csv_names_the_file(tmp_path, content):
 
 
 # ---------------------------------------------------------------------------------- policy folder
+SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "agents" / "policies" / "ppo_delay3ms_seed0"
+POLICY_FILES = ("card.json", "weights.safetensors", "normalisation.json", "policy.onnx", "eval.json")
+
+
 @pytest.fixture(scope="module")
-def policy_folder(tmp_path_factory) -> Path:
-    """A valid (untrained) policy folder in the layout train() writes: policy.zip, vecnormalize.pkl, card.json."""
-    pytest.importorskip("stable_baselines3")
-    import torch
-    from stable_baselines3 import PPO
-
-    from agents.sb3_adapter import make_sb3_vec_env
-
-    torch.set_num_threads(1)
-    out = tmp_path_factory.mktemp("policy")
-    venv = make_sb3_vec_env(1, seed=0, scenario=SHORT)
-    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=0, device="cpu").save(out / "policy.zip")
-    venv.close()
-    dim = venv.observation_space.shape[0]
-    stats = {"obs_mean": np.zeros(dim), "obs_var": np.ones(dim), "clip_obs": 10.0, "epsilon": 1e-8}
-    (out / "vecnormalize.pkl").write_bytes(pickle.dumps(stats))
-    card = {"settings": {"control_hz": 100, "damper_delay_s": 0.0}, "damping_range": asdict(DampingRange())}
-    (out / "card.json").write_text(json.dumps(card))
-    return out
+def policy_folder() -> Path:
+    """A shipped policy folder (the layout train() writes; see agents.policy_format)."""
+    return SHIPPED_POLICY
 
 
 def _copy(src: Path, dst: Path, skip: str = "") -> Path:
     dst.mkdir(parents=True, exist_ok=True)
-    for name in ("policy.zip", "vecnormalize.pkl", "card.json"):
+    for name in POLICY_FILES:
         if name != skip:
             (dst / name).write_bytes((src / name).read_bytes())
     return dst
+
+
+def _relist(folder: Path) -> None:
+    """Re-hash every file in the card, so a test reaches the check after the hashes."""
+    from agents.policy_format import sha256
+
+    card = json.loads((folder / "card.json").read_text())
+    card["files"] = {name: sha256((folder / name).read_bytes()) for name in card["files"]}
+    (folder / "card.json").write_text(json.dumps(card))
 
 
 def test_valid_policy_folder_loads(policy_folder):
@@ -257,11 +252,11 @@ def test_valid_policy_folder_loads(policy_folder):
 def test_missing_policy_folder(tmp_path):
     from agents.ppo import PPOController
 
-    with pytest.raises(ValueError, match="has no policy.zip"):
+    with pytest.raises(ValueError, match="has no card.json"):
         PPOController.load(tmp_path / "never_trained")
 
 
-@pytest.mark.parametrize("missing", ["policy.zip", "vecnormalize.pkl", "card.json"])
+@pytest.mark.parametrize("missing", POLICY_FILES)
 def test_policy_folder_missing_a_file(tmp_path, policy_folder, missing):
     from agents.ppo import PPOController
 
@@ -276,26 +271,45 @@ def _truncated(path: Path) -> bytes:
 
 
 CORRUPT_CASES = [
-    ("policy.zip", lambda f: b"not a zip file", "policy.zip is corrupt"),
-    ("policy.zip", lambda f: _truncated(f / "policy.zip"), "policy.zip is corrupt"),
-    ("policy.zip", lambda f: b"", "policy.zip is corrupt"),
-    ("vecnormalize.pkl", lambda f: b"\x80garbage", "vecnormalize.pkl is corrupt"),
-    ("vecnormalize.pkl", lambda f: _truncated(f / "vecnormalize.pkl"), "vecnormalize.pkl is corrupt"),
-    ("vecnormalize.pkl", lambda f: pickle.dumps({"obs_mean": [0.0]}), "vecnormalize.pkl is corrupt"),
-    ("vecnormalize.pkl", lambda f: pickle.dumps(7), "vecnormalize.pkl is corrupt"),
+    ("weights.safetensors", lambda f: b"not a tensor file", "weights.safetensors does not match its SHA-256"),
+    ("weights.safetensors", lambda f: _truncated(f / "weights.safetensors"), "weights.safetensors does not match"),
+    ("weights.safetensors", lambda f: b"", "weights.safetensors does not match"),
+    ("normalisation.json", lambda f: b"{", "normalisation.json does not match"),
+    ("policy.onnx", lambda f: _truncated(f / "policy.onnx"), "policy.onnx does not match"),
     ("card.json", lambda f: b"{", "card.json is not valid JSON"),
     ("card.json", lambda f: b"\xff\xfe", "card.json is not valid JSON"),
 ]
 
 
 @pytest.mark.parametrize(("name", "content", "message"), CORRUPT_CASES,
-                         ids=["zip-text", "zip-truncated", "zip-empty", "pkl-garbage", "pkl-truncated",
-                              "pkl-missing-keys", "pkl-not-a-dict", "card-truncated", "card-binary"])
+                         ids=["weights-text", "weights-truncated", "weights-empty", "norm-truncated", "onnx-truncated",
+                              "card-truncated", "card-binary"])
 def test_corrupt_policy_file(tmp_path, policy_folder, name, content, message):
     from agents.ppo import PPOController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / name).write_bytes(content(policy_folder))
+    with pytest.raises(ValueError, match=message):
+        PPOController.load(folder)
+
+
+CORRUPT_AND_RELISTED = [
+    ("weights.safetensors", b"not a tensor file", "weights.safetensors is corrupt"),
+    ("normalisation.json", b"{", "normalisation.json is not valid JSON"),
+    ("normalisation.json", b"7", "normalisation.json must be a JSON object"),
+    ("normalisation.json", b'{"obs_mean": [0.0]}', "normalisation.json has no 'obs_var'"),
+    ("policy.onnx", b"not a graph", "policy.onnx is not a valid ONNX model"),
+]
+
+
+@pytest.mark.parametrize(("name", "content", "message"), CORRUPT_AND_RELISTED,
+                         ids=["weights", "norm-json", "norm-not-object", "norm-missing-keys", "onnx"])
+def test_corrupt_file_with_a_matching_hash(tmp_path, policy_folder, name, content, message):
+    from agents.ppo import PPOController
+
+    folder = _copy(policy_folder, tmp_path / "p")
+    (folder / name).write_bytes(content)
+    _relist(folder)
     with pytest.raises(ValueError, match=message):
         PPOController.load(folder)
 
@@ -315,10 +329,11 @@ def test_policy_stats_of_the_wrong_size(tmp_path, policy_folder):
     from agents.ppo import PPOController
 
     folder = _copy(policy_folder, tmp_path / "p")
-    stats = {"obs_mean": np.zeros(3), "obs_var": np.ones(3), "clip_obs": 10.0, "epsilon": 1e-8}
-    (folder / "vecnormalize.pkl").write_bytes(pickle.dumps(stats))
-    with pytest.raises(ValueError, match="vecnormalize.pkl"):
-        PPOController.load(folder).act(np.zeros(16, np.float32))
+    stats = {"obs_mean": [0.0] * 3, "obs_var": [1.0] * 3, "clip_obs": 10.0, "epsilon": 1e-8}
+    (folder / "normalisation.json").write_text(json.dumps(stats))
+    _relist(folder)
+    with pytest.raises(ValueError, match="normalisation.json: obs_mean must be 16"):
+        PPOController.load(folder)
 
 
 # ---------------------------------------------------------------------------------- settings

@@ -1,0 +1,238 @@
+"""The policy folder holds data only: hostile folders load no code and are refused, naming the file.
+
+Hostile folders: a planted ``vecnormalize.pkl`` whose unpickling would create a marker file, a
+planted SB3 ``policy.zip`` whose ``data`` holds a cloudpickle field doing the same (unlisted, then
+listed with its hash), a flipped byte in each file, a graph that does not compute the weights,
+a graph reading external data, file names escaping the folder. ``policy_kwargs`` is parsed as data.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import os
+import pickle
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.policy_format import parse_policy_kwargs, read_policy_folder, sha256
+
+REPO = Path(__file__).resolve().parent.parent
+SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_seed0"
+
+
+class _Payload:
+    """Unpickling this creates ``path`` (what an attacker's code would do)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (os.makedirs, (self.path,))
+
+
+@pytest.fixture
+def folder(tmp_path: Path) -> Path:
+    dst = tmp_path / "policy"
+    shutil.copytree(SHIPPED, dst)
+    return dst
+
+
+def _relist(folder: Path, extra: dict[str, str] | None = None) -> None:
+    card = json.loads((folder / "card.json").read_text())
+    card["files"] = {name: sha256((folder / name).read_bytes()) for name in card["files"]} | (extra or {})
+    (folder / "card.json").write_text(json.dumps(card))
+
+
+def _load(folder: Path):
+    from agents.ppo import PPOController
+
+    return PPOController.load(folder)
+
+
+def test_shipped_policies_load_and_hash_every_file():
+    for policy in sorted((REPO / "agents" / "policies").glob("ppo_*")):
+        loaded = read_policy_folder(policy)
+        names = {p.name for p in policy.iterdir()}
+        assert names == set(loaded.card["files"]) | {"card.json"}, policy
+        assert not any(n.endswith((".pkl", ".zip", ".pt")) for n in names), policy
+        _load(policy)
+
+
+def test_planted_pickle_is_refused_and_never_run(folder: Path, tmp_path: Path):
+    marker = tmp_path / "pwned_pkl"
+    (folder / "vecnormalize.pkl").write_bytes(pickle.dumps(_Payload(marker)))
+    with pytest.raises(ValueError, match=r"unlisted file\(s\) \['vecnormalize.pkl'\]"):
+        _load(folder)
+    assert not marker.exists()
+
+
+def _hostile_sb3_zip(marker: Path) -> bytes:
+    """An SB3-style policy.zip whose ``data`` JSON carries a cloudpickle field (as SB3 writes them)."""
+    field = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
+    data = {"policy_class": {":type:": "<class 'abc.ABCMeta'>", ":serialized:": field}}
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("data", json.dumps(data))
+        z.writestr("policy.pth", b"")
+    return buf.getvalue()
+
+
+def test_planted_cloudpickle_field_is_refused_and_never_run(folder: Path, tmp_path: Path):
+    marker = tmp_path / "pwned_zip"
+    (folder / "policy.zip").write_bytes(_hostile_sb3_zip(marker))
+    with pytest.raises(ValueError, match="unlisted file.*policy.zip"):
+        _load(folder)
+    # listed in the card with its true hash: still no place in a policy folder
+    _relist(folder, {"policy.zip": sha256((folder / "policy.zip").read_bytes())})
+    with pytest.raises(ValueError, match="lists 'policy.zip', which a policy folder may not hold"):
+        _load(folder)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("name", ["weights.safetensors", "normalisation.json", "policy.onnx", "eval.json"])
+def test_flipped_byte_is_refused_naming_the_file(folder: Path, name: str):
+    data = bytearray((folder / name).read_bytes())
+    data[len(data) // 2] ^= 0x01
+    (folder / name).write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=f"{name} does not match its SHA-256 in card.json"):
+        _load(folder)
+
+
+def test_flipped_weight_with_a_rehashed_card_is_caught_by_the_graph_check(folder: Path):
+    """Weights changed and the card re-hashed: policy.onnx no longer computes them, so the load refuses."""
+    from safetensors.numpy import load, save
+
+    weights = load((folder / "weights.safetensors").read_bytes())
+    weights["action_net.bias"] = weights["action_net.bias"] + 0.5
+    (folder / "weights.safetensors").write_bytes(save(weights))
+    _relist(folder)
+    with pytest.raises(ValueError, match="policy.onnx does not compute the policy held in weights.safetensors"):
+        _load(folder)
+
+
+def test_graph_with_external_data_is_refused(folder: Path):
+    import onnx
+
+    model = onnx.load_model_from_string((folder / "policy.onnx").read_bytes())
+    tensor = model.graph.initializer[0]
+    tensor.ClearField("raw_data")
+    tensor.data_location = onnx.TensorProto.EXTERNAL
+    entry = tensor.external_data.add()
+    entry.key, entry.value = "location", "../../../../etc/hostname"
+    (folder / "policy.onnx").write_bytes(model.SerializeToString())
+    _relist(folder)
+    with pytest.raises(ValueError, match="policy.onnx"):
+        _load(folder)
+
+
+def test_graph_with_a_custom_domain_is_refused(folder: Path):
+    import onnx
+    from onnx import helper
+
+    model = onnx.load_model_from_string((folder / "policy.onnx").read_bytes())
+    model.opset_import.append(helper.make_opsetid("com.example", 1))
+    (folder / "policy.onnx").write_bytes(model.SerializeToString())
+    _relist(folder)
+    with pytest.raises(ValueError, match="policy.onnx uses a non-standard operator domain"):
+        _load(folder)
+
+
+@pytest.mark.parametrize("name", ["../card.json", "sub/weights.safetensors", "extra.bin"])
+def test_card_naming_other_files_is_refused(folder: Path, name: str):
+    _relist(folder, {name: "0" * 64})
+    with pytest.raises(ValueError, match="which a policy folder may not hold"):
+        _load(folder)
+
+
+def test_missing_hash_list_is_refused(folder: Path):
+    card = json.loads((folder / "card.json").read_text())
+    del card["files"]
+    (folder / "card.json").write_text(json.dumps(card))
+    with pytest.raises(ValueError, match="card.json has no 'files' object"):
+        _load(folder)
+
+
+def test_subfolders_are_not_read(folder: Path):
+    (folder / "checkpoints").mkdir()
+    (folder / "checkpoints" / "anything.pkl").write_bytes(b"\x80junk")
+    _load(folder)
+
+
+def test_observation_names_must_match_the_env(folder: Path):
+    card = json.loads((folder / "card.json").read_text())
+    card["observation"]["names"] = card["observation"]["names"][::-1]
+    (folder / "card.json").write_text(json.dumps(card))
+    with pytest.raises(ValueError, match="observation names differ"):
+        _load(folder)
+
+
+def test_policy_kwargs_is_parsed_as_data():
+    text = "dict(log_std_init=-1.0, net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.ReLU)"
+    assert parse_policy_kwargs(text) == {"log_std_init": -1.0, "net_arch": {"pi": [128, 128], "vf": [128, 128]},
+                                         "activation_fn": "ReLU"}
+    assert parse_policy_kwargs("{'ortho_init': False, 'net_arch': [64, 64]}") == {"ortho_init": False,
+                                                                                 "net_arch": [64, 64]}
+
+
+@pytest.mark.parametrize("text", [
+    "__import__('os').makedirs('{marker}')",
+    "dict(a=__import__('os').makedirs('{marker}'))",
+    "dict(activation_fn=nn.Module)",
+    "dict(a=(lambda: 1)())",
+    "dict(**{{'a': 1}})",
+    "[1, 2]",
+])
+def test_policy_kwargs_code_is_refused_not_run(tmp_path: Path, text: str):
+    marker = tmp_path / "pwned_kwargs"
+    with pytest.raises(ValueError, match="policy_kwargs"):
+        parse_policy_kwargs(text.format(marker=marker))
+    assert not marker.exists()
+
+
+def test_import_without_trust_refuses_saying_it_would_run_pickle(tmp_path: Path):
+    from agents.policy_format import import_main
+
+    marker = tmp_path / "pwned_import"
+    src = tmp_path / "zoo"
+    src.mkdir()
+    (src / "vecnormalize.pkl").write_bytes(pickle.dumps(_Payload(marker)))
+    (src / "policy.zip").write_bytes(_hostile_sb3_zip(marker))
+    assert import_main([str(src), str(tmp_path / "out")]) == 2
+    assert not marker.exists() and not (tmp_path / "out").exists()
+
+
+def test_import_of_an_sb3_folder_converts_it(tmp_path: Path):
+    """``--trust-pickle`` converts a plain SB3 folder (zip + VecNormalize pickle) to one that agrees with it."""
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.policy_format import import_main
+    from agents.sb3_adapter import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    src = tmp_path / "sb3"
+    src.mkdir()
+    venv = VecNormalize(make_sb3_vec_env(2, seed=0), norm_obs=True, norm_reward=True)
+    venv.obs_rms.mean = np.linspace(0.0, 1000.0, 16)
+    venv.obs_rms.var = np.linspace(1.0, 1e6, 16)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, seed=0, device="cpu",
+                policy_kwargs=dict(net_arch=dict(pi=[16, 16], vf=[8]), activation_fn=torch.nn.ReLU))
+    model.save(src / "policy.zip")
+    venv.save(str(src / "vecnormalize.pkl"))
+    out = tmp_path / "safe"
+    assert import_main([str(src), str(out), "--trust-pickle"]) == 0
+    ctrl = _load(out)
+    assert ctrl.card["architecture"]["activation"] == "relu"
+    obs = (venv.obs_rms.mean + np.sqrt(venv.obs_rms.var) * np.random.default_rng(0).normal(size=(32, 16)))
+    obs = obs.astype(np.float32)
+    expected, _ = model.policy.predict(venv.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(ctrl.action(obs), np.clip(expected, -1, 1), rtol=0, atol=2e-6)
+    venv.close()
