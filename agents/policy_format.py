@@ -7,6 +7,7 @@ A policy folder holds exactly these files (see docs/SECURITY.md)::
     normalisation.json    observation (and reward) normalisation statistics
     policy.onnx           the deployable graph: normalisation, actor, clip, action -> damping
     eval.json             optional: the held-out evaluation history (plain JSON)
+    run.json              optional: the training run's configuration (plain JSON)
 
 :func:`read_policy_folder` refuses a folder with a missing, unlisted or altered file, naming it;
 nothing it calls unpickles or evaluates. Sub-folders (a run's ``checkpoints/``, ``tb/``) are
@@ -34,7 +35,7 @@ from ridegym.files import atomic_write_bytes, output_set
 from ridegym.observation import observation_names
 
 __all__ = [
-    "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "ACTIVATIONS",
+    "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS",
     "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "actor_layers", "numpy_actor", "check_normalisation",
     "read_policy_folder", "write_policy_files", "write_policy_folder", "import_sb3", "import_main",
 ]
@@ -44,8 +45,10 @@ WEIGHTS = "weights.safetensors"
 NORMALISATION = "normalisation.json"
 ONNX = "policy.onnx"
 EVAL = "eval.json"
+RUN = "run.json"
 REQUIRED = (WEIGHTS, NORMALISATION, ONNX)
-ALLOWED = frozenset((*REQUIRED, EVAL))
+OPTIONAL_JSON = (EVAL, RUN)  # plain JSON records, hashed but never needed to act
+ALLOWED = frozenset((*REQUIRED, *OPTIONAL_JSON))
 
 # activation name (card) <- torch.nn class name (policy_kwargs); the only names a card may hold
 ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "Sigmoid": "sigmoid"}
@@ -288,10 +291,11 @@ def _json_default(o: Any) -> Any:
 
 
 def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mapping[str, np.ndarray],
-                       normalisation: Mapping[str, Any], eval_json: bytes | None = None) -> dict[str, Any]:
+                       normalisation: Mapping[str, Any], records: Mapping[str, bytes] | None = None) -> dict[str, Any]:
     """Write a policy folder's files into ``folder`` (each atomically, the card last) and return the card.
 
-    The card gets ``files`` (SHA-256 of each file); ``policy.onnx`` is built from the weights.
+    The card gets ``files`` (SHA-256 of each file); ``policy.onnx`` is built from the weights;
+    ``records`` maps ``eval.json`` / ``run.json`` to their (JSON) bytes.
     """
     from safetensors.numpy import save as save_safetensors
 
@@ -307,8 +311,11 @@ def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mappin
     check_normalisation(norm, len(card["observation"]["names"]))
     blobs = {WEIGHTS: save_safetensors(arrays), NORMALISATION: _json_bytes(norm),
              ONNX: build_onnx(arrays, norm, card)}
-    if eval_json is not None:
-        blobs[EVAL] = eval_json
+    for name, blob in (records or {}).items():
+        if name not in OPTIONAL_JSON:
+            raise ValueError(f"a policy folder's records are {OPTIONAL_JSON}, not {name!r}")
+        json.loads(blob)  # plain JSON only
+        blobs[name] = blob
     for name, blob in blobs.items():
         atomic_write_bytes(folder / name, blob)
     card["files"] = {name: sha256(blob) for name, blob in blobs.items()}
@@ -317,10 +324,10 @@ def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mappin
 
 
 def write_policy_folder(folder: str | Path, card: dict[str, Any], weights: Mapping[str, np.ndarray],
-                        normalisation: Mapping[str, Any], eval_json: bytes | None = None) -> dict[str, Any]:
+                        normalisation: Mapping[str, Any], records: Mapping[str, bytes] | None = None) -> dict[str, Any]:
     """:func:`write_policy_files` into a fresh folder moved into place as a whole."""
     with output_set(folder) as tmp:
-        card = write_policy_files(tmp, card, weights, normalisation, eval_json)
+        card = write_policy_files(tmp, card, weights, normalisation, records)
     return card
 
 
@@ -408,12 +415,8 @@ def import_sb3(src_dir: str | Path, out_dir: str | Path, trust_pickle: bool = Fa
     card.setdefault("timesteps", int(model.num_timesteps))
     card |= policy_card_fields(merged, damping_range, activation, pk.get("net_arch"), norm)
     card["architecture"]["log_std_init"] = pk.get("log_std_init")
-    eval_json = None
-    if (src / EVAL).is_file():
-        eval_bytes = (src / EVAL).read_bytes()
-        json.loads(eval_bytes)  # plain JSON only
-        eval_json = eval_bytes
-    return write_policy_folder(out_dir, card, weights, norm, eval_json)
+    records = {name: (src / name).read_bytes() for name in OPTIONAL_JSON if (src / name).is_file()}
+    return write_policy_folder(out_dir, card, weights, norm, records)
 
 
 def import_main(argv: list[str] | None = None) -> int:

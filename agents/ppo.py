@@ -47,6 +47,7 @@ from .policy_format import (
     sha256,
     write_policy_files,
 )
+from .policy_format import RUN as RUN_FILE
 
 __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_out_scenarios", "default_run_dir",
            "HYPERPARAMS_PATH", "RUNS_DIR"]
@@ -54,7 +55,6 @@ __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_ou
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
 ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack")
-RUN_FILE = "run.json"
 CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
@@ -452,7 +452,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
         }
         card["architecture"]["log_std_init"] = pk.get("log_std_init")
         weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
-        return write_policy_files(out, card, weights, stats, eval_json)
+        return write_policy_files(out, card, weights, stats, {EVAL: eval_json, RUN_FILE: (out / RUN_FILE).read_bytes()})
     finally:
         venv.close()
 

@@ -22,8 +22,9 @@ SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
 
 
 def _small_config(out: Path, total: int, **kw) -> TrainConfig:
-    return TrainConfig(out_dir=str(out), total_timesteps=total, n_envs=4, eval_freq_steps=512, n_eval_episodes=2,
-                       checkpoint_freq_steps=256, progress_bar=False, tensorboard=False, extra_hyperparams=SMALL, **kw)
+    kw = dict(eval_freq_steps=512, checkpoint_freq_steps=256) | kw
+    return TrainConfig(out_dir=str(out), total_timesteps=total, n_envs=4, n_eval_episodes=2, progress_bar=False,
+                       tensorboard=False, extra_hyperparams=SMALL, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -34,9 +35,13 @@ def trained(tmp_path_factory) -> Path:
 
 
 def test_training_writes_policy_folder_and_card(trained: Path):
-    for name in ("policy.zip", "vecnormalize.pkl", "card.json", "eval.json"):
+    for name in ("weights.safetensors", "normalisation.json", "policy.onnx", "card.json", "eval.json", "run.json"):
         assert (trained / name).is_file(), name
+    assert not list(trained.glob("*.pkl")) and not list(trained.glob("*.zip"))
     card = json.loads((trained / "card.json").read_text())
+    assert set(card["files"]) == {"weights.safetensors", "normalisation.json", "policy.onnx", "eval.json", "run.json"}
+    assert card["observation"]["names"] == list(SENSOR_NAMES)
+    assert card["architecture"]["activation"] == "tanh" and card["settings"]["delay_model"]
     assert card["timesteps"] == 512
     assert card["settings"]["control_hz"] == 100
     assert card["evaluations"] and card["evaluations"][-1]["timesteps"] == 512
@@ -57,22 +62,30 @@ def test_controller_acts_in_range_and_batches_alike(trained: Path):
     assert np.all((single >= 200.0 - 1e-9) & (single <= 30_000.0 + 1e-9))
 
 
+class Stop(Exception):
+    pass
+
+
 def test_resume_continues_to_the_same_step_count(tmp_path: Path):
-    train(_small_config(tmp_path, 512))
-    ckpts = sorted((tmp_path / "checkpoints").glob("ppo_*_steps.zip"))
-    assert ckpts, "no checkpoint written"
-    card = train(_small_config(tmp_path, 1024))  # resumes from the 512-step checkpoint
-    assert card["timesteps"] == 1024
+    def stop_at_768(steps: int, grip: float) -> None:
+        if steps >= 768:
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512), on_evaluation=stop_at_768)
+    assert (tmp_path / "checkpoints" / "step_000000512").is_dir()
+    card = train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512))  # resumes from the 512-step checkpoint
+    assert card["timesteps"] == 1024 and card["resumed_from_timesteps"] == 512
     history = json.loads((tmp_path / "eval.json").read_text())["history"]
-    assert [h["timesteps"] for h in history][0] == 512  # the first run's evaluation kept
+    assert [h["timesteps"] for h in history] == [256, 512, 768, 1024]  # the first run's evaluations up to 512 kept
 
 
 def test_training_killed_mid_run_resumes(tmp_path: Path):
     """A training process killed after its first checkpoint resumes and ends at the asked step count."""
     code = (
         "import sys; from agents.ppo import TrainConfig, train\n"
-        f"train(TrainConfig(out_dir={str(tmp_path)!r}, total_timesteps=100_000, n_envs=4, eval_freq_steps=10**9,"
-        f" n_eval_episodes=1, checkpoint_freq_steps=256, progress_bar=False, tensorboard=False,"
+        f"train(TrainConfig(out_dir={str(tmp_path)!r}, total_timesteps=100_000, n_envs=4, eval_freq_steps=512,"
+        f" n_eval_episodes=2, checkpoint_freq_steps=256, progress_bar=False, tensorboard=False,"
         f" extra_hyperparams={SMALL!r}))\n"
     )
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
@@ -80,7 +93,7 @@ def test_training_killed_mid_run_resumes(tmp_path: Path):
     try:
         ckpt_dir = tmp_path / "checkpoints"
         for _ in range(600):
-            if ckpt_dir.exists() and len(list(ckpt_dir.glob("ppo_vecnormalize_*_steps.pkl"))) >= 2:
+            if ckpt_dir.exists() and len(list(ckpt_dir.glob("step_*/manifest.json"))) >= 2:
                 break
             if proc.poll() is not None:
                 break
@@ -90,26 +103,19 @@ def test_training_killed_mid_run_resumes(tmp_path: Path):
     finally:
         proc.kill()
         proc.wait()
-    assert not (tmp_path / "policy.zip").exists(), "the run should have been killed before it finished"
+    assert not (tmp_path / "card.json").exists(), "the run should have been killed before it finished"
     card = train(_small_config(tmp_path, 2048))
     assert card["timesteps"] == 2048
 
 
 def test_missing_or_corrupt_policy_raises(tmp_path: Path, trained: Path):
-    with pytest.raises(ValueError, match="policy.zip"):
+    with pytest.raises(ValueError, match="card.json"):
         PPOController.load(tmp_path)
-    for name in ("policy.zip", "vecnormalize.pkl", "card.json"):
+    for name in ("weights.safetensors", "normalisation.json", "policy.onnx", "eval.json", "run.json", "card.json"):
         (tmp_path / name).write_bytes((trained / name).read_bytes())
-    (tmp_path / "policy.zip").write_bytes(b"not a zip")
-    with pytest.raises(ValueError, match="policy.zip is corrupt"):
-        PPOController.load(tmp_path)
-    (tmp_path / "policy.zip").write_bytes((trained / "policy.zip").read_bytes())
-    (tmp_path / "vecnormalize.pkl").write_bytes(b"\x80garbage")
-    with pytest.raises(ValueError, match="vecnormalize.pkl is corrupt"):
-        PPOController.load(tmp_path)
-    (tmp_path / "vecnormalize.pkl").write_bytes((trained / "vecnormalize.pkl").read_bytes())
-    (tmp_path / "card.json").write_text("{")
-    with pytest.raises(ValueError, match="card.json is not valid JSON"):
+    PPOController.load(tmp_path)
+    (tmp_path / "policy.onnx").write_bytes(b"not a graph")
+    with pytest.raises(ValueError, match="policy.onnx does not match its SHA-256"):
         PPOController.load(tmp_path)
 
 
@@ -138,8 +144,12 @@ def test_rl_zoo_trains_a_few_hundred_steps(tmp_path: Path):
 
 def test_training_is_reproducible_from_its_settings(tmp_path: Path, trained: Path):
     """The same settings and seed give the same policy (what a card's command relies on)."""
+    from agents.policy_format import read_policy_folder
+
     train(_small_config(tmp_path, 512), baselines={"impossible": 1e9, "trivial": 0.0})
-    a, b = PPOController.load(trained), PPOController.load(tmp_path)
-    for (name, pa), (_, pb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
-        assert np.array_equal(pa.numpy(), pb.numpy()), name
-    np.testing.assert_array_equal(a.obs_mean, b.obs_mean)
+    a, b = read_policy_folder(trained), read_policy_folder(tmp_path)
+    assert a.weights.keys() == b.weights.keys()
+    for name in a.weights:
+        assert np.array_equal(a.weights[name], b.weights[name]), name
+    np.testing.assert_array_equal(a.normalisation["obs_mean"], b.normalisation["obs_mean"])
+    assert (trained / "policy.onnx").read_bytes() == (tmp_path / "policy.onnx").read_bytes()

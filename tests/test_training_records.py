@@ -1,0 +1,174 @@
+"""Training refuses to corrupt its own records.
+
+Each case reproduces a fault found in the earlier code: a resume from another configuration
+relabelled the card; a rerun of a finished run overwrote its policy; a truncated newest
+checkpoint blocked resume with a bare UnpicklingError; a stray ``ppo_old_512_steps.zip`` crashed
+the checkpoint scan; ``policy_kwargs`` went through ``eval``. (A resume keeping the abandoned
+branch's evaluations: ``tests/test_ppo.py::test_resume_continues_to_the_same_step_count``.)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import pickle
+import shutil
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.ppo import RUNS_DIR, TrainConfig, default_run_dir, train  # noqa: E402
+
+SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
+
+
+class Stop(Exception):
+    pass
+
+
+def _config(out: Path, total: int = 1024, **kw) -> TrainConfig:
+    return TrainConfig(out_dir=str(out), total_timesteps=total, n_envs=4, eval_freq_steps=256, n_eval_episodes=2,
+                       checkpoint_freq_steps=256, progress_bar=False, tensorboard=False, extra_hyperparams=SMALL, **kw)
+
+
+def _stop_at(limit: int):
+    def stop(steps: int, grip: float) -> None:
+        if steps >= limit:
+            raise Stop(steps)
+
+    return stop
+
+
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory) -> Path:
+    """A run stopped (by its evaluation hook) at 768 steps: checkpoints at 256 and 512, evaluations to 768."""
+    out = tmp_path_factory.mktemp("interrupted") / "run"
+    seen: list[tuple[int, float]] = []
+
+    def hook(steps: int, grip: float) -> None:
+        seen.append((steps, grip))
+        _stop_at(768)(steps, grip)
+
+    with pytest.raises(Stop):
+        train(_config(out), on_evaluation=hook)
+    assert [s for s, _ in seen] == [256, 512, 768] and all(g > 0 for _, g in seen)
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_000000256", "step_000000512"]
+    assert not (out / "card.json").exists()
+    return out
+
+
+def _copy(src: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "run"
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_default_run_folder_is_per_configuration():
+    a = default_run_dir(TrainConfig(damper_delay_s=0.003, seed=0))
+    assert a.parent == RUNS_DIR and a.name.startswith("delay3ms_") and a.name.endswith("_100hz_seed0")
+    names = {default_run_dir(TrainConfig(**kw)).name for kw in (
+        {}, {"seed": 1}, {"damper_delay_s": 0.003}, {"control_hz": 200}, {"objective": "front"},
+        {"delay_model": "other"})}
+    assert len(names) == 6
+    assert TrainConfig().run_dir() == default_run_dir(TrainConfig())
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"seed": 1}, "seed: 0 -> 1"),
+    ({"damper_delay_s": 0.003}, "settings.damper_delay_s: 0.0 -> 0.003"),
+    ({"n_envs": 2}, "n_envs: 4 -> 2"),
+])
+def test_resume_with_another_configuration_refuses(tmp_path: Path, interrupted: Path, change, message):
+    run = _copy(interrupted, tmp_path)
+    before = _digest(run)
+    kw = dict(total_timesteps=1024, n_envs=4) | change
+    config = TrainConfig(out_dir=str(run), eval_freq_steps=256, n_eval_episodes=2, checkpoint_freq_steps=256,
+                         progress_bar=False, tensorboard=False, extra_hyperparams=SMALL,
+                         **{k: v for k, v in kw.items()})
+    with pytest.raises(ValueError, match="another configuration") as info:
+        train(config)
+    assert message in str(info.value)
+    assert _digest(run) == before  # nothing relabelled
+
+
+def test_finished_run_is_never_overwritten(tmp_path: Path, interrupted: Path):
+    run = _copy(interrupted, tmp_path)
+    card = train(_config(run))
+    assert card["timesteps"] == 1024 and card["resumed_from_timesteps"] == 512 and card["skipped_checkpoints"] == []
+    assert [e["timesteps"] for e in card["evaluations"]] == [256, 512, 768, 1024]
+    before = _digest(run)
+    for total in (1024, 2048):
+        with pytest.raises(ValueError, match="finished run"):
+            train(_config(run, total))
+    assert _digest(run) == before
+
+
+def test_truncated_newest_checkpoint_falls_back_naming_it(tmp_path: Path, interrupted: Path, capfd):
+    run = _copy(interrupted, tmp_path)
+    model = run / "checkpoints" / "step_000000512" / "model.pt"
+    model.write_bytes(model.read_bytes()[:1000])
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 256 and card["timesteps"] == 1024
+    assert len(card["skipped_checkpoints"]) == 1 and "step_000000512/model.pt" in card["skipped_checkpoints"][0]
+    assert "skipped checkpoint step_000000512" in capfd.readouterr().err
+    assert [e["timesteps"] for e in card["evaluations"]] == [256, 512, 768, 1024]  # 512, 768 re-run after 256
+
+
+def test_stray_and_unknown_files_are_ignored_incomplete_ones_skipped(tmp_path: Path, interrupted: Path):
+    run = _copy(interrupted, tmp_path)
+    ckpt = run / "checkpoints"
+    (ckpt / "ppo_old_512_steps.zip").write_bytes(b"PK\x03\x04 junk")
+    (ckpt / "ppo_vecnormalize_999_steps.pkl").write_bytes(b"\x80junk")
+    (ckpt / "notes.txt").write_text("hello")
+    (ckpt / "step_12").mkdir()
+    (ckpt / ".step_000000768.abc.tmp").mkdir()  # a writer killed before its rename
+    (ckpt / "step_000000768").mkdir()  # a folder with no manifest (not written by train)
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 512
+    assert len(card["skipped_checkpoints"]) == 1 and "step_000000768" in card["skipped_checkpoints"][0]
+
+
+class _Payload:
+    def __init__(self, path: Path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (os.makedirs, (self.path,))
+
+
+def test_planted_pickle_in_a_checkpoint_is_not_run(tmp_path: Path, interrupted: Path):
+    """A checkpoint whose model.pt is a pickle payload (hash updated to match) is read weights-only: refused."""
+    import torch
+
+    run = _copy(interrupted, tmp_path)
+    marker = tmp_path / "pwned_ckpt"
+    buf = io.BytesIO()
+    torch.save({"policy": _Payload(marker)}, buf, _use_new_zipfile_serialization=True, pickle_module=pickle)
+    folder = run / "checkpoints" / "step_000000512"
+    (folder / "model.pt").write_bytes(buf.getvalue())
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"]["model.pt"] = hashlib.sha256(buf.getvalue()).hexdigest()
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    card = train(_config(run))
+    assert not marker.exists()
+    assert card["resumed_from_timesteps"] == 256 and "cannot read the checkpoint" in card["skipped_checkpoints"][0]
+
+
+def test_policy_kwargs_from_yaml_is_never_evaluated(tmp_path: Path):
+    marker = tmp_path / "pwned_yaml"
+    hp = tmp_path / "ppo.yml"
+    hp.write_text("ridegym/Motorcycle5DOF-v0:\n  n_timesteps: 512\n  policy: MlpPolicy\n"
+                  f"  policy_kwargs: \"dict(net_arch=__import__('os').makedirs('{marker}'))\"\n")
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match="is not data"):
+        train(TrainConfig(out_dir=str(out), hyperparams_path=str(hp), progress_bar=False, tensorboard=False))
+    assert not marker.exists() and not out.exists()
