@@ -309,7 +309,8 @@ def test_write_outputs_writes_every_file_through_atomic_write(tmp_path, monkeypa
 
 @pytest.mark.parametrize("fail_at", [1, 2, 4])
 def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeypatch, fail_at):
-    """A second benchmark write that dies at its n-th file: every file is still whole (old or new)."""
+    """A second benchmark write that dies at its n-th file: the folder keeps the whole old set
+    (the new set is written beside it and moved in only when complete)."""
     from agents.benchmark import BenchmarkConfig, write_outputs
 
     out = tmp_path / "results"
@@ -333,11 +334,10 @@ def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeyp
         write_outputs(new_df, BenchmarkConfig(out_dir=str(out)), 2.0)
     check_outputs_whole(out)
     after = {p.name: p.read_bytes() for p in out.iterdir()}
-    failed = Path(calls[-1]).name
-    assert after[failed] == before[failed]  # the file being written when it died is the old one
+    assert after == before  # every file of the old set, none of the new
+    assert [p.name for p in out.parent.iterdir() if p.name.startswith(".")] == []  # no temp folder left
     csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
-    expected = new_df if fail_at > 1 else old_df
-    np.testing.assert_allclose(csv["average_grip_index"], expected["average_grip_index"])
+    np.testing.assert_allclose(csv["average_grip_index"], old_df["average_grip_index"])
 
 
 def test_benchmark_script_quick_run_writes_whole_files(tmp_path):

@@ -1,0 +1,85 @@
+"""The benchmark's failure rule: a failed episode scores 0, every cell counts its failures, the
+rule is written into RESULTS.md; a controller that fails early never gains from it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from agents import benchmark
+from agents.benchmark import FAILURE_RULE, BenchmarkConfig, summarise, write_outputs, write_results_doc
+from ridegym.observation import OBS_RATE_F
+from ridegym.scenarios import study
+
+
+class BangBang:
+    """Hard-soft switching on the fork's travel rate: behind a 3 ms delay it runs away within a step
+    input, after a short stretch of high grip (so its raw average is higher than passive's)."""
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return np.full(4, 30_000.0 if observation[OBS_RATE_F] > 0 else 200.0)
+
+
+@pytest.fixture(scope="module")
+def frame() -> pd.DataFrame:
+    suite = [("step", s) for s in study("step_sweep")[-2:]] + [("random_roads", s) for s in study("random_roads")[:2]]
+    real = benchmark._factory
+    patch = pytest.MonkeyPatch()
+    patch.setattr(benchmark, "_factory", lambda spec: (lambda: BangBang()) if spec["name"] == "bang_bang" else real(spec))
+    try:
+        rows = []
+        for name in ("passive_base", "skyhook", "bang_bang"):
+            rows += benchmark.run_job(dict(name=name, delay_ms=3, control_hz=100), suite)
+    finally:
+        patch.undo()
+    return pd.DataFrame(rows)
+
+
+def test_early_failure_never_raises_the_score(frame: pd.DataFrame):
+    bang = frame[frame.controller == "bang_bang"]
+    base = frame[frame.controller == "passive_base"]
+    step_failed = bang[(bang.family == "step") & (bang.failure != "")]
+    assert len(step_failed) == 2 and (base.failure == "").all()
+    # the hazard: counted as they are, its failed step episodes would beat passive
+    assert step_failed.average_grip_index.mean() > base[base.family == "step"].average_grip_index.mean()
+    table = summarise(frame).set_index("controller")
+    assert table.loc["bang_bang", "step"] == 0.0  # both failed: scored 0
+    assert table.loc["bang_bang", "failed_step"] == 2 and table.loc["passive_base", "failed_all"] == 0
+    assert table.loc["bang_bang", "failed_all"] == int((bang.failure != "").sum())
+    for family in ("step", "random_roads"):
+        assert table.loc["bang_bang", family] <= 1.0 <= table.loc["passive_base", family] + 1e-12
+
+
+def test_a_failure_never_scores_above_a_completed_episode(frame: pd.DataFrame):
+    """Changing any episode's outcome to a failure, whatever grip it reports, never raises its cell."""
+    before = summarise(frame).set_index("controller")
+    changed = frame.copy()
+    k = changed.index[(changed.controller == "skyhook") & (changed.failure == "")][0]
+    changed.loc[k, ["failure", "average_grip_index"]] = ["velocity runaway", 99.0]
+    after = summarise(changed).set_index("controller")
+    family = changed.loc[k, "family"]
+    assert after.loc["skyhook", family] < before.loc["skyhook", family]
+    assert after.loc["skyhook", f"failed_{family}"] == before.loc["skyhook", f"failed_{family}"] + 1
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels:UserWarning")  # the plots of a frame with no 0 ms rows
+def test_cells_show_failures_and_the_rule_is_in_results(tmp_path, frame: pd.DataFrame):
+    config = BenchmarkConfig(out_dir=str(tmp_path / "results"))
+    write_outputs(frame, config, wall_s=1.0)
+    summary = (tmp_path / "results" / "summary.md").read_text()
+    bang_row = next(line for line in summary.splitlines() if line.startswith("| bang_bang |"))
+    assert "0.000 (2 failed)" in bang_row
+    base_row = next(line for line in summary.splitlines() if line.startswith("| passive_base |"))
+    assert "failed" not in base_row
+    assert FAILURE_RULE in summary
+    doc = tmp_path / "docs" / "RESULTS.md"
+    doc.parent.mkdir()
+    table_md = summary.split("\n\n")[0] + "\n"
+    write_results_doc(table_md, config, 1.0, len(frame), doc, tmp_path / "docs" / "figures")
+    text = doc.read_text()
+    assert "(2 failed)" in text and FAILURE_RULE in text
+    assert (tmp_path / "docs" / "benchmark_results.csv").read_bytes() == (tmp_path / "results" / "benchmark.csv").read_bytes()
