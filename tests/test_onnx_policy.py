@@ -158,3 +158,17 @@ print(json.dumps({{"heavy": heavy, "events": [list(map(str, e)) for e in events]
     assert report["rows"] == 2
     assert report["heavy"] == []
     assert report["events"] == []
+
+
+def test_default_dependencies_hold_no_torch():
+    import tomllib
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+
+    def names(specs: list[str]) -> set[str]:
+        return {s.split(">")[0].split("=")[0].split("<")[0].strip().lower() for s in specs}
+
+    default = names(project["dependencies"])
+    assert not default & {"torch", "stable-baselines3", "stable_baselines3", "rl_zoo3"}
+    assert {"onnxruntime", "onnx", "safetensors"} <= default
+    assert {"torch", "stable-baselines3"} <= names(project["optional-dependencies"]["train"])
