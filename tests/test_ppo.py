@@ -74,7 +74,7 @@ def test_resume_continues_to_the_same_step_count(tmp_path: Path):
     with pytest.raises(Stop):
         train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512), on_evaluation=stop_at_768)
     assert (tmp_path / "checkpoints" / "step_000000512").is_dir()
-    card = train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512))  # resumes from the 512-step checkpoint
+    card = train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512))  # from step 512
     assert card["timesteps"] == 1024 and card["resumed_from_timesteps"] == 512
     history = json.loads((tmp_path / "eval.json").read_text())["history"]
     assert [h["timesteps"] for h in history] == [256, 512, 768, 1024]  # the first run's evaluations up to 512 kept

@@ -172,3 +172,13 @@ def test_policy_kwargs_from_yaml_is_never_evaluated(tmp_path: Path):
     with pytest.raises(ValueError, match="is not data"):
         train(TrainConfig(out_dir=str(out), hyperparams_path=str(hp), progress_bar=False, tensorboard=False))
     assert not marker.exists() and not out.exists()
+
+
+def test_train_command_reports_a_refusal(tmp_path: Path, capsys):
+    from agents.train_cli import main
+
+    hp = tmp_path / "ppo.yml"
+    hp.write_text("ridegym/Motorcycle5DOF-v0:\n  n_timesteps: 512\n  policy_kwargs: \"dict(a=open('x'))\"\n")
+    assert main(["--out-dir", str(tmp_path / "run"), "--hyperparams-path", str(hp), "--no-progress-bar",
+                 "--no-tensorboard"]) == 2
+    assert "is not data" in capsys.readouterr().err
