@@ -1,0 +1,203 @@
+"""Optimise passive damping per scenario (thesis 4.8), and tune the semi-active laws' gains.
+
+Passive (default): for each named scenario (or ``--scenario``), optimise the four coefficients
+(0.2-30 N s/mm) for the ``--objective`` grip index with :func:`ridegym.optimise.optimise_passive`
+and print the damping, the index, the base setting's index and the wall time (after a numba
+warm-up). ``--write`` stores the optima in ``agents/gains/passive.json``.
+
+``--semi-active``: tune every law of :mod:`agents.semi_active` on ``random_road`` for the
+average grip index at ``--control-hz`` (default 1000) with :func:`ridegym.optimise.tune_gains`,
+starting from the passive optimum, using ``--workers`` processes; ``--write`` stores the gains
+in ``agents/gains/semi_active.json``.
+
+Results go to ``results/optimise/`` (or ``--out-dir``); ``--write`` also stores them in
+``agents/gains/`` (tracked files).
+
+    ridegym optimise
+    ridegym optimise --scenario braking --objective front --delay-ms 3
+    ridegym optimise --write --delay-ms 0 3
+    ridegym optimise --semi-active --write
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ridegym import SCENARIO_NAMES, make_scenario
+from ridegym.engine import RideEngine
+from ridegym.files import atomic_write_text
+from ridegym.optimise import (
+    OBJECTIVES,
+    optimise_passive,
+    passive_batch_width,
+    run_controllers,
+    run_provenance,
+    tune_gains,
+)
+from ridegym.outputs import output_dir
+
+from .passive import PASSIVE_GAINS_PATH
+from .semi_active import (
+    SEMI_ACTIVE_GAINS_PATH,
+    SEMI_ACTIVE_LAWS,
+    make_law,
+    passive_like_vector,
+    settings_from_vector,
+    tuning_bounds,
+)
+
+__all__ = ["main", "run_passive", "run_semi_active"]
+
+TUNING_SCENARIO = "random_road"
+
+
+def _write_json(path: Path, data: dict) -> None:
+    """Write ``data`` atomically (temp file + rename)."""
+    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def run_passive(scenarios: list[str], objective: str, delays_ms: list[float], physics_hz: float,
+                seed: int) -> list[dict]:
+    """Optimise each scenario at each delay; print one line each; return the summaries."""
+    rows = []
+    for delay_ms in delays_ms:
+        engine = RideEngine(passive_batch_width(), physics_hz=physics_hz, control_hz=physics_hz,
+                            damper_delay_s=delay_ms / 1e3)
+        optimise_passive(make_scenario("step", duration_s=0.1), objective, engine=engine, n_screen=0,
+                         max_iterations=1)  # numba warm-up (cached kernel load), not timed
+        for name in scenarios:
+            result = optimise_passive(name, objective, engine=engine, seed=seed)
+            row = result.to_dict()
+            rows.append(row)
+            c = ", ".join(f"{v:6.3f}" for v in row["damping_n_s_per_mm"])
+            duration = make_scenario(name).duration_s
+            print(f"{name:14s} delay {delay_ms:4.1f} ms  [{c}] N s/mm  {OBJECTIVES[objective]} "
+                  f"{result.index:.4f} (base {result.base_index:.4f}, x{result.index / result.base_index:.3f})  "
+                  f"{result.evaluations:4d} runs of {duration:g} s in {result.time_s:.2f} s"
+                  + (f"  FAILURE: {row['failure']}" if row["failure"] else ""), flush=True)
+    return rows
+
+
+def _tune_one(job: tuple[str, list[float], float, float, int, int, int]) -> tuple[str, dict]:
+    """Worker: tune one law (top level so multiprocessing can pickle it)."""
+    key, passive_fr, physics_hz, control_hz, seed, popsize, maxiter = job
+    x0 = passive_like_vector(key, *passive_fr)
+    result = tune_gains(lambda x: make_law(key, settings_from_vector(key, x)), tuning_bounds(key),
+                        TUNING_SCENARIO, "average", x0=x0, physics_hz=physics_hz, control_hz=control_hz,
+                        seed=seed, popsize=popsize, maxiter=maxiter)
+    settings = settings_from_vector(key, result.x)
+    entry = {k: [round(v, 1) for v in val] if isinstance(val, list) else round(val, 4)
+             for k, val in settings.items()}
+    entry |= {"average_grip_index": result.index, "front_grip_index": result.metrics["front_grip_index"],
+              "rear_grip_index": result.metrics["rear_grip_index"], "failure": result.metrics["failure"],
+              "evaluations": result.evaluations, "time_s": round(result.time_s, 1)}
+    return key, entry
+
+
+def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: int, maxiter: int,
+                    workers: int) -> dict:
+    """Tune every law from the passive optimum of the tuning scenario; return the JSON content."""
+    passive = optimise_passive(TUNING_SCENARIO, "average", physics_hz=physics_hz, seed=seed)
+    c = passive.damping_n_s_per_m
+    # one coefficient per corner: the geometric mean of the corner's compression and rebound
+    passive_fr = [math.sqrt(c[0] * c[1]), math.sqrt(c[2] * c[3])]
+    reference = run_controllers(TUNING_SCENARIO, [make_law("skyhook_on_off", {
+        "gain_n_s_per_m": passive_fr, "off_n_s_per_m": passive_fr})], physics_hz=physics_hz, control_hz=control_hz)[0]
+    print(f"passive optimum on {TUNING_SCENARIO}: {np.round(c).tolist()} N s/m, average grip "
+          f"{passive.index:.4f}; per-corner equivalent {np.round(passive_fr).tolist()} -> {reference['average_grip_index']:.4f}")
+    jobs = [(key, passive_fr, physics_hz, control_hz, seed, popsize, maxiter) for key in SEMI_ACTIVE_LAWS]
+    t0 = time.perf_counter()
+    with _pool_context().Pool(workers) as pool:
+        results = dict(pool.imap_unordered(_tune_one, jobs))
+    for key in SEMI_ACTIVE_LAWS:
+        e = results[key]
+        print(f"{key:22s} gain {e['gain_n_s_per_m']} off {e['off_n_s_per_m']}"
+              + (f" alpha {e['alpha']}" if "alpha" in e else "")
+              + f"  average grip {e['average_grip_index']:.4f}  ({e['evaluations']} runs, {e['time_s']} s)", flush=True)
+    print(f"tuned {len(jobs)} laws in {time.perf_counter() - t0:.0f} s on {workers} workers")
+    return {
+        "description": "Default gains of agents/semi_active.py: gain_n_s_per_m is c_on (two-state forms) or the "
+                       "law's coefficient (continuous forms), off_n_s_per_m is c_off / the floor, per corner "
+                       "(front, rear), N s/m.",
+        "how": f"ridegym optimise --semi-active: ridegym.optimise.tune_gains (scipy differential "
+               f"evolution, seed {seed}, popsize {popsize}, maxiter {maxiter}) maximising the average grip index "
+               f"on scenario '{TUNING_SCENARIO}' at control_hz={control_hz:g}, physics_hz={physics_hz:g}, no damper "
+               f"delay, parameters in agents.semi_active.tuning_bounds, started from the passive optimum "
+               f"(per-corner geometric mean of compression and rebound).",
+        "provenance": run_provenance(scenario=TUNING_SCENARIO, objective="average", control_hz=control_hz,
+                                     physics_hz=physics_hz, seed=seed, popsize=popsize, maxiter=maxiter),
+        "passive_reference": {"damping_n_s_per_m": [round(float(v), 1) for v in c],
+                              "average_grip_index": passive.index,
+                              "per_corner_n_s_per_m": [round(v, 1) for v in passive_fr],
+                              "per_corner_average_grip_index": reference["average_grip_index"]},
+        "controllers": {key: results[key] for key in SEMI_ACTIVE_LAWS},
+    }
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """fork where the platform has it (workers inherit the loaded modules and kernels), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ridegym optimise", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--scenario", action="append", choices=SCENARIO_NAMES,
+                        help="scenario to optimise (repeatable; default: all named scenarios)")
+    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES))
+    parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0], help="damper delay(s) [ms]")
+    parser.add_argument("--physics-hz", type=float, default=10_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--write", action="store_true", help="also store the results in agents/gains/ (tracked)")
+    parser.add_argument("--out-dir", default=None, help="output folder (default: results/optimise/)")
+    parser.add_argument("--semi-active", action="store_true", help="tune the semi-active laws instead")
+    parser.add_argument("--control-hz", type=float, default=1_000, help="control rate for --semi-active [Hz]")
+    parser.add_argument("--popsize", type=int, default=5)
+    parser.add_argument("--maxiter", type=int, default=12)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    if args.workers < 1 or args.popsize < 1 or args.maxiter < 1 or args.physics_hz <= 0 or args.control_hz <= 0:
+        parser.error("--workers, --popsize, --maxiter must be >= 1 and the rates > 0")
+    out = output_dir("optimise", out_dir=args.out_dir)
+
+    if args.semi_active:
+        data = run_semi_active(args.physics_hz, args.control_hz, args.seed, args.popsize, args.maxiter,
+                               args.workers)
+        _write_json(out / SEMI_ACTIVE_GAINS_PATH.name, data)
+        print(f"wrote {out / SEMI_ACTIVE_GAINS_PATH.name}")
+        if args.write:
+            _write_json(SEMI_ACTIVE_GAINS_PATH, data)
+            print(f"wrote {SEMI_ACTIVE_GAINS_PATH}")
+        return 0
+
+    scenarios = args.scenario or list(SCENARIO_NAMES)
+    rows = run_passive(scenarios, args.objective, args.delay_ms, args.physics_hz, args.seed)
+    _write_json(out / PASSIVE_GAINS_PATH.name, {"provenance": run_provenance(physics_hz=args.physics_hz, seed=args.seed),
+                                                "optima": rows})
+    print(f"wrote {out / PASSIVE_GAINS_PATH.name}")
+    if args.write:
+        existing = json.loads(PASSIVE_GAINS_PATH.read_text()) if PASSIVE_GAINS_PATH.is_file() else {}
+        keep = [e for e in existing.get("optima", [])
+                if not any(e["scenario"] == r["scenario"] and e["objective"] == r["objective"]
+                           and e["damper_delay_ms"] == r["damper_delay_ms"] for r in rows)]
+        data = {
+            "description": "ridegym's passive optima per named scenario (damping order: front compression, "
+                           "front rebound, rear compression, rear rebound), from ridegym.optimise.optimise_passive.",
+            "provenance": run_provenance(physics_hz=args.physics_hz, seed=args.seed),
+            "optima": keep + rows,
+        }
+        _write_json(PASSIVE_GAINS_PATH, data)
+        print(f"wrote {PASSIVE_GAINS_PATH}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
