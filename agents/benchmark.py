@@ -32,6 +32,7 @@ import pandas as pd
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
 from ridegym.files import atomic_write_bytes
+from ridegym.provenance import provenance_line
 from ridegym.scenarios import Scenario, TrainingSampler, study
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "POLICY_DIR"]
@@ -260,7 +261,7 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
     lines = [
         "# Benchmark results",
         "",
-        "Made by `python scripts/benchmark.py --docs` "
+        "Made by `ridegym benchmark --docs` "
         f"({n_episodes} episodes, {wall_s:.0f} s wall time on 2 cores). Average grip index of each controller",
         "relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper delay, by",
         "scenario family (mean over the family's scenarios; `all` is the mean of the families). PPO rows",
@@ -269,6 +270,8 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "PPO training (throughput, wall time until each baseline was passed, seed spread):",
         "`docs/ppo_training.md`, made by `python scripts/policy_report.py --markdown docs/ppo_training.md`.",
         "Semi-active laws run at 100 and 1000 Hz; PPO, the tables and passive settings at 100 Hz.",
+        "",
+        provenance_line(),
         "",
         table_md,
         notes,
@@ -290,14 +293,27 @@ def _save(fig, path: Path) -> None:
 
 
 def _plots(df: pd.DataFrame, out: Path) -> None:
+    """Every controller at every control rate it ran at: one colour each (tab20), a solid line for
+    100 Hz and a dashed one otherwise, bars from 0 and the legend outside the axes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    df = df[df.control_hz == df.groupby("controller").control_hz.transform("min")]  # one rate per controller
-    shown = ["passive_base", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_0ms",
-             "regenerated_lookup_3ms", "groundhook", "ppo_0ms", "ppo_3ms"]
+    keys = sorted({(c, int(hz)) for c, hz in zip(df.controller, df.control_hz)})
+    cmap = plt.get_cmap("tab20")
+    colour = {k: cmap(i % cmap.N) for i, k in enumerate(keys)}
+
+    def label(key: tuple[str, int]) -> str:
+        return f"{key[0]} @{key[1]} Hz"
+
+    def lines(ax, part: pd.DataFrame, x: str) -> None:
+        for key in keys:
+            sel = part[(part.controller == key[0]) & (part.control_hz == key[1])].groupby(x).average_grip_index.mean()
+            if len(sel):
+                ax.plot(sel.index, sel.values, marker=".", color=colour[key], ls="-" if key[1] <= 100 else "--",
+                        lw=1.0, label=label(key))
+
     # grip against brake pressure for each bank angle (thesis Figures 4-72 to 4-78)
     grid = df[df.family == "bank_brake"].copy()
     if not grid.empty:
@@ -305,48 +321,110 @@ def _plots(df: pd.DataFrame, out: Path) -> None:
         grid["brake_bar"] = grid.scenario.str.extract(r"brake_(\d+)bar").astype(float)
         for delay in sorted(grid.delay_ms.unique()):
             banks = sorted(grid.bank_deg.unique())
-            fig, axes = plt.subplots(1, len(banks), figsize=(3.2 * len(banks), 3.2), sharey=True, squeeze=False)
+            fig, axes = plt.subplots(1, len(banks), figsize=(3.2 * len(banks), 3.4), sharey=True, squeeze=False)
             for ax, bank in zip(axes[0], banks):
-                part = grid[(grid.delay_ms == delay) & (grid.bank_deg == bank)]
-                for name in shown:
-                    sel = part[part.controller == name].groupby("brake_bar").average_grip_index.mean()
-                    if len(sel):
-                        ax.plot(sel.index, sel.values, marker=".", label=name)
+                lines(ax, grid[(grid.delay_ms == delay) & (grid.bank_deg == bank)], "brake_bar")
                 ax.set_title(f"bank {bank:g} deg")
                 ax.set_xlabel("peak brake pressure [bar]")
             axes[0][0].set_ylabel("average grip index")
-            axes[0][-1].legend(fontsize=6)
-            fig.suptitle(f"grip against brake pressure, damper delay {delay} ms", y=1.04)
+            axes[0][-1].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+            fig.suptitle(f"grip against brake pressure, damper delay {delay} ms (dashed: 1 kHz control)", y=1.04)
             _save(fig, out / f"grip_vs_brake_delay{delay}ms.png")
             plt.close(fig)
-    step = df[df.family == "step"].copy()
+    step = df[(df.family == "step") & (df.delay_ms == 0)].copy()
     if not step.empty:
         step["rise_s"] = step.scenario.str.extract(r"step_([\d.]+)s").astype(float)
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        for name in shown:
-            sel = step[(step.controller == name) & (step.delay_ms == 0)].groupby("rise_s").average_grip_index.mean()
-            if len(sel):
-                ax.plot(sel.index, sel.values, marker=".", label=name)
+        fig, ax = plt.subplots(figsize=(6, 3.8))
+        lines(ax, step, "rise_s")
         ax.set_xlabel("step rise time [s]")
         ax.set_ylabel("average grip index")
         ax.invert_xaxis()
-        ax.legend(fontsize=6)
-        ax.set_title("grip against step rise time (0 ms delay)")
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+        ax.set_title("grip against step rise time (0 ms delay; dashed: 1 kHz control)")
         _save(fig, out / "grip_vs_rise_time.png")
         plt.close(fig)
     table = summarise(df)
-    fams = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if c in table]
+    fams = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out", "all") if c in table]
     for delay in sorted(table.delay_ms.unique()):
         part = table[table.delay_ms == delay]
-        fig, ax = plt.subplots(figsize=(9, 3.8))
-        width = 0.8 / max(1, len(part))
+        fig, ax = plt.subplots(figsize=(11, 4.2))
+        width = 0.85 / max(1, len(part))
         for j, (_, r) in enumerate(part.iterrows()):
-            ax.bar(np.arange(len(fams)) + j * width, [r[f] for f in fams], width, label=f"{r.controller}@{r.control_hz}")
+            key = (r.controller, int(r.control_hz))
+            ax.bar(np.arange(len(fams)) + j * width, [r[f] for f in fams], width, color=colour.get(key, "grey"),
+                   hatch="//" if key[1] > 100 else None, edgecolor="white", lw=0.3, label=label(key))
         ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_xticks(np.arange(len(fams)) + 0.4 - width / 2, fams)
+        ax.set_xticks(np.arange(len(fams)) + 0.425 - width / 2, fams)
         ax.set_ylabel("average grip / passive base")
-        ax.set_ylim(0.8, None)
-        ax.legend(fontsize=5, ncol=4)
-        ax.set_title(f"controllers by scenario family, damper delay {delay} ms")
+        ax.set_ylim(0.0, None)  # from 0: every controller's bar is shown whole
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        ax.set_title(f"controllers by scenario family, damper delay {delay} ms (hatched: 1 kHz control)")
         _save(fig, out / f"bars_delay{delay}ms.png")
         plt.close(fig)
+
+
+SUMMARY_CAPTION = (
+    "Average grip index relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper "
+    "delay, by scenario family (1.000 = base; `all` = mean of the families; PPO rows average the shipped seeds, "
+    "`held-out spread` = their max - min)."
+)
+"""The caption printed above the summary table."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ridegym benchmark``: run the benchmark, write ``results/benchmark/`` (``.../quick/`` with
+    ``--quick``, or ``--out-dir``), print the captioned summary; ``--docs`` also rewrites
+    docs/RESULTS.md and docs/figures/results_*.png."""
+    import argparse
+    import os
+
+    from ridegym.outputs import docs_dir, output_dir
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    p = argparse.ArgumentParser(prog="ridegym benchmark", description=(__doc__ or "").split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    d = BenchmarkConfig()
+    p.add_argument("--out-dir", default=None, help="output folder (default: results/benchmark/, or .../quick/)")
+    p.add_argument("--quick", action="store_true", help="two scenarios per family")
+    p.add_argument("--delays-ms", type=int, nargs="+", default=list(d.delays_ms), help="damper delays [ms]")
+    p.add_argument("--control-rates-hz", type=int, nargs="+", default=list(d.control_rates_hz),
+                   help="rates for the feedback (semi-active) laws [Hz]")
+    p.add_argument("--held-out-count", type=int, default=d.held_out_count, help="held-out random scenarios")
+    p.add_argument("--workers", type=int, default=d.workers, help="worker processes")
+    p.add_argument("--policy-dir", default=d.policy_dir, help="folder of the PPO policies (ppo_delay*ms_seed*/)")
+    p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (default: all)")
+    p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
+    a = p.parse_args(argv)
+    if a.workers < 1 or a.held_out_count < 1 or any(r <= 0 for r in a.control_rates_hz) or any(x < 0 for x in a.delays_ms):
+        p.error("--workers and --held-out-count must be >= 1, rates > 0, delays >= 0")
+    policy_dir = Path(a.policy_dir)
+    if not policy_dir.is_dir():
+        p.error(f"--policy-dir {policy_dir}: no such folder")
+    known = sorted({s["name"] for s in controller_specs(BenchmarkConfig(delays_ms=(0,), policy_dir=str(policy_dir)))}
+                   | {"ppo_0ms", "ppo_3ms"})
+    unknown = [c for c in a.controllers if c not in known]
+    if unknown:
+        p.error(f"unknown controller(s) {', '.join(unknown)}; choose from {', '.join(known)}")
+    wanted_ppo = [c for c in (a.controllers or ["ppo_0ms", "ppo_3ms"]) if c.startswith("ppo_")]
+    missing = [c for c in wanted_ppo if not _ppo_folders(policy_dir, int(c[4:-2]))]
+    if missing and (a.controllers or a.policy_dir != d.policy_dir):
+        p.error(f"--policy-dir {policy_dir} holds no policy for {', '.join(missing)} (ppo_delay<N>ms_seed*/policy.zip)")
+    try:
+        docs = docs_dir() if a.docs else None
+    except ValueError as exc:
+        p.error(str(exc))
+    out = output_dir("benchmark", quick=a.quick, out_dir=a.out_dir)
+    config = BenchmarkConfig(out_dir=str(out), quick=a.quick, delays_ms=tuple(a.delays_ms),
+                             control_rates_hz=tuple(a.control_rates_hz), held_out_count=a.held_out_count,
+                             workers=a.workers, policy_dir=str(policy_dir), controllers=tuple(a.controllers))
+    t0 = time.perf_counter()
+    df = run_benchmark(config)
+    wall = time.perf_counter() - t0
+    write_outputs(df, config, wall)
+    summary = (out / "summary.md").read_text().split("<!--")[0]
+    print(f"\n{SUMMARY_CAPTION}\n")
+    print(summary)
+    if docs is not None:
+        write_results_doc(summary, config, wall, len(df), docs / "RESULTS.md", docs / "figures")
+    print(f"{len(df)} episodes in {wall:.1f} s -> {out}/")
+    return 0

@@ -1,55 +1,65 @@
-"""``ridegym`` command line: benchmark | train | optimise | lookup | validate | simulate.
+"""``ridegym`` command line: one front over the package's command functions.
 
-Each command is a thin front to a library function or a script in ``scripts/``; torch and
-stable-baselines3 are imported only by the commands that need them.
+Each command is ``main(argv) -> int`` of a package module, imported only when the command runs
+(torch and stable-baselines3 load only for the commands that need them); nothing runs files of
+``scripts/``, so the command line works from an installed wheel. A mistake on the command line
+(unknown command, bad flag or value, unknown controller or scenario, missing file) prints one
+line on stderr and exits with status 2, without a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
-import runpy
 import sys
-from pathlib import Path
+from collections.abc import Callable, Sequence
+from typing import NoReturn
 
-__all__ = ["main"]
+from . import __version__
 
-SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+__all__ = ["COMMANDS", "main"]
 
-
-def _run_script(name: str, argv: list[str]) -> int:
-    path = SCRIPTS / name
-    if not path.is_file():
-        print(f"ridegym: {path} not found (the scripts/ folder ships with the source checkout)", file=sys.stderr)
-        return 2
-    old = sys.argv
-    sys.argv = [str(path), *argv]
-    try:
-        runpy.run_path(str(path), run_name="__main__")
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    finally:
-        sys.argv = old
-    return 0
+#: command -> (module, function, one-line description); the function takes ``argv`` and returns the exit status
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "benchmark": ("agents.benchmark", "main", "every controller over the benchmark suite (the main job)"),
+    "train": ("agents.train_cli", "main", "train PPO on the native vector env; resumes"),
+    "optimise": ("agents.optimise_cli", "main", "passive optima per scenario / semi-active gains (Solver method)"),
+    "lookup": ("ridegym.lookup_generation", "main", "regenerate the bank x brake lookup table on this model"),
+    "validate": ("ridegym.validation", "main", "the model checks against the thesis (docs/MODEL.md section 13)"),
+    "reproduce": ("agents.reproduction", "main", "the thesis's optimisation studies redone on this model"),
+    "tune": ("agents.tune", "main", "hyperparameter search for PPO"),
+    "import-sb3": ("agents.policy_format", "import_main", "convert a stable-baselines3 policy to the shipped format"),
+    "export": ("agents.onnx_export", "main", "export a policy to ONNX"),
+    "simulate": ("ridegym.cli", "simulate_main", "one scenario with fixed damping; metrics as JSON"),
+}
 
 
-def _simulate(argv: list[str]) -> int:
-    from . import simulate
+def _one_line_error(self: argparse.ArgumentParser, message: str) -> NoReturn:
+    """argparse's error, as one line on stderr (the usage stays available through ``--help``)."""
+    self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
-    parser = argparse.ArgumentParser(prog="ridegym simulate", description="one scenario with fixed damping")
-    parser.add_argument("scenario", help="scenario name (ridegym.SCENARIO_NAMES)")
+
+def simulate_main(argv: Sequence[str] | None = None) -> int:
+    """``ridegym simulate SCENARIO``: fixed damping over one named scenario; metrics as JSON."""
+    from . import SCENARIO_NAMES, simulate
+
+    parser = argparse.ArgumentParser(prog="ridegym simulate", description="one scenario with fixed damping",
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("scenario", help=f"scenario name, one of: {', '.join(SCENARIO_NAMES)}")
     parser.add_argument("--damping-nsmm", type=float, nargs=4, default=[2.5, 3.0, 2.5, 3.0],
                         metavar=("FC", "FR", "RC", "RR"), help="front comp/reb, rear comp/reb [N s/mm]")
-    parser.add_argument("--physics-hz", type=float, default=10_000)
-    parser.add_argument("--damper-delay-s", type=float, default=0.0)
-    parser.add_argument("--trace-csv", type=Path, default=None, help="write the trace here")
+    parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
+    parser.add_argument("--damper-delay-s", type=float, default=0.0, help="damper delay [s]")
+    parser.add_argument("--trace-csv", default=None, help="write the trace to this CSV file")
     args = parser.parse_args(argv)
+    if args.scenario not in SCENARIO_NAMES:
+        parser.error(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIO_NAMES)}")
     try:
         result = simulate(args.scenario, damping=[1000.0 * c for c in args.damping_nsmm], physics_hz=args.physics_hz,
                           damper_delay_s=args.damper_delay_s, record_trace=args.trace_csv is not None)
     except ValueError as exc:
-        print(f"ridegym simulate: {exc}", file=sys.stderr)
-        return 2
+        parser.error(str(exc))
     print(json.dumps(result.metrics, indent=2))
     if args.trace_csv is not None:
         from .files import atomic_write_bytes
@@ -58,26 +68,54 @@ def _simulate(argv: list[str]) -> int:
     return 0
 
 
-COMMANDS = {
-    "benchmark": ("the scripted benchmark (README's main job)", lambda a: _run_script("benchmark.py", a)),
-    "train": ("train PPO on the native vector env", lambda a: _run_script("train.py", a)),
-    "optimise": ("optimise passive damping for a scenario (Solver method)",
-                 lambda a: _run_script("optimise_passive.py", a)),
-    "lookup": ("regenerate the lookup table on this model", lambda a: _run_script("make_lookup_table.py", a)),
-    "validate": ("regenerate the model validation table and plots", lambda a: _run_script("validate_model.py", a)),
-    "reproduce": ("redo the thesis's studies on this model", lambda a: _run_script("reproduce_thesis.py", a)),
-    "simulate": ("simulate one scenario with fixed damping", _simulate),
-}
+def _command(name: str) -> Callable[[list[str]], int]:
+    module_name, function, _ = COMMANDS[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and module_name.startswith(exc.name):
+            raise SystemExit(f"ridegym {name}: this build has no {module_name} module") from None
+        extra = {"torch": "train", "stable_baselines3": "train", "rl_zoo3": "train", "ray": "cluster",
+                 "onnx": "", "onnxruntime": ""}.get((exc.name or "").split(".")[0])
+        hint = f" (install the extra: pip install 'ridegym[{extra}]')" if extra else ""
+        raise SystemExit(f"ridegym {name}: needs the package {exc.name}{hint}") from None
+    return getattr(module, function)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _usage() -> str:
+    lines = ["usage: ridegym [--version] COMMAND [--help | args]", "", "commands:"]
+    lines += [f"  {name:<11} {text}" for name, (_, _, text) in COMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ridegym COMMAND args``; returns the exit status (2 for a command-line mistake)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
-        print("usage: ridegym COMMAND [args]\n\ncommands:")
-        for name, (text, _) in COMMANDS.items():
-            print(f"  {name:<10} {text}")
-        return 0 if argv and argv[0] in ("-h", "--help") else 2
-    return COMMANDS[argv[0]][1](argv[1:])
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0 if argv else 2
+    if argv[0] == "--version":
+        print(f"ridegym {__version__}")
+        return 0
+    name = argv[0]
+    if name not in COMMANDS:
+        print(f"ridegym: unknown command {name!r}; choose from {', '.join(COMMANDS)} (see ridegym --help)",
+              file=sys.stderr)
+        return 2
+    argparse.ArgumentParser.error = _one_line_error  # type: ignore[method-assign]  # every command's parser
+    try:
+        return int(_command(name)(argv[1:]) or 0)
+    except SystemExit as exc:
+        if isinstance(exc.code, str):  # a message: print it as one line
+            print(exc.code, file=sys.stderr)
+            return 2
+        return int(exc.code or 0)
+    except (ValueError, FileNotFoundError) as exc:  # bad input found after parsing (a file, a field)
+        print(f"ridegym {name}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"ridegym {name}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
