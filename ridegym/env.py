@@ -79,7 +79,15 @@ class Motorcycle5DOFEnv(gym.Env):
     Truncated at the scenario's duration (5 s by default, 3.5 s for the thesis's braking).
     Terminated on a numerical failure (runaway travel, pitch or velocity, a wheel airborne too
     long, non-finite state) with the reason in ``info["failure"]``; the observation is then
-    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes.
+    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes
+    (also when ``gymnasium.make(..., max_episode_steps=N)`` truncates earlier: the registered
+    env carries :class:`ridegym.wrappers.EpisodeMetricsOnTruncation` outside the time limit).
+
+    ## Rendering
+
+    ``render_mode="rgb_array"``: one side-view frame per control step, so
+    ``metadata["render_fps"]`` is the control rate (set per instance) and a recorded video plays
+    in real time.
 
     ## Arguments
 
@@ -90,13 +98,15 @@ class Motorcycle5DOFEnv(gym.Env):
     ``reset(options={"scenario": ..., "initial_damping_n_s_per_m": ...})``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # per instance: the control rate
 
     def __init__(self, render_mode: str | None = None, **settings: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.settings = EnvSettings.from_kwargs(**settings)
         self.render_mode = render_mode
+        # one frame per control step: a video at render_fps plays in real time
+        self.metadata = dict(type(self).metadata, render_fps=float(self.settings.control_hz))
         self._batch = EpisodeBatch(1, self.settings)
         low, high = self.settings.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -127,7 +137,14 @@ class Motorcycle5DOFEnv(gym.Env):
             info["reward_failure"] = -q_fail * self.settings.failure_penalty_per_step
         return self._batch.engine.obs[0].copy(), float(reward[0]), terminated, truncated, info
 
+    def episode_metrics(self) -> dict:
+        """The thesis's indexes and ride metrics of the episode so far (what ``info["episode_metrics"]``
+        holds at the end)."""
+        return self._batch.episode_info(0)
 
+    def episode_failure(self) -> str:
+        """The failure reason of the episode so far (``""`` when none)."""
+        return self._batch.failure(0)
     def render(self):
         if self.render_mode != "rgb_array":
             return None
