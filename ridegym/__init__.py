@@ -30,17 +30,16 @@ ENV_ID = "ridegym/Motorcycle5DOF-v0"
 
 def _register() -> None:
     import gymnasium
-    from gymnasium.envs.registration import WrapperSpec
 
     if ENV_ID not in gymnasium.registry:
-        # no max_episode_steps: the env truncates at its scenario's end itself; a user's
-        # max_episode_steps still gets the episode metrics through the wrapper below
+        # no max_episode_steps: the env truncates at its scenario's end itself (with the episode
+        # metrics); under a user's max_episode_steps, ridegym.wrappers.EpisodeMetricsOnTruncation
+        # adds them (not registered here: gymnasium refuses additional wrappers with the native
+        # vector env's vector_entry_point)
         gymnasium.register(
             id=ENV_ID,
             entry_point="ridegym.env:Motorcycle5DOFEnv",
             vector_entry_point="ridegym.vector_env:Motorcycle5DOFVectorEnv",
-            additional_wrappers=(WrapperSpec("EpisodeMetricsOnTruncation", "ridegym.wrappers:EpisodeMetricsOnTruncation",
-                                             {}),),
         )
 
 

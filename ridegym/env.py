@@ -80,8 +80,9 @@ class Motorcycle5DOFEnv(gym.Env):
     Terminated on a numerical failure (runaway travel, pitch or velocity, a wheel airborne too
     long, non-finite state) with the reason in ``info["failure"]``; the observation is then
     the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes
-    (also when ``gymnasium.make(..., max_episode_steps=N)`` truncates earlier: the registered
-    env carries :class:`ridegym.wrappers.EpisodeMetricsOnTruncation` outside the time limit).
+    (a :class:`~gymnasium.wrappers.TimeLimit` from ``gymnasium.make(..., max_episode_steps=N)``
+    truncates from outside: wrap the made env in :class:`ridegym.wrappers.EpisodeMetricsOnTruncation`
+    to get them then too, or call :meth:`episode_metrics`).
 
     ## Rendering
 

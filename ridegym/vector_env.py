@@ -12,7 +12,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import dynamics as dyn
 from .episodes import EnvSettings, EpisodeBatch
+from .threads import FasterOfTwo, quiet_openmp_wait
+
+quiet_openmp_wait()  # before numba starts its threads
 
 __all__ = ["Motorcycle5DOFVectorEnv"]
 
@@ -27,7 +31,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
 
     ``num_threads`` > 1 splits the sub-envs into that many contiguous parts stepped on numba's
     threads (one core each); the results are bit-identical to ``num_threads=1``. Worth it from
-    a few dozen sub-envs up, on cores not already busy (with PPO, torch uses the other core).
+    a few dozen sub-envs up, on cores not already busy (with PPO, torch uses the other core);
+    the env times both calls every 256 steps and runs the faster (:class:`ridegym.threads.FasterOfTwo`),
+    so on a busy machine it is never slower than one thread.
     Numba's threads come from GNU OpenMP where TBB is not installed, which does not survive
     ``fork()``: a process forked after its parent used threads must keep ``num_threads=1``
     (SB3's SubprocVecEnv starts its workers by forkserver, which is safe).
@@ -49,6 +55,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         self.settings = EnvSettings.from_kwargs(**settings)
         self.num_envs = int(num_envs)
         self._batch = EpisodeBatch(self.num_envs, self.settings, num_threads=num_threads)
+        if min(self._batch.num_threads, self.num_envs) > 1:
+            # never slower than one thread: the faster of the two calls (bit-identical results)
+            self._batch._control_step = FasterOfTwo(dyn.control_step, self._batch._control_step)
         low, high = self.settings.observation_bounds()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)

@@ -14,8 +14,10 @@ class EpisodeMetricsOnTruncation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     The env puts them in ``info`` when it ends an episode itself (scenario end, failure); a
     :class:`gymnasium.wrappers.TimeLimit` from ``gymnasium.make(..., max_episode_steps=N)``
-    truncates from outside, so this wrapper, applied after the time limit, reads them from the
-    env, whose state is still that of the last step.
+    truncates from outside, so this wrapper, put around the made env, reads them from the env,
+    whose state is still that of the last step::
+
+        env = EpisodeMetricsOnTruncation(gymnasium.make(ENV_ID, max_episode_steps=50))
     """
 
     def __init__(self, env: gym.Env) -> None:
