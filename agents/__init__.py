@@ -87,7 +87,7 @@ def baseline_grip_table(
     named scenarios).
 
     Passive and lookup controllers run at ``control_hz``; the semi-active laws at each rate of
-    ``semi_active_rates_hz`` (model-notes section 8: the rate matters). ``relative_to_base`` is
+    ``semi_active_rates_hz`` (the rate matters: they chase the ~26 Hz wheel hop, docs/MODEL.md section 4). ``relative_to_base`` is
     the ratio to the thesis base setting on the same scenario and delay.
 
     :returns: long table: baseline, control_hz, scenario, damper_delay_ms, the grip indexes,

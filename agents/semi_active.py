@@ -38,9 +38,9 @@ Two forms: ``"on_off"`` (two-state: ``c_on`` when on, ``c_off`` when off) and ``
 floors are per corner, ``(front, rear)``.
 
 Default gains come from ``agents/gains/semi_active.json`` (tuned by
-``scripts/optimise_passive.py --semi-active`` with :func:`ridegym.optimise.tune_gains` on the
+``ridegym optimise --semi-active`` with :func:`ridegym.optimise.tune_gains` on the
 ``random_road`` scenario for the average grip index at 1 kHz control; the file records how).
-Control rate matters (model-notes section 8): these laws chase the ~25 Hz wheel-hop mode and
+Control rate matters (docs/RESULTS.md runs them at 100 Hz and 1 kHz): these laws chase the ~25 Hz wheel-hop mode and
 need updates of 250-1000 Hz; at 100 Hz they lose most of their edge.
 """
 

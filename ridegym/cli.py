@@ -102,6 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ridegym: unknown command {name!r}; choose from {', '.join(COMMANDS)} (see ridegym --help)",
               file=sys.stderr)
         return 2
+    original_error = argparse.ArgumentParser.error
     argparse.ArgumentParser.error = _one_line_error  # type: ignore[method-assign]  # every command's parser
     try:
         return int(_command(name)(argv[1:]) or 0)
@@ -116,6 +117,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ridegym {name}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        argparse.ArgumentParser.error = original_error  # type: ignore[method-assign]
 
 
 if __name__ == "__main__":

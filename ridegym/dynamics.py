@@ -2,8 +2,8 @@
 
 Model (docs/MODEL.md has the equations with thesis numbers): a rigid sprung body (heave ``z``
 at the CoG, pitch ``theta`` nose-up positive) on two unsprung masses (``z_fu``, ``z_ru``), the
-body's axle points at ``z + a theta`` and ``z - b theta`` (thesis Eq 4-46 to 4-51, model-notes
-2.1). Positions are measured from static equilibrium at zero bank; springs carry their static
+body's axle points at ``z + a theta`` and ``z - b theta`` (thesis Eq 4-46 to 4-51, docs/MODEL.md
+section 2). Positions are measured from static equilibrium at zero bank; springs carry their static
 preload. Suspension travel is compression positive: ``travel = z_u - z_s``.
 
 Per substep (semi-implicit Euler, fixed ``dt``):
@@ -12,7 +12,7 @@ Per substep (semi-implicit Euler, fixed ``dt``):
   height and slope at the front contact (``x``) and the rear one (``x - L``);
 * suspension force = spring ``K (sag + travel) k_bank`` + damper ``C(v_d) v_d`` + bump stop,
   where ``v_d`` is the travel rate ``damper_delay`` earlier (thesis 4.9) and ``C`` the
-  compression or rebound coefficient by the sign of ``v_d`` (model-notes 2.7);
+  compression or rebound coefficient by the sign of ``v_d`` (docs/MODEL.md section 4);
 * tyre force = ``max(0, K_t defl k_bank + C_t defl_rate)`` while in contact, else 0 (2.9);
 * brake load transfer ``F_bf h / L`` down at the front, up at the rear (Eq 4-48, 4-49);
 * bank: ``k_bank = cos(bank)`` on the spring terms (thesis) or load factor ``1 / cos(bank)`` on

@@ -1,7 +1,7 @@
 """Optimisers for damping: the thesis's passive optimisation, and gain tuning for controllers.
 
 The thesis optimised the four damping coefficients with Excel's Solver, between 0.2 and
-30 N s/mm (model-notes section 1), for the average grip index (or the front grip index under
+30 N s/mm (docs/MODEL.md section 11), for the average grip index (or the front grip index under
 braking, sections 4.8.7-4.8.9). :func:`optimise_passive` does the same on ridegym's model,
 reproducibly:
 
@@ -57,7 +57,7 @@ __all__ = [
 
 #: objective name -> metric maximised (thesis 4.6.1-4.6.3)
 OBJECTIVES = {"average": "average_grip_index", "front": "front_grip_index", "rear": "rear_grip_index"}
-#: the thesis optimiser's search range, 0.2-30 N s/mm (model-notes section 1) [N s/m]
+#: the thesis optimiser's search range, 0.2-30 N s/mm (docs/MODEL.md section 11) [N s/m]
 PASSIVE_BOUNDS_N_S_PER_M = (200.0, 30_000.0)
 N_DAMPERS = 4
 

@@ -161,7 +161,7 @@ class VehicleParams:
 
     @property
     def pitch_inertia_kg_m2(self) -> float:
-        """Iyy [kg m^2] by ``pitch_inertia_model`` (model-notes 2.2, 2.3)."""
+        """Iyy [kg m^2] by ``pitch_inertia_model`` (docs/MODEL.md section 2)."""
         if self.pitch_inertia_model == "thesis":
             return self.thesis_pitch_inertia_kg_m2
         if self.pitch_inertia_model == "point_masses":

@@ -2,7 +2,7 @@
 
 Every road is a :class:`RoadProfile`, a height sampled on a uniform distance grid; the kernel
 interpolates it linearly at the front contact point (distance ``x``) and at the rear one
-(``x - wheelbase``), so the rear wheel runs over the same track ``L / v`` later (model-notes 2.10).
+(``x - wheelbase``), so the rear wheel runs over the same track ``L / v`` later (docs/MODEL.md section 9).
 
 Generators: ISO 8608 random roads (classes A-H), the thesis's step (height, rise over a ramp),
 their sum, and profiles read from a CSV file of distance against height.

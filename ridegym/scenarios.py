@@ -3,7 +3,7 @@
 A :class:`Scenario` is a frozen description (road, speed, brake-pressure and bank-angle
 programmes, duration). :meth:`Scenario.build` turns it into :class:`ScenarioInputs`: a road
 profile on the distance grid and the time series the kernel reads (brake [bar], bank [rad],
-speed [m/s]) sampled every ``INPUT_DT_S``. Named scenarios (model-notes section 5):
+speed [m/s]) sampled every ``INPUT_DT_S``. Named scenarios (docs/MODEL.md section 9):
 
 ============== =================================================================== =========
 name           what                                                                 thesis

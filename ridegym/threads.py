@@ -45,12 +45,14 @@ class FasterOfTwo:
     :param probe_every: calls between the first probes
     :param max_interval: longest interval between probes
     :param margin: the other call must take under ``margin`` times the current one's time to be switched to
+    :param clock: the timer [s]
     """
 
     PROBE_ROUNDS = 3
 
     def __init__(self, one_thread: Callable[..., Any], threaded: Callable[..., Any], probe_every: int = 256,
-                 max_interval: int = 16_384, margin: float = 0.9) -> None:
+                 max_interval: int = 16_384, margin: float = 0.9,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
         if not 2 * self.PROBE_ROUNDS < probe_every <= max_interval:
             raise ValueError(f"need {2 * self.PROBE_ROUNDS} < probe_every <= max_interval, got "
                              f"{probe_every!r}, {max_interval!r}")
@@ -60,6 +62,7 @@ class FasterOfTwo:
         self.probe_every = int(probe_every)
         self.max_interval = int(max_interval)
         self.margin = float(margin)
+        self._clock = clock
         self._interval = self.probe_every
         self._countdown = 0  # calls until the next probe
         self._probe_left = 0
@@ -75,9 +78,9 @@ class FasterOfTwo:
             self._probe_left = 2 * self.PROBE_ROUNDS
             self._total = [0.0, 0.0]
         which = self._probe_left % 2 == 0  # threaded first, then one thread, alternating
-        t0 = time.perf_counter()
+        t0 = self._clock()
         out = self._paths[which](*args)
-        self._total[which] += time.perf_counter() - t0
+        self._total[which] += self._clock() - t0
         self._probe_left -= 1
         if self._probe_left == 0:  # the probe ends: choose, and set the next probe's distance
             one, threaded = self._total

@@ -1,4 +1,4 @@
-"""Time-step convergence (model-notes 7.8): halving the physics step moves the indexes < 0.5 %."""
+"""Time-step convergence (docs/MODEL.md section 13, check 8): halving the physics step moves the indexes < 0.5 %."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""The kernel against closed-form results of the model it implements (model-notes 2 and 7).
+"""The kernel against closed-form results of the model it implements (docs/MODEL.md sections 2 and 13).
 
 The reference linear model is built here by hand, independently of ridegym: a rigid body
 (heave z at the CoG, pitch theta with Iyy, nose-up positive) on two wheels, the suspension

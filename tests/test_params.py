@@ -1,7 +1,7 @@
 """VehicleParams: thesis defaults (section 4.1), derived quantities, validation.
 
 Expected numbers are written out by hand from the thesis's parameter list
-(model-notes section 1) rather than recomputed through the properties under test.
+(docs/MODEL.md section 11) rather than recomputed through the properties under test.
 """
 
 import math
@@ -110,7 +110,7 @@ def test_brake_force_counts_scale_linearly():
 
 def test_one_disc_reproduces_the_printed_430_n():
     # the thesis's own number: one disc and its 24.5 mm/in typo give "about 430 N at 12 bar"
-    # (model-notes 3); with the typo corrected (R 0.29225 -> 0.2999 m) the force drops by 2.6 %
+    # (docs/MODEL.md section 7); with the typo corrected (R 0.29225 -> 0.2999 m) the force drops by 2.6 %
     one_disc = VehicleParams(front_brake_discs=1)
     printed_radius = (120 * 0.7 * 2 + 17 * 24.5) / 2000.0  # 0.29225 m
     assert 12 * one_disc.brake_force_per_bar_n * 0.2999 / printed_radius == pytest.approx(427.9, abs=0.5)

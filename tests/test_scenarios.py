@@ -1,4 +1,4 @@
-"""Scenarios: the thesis's studies (model-notes section 5) as named, validated programmes."""
+"""Scenarios: the thesis's studies (docs/MODEL.md section 9) as named, validated programmes."""
 
 import math
 

@@ -1,7 +1,7 @@
 """Semi-active laws: sign conventions, forms, and quarter-car cases with known answers.
 
 Quarter-car cases use ``pitch_inertia_model="point_masses"``: Iyy = m a b makes the front and
-rear corners two independent quarter cars (model-notes 2.2), so the front corner's body
+rear corners two independent quarter cars (docs/MODEL.md section 2), so the front corner's body
 acceleration and tyre load answer for the front law alone.
 """
 

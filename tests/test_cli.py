@@ -1,0 +1,117 @@
+"""The ``ridegym`` command line: package functions only, one-line errors with exit status 2,
+``--version``, defaults in every command's help."""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import pytest
+
+from ridegym import __version__
+from ridegym.cli import COMMANDS, main
+
+
+def _available(command: str) -> bool:
+    try:
+        importlib.import_module(COMMANDS[command][0])
+    except ModuleNotFoundError:
+        return False
+    return True
+
+
+def _one_line_error(capsys, argv: list[str]) -> str:
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert "Traceback" not in captured.err
+    return lines[0]
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"ridegym {__version__}"
+
+
+def test_usage_lists_every_command(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in COMMANDS)
+    assert main([]) == 2
+
+
+def test_unknown_command(capsys):
+    assert "unknown command 'benchmarkk'" in _one_line_error(capsys, ["benchmarkk"])
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_help_shows_defaults(capsys, command):
+    if not _available(command):
+        pytest.skip(f"{COMMANDS[command][0]} is not in this build")
+    assert main([command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: ridegym ") or "usage:" in out
+    assert "(default:" in out
+
+
+def test_bad_flag(capsys):
+    assert "unrecognized arguments: --no-such-flag" in _one_line_error(capsys, ["benchmark", "--no-such-flag"])
+
+
+def test_bad_value(capsys):
+    assert "--workers" in _one_line_error(capsys, ["benchmark", "--workers", "two"])
+
+
+def test_unknown_controller(capsys):
+    line = _one_line_error(capsys, ["benchmark", "--quick", "--controllers", "skyhok"])
+    assert "unknown controller(s) skyhok" in line and "skyhook" in line
+
+
+def test_missing_policy_dir(capsys, tmp_path):
+    line = _one_line_error(capsys, ["benchmark", "--quick", "--policy-dir", str(tmp_path / "nope")])
+    assert "no such folder" in line
+
+
+def test_policy_dir_without_policies(capsys, tmp_path):
+    line = _one_line_error(capsys, ["benchmark", "--quick", "--policy-dir", str(tmp_path)])
+    assert "holds no policy" in line
+
+
+def test_bad_scenario(capsys):
+    line = _one_line_error(capsys, ["simulate", "brakinng"])
+    assert "unknown scenario 'brakinng'" in line
+
+
+def test_bad_simulate_value(capsys):
+    assert "ridegym simulate" in _one_line_error(capsys, ["simulate", "step", "--physics-hz", "-5"])
+
+
+def test_simulate_prints_metrics(capsys):
+    assert main(["simulate", "step"]) == 0
+    assert "average_grip_index" in json.loads(capsys.readouterr().out)
+
+
+def test_docs_flag_needs_a_checkout(capsys, monkeypatch, tmp_path):
+    import ridegym.outputs
+
+    monkeypatch.setattr(ridegym.outputs, "SOURCE_ROOT", tmp_path)
+    assert "source checkout" in _one_line_error(capsys, ["validate", "--docs"])
+
+
+def test_argparse_is_restored(capsys):
+    import argparse
+
+    before = argparse.ArgumentParser.error
+    _one_line_error(capsys, ["benchmark", "--no-such-flag"])
+    assert argparse.ArgumentParser.error is before
+
+
+def test_output_folders(tmp_path, monkeypatch):
+    from ridegym.outputs import output_dir
+
+    monkeypatch.chdir(tmp_path)
+    assert output_dir("benchmark") == tmp_path.joinpath("results", "benchmark").relative_to(tmp_path)
+    assert output_dir("benchmark", quick=True).as_posix() == "results/benchmark/quick"
+    assert output_dir("validate", out_dir=tmp_path / "x") == tmp_path / "x"
+    assert (tmp_path / "results" / "benchmark" / "quick").is_dir()

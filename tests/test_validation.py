@@ -1,0 +1,50 @@
+"""ridegym.validation: every check is a function returning its rows; the table records its
+provenance; the command writes under its output folder, never the tracked docs by default."""
+
+from __future__ import annotations
+
+import pytest
+
+from ridegym.provenance import inputs_digest, recorded_digest
+from ridegym.validation import CHECKS, ValidationConfig, main, run_validation, validation_markdown
+
+VERDICTS = {"reproduced", "not reproduced", "n.a."}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    return run_validation(ValidationConfig(show_progress=False), figdir=tmp_path_factory.mktemp("val") / "figures")
+
+
+def test_each_check_returns_its_rows(run):
+    assert len(CHECKS) == 8
+    numbers = [r["check"].split()[0] for r in run.rows]
+    assert [n.rstrip("abcdef") for n in numbers] == sorted(n.rstrip("abcdef") for n in numbers)
+    assert {r["verdict"] for r in run.rows} <= VERDICTS
+    assert {str(k) for k in range(1, 9)} == {n.rstrip("abcdef") for n in numbers}
+    for r in run.rows:
+        assert set(r) == {"check", "thesis", "ours", "verdict", "note"} and all(r.values())
+
+
+def test_figures_written(run):
+    assert len(list(run.figdir.glob("*.png"))) == 6
+
+
+def test_markdown_records_provenance(run):
+    text = validation_markdown(run)
+    assert recorded_digest(text) == inputs_digest()
+    assert text.count("\n| ") >= len(run.rows)
+
+
+def test_check_function_alone():
+    from ridegym.validation import _Run, check_static_equilibrium
+
+    state = _Run(ValidationConfig(show_progress=False))
+    rows = check_static_equilibrium(state)
+    assert len(rows) == 2 and all(r["verdict"] == "reproduced" for r in rows)
+
+
+def test_bad_settings_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--physics-hz", "0"])
+    assert exc.value.code == 2

@@ -1,0 +1,109 @@
+"""The command line works from a wheel, outside the checkout.
+
+Builds a wheel of this tree, installs it (no dependencies) into a fresh venv whose only other
+packages are the current environment's (reached through a ``.pth`` path, so the current
+environment's editable ridegym is never imported), proves ``ridegym`` is the wheel's copy, then
+from an empty folder runs ``--version``, every command's ``--help`` and ``benchmark --quick``.
+Slow (about 30-60 s, most of it the quick benchmark), and part of the CI run.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import site
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+from ridegym.cli import COMMANDS
+
+ROOT = Path(__file__).resolve().parent.parent
+IGNORE = shutil.ignore_patterns(".git", ".venv", "results", "runs", "logs", "build", "dist", "*.egg-info",
+                                "checkpoints", "tb", ".pytest_cache", ".ruff_cache", ".hypothesis", "*.nbi", "*.nbc")
+
+pytestmark = pytest.mark.slow
+
+
+def _run(cmd: list[str], cwd: Path, env: dict, timeout: float = 300) -> subprocess.CompletedProcess:
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
+def _copy_kernel_cache(installed: Path) -> None:
+    """Give the installed kernels the checkout's numba cache (same sources, same mtimes), so the
+    run does not compile them again; without it the test is only slower."""
+    for nb_file in (ROOT / "ridegym" / "__pycache__").glob("*.nb[ic]"):
+        target = installed / "ridegym" / "__pycache__" / nb_file.name
+        target.parent.mkdir(exist_ok=True)
+        shutil.copy2(nb_file, target)
+    for source in (ROOT / "ridegym").glob("*.py"):
+        copy = installed / "ridegym" / source.name
+        if copy.is_file() and copy.stat().st_size == source.stat().st_size:
+            stat = source.stat()
+            os.utime(copy, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+
+
+@pytest.fixture(scope="module")
+def wheel_venv(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"
+    shutil.copytree(ROOT, src, ignore=IGNORE)
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp / "dist"),
+          str(src)], cwd=tmp, env=dict(os.environ))
+    (wheel,) = (tmp / "dist").glob("ridegym-*.whl")
+    venv = tmp / "venv"
+    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp, env=dict(os.environ))
+    python = venv / "bin" / "python"
+    purelib = Path(_run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp,
+                        env=dict(os.environ)).stdout.strip())
+    # the dependencies: the current environment's site-packages as plain paths (its .pth files,
+    # among them the editable ridegym's, are not processed for a path added this way)
+    deps = [p for p in {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"], *site.getsitepackages()}
+            if Path(p).is_dir()]
+    (purelib / "zz_dependencies.pth").write_text("\n".join(sorted(deps)) + "\n")
+    _run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "-q", str(wheel)], cwd=tmp,
+         env=dict(os.environ))
+    _copy_kernel_cache(purelib)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    env.update(OMP_NUM_THREADS="1", MPLBACKEND="Agg", PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}")
+    work = tmp / "elsewhere"
+    work.mkdir()
+    return venv, purelib, env, work
+
+
+def test_ridegym_is_the_wheels_copy(wheel_venv):
+    venv, purelib, env, work = wheel_venv
+    out = _run([str(venv / "bin" / "python"), "-c",
+                "import ridegym, agents, lookup_tables; print(ridegym.__file__, agents.__file__, lookup_tables.__file__)"],
+               cwd=work, env=env).stdout.split()
+    assert all(Path(p).is_relative_to(purelib) for p in out), out
+    assert not (purelib / "scripts").exists()
+    assert (purelib / "ridegym" / "py.typed").is_file()
+
+
+def test_every_command_help_from_the_wheel(wheel_venv):
+    venv, _, env, work = wheel_venv
+    ridegym = str(venv / "bin" / "ridegym")
+    assert _run([ridegym, "--version"], cwd=work, env=env).stdout.startswith("ridegym ")
+    for name, (module, _, _) in COMMANDS.items():
+        probe = subprocess.run([str(venv / "bin" / "python"), "-c", f"import {module}"], cwd=work, env=env,
+                               capture_output=True, text=True)
+        if probe.returncode != 0 and "ModuleNotFoundError" in probe.stderr:
+            continue  # a command whose module is not in this build (or needs an extra not installed)
+        assert "usage: ridegym" in _run([ridegym, name, "--help"], cwd=work, env=env).stdout
+    assert not list(work.iterdir())
+
+
+def test_quick_benchmark_from_the_wheel(wheel_venv):
+    venv, _, env, work = wheel_venv
+    out = work.parent / "bench"
+    proc = _run([str(venv / "bin" / "ridegym"), "benchmark", "--quick", "--out-dir", str(out)], cwd=work, env=env,
+                timeout=600)
+    assert "episodes in" in proc.stdout and "relative to the thesis's base passive setting" in proc.stdout
+    assert {"benchmark.csv", "summary.md", "bars_delay3ms.png"} <= {p.name for p in out.iterdir()}
+    assert not list(work.iterdir())
