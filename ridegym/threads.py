@@ -11,6 +11,7 @@ while it pays.
 from __future__ import annotations
 
 import os
+import statistics
 import time
 from collections.abc import Callable
 from typing import Any
@@ -34,8 +35,10 @@ class FasterOfTwo:
     """Call ``one_thread`` or ``threaded`` (same arguments, same result), whichever was faster
     at the last probe.
 
-    A probe alternates the two calls ``PROBE_ROUNDS`` times and switches to the other call only
-    when its total time is under ``margin`` times that of the current one (threaded at first). Probes run at the first calls,
+    A probe runs each call ``PROBE_ROUNDS`` times in a row (threaded first), timing each from its
+    start to the next call's start, and switches to the other call only when its median time (the
+    first call of each run not counted) is under ``margin`` times that of the current one
+    (threaded at first). Probes run at the first calls,
     then after ``probe_every`` calls; the interval doubles (up to ``max_interval``) while the
     choice stays the same and falls back to ``probe_every`` when it changes, so a machine that
     becomes busy (or idle) is followed, and probing a slow path costs little.
@@ -48,7 +51,7 @@ class FasterOfTwo:
     :param clock: the timer [s]
     """
 
-    PROBE_ROUNDS = 3
+    PROBE_ROUNDS = 5
 
     def __init__(self, one_thread: Callable[..., Any], threaded: Callable[..., Any], probe_every: int = 256,
                  max_interval: int = 16_384, margin: float = 0.9,
@@ -66,28 +69,42 @@ class FasterOfTwo:
         self._interval = self.probe_every
         self._countdown = 0  # calls until the next probe
         self._probe_left = 0
-        self._total = [0.0, 0.0]
+        self._pending: tuple[int, float, bool, bool] | None = None
+        self._times: tuple[list[float], list[float]] = ([], [])
         self.threaded_chosen = True
         """whether the threaded call runs between probes (after the last probe)"""
 
     def __call__(self, *args: Any) -> Any:
+        now = self._clock()
+        if self._pending is not None:  # the previous call was a probe: its cost is the time until now
+            which, start, counted, last = self._pending
+            self._pending = None
+            if counted:
+                self._times[which].append(now - start)
+            if last:
+                self._choose()
         if self._countdown > 0:
             self._countdown -= 1
             return self._paths[self.threaded_chosen](*args)
         if self._probe_left == 0:  # a probe starts
             self._probe_left = 2 * self.PROBE_ROUNDS
-            self._total = [0.0, 0.0]
-        which = self._probe_left % 2 == 0  # threaded first, then one thread, alternating
-        t0 = self._clock()
-        out = self._paths[which](*args)
-        self._total[which] += self._clock() - t0
+            self._times = ([], [])
+        # a run of threaded calls, then a run of one-thread calls, each timed from its start to the
+        # next call's start (so work that idle threads slow down between calls is counted too); the
+        # first call of each run (threads waking up, or still winding down) is not counted
+        which = self._probe_left > self.PROBE_ROUNDS
+        counted = self._probe_left not in (2 * self.PROBE_ROUNDS, self.PROBE_ROUNDS)
         self._probe_left -= 1
-        if self._probe_left == 0:  # the probe ends: choose, and set the next probe's distance
-            one, threaded = self._total
-            # hysteresis: the other call must be clearly faster (by the margin) to be switched to
-            chosen = one >= self.margin * threaded if self.threaded_chosen else threaded < self.margin * one
-            same = chosen == self.threaded_chosen
-            self._interval = min(2 * self._interval, self.max_interval) if same else self.probe_every
-            self.threaded_chosen = chosen
-            self._countdown = self._interval
-        return out
+        self._pending = (int(which), now, counted, self._probe_left == 0)
+        if self._probe_left == 0:
+            self._countdown = self._interval  # resumed after the choice at the next call
+        return self._paths[which](*args)
+
+    def _choose(self) -> None:
+        one, threaded = (statistics.median(t) for t in self._times)  # robust to a preempted call
+        # hysteresis: the other call must be clearly faster (by the margin) to be switched to
+        chosen = one >= self.margin * threaded if self.threaded_chosen else threaded < self.margin * one
+        same = chosen == self.threaded_chosen
+        self._interval = min(2 * self._interval, self.max_interval) if same else self.probe_every
+        self.threaded_chosen = chosen
+        self._countdown = self._interval

@@ -100,4 +100,6 @@ if __name__ == "__main__":
     text = "\n".join(lines) + "\n"
     print(text)
     if args.markdown:
-        atomic_write_text(args.markdown, text)
+        from ridegym.provenance import provenance_line
+
+        atomic_write_text(args.markdown, text + "\n" + provenance_line() + "\n")
