@@ -3,21 +3,25 @@
 
 from __future__ import annotations
 
-import importlib
+import importlib.util
 import json
+from pathlib import Path
 
 import pytest
 
 from ridegym import __version__
 from ridegym.cli import COMMANDS, main
 
+ROOT = Path(__file__).resolve().parent.parent
+
 
 def _available(command: str) -> bool:
+    """Whether the command's module is part of this tree (not found elsewhere on the path)."""
     try:
-        importlib.import_module(COMMANDS[command][0])
+        spec = importlib.util.find_spec(COMMANDS[command][0])
     except ModuleNotFoundError:
         return False
-    return True
+    return spec is not None and spec.origin is not None and Path(spec.origin).resolve().is_relative_to(ROOT)
 
 
 def _one_line_error(capsys, argv: list[str]) -> str:

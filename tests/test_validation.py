@@ -19,9 +19,9 @@ def run(tmp_path_factory):
 def test_each_check_returns_its_rows(run):
     assert len(CHECKS) == 8
     numbers = [r["check"].split()[0] for r in run.rows]
-    assert [n.rstrip("abcdef") for n in numbers] == sorted(n.rstrip("abcdef") for n in numbers)
+    assert [n.rstrip("abcdefghij") for n in numbers] == sorted(n.rstrip("abcdefghij") for n in numbers)
     assert {r["verdict"] for r in run.rows} <= VERDICTS
-    assert {str(k) for k in range(1, 9)} == {n.rstrip("abcdef") for n in numbers}
+    assert {str(k) for k in range(1, 9)} == {n.rstrip("abcdefghij") for n in numbers}
     for r in run.rows:
         assert set(r) == {"check", "thesis", "ours", "verdict", "note"} and all(r.values())
 
