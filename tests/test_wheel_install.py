@@ -86,16 +86,26 @@ def test_ridegym_is_the_wheels_copy(wheel_venv):
     assert (purelib / "ridegym" / "py.typed").is_file()
 
 
+HELP_ALL = """
+import contextlib, io, sys
+from ridegym.cli import COMMANDS, main
+for name in COMMANDS:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main([name, "--help"])
+    missing = status == 2 and "this build has no" in err.getvalue()  # a module other work adds
+    if not missing and (status != 0 or "usage: ridegym" not in out.getvalue()):
+        sys.exit(f"{name}: status {status}: {err.getvalue()}")
+    print(name, "missing" if missing else "ok")
+"""
+
+
 def test_every_command_help_from_the_wheel(wheel_venv):
     venv, _, env, work = wheel_venv
-    ridegym = str(venv / "bin" / "ridegym")
-    assert _run([ridegym, "--version"], cwd=work, env=env).stdout.startswith("ridegym ")
-    for name, (module, _, _) in COMMANDS.items():
-        probe = subprocess.run([str(venv / "bin" / "python"), "-c", f"import {module}"], cwd=work, env=env,
-                               capture_output=True, text=True)
-        if probe.returncode != 0 and "ModuleNotFoundError" in probe.stderr:
-            continue  # a command whose module is not in this build (or needs an extra not installed)
-        assert "usage: ridegym" in _run([ridegym, name, "--help"], cwd=work, env=env).stdout
+    assert _run([str(venv / "bin" / "ridegym"), "--version"], cwd=work, env=env).stdout.startswith("ridegym ")
+    lines = _run([str(venv / "bin" / "python"), "-c", HELP_ALL], cwd=work, env=env).stdout.split("\n")
+    assert {line.split()[0] for line in lines if line} == set(COMMANDS)
+    assert "benchmark ok" in lines and "validate ok" in lines
     assert not list(work.iterdir())
 
 
