@@ -67,6 +67,8 @@ def run_passive(scenarios: list[str], objective: str, delays_ms: list[float], ph
                 seed: int) -> list[dict]:
     """Optimise each scenario at each delay; print one line each; return the summaries."""
     rows = []
+    print("Passive optimum per scenario: damping front comp / reb, rear comp / reb [N s/mm], the optimised index, "
+          "the thesis base setting's index and their ratio", flush=True)
     for delay_ms in delays_ms:
         engine = RideEngine(passive_batch_width(), physics_hz=physics_hz, control_hz=physics_hz,
                             damper_delay_s=delay_ms / 1e3)
@@ -114,8 +116,15 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
           f"{passive.index:.4f}; per-corner equivalent {np.round(passive_fr).tolist()} -> {reference['average_grip_index']:.4f}")
     jobs = [(key, passive_fr, physics_hz, control_hz, seed, popsize, maxiter) for key in SEMI_ACTIVE_LAWS]
     t0 = time.perf_counter()
+    print(f"tuning {len(jobs)} laws (differential evolution, popsize {popsize}, maxiter {maxiter}) on {workers} "
+          "workers; one line as each finishes", flush=True)
+    results = {}
     with _pool_context().Pool(workers) as pool:
-        results = dict(pool.imap_unordered(_tune_one, jobs))
+        for key, entry in pool.imap_unordered(_tune_one, jobs):
+            results[key] = entry
+            print(f"[{time.perf_counter() - t0:6.0f} s] {key} done ({len(results)}/{len(jobs)})", flush=True)
+    print("\nTuned semi-active gains (N s/m per corner, front, rear) and the average grip index on "
+          f"{TUNING_SCENARIO} at {control_hz:g} Hz control:")
     for key in SEMI_ACTIVE_LAWS:
         e = results[key]
         print(f"{key:22s} gain {e['gain_n_s_per_m']} off {e['off_n_s_per_m']}"
