@@ -35,8 +35,10 @@ import pandas as pd
 
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
-from ridegym.files import atomic_write_bytes, output_set
+from ridegym.files import atomic_write_bytes, check_writable, output_set
+from ridegym.provenance import provenance_line
 from ridegym.scenarios import Scenario
+from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
 from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
 
 from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
@@ -55,12 +57,42 @@ class BenchmarkConfig:
     out_dir: str = "results"
     quick: bool = False
     delays_ms: tuple[int, ...] = (0, 3)
+    delay_models: tuple[str, ...] = ("thesis", "command")  # each non-zero delay runs under each
     control_rates_hz: tuple[int, ...] = (100, 1000)
     held_out_count: int | None = None  # None: as the suite file says (built-in: 32)
     workers: int = 2
     policy_dir: str = str(POLICY_DIR)
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
     suite: str | None = None  # suite file (ridegym.suites); None: the built-in families
+
+
+def delay_label(delay_ms: float, delay_model: str) -> str:
+    """How tables and plots name a delay configuration: ``"0 ms"``, ``"3 ms thesis"``, ``"3 ms command"``."""
+    return f"{delay_ms:g} ms" if delay_ms == 0 else f"{delay_ms:g} ms {delay_model}"
+
+
+def parse_delay_label(label: str) -> tuple[int, str]:
+    """The inverse of :func:`delay_label`: ``(delay_ms, delay_model)``."""
+    parts = label.split()
+    return int(float(parts[0])), (parts[2] if len(parts) > 2 else DEFAULT_DELAY_MODEL)
+
+
+def delay_configs(config: BenchmarkConfig) -> list[tuple[int, str]]:
+    """(delay_ms, delay_model) pairs the benchmark runs: a zero delay once (no delay model applies),
+    every other delay under each of ``config.delay_models``."""
+    out: list[tuple[int, str]] = []
+    for delay in config.delays_ms:
+        out += [(delay, DEFAULT_DELAY_MODEL)] if delay == 0 else [(delay, m) for m in config.delay_models]
+    return out
+
+
+def ppo_controller_name(delay_ms: int, delay_model: str) -> str:
+    """The registry name of the shipped PPO policies trained at that delay configuration."""
+    return "ppo_0ms" if delay_ms == 0 else f"ppo_{delay_ms}ms_{delay_model}"
+
+
+def _slug(delay: str) -> str:
+    return delay.replace(" ", "").replace("ms", "ms_").rstrip("_")
 
 
 def benchmark_suite(quick: bool = False, held_out_count: int | None = None,
@@ -91,16 +123,17 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
         names = [n for n in names if n in config.controllers]
     specs = []
     policy_dir = Path(config.policy_dir)
-    for delay in config.delays_ms:
+    for delay, model in delay_configs(config):
         for name in names:
             entry = CONTROLLERS[name]
             if entry.policies is None:
                 rates = config.control_rates_hz if entry.feedback else (100,)
-                specs += [dict(name=name, delay_ms=delay, control_hz=r) for r in rates]
+                specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=r) for r in rates]
                 continue
             for folder in _policy_folders(policy_dir, entry.policies):
                 card = json.loads((folder / "card.json").read_text())
-                specs.append(dict(name=name, delay_ms=delay, control_hz=int(card["settings"]["control_hz"]),
+                specs.append(dict(name=name, delay_ms=delay, delay_model=model,
+                                  control_hz=int(card["settings"]["control_hz"]),
                                   policy=str(folder)))
     return specs
 
@@ -108,7 +141,8 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
 def _factory(spec: dict) -> Callable[[], object]:
     """The controller factory of a job: the registry's, for the job's delay, rate and policy."""
     name = spec["name"]
-    run = RunSettings(damper_delay_ms=spec["delay_ms"], control_hz=spec["control_hz"], policy=spec.get("policy"))
+    run = RunSettings(damper_delay_ms=spec["delay_ms"], control_hz=spec["control_hz"], policy=spec.get("policy"),
+                      delay_model=spec.get("delay_model", DEFAULT_DELAY_MODEL))
     if name in CONTROLLERS and CONTROLLERS[name].stateless:
         instance = make_controller(name, run)  # one instance serves all slots through its act_batch
         return lambda: instance
@@ -121,7 +155,8 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, control_hz=spec["control_hz"])
+    model = spec.get("delay_model", DEFAULT_DELAY_MODEL)
+    settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, delay_model=model, control_hz=spec["control_hz"])
     t0 = time.perf_counter()
     # scenarios of unequal duration run in separate batches so each batch ends together
     rows = []
@@ -136,7 +171,8 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
             results[k] = m
     elapsed = time.perf_counter() - t0
     for (family, scenario), m in zip(suite, results):
-        row = {"controller": spec["name"], "policy": Path(spec.get("policy", "")).name, "delay_ms": spec["delay_ms"],
+        row = {"controller": spec["name"], "policy": Path(spec.get("policy", "")).name,
+               "delay": delay_label(spec["delay_ms"], model), "delay_ms": spec["delay_ms"], "delay_model": model,
                "control_hz": spec["control_hz"], "family": family, "scenario": scenario.name}
         row |= {k: v for k, v in m.items() if k != "scenario"}
         rows.append(row)
@@ -171,7 +207,7 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFram
             bar.update()
     bar.close()
     df = pd.DataFrame(rows)
-    return df.sort_values(["controller", "policy", "delay_ms", "control_hz", "family", "scenario"]).reset_index(drop=True)
+    return df.sort_values(["controller", "policy", "delay", "control_hz", "family", "scenario"]).reset_index(drop=True)
 
 
 FAILURE_RULE = (
@@ -193,18 +229,18 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     delay, rate) and family, relative to passive base at the same delay (base = 1.00); PPO seeds
     averaged, with their spread (max - min); ``failed_<family>`` / ``failed_all`` count failed episodes."""
     df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
-    per = (df.groupby(["controller", "policy", "delay_ms", "control_hz", "family"])
+    per = (df.groupby(["controller", "policy", "delay", "control_hz", "family"])
              .agg(score=("score", "mean"), failed=("failed", "sum")).reset_index())
-    base = per[per.controller == "passive_base"].set_index(["delay_ms", "family"])["score"]
-    per["ratio"] = per.apply(lambda r: r.score / base.loc[(r.delay_ms, r.family)], axis=1)
-    keys = ["controller", "delay_ms", "control_hz", "family"]
+    base = per[per.controller == "passive_base"].set_index(["delay", "family"])["score"]
+    per["ratio"] = per.apply(lambda r: r.score / base.loc[(r.delay, r.family)], axis=1)
+    keys = ["controller", "delay", "control_hz", "family"]
     seeds = per.groupby(keys)["ratio"]
     table = seeds.mean().unstack("family")
     spread = (seeds.max() - seeds.min()).unstack("family")
     failed = per.groupby(keys)["failed"].sum().unstack("family").fillna(0).astype(int)
     table["all"] = table.mean(axis=1)
     spread["all"] = spread.mean(axis=1)
-    n_policies = per.groupby(["controller", "delay_ms", "control_hz"])["policy"].nunique()
+    n_policies = per.groupby(["controller", "delay", "control_hz"])["policy"].nunique()
     table["seeds"] = n_policies
     table["spread_held_out"] = spread.get("held_out", np.nan)
     for family in failed.columns:
@@ -227,7 +263,7 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
           "|" + "---|" * (len(families) + 6)]
     for _, r in table.iterrows():
         cells = [_cell(r[f], r[f"failed_{f}"]) for f in families]
-        md.append(f"| {r.controller} | {r.delay_ms} | {r.control_hz} | " + " | ".join(cells)
+        md.append(f"| {r.controller} | {r.delay} | {r.control_hz} | " + " | ".join(cells)
                   + f" | {_cell(r['all'], r['failed_all'])} | {int(r.seeds) if r.seeds else '-'} "
                   f"| {r.spread_held_out:.3f} |")
     text = "\n".join(md) + "\n\n" + FAILURE_RULE + "\n"
@@ -240,19 +276,25 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     return table
 
 
-def target_report(table: pd.DataFrame, delay_ms: int = 3) -> str:
-    """The PPO targets of the benchmark, computed from the summary table at ``delay_ms``."""
-    part = table[table.delay_ms == delay_ms].set_index(["controller", "control_hz"])
+def target_report(table: pd.DataFrame, delay: str) -> str:
+    """The PPO targets of the benchmark at the delay configuration ``delay`` (e.g. ``"3 ms command"``),
+    computed from the summary table: PPO against the regenerated table made for that delay, the
+    thesis's table for that delay and the best classic law."""
+    part = table[table.delay == delay].set_index(["controller", "control_hz"])
     families = [f for f in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if f in table]
-    ppo_name = f"ppo_{delay_ms}ms"
+    ms, model = parse_delay_label(delay)
+    ppo_name = ppo_controller_name(ms, model)
     if ppo_name not in part.index.get_level_values(0):
         return ""
     ppo = part.loc[ppo_name].iloc[0]
-    regen = part.loc[f"regenerated_lookup_{delay_ms}ms"].iloc[0]
-    thesis = part.loc[f"thesis_lookup_{delay_ms}ms"].iloc[0]
+    # the table made for this delay: constant damping is unchanged by the command delay, so its
+    # optimum is the no-delay table; the thesis's delay has its own table
+    regen_ms = 3 if (ms == 3 and model == "thesis") else 0
+    regen = part.loc[f"regenerated_lookup_{regen_ms}ms"].iloc[0]
+    thesis = part.loc[f"thesis_lookup_{3 if ms == 3 else 0}ms"].iloc[0]
     laws = part[part.index.get_level_values(0).isin(FEEDBACK)]
-    lines = [f"### PPO targets at {delay_ms} ms damper delay (PPO at 100 Hz control, {int(ppo.seeds)} seeds)", "",
-             "| family | PPO / regenerated table (target 1.05) | PPO / thesis table (target 1.10) "
+    lines = [f"### PPO targets at {delay} damper delay (PPO at 100 Hz control, {int(ppo.seeds)} seeds)", "",
+             f"| family | PPO / regenerated table {regen_ms} ms (target 1.05) | PPO / thesis table (target 1.10) "
              "| PPO / best classic law (target > 1) | best classic law |", "|---|---|---|---|---|"]
     for f in families:
         best = laws[f].idxmax()
@@ -277,7 +319,7 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
     lines = [
         "# Benchmark results",
         "",
-        "Made by `python scripts/benchmark.py --docs` "
+        "Made by `ridegym benchmark --docs` "
         f"({n_episodes} episodes, {wall_s:.0f} s wall time on 2 cores). Average grip index of each controller",
         "relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper delay, by",
         "scenario family (mean over the family's scenarios; `all` is the mean of the families). PPO rows",
@@ -287,11 +329,14 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "`docs/ppo_training.md`, made by `python scripts/policy_report.py --markdown docs/ppo_training.md`.",
         "Semi-active laws run at 100 and 1000 Hz; PPO, the tables and passive settings at 100 Hz.",
         "",
+        provenance_line(),
+        "",
         f"Failures: {FAILURE_RULE}",
         "",
         table_md,
         notes,
-        target_report(summarise(pd.read_csv(out / "benchmark.csv", keep_default_na=False))),
+        *(target_report(summary, d) for summary in [summarise(pd.read_csv(out / "benchmark.csv", keep_default_na=False))]
+          for d in sorted(summary.delay.unique()) if d != "0 ms"),
         "",
         "## Plots",
         "",
@@ -309,63 +354,152 @@ def _save(fig, path: Path) -> None:
 
 
 def _plots(df: pd.DataFrame, out: Path) -> None:
+    """Every controller at every control rate it ran at: one colour each (tab20), a solid line for
+    100 Hz and a dashed one otherwise, bars from 0 and the legend outside the axes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    df = df[df.control_hz == df.groupby("controller").control_hz.transform("min")]  # one rate per controller
-    shown = ["passive_base", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_0ms",
-             "regenerated_lookup_3ms", "groundhook", "ppo_0ms", "ppo_3ms"]
+    keys = sorted({(c, int(hz)) for c, hz in zip(df.controller, df.control_hz)})
+    cmap = plt.get_cmap("tab20")
+    colour = {k: cmap(i % cmap.N) for i, k in enumerate(keys)}
+
+    def label(key: tuple[str, int]) -> str:
+        return f"{key[0]} @{key[1]} Hz"
+
+    def lines(ax, part: pd.DataFrame, x: str) -> None:
+        for key in keys:
+            sel = part[(part.controller == key[0]) & (part.control_hz == key[1])].groupby(x).average_grip_index.mean()
+            if len(sel):
+                ax.plot(sel.index, sel.values, marker=".", color=colour[key], ls="-" if key[1] <= 100 else "--",
+                        lw=1.0, label=label(key))
+
     # grip against brake pressure for each bank angle (thesis Figures 4-72 to 4-78)
     grid = df[df.family == "bank_brake"].copy()
     if not grid.empty:
         grid["bank_deg"] = grid.scenario.str.extract(r"bank_(\d+)deg").astype(float)
         grid["brake_bar"] = grid.scenario.str.extract(r"brake_(\d+)bar").astype(float)
-        for delay in sorted(grid.delay_ms.unique()):
+        for delay in sorted(grid.delay.unique()):
             banks = sorted(grid.bank_deg.unique())
-            fig, axes = plt.subplots(1, len(banks), figsize=(3.2 * len(banks), 3.2), sharey=True, squeeze=False)
+            fig, axes = plt.subplots(1, len(banks), figsize=(3.2 * len(banks), 3.4), sharey=True, squeeze=False)
             for ax, bank in zip(axes[0], banks):
-                part = grid[(grid.delay_ms == delay) & (grid.bank_deg == bank)]
-                for name in shown:
-                    sel = part[part.controller == name].groupby("brake_bar").average_grip_index.mean()
-                    if len(sel):
-                        ax.plot(sel.index, sel.values, marker=".", label=name)
+                lines(ax, grid[(grid.delay == delay) & (grid.bank_deg == bank)], "brake_bar")
                 ax.set_title(f"bank {bank:g} deg")
                 ax.set_xlabel("peak brake pressure [bar]")
             axes[0][0].set_ylabel("average grip index")
-            axes[0][-1].legend(fontsize=6)
-            fig.suptitle(f"grip against brake pressure, damper delay {delay} ms", y=1.04)
-            _save(fig, out / f"grip_vs_brake_delay{delay}ms.png")
+            axes[0][-1].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+            fig.suptitle(f"grip against brake pressure, damper delay {delay} (dashed: 1 kHz control)", y=1.04)
+            _save(fig, out / f"grip_vs_brake_delay{_slug(delay)}.png")
             plt.close(fig)
-    step = df[df.family == "step"].copy()
+    step = df[(df.family == "step") & (df.delay_ms == 0)].copy()
     if not step.empty:
         step["rise_s"] = step.scenario.str.extract(r"step_([\d.]+)s").astype(float)
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        for name in shown:
-            sel = step[(step.controller == name) & (step.delay_ms == 0)].groupby("rise_s").average_grip_index.mean()
-            if len(sel):
-                ax.plot(sel.index, sel.values, marker=".", label=name)
+        fig, ax = plt.subplots(figsize=(6, 3.8))
+        lines(ax, step, "rise_s")
         ax.set_xlabel("step rise time [s]")
         ax.set_ylabel("average grip index")
         ax.invert_xaxis()
-        ax.legend(fontsize=6)
-        ax.set_title("grip against step rise time (0 ms delay)")
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+        ax.set_title("grip against step rise time (0 ms delay; dashed: 1 kHz control)")
         _save(fig, out / "grip_vs_rise_time.png")
         plt.close(fig)
     table = summarise(df)
-    fams = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if c in table]
-    for delay in sorted(table.delay_ms.unique()):
-        part = table[table.delay_ms == delay]
-        fig, ax = plt.subplots(figsize=(9, 3.8))
-        width = 0.8 / max(1, len(part))
+    fams = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out", "all") if c in table]
+    for delay in sorted(table.delay.unique()):
+        part = table[table.delay == delay]
+        fig, ax = plt.subplots(figsize=(11, 4.2))
+        width = 0.85 / max(1, len(part))
         for j, (_, r) in enumerate(part.iterrows()):
-            ax.bar(np.arange(len(fams)) + j * width, [r[f] for f in fams], width, label=f"{r.controller}@{r.control_hz}")
+            key = (r.controller, int(r.control_hz))
+            ax.bar(np.arange(len(fams)) + j * width, [r[f] for f in fams], width, color=colour.get(key, "grey"),
+                   hatch="//" if key[1] > 100 else None, edgecolor="white", lw=0.3, label=label(key))
         ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_xticks(np.arange(len(fams)) + 0.4 - width / 2, fams)
+        ax.set_xticks(np.arange(len(fams)) + 0.425 - width / 2, fams)
         ax.set_ylabel("average grip / passive base")
-        ax.set_ylim(0.8, None)
-        ax.legend(fontsize=5, ncol=4)
-        ax.set_title(f"controllers by scenario family, damper delay {delay} ms")
-        _save(fig, out / f"bars_delay{delay}ms.png")
+        ax.set_ylim(0.0, None)  # from 0: every controller's bar is shown whole
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        ax.set_title(f"controllers by scenario family, damper delay {delay} (hatched: 1 kHz control)")
+        _save(fig, out / f"bars_delay{_slug(delay)}.png")
         plt.close(fig)
+
+
+SUMMARY_CAPTION = (
+    "Average grip index relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper "
+    "delay, by scenario family (1.000 = base; `all` = mean of the families; PPO rows average the shipped seeds, "
+    "`held-out spread` = their max - min)."
+)
+"""The caption printed above the summary table."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ridegym benchmark``: run the benchmark, write ``results/benchmark/`` (``.../quick/`` with
+    ``--quick``, or ``--out-dir``), print the captioned summary; ``--docs`` also rewrites
+    docs/RESULTS.md and docs/figures/results_*.png."""
+    import argparse
+    import os
+
+    from ridegym.outputs import docs_dir, output_dir
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    p = argparse.ArgumentParser(prog="ridegym benchmark", description=(__doc__ or "").split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    d = BenchmarkConfig()
+    p.add_argument("--out-dir", default=None, help="output folder (default: results/benchmark/, or .../quick/)")
+    p.add_argument("--quick", action="store_true", help="two scenarios per family")
+    p.add_argument("--delays-ms", type=int, nargs="+", default=list(d.delays_ms), help="damper delays [ms]")
+    p.add_argument("--delay-models", nargs="+", default=list(d.delay_models), choices=list(DELAY_MODELS),
+                   help="delay models each non-zero delay runs under (docs/MODEL.md section 10)")
+    p.add_argument("--control-rates-hz", type=int, nargs="+", default=list(d.control_rates_hz),
+                   help="rates for the feedback (semi-active) laws [Hz]")
+    p.add_argument("--held-out-count", type=int, default=d.held_out_count,
+                   help="held-out draws of each held_out entry (default: as the suite says; built-in 32)")
+    p.add_argument("--suite", default=d.suite, metavar="FILE",
+                   help="YAML suite of scenarios by family (format: ridegym/suites.py); default: the built-in families")
+    p.add_argument("--workers", type=int, default=d.workers, help="worker processes")
+    p.add_argument("--policy-dir", default=d.policy_dir, help="folder of the policies (ppo_delay*_seed*/)")
+    p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (default: all)")
+    p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
+    a = p.parse_args(argv)
+    if (a.workers < 1 or (a.held_out_count is not None and a.held_out_count < 1)
+            or any(r <= 0 for r in a.control_rates_hz) or any(x < 0 for x in a.delays_ms)):
+        p.error("--workers and --held-out-count must be >= 1, rates > 0, delays >= 0")
+    policy_dir = Path(a.policy_dir)
+    if not policy_dir.is_dir():
+        p.error(f"--policy-dir {policy_dir}: no such folder")
+    known = controller_names("benchmark") + [n for n in controller_names() if n not in controller_names("benchmark")
+                                             and CONTROLLERS[n].feedback]
+    unknown = [c for c in a.controllers if c not in CONTROLLERS]
+    if unknown:
+        p.error(f"unknown controller(s) {', '.join(unknown)}; choose from {', '.join(known)}")
+    wanted = a.controllers or controller_names("benchmark")
+    missing = [c for c in wanted if CONTROLLERS[c].policies and not _policy_folders(policy_dir, CONTROLLERS[c].policies)]
+    if missing and (a.controllers or a.policy_dir != d.policy_dir):
+        p.error(f"--policy-dir {policy_dir} holds no policy for {', '.join(missing)} "
+                f"({', '.join(CONTROLLERS[c].policies for c in missing)} with a card.json)")
+    if a.suite is not None and not Path(a.suite).is_file():
+        p.error(f"--suite {a.suite}: no such file")
+    try:
+        docs = docs_dir() if a.docs else None
+    except ValueError as exc:
+        p.error(str(exc))
+    out = output_dir("benchmark", quick=a.quick, out_dir=a.out_dir)
+    try:
+        check_writable(out.parent)  # before the work: the set is written beside, then moved in
+    except (OSError, ValueError) as exc:
+        p.error(str(exc))
+    config = BenchmarkConfig(out_dir=str(out), quick=a.quick, delays_ms=tuple(a.delays_ms),
+                             delay_models=tuple(a.delay_models), control_rates_hz=tuple(a.control_rates_hz),
+                             held_out_count=a.held_out_count, workers=a.workers, policy_dir=str(policy_dir),
+                             controllers=tuple(a.controllers), suite=a.suite)
+    t0 = time.perf_counter()
+    df = run_benchmark(config)
+    wall = time.perf_counter() - t0
+    write_outputs(df, config, wall)
+    summary = (out / "summary.md").read_text().split("<!--")[0]
+    print(f"\n{SUMMARY_CAPTION}\n")
+    print(summary)
+    if docs is not None:
+        write_results_doc(summary, config, wall, len(df), docs / "RESULTS.md", docs / "figures")
+    print(f"{len(df)} episodes in {wall:.1f} s -> {out}/")
+    return 0

@@ -49,16 +49,25 @@ __all__ = [
 
 @dataclass(frozen=True)
 class RunSettings:
-    """What a factory may read of the run: damper delay [ms], control rate [Hz], policy folder."""
+    """What a factory may read of the run: damper delay [ms], control rate [Hz], policy folder,
+    delay model (docs/MODEL.md section 10)."""
 
     damper_delay_ms: float = 0.0
     control_hz: float = 100.0
     policy: str | None = None
+    delay_model: str = "command"
 
     @property
     def table_delay_ms(self) -> int:
-        """The delay of the table made for this run: 3 ms tables for a 3 ms run, else 0 ms."""
+        """The delay of the thesis's table for this run: 3 ms tables for a 3 ms run, else 0 ms."""
         return 3 if self.damper_delay_ms == 3 else 0
+
+    @property
+    def regenerated_table_delay_ms(self) -> int:
+        """The delay of the table regenerated for this run: the 3 ms table under the thesis's delay
+        model; otherwise the no-delay table (a constant damping is unchanged by the command delay,
+        so its optimum is the no-delay one)."""
+        return 3 if (self.damper_delay_ms == 3 and self.delay_model == "thesis") else 0
 
 
 Factory = Callable[[RunSettings], object]
@@ -140,7 +149,7 @@ def _thesis_lookup(run: RunSettings) -> object:
 
 
 def _regenerated_lookup(run: RunSettings) -> object:
-    return RegeneratedLookupTable(run.table_delay_ms)
+    return RegeneratedLookupTable(run.regenerated_table_delay_ms)
 
 
 # ---------------------------------------------------------------------------- the controllers
@@ -150,7 +159,7 @@ BASELINES_ONLY = ("baselines",)
 register("passive_base", lambda run: PassiveController.thesis_base())
 register("passive_thesis_road2", lambda run: PassiveController.thesis_road2_optimum())
 register("passive_ridegym_random_road", lambda run: PassiveController.ridegym_optimum(
-    "random_road", "average", float(run.table_delay_ms)), groups=BASELINES_ONLY)
+    "random_road", "average", float(run.regenerated_table_delay_ms)), groups=BASELINES_ONLY)
 register("thesis_lookup", _thesis_lookup, groups=BASELINES_ONLY)
 for _delay in sorted(THESIS_GRID_FILES):
     register(f"thesis_lookup_{_delay}ms", at_delay(_thesis_lookup, _delay), groups=BENCHMARK_ONLY)
@@ -167,5 +176,6 @@ register("hybrid", lambda run: HybridSkyhookGroundhook(), feedback=True)
 register("hybrid_continuous", lambda run: HybridSkyhookGroundhook(form="continuous"), feedback=True)
 register("add", lambda run: AccelerationDrivenDamper(), feedback=True)
 register("ppo_0ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay0ms_seed*")
-register("ppo_3ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_seed*")
+register("ppo_3ms_thesis", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_thesis_seed*")
+register("ppo_3ms_command", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_command_seed*")
 del _delay

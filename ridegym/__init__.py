@@ -23,6 +23,7 @@ __all__ = [
     "simulate_batch",
 ]
 __version__ = "0.1.0"
+"""The version (single source: pyproject.toml reads it)."""
 
 ENV_ID = "ridegym/Motorcycle5DOF-v0"
 
@@ -31,6 +32,10 @@ def _register() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
+        # no max_episode_steps: the env truncates at its scenario's end itself (with the episode
+        # metrics); under a user's max_episode_steps, ridegym.wrappers.EpisodeMetricsOnTruncation
+        # adds them (not registered here: gymnasium refuses additional wrappers with the native
+        # vector env's vector_entry_point)
         gymnasium.register(
             id=ENV_ID,
             entry_point="ridegym.env:Motorcycle5DOFEnv",

@@ -2,15 +2,15 @@
 
 Model (docs/MODEL.md has the equations with thesis numbers): a rigid sprung body (heave ``z``
 at the CoG, pitch ``theta`` nose-up positive) on two unsprung masses (``z_fu``, ``z_ru``), the
-body's axle points at ``z + a theta`` and ``z - b theta`` (thesis Eq 4-46 to 4-51, model-notes
-2.1). Positions are measured from static equilibrium at zero bank; springs carry their static
+body's axle points at ``z + a theta`` and ``z - b theta`` (thesis Eq 4-46 to 4-51, docs/MODEL.md
+section 2). Positions are measured from static equilibrium at zero bank; springs carry their static
 preload. Suspension travel is compression positive: ``travel = z_u - z_s``.
 
 Per substep (semi-implicit Euler, fixed ``dt``):
 
 * inputs: brake [bar], bank [rad], speed [m/s] interpolated from the scenario series; road
   height and slope at the front contact (``x``) and the rear one (``x - L``);
-* suspension force = spring + damper + bump stop (:func:`_suspension_force`). The spring is
+* suspension force = spring + damper + bump stop (``_spring_force``, ``_damper_force``, ``_stop_force``). The spring is
   ``K (sag + travel) k_bank``, held at >= 0 by its seat with ``spring_model="seated"``; the damper
   is ``C v`` with ``C`` the compression or rebound coefficient by the sign of ``v`` (MODEL.md
   section 2), under one of three delay models (MODEL.md section 10): ``"thesis"`` (``v`` the travel

@@ -19,6 +19,7 @@ from .params import VehicleParams
 from .roads import ROAD_DX_M
 from .scenarios import INPUT_DT_S, SERIES_COLUMNS, ScenarioInputs
 from .settings import RideSettings
+from .threads import FasterOfTwo, quiet_openmp_wait
 
 __all__ = ["RideEngine", "validate_rates", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
 
@@ -123,6 +124,12 @@ class RideEngine:
         self.inputs: list[ScenarioInputs | None] = [None] * n
         self.total_substeps = np.zeros(n, dtype=np.int64)
         self._kernel_args: tuple | None = None
+        # never slower than one thread: with threads, the faster of the two calls (bit-identical),
+        # re-timed now and then (ridegym.threads.FasterOfTwo)
+        self._control_step = self._step_one_thread
+        if min(self.num_threads, n) > 1:
+            quiet_openmp_wait()  # before numba starts its threads
+            self._control_step = FasterOfTwo(self._step_one_thread, self._step_threaded)
 
     @property
     def kernel_args(self) -> tuple:
@@ -211,12 +218,16 @@ class RideEngine:
     def control_step(self, actions: np.ndarray, active: np.ndarray, episode: tuple) -> bool:
         """Actions in [-1, 1] -> damping, one control step, rewards and observations, for
         :class:`ridegym.episodes.EpisodeBatch` (``episode``: its arrays). On the calling thread,
-        or split over ``num_threads`` numba threads (bit-identical). False on a NaN action
-        (nothing changed)."""
-        parts = min(self.num_threads, self.n_envs)
-        if parts > 1:
-            return dyn.control_step_threaded(parts, self.kernel_args, self.substeps, actions, active, episode)
+        or split over ``num_threads`` numba threads (bit-identical; the faster of the two is run,
+        see :class:`ridegym.threads.FasterOfTwo`). False on a NaN action (nothing changed)."""
+        return self._control_step(actions, active, episode)
+
+    def _step_one_thread(self, actions: np.ndarray, active: np.ndarray, episode: tuple) -> bool:
         return dyn.control_step(self.kernel_args, self.substeps, 0, self.n_envs, actions, active, episode)
+
+    def _step_threaded(self, actions: np.ndarray, active: np.ndarray, episode: tuple) -> bool:
+        parts = min(self.num_threads, self.n_envs)
+        return dyn.control_step_threaded(parts, self.kernel_args, self.substeps, actions, active, episode)
 
     def observe(self) -> np.ndarray:
         """Observations of every slot (a view, overwritten by the next call)."""

@@ -13,6 +13,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .episodes import EnvSettings, EpisodeBatch
+from .threads import quiet_openmp_wait
+
+quiet_openmp_wait()  # before numba starts its threads
 
 __all__ = ["Motorcycle5DOFVectorEnv"]
 
@@ -27,7 +30,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
 
     ``num_threads`` > 1 splits the sub-envs into that many contiguous parts stepped on numba's
     threads (one core each); the results are bit-identical to ``num_threads=1``. Worth it from
-    a few dozen sub-envs up, on cores not already busy (with PPO, torch uses the other core).
+    a few dozen sub-envs up, on cores not already busy (with PPO, torch uses the other core);
+    the env times both calls every 256 steps and runs the faster (:class:`ridegym.threads.FasterOfTwo`),
+    so on a busy machine it is never slower than one thread.
     Numba's threads come from GNU OpenMP where TBB is not installed, which does not survive
     ``fork()``: a process forked after its parent used threads must keep ``num_threads=1``
     (SB3's SubprocVecEnv starts its workers by forkserver, which is safe).
