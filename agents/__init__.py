@@ -66,13 +66,15 @@ def baseline_grip_table(
     semi_active_rates_hz: Sequence[float] = (1_000, 100),
     physics_hz: float = 10_000,
     baselines: Sequence[str] | None = None,
+    delay_model: str = "thesis",
 ) -> pd.DataFrame:
     """Average grip index of every baseline on ``scenarios`` (names or Scenarios; default: the
     named scenarios).
 
     Passive and lookup controllers run at ``control_hz``; the semi-active laws at each rate of
     ``semi_active_rates_hz`` (the rate matters: they chase the ~26 Hz wheel hop, docs/MODEL.md section 4). ``relative_to_base`` is
-    the ratio to the thesis base setting on the same scenario and delay.
+    the ratio to the thesis base setting on the same scenario and delay. A non-zero delay runs under
+    ``delay_model`` (default the thesis's, whose studies this table redoes; docs/MODEL.md section 10).
 
     :returns: long table: baseline, control_hz, scenario, damper_delay_ms, the grip indexes,
         ``relative_to_base``, ``failure``.
@@ -96,9 +98,10 @@ def baseline_grip_table(
                 groups.setdefault(float(hz), []).append(b)
         for scenario in names:
             for hz, group in groups.items():
-                run = RunSettings(damper_delay_ms=delay_ms, control_hz=hz)
+                run = RunSettings(damper_delay_ms=delay_ms, control_hz=hz, delay_model=delay_model)
                 metrics = run_controllers(scenario, [make_controller(b, run) for b in group], physics_hz=physics_hz,
-                                          control_hz=hz, damper_delay_s=delay_ms / 1e3, names=group)
+                                          control_hz=hz, damper_delay_s=delay_ms / 1e3, names=group,
+                                          delay_model=delay_model)
                 label = scenario if isinstance(scenario, str) else scenario.name
                 for b, m in zip(group, metrics, strict=True):
                     rows.append({"baseline": b, "control_hz": hz, "scenario": label, "damper_delay_ms": delay_ms,

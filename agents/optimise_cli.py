@@ -42,6 +42,7 @@ from ridegym.optimise import (
     tune_gains,
 )
 from ridegym.outputs import output_dir
+from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
 
 from .passive import PASSIVE_GAINS_PATH
 from .semi_active import (
@@ -64,14 +65,14 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def run_passive(scenarios: list[str], objective: str, delays_ms: list[float], physics_hz: float,
-                seed: int) -> list[dict]:
+                seed: int, delay_model: str = DEFAULT_DELAY_MODEL) -> list[dict]:
     """Optimise each scenario at each delay; print one line each; return the summaries."""
     rows = []
     print("Passive optimum per scenario: damping front comp / reb, rear comp / reb [N s/mm], the optimised index, "
           "the thesis base setting's index and their ratio", flush=True)
     for delay_ms in delays_ms:
         engine = RideEngine(passive_batch_width(), physics_hz=physics_hz, control_hz=physics_hz,
-                            damper_delay_s=delay_ms / 1e3)
+                            damper_delay_s=delay_ms / 1e3, delay_model=delay_model)
         optimise_passive(make_scenario("step", duration_s=0.1), objective, engine=engine, n_screen=0,
                          max_iterations=1)  # numba warm-up (cached kernel load), not timed
         for name in scenarios:
@@ -163,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="scenario to optimise (repeatable; default: all named scenarios)")
     parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES))
     parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0], help="damper delay(s) [ms]")
+    parser.add_argument("--delay-model", default=DEFAULT_DELAY_MODEL, choices=list(DELAY_MODELS),
+                        help="delay model of a non-zero delay (docs/MODEL.md section 4)")
     parser.add_argument("--physics-hz", type=float, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--write", action="store_true", help="also store the results in agents/gains/ (tracked)")
@@ -188,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     scenarios = args.scenario or list(SCENARIO_NAMES)
-    rows = run_passive(scenarios, args.objective, args.delay_ms, args.physics_hz, args.seed)
+    rows = run_passive(scenarios, args.objective, args.delay_ms, args.physics_hz, args.seed, args.delay_model)
     _write_json(out / PASSIVE_GAINS_PATH.name, {"provenance": run_provenance(physics_hz=args.physics_hz, seed=args.seed),
                                                 "optima": rows})
     print(f"wrote {out / PASSIVE_GAINS_PATH.name}")

@@ -124,7 +124,9 @@ def run_job(job: dict) -> dict:
     width = passive_batch_width(len(job["free"]) if job.get("free") else 4)
     key = (job.get("physics_hz", 10_000.0), job.get("delay_ms", 0.0), width)
     if key not in _ENGINES:
-        _ENGINES[key] = RideEngine(width, physics_hz=key[0], control_hz=key[0], damper_delay_s=key[1] / 1e3)
+        # the thesis's studies, redone under its own delay model (docs/MODEL.md section 4)
+        _ENGINES[key] = RideEngine(width, physics_hz=key[0], control_hz=key[0], damper_delay_s=key[1] / 1e3,
+                                   delay_model="thesis")
     r = optimise_passive(job["scenario"], job["objective"], engine=_ENGINES[key],
                          free_dampers=job.get("free"), fixed_n_s_per_m=job.get("fixed"),
                          starts_n_s_per_m=job.get("starts"))
@@ -153,7 +155,7 @@ def fixed_runs(scenario, dampings: np.ndarray, physics_hz: float, delay_ms: floa
     """Metrics of fixed damping settings (one kernel call); any physics rate (the control rate,
     irrelevant for fixed damping, is kept within the engine's 10 kHz limit)."""
     engine = RideEngine(len(dampings), physics_hz=physics_hz, control_hz=min(physics_hz, 10_000.0),
-                        damper_delay_s=delay_ms / 1e3)
+                        damper_delay_s=delay_ms / 1e3, delay_model="thesis")
     return simulate_batch(scenario, dampings, engine=engine)
 
 

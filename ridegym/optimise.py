@@ -324,6 +324,7 @@ def run_controllers(
     observation: str = "sensors",
     scenario_seed: int | None = None,
     names: Sequence[str] | None = None,
+    delay_model: str | None = None,
 ) -> list[dict]:
     """Metrics of each controller over ``scenario``, all advanced together in one engine.
 
@@ -340,7 +341,8 @@ def run_controllers(
     p = params if params is not None else VehicleParams()
     rng = damping_range if damping_range is not None else DampingRange()
     n = len(controllers)
-    engine = RideEngine(n, p, physics_hz, control_hz, damper_delay_s, valve_lag_s, observation=observation)
+    engine = RideEngine(n, p, physics_hz, control_hz, damper_delay_s, valve_lag_s, observation=observation,
+                        delay_model=delay_model)
     inputs = scen.build(p.wheelbase_m)
     for i, controller in enumerate(controllers):
         controller.reset()
@@ -383,6 +385,7 @@ def tune_gains(
     popsize: int = 5,
     maxiter: int = 12,
     scenario_seed: int | None = None,
+    delay_model: str | None = None,
 ) -> GainTuningResult:
     """Tune the parameters ``x`` of ``make_controller(x)`` for ``objective`` on ``scenario``.
 
@@ -400,7 +403,7 @@ def tune_gains(
     def batch(x_columns: np.ndarray) -> np.ndarray:
         xs = np.atleast_2d(np.asarray(x_columns, dtype=np.float64).T)
         metrics = run_controllers(scen, [make_controller(x) for x in xs], params, physics_hz, control_hz,
-                                       damper_delay_s, valve_lag_s, damping_range)
+                                       damper_delay_s, valve_lag_s, damping_range, delay_model=delay_model)
         scores = np.array([objective_score(m, objective, scen.duration_s) for m in metrics])
         evaluated.extend((float(s), x.copy(), m) for s, x, m in zip(scores, xs, metrics, strict=True))
         return -scores

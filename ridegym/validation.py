@@ -503,6 +503,24 @@ def check_brake_dive(run: _Run) -> list[dict]:
            f"{first_fail:g} bar" if first_fail is not None else ", beyond the 14 bar studied")
         + "; smooth road, base damping, mean over 1-2 s of the hold",
     )
+    # the logged-dive preset (docs/MODEL.md section 11): one parameter fitted to this anchor
+    from .calibration import LOGGED_FORK_TRAVEL_M, hold_fork_travel_m
+
+    preset = VehicleParams.preset("knock_hill_2013")
+    travel = {bar: hold_fork_travel_m(preset, bar) * 1000 for bar in (6.0, 12.0)}
+    thesis_travel = {bar: hold_fork_travel_m(VehicleParams.preset("thesis"), bar) * 1000 for bar in (6.0, 12.0)}
+    lo, hi = (1000 * x for x in LOGGED_FORK_TRAVEL_M)
+    add(
+        "5c brake dive at 12 bar, knock_hill_2013 preset (fork travel from full extension)",
+        "105-110 mm logged at Knock Hill (4.5, Figure 4-42)",
+        f"{travel[12.0]:.1f} mm at 12 bar, {travel[6.0]:.1f} mm at 6 bar (thesis parameters: {thesis_travel[12.0]:.1f} "
+        f"and {thesis_travel[6.0]:.1f} mm)",
+        "reproduced" if lo <= travel[12.0] <= hi else "not reproduced",
+        f"fitted, one parameter: both fork springs x {preset.fork_spring_left_n_per_m / P.fork_spring_left_n_per_m:.4f} "
+        f"({preset.fork_spring_left_n_per_m + preset.fork_spring_right_n_per_m:,.0f} N/m along the fork, wheel rate "
+        f"{preset.front_spring_n_per_m:,.0f} N/m), with the caster projection and the pro-dive force on; the "
+        "braking scenario (road 2), base damping, mean over the 0.75-2.0 s hold; `python -m ridegym.calibration`",
+    )
     progress("5 brake dive")
     run.data.update(dive=dive, dive_traces=dive_traces, lift_bar=lift_bar, per_bar_qs=per_bar_qs)
     return run.rows[first:]

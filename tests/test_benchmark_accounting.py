@@ -33,7 +33,7 @@ def frame() -> pd.DataFrame:
     try:
         rows = []
         for name in ("passive_base", "skyhook", "bang_bang"):
-            rows += benchmark.run_job(dict(name=name, delay_ms=3, control_hz=100), suite)
+            rows += benchmark.run_job(dict(name=name, delay_ms=3, delay_model="thesis", control_hz=100), suite)
     finally:
         patch.undo()
     return pd.DataFrame(rows)
