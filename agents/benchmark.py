@@ -49,6 +49,8 @@ class BenchmarkConfig:
     control_rates_hz: tuple[int, ...] = (100, 1000)
     held_out_count: int = 32
     workers: int = 2
+    backend: str = "process"  # ridegym.parallel backend: serial | process | ray
+    address: str | None = None  # Ray only: None (local) | "auto" | "ray://HOST:PORT"
     policy_dir: str = str(POLICY_DIR)
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
 
@@ -154,31 +156,20 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     return rows
 
 
-def _run_star(args: tuple[dict, list]) -> list[dict]:
-    return run_job(*args)
-
-
 def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFrame:
-    """Run every job (``config.workers`` processes) and return one row per episode."""
-    import multiprocessing as mp
+    """Run every job through :func:`ridegym.parallel.parallel_map` (``config.backend``,
+    ``config.workers``, ``config.address``) and return one row per episode."""
+    from functools import partial
 
-    from tqdm import tqdm
+    from ridegym.parallel import parallel_map
 
     suite = benchmark_suite(config.quick, config.held_out_count)
     specs = controller_specs(config)
     rows: list[dict] = []
-    bar = tqdm(total=len(specs), desc="benchmark", unit="job", disable=not progress)
-    if config.workers > 1:
-        ctx = mp.get_context("forkserver")
-        with ctx.Pool(config.workers) as pool:
-            for part in pool.imap_unordered(_run_star, [(s, suite) for s in specs]):
-                rows += part
-                bar.update()
-    else:
-        for s in specs:
-            rows += run_job(s, suite)
-            bar.update()
-    bar.close()
+    # forkserver: a PPO job loads torch, which must not be forked from a parent that has used it
+    for _, part in parallel_map(partial(run_job, suite=suite), specs, backend=config.backend, workers=config.workers,
+                                address=config.address, progress=progress, desc="benchmark", start_method="forkserver"):
+        rows += part
     df = pd.DataFrame(rows)
     return df.sort_values(["controller", "policy", "delay_ms", "control_hz", "family", "scenario"]).reset_index(drop=True)
 

@@ -19,6 +19,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from pathlib import Path  # noqa: E402
 
 from agents.benchmark import BenchmarkConfig, run_benchmark, write_outputs, write_results_doc  # noqa: E402
+from ridegym.parallel import BACKENDS  # noqa: E402
 
 WRITE_DOCS = False
 DOCS = Path(__file__).resolve().parent.parent / "docs"
@@ -33,7 +34,9 @@ def parse_args() -> BenchmarkConfig:
     p.add_argument("--control-rates-hz", type=int, nargs="+", default=list(d.control_rates_hz),
                    help="rates for the feedback (semi-active) laws")
     p.add_argument("--held-out-count", type=int, default=d.held_out_count)
-    p.add_argument("--workers", type=int, default=d.workers)
+    p.add_argument("--workers", type=int, default=d.workers, help="processes, or Ray tasks in flight")
+    p.add_argument("--backend", default=d.backend, choices=BACKENDS, help="ridegym.parallel backend")
+    p.add_argument("--address", default=d.address, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
     p.add_argument("--policy-dir", default=d.policy_dir)
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers")
     p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
@@ -42,7 +45,8 @@ def parse_args() -> BenchmarkConfig:
     WRITE_DOCS = a.docs
     return BenchmarkConfig(out_dir=a.out_dir, quick=a.quick, delays_ms=tuple(a.delays_ms),
                            control_rates_hz=tuple(a.control_rates_hz), held_out_count=a.held_out_count,
-                           workers=a.workers, policy_dir=a.policy_dir, controllers=tuple(a.controllers))
+                           workers=a.workers, backend=a.backend, address=a.address, policy_dir=a.policy_dir,
+                           controllers=tuple(a.controllers))
 
 
 if __name__ == "__main__":

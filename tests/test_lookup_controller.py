@@ -1,8 +1,6 @@
 """Lookup-table controllers: interpolation, clamping, the thesis's construction, the loader, and
 the regenerated tables (including the generator's checkpoint and resume)."""
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -170,11 +168,9 @@ def test_regenerated_table_loads(delay_ms):
 
 
 def _load_generator():
-    spec = importlib.util.spec_from_file_location("make_lookup_table", ROOT / "scripts" / "make_lookup_table.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["make_lookup_table"] = module
-    spec.loader.exec_module(module)
-    return module
+    from ridegym import lookup_generation
+
+    return lookup_generation
 
 
 def test_generator_checkpoints_and_resumes(tmp_path, monkeypatch):
