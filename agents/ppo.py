@@ -18,6 +18,7 @@ import pickle
 import re
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,6 +81,7 @@ class TrainConfig:
     physics_hz: float = 10_000
     objective: str = "average"
     scenario: str = "training"
+    delay_model: str = "command"
     eval_freq_steps: int = 50_000
     n_eval_episodes: int = 16
     checkpoint_freq_steps: int = 50_000
@@ -89,8 +91,11 @@ class TrainConfig:
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
 
     def env_settings(self) -> dict[str, Any]:
-        return dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, control_hz=self.control_hz,
-                    physics_hz=self.physics_hz, objective=self.objective)
+        settings = dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, control_hz=self.control_hz,
+                        physics_hz=self.physics_hz, objective=self.objective, delay_model=self.delay_model)
+        if self.delay_model == "command" and "delay_model" not in EnvSettings.__dataclass_fields__:
+            del settings["delay_model"]  # an env without delay models has the command delay only
+        return settings
 
 
 EVAL_SEED = 20_131_001  # held-out evaluation scenarios are drawn with this seed
@@ -111,8 +116,9 @@ class GripEvalCallback(BaseCallback):
     """
 
     def __init__(self, scenarios: list[Scenario], settings: EnvSettings, eval_freq_steps: int, path: Path,
-                 baselines: dict[str, float]) -> None:
+                 baselines: dict[str, float], on_evaluation: Callable[[int, float], None] | None = None) -> None:
         super().__init__(verbose=0)
+        self.on_evaluation = on_evaluation
         self.scenarios = scenarios
         self.settings = settings
         self.eval_freq_steps = int(eval_freq_steps)
@@ -162,6 +168,8 @@ class GripEvalCallback(BaseCallback):
         self.logger.record("eval/average_grip_index", grip)
         self.logger.record("eval/mean_return", entry["mean_return"])
         atomic_write_bytes(self.path, json.dumps({"history": self.history, "passed": self.passed}).encode())
+        if self.on_evaluation is not None:  # may raise (e.g. optuna.TrialPruned) to stop training
+            self.on_evaluation(entry["timesteps"], grip)
         return entry
 
 
@@ -175,11 +183,14 @@ def _latest_checkpoint(ckpt_dir: Path) -> tuple[Path, Path] | None:
     return None if best is None else (best[1], best[2])
 
 
-def train(config: TrainConfig, baselines: dict[str, float] | None = None) -> dict[str, Any]:
+def train(config: TrainConfig, baselines: dict[str, float] | None = None,
+          on_evaluation: Callable[[int, float], None] | None = None) -> dict[str, Any]:
     """Train (or resume) PPO; write the policy folder to ``config.out_dir``; return the card.
 
     ``baselines`` maps a name to a baseline's mean average grip index on the held-out
     evaluation scenarios; the card records the wall time at which PPO first passed each.
+    ``on_evaluation(timesteps, average_grip_index)`` is called after each held-out evaluation;
+    an exception it raises (e.g. ``optuna.TrialPruned``) stops training and propagates.
     """
     import torch
     from stable_baselines3 import PPO
@@ -213,7 +224,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None) -> dic
     checkpoint = CheckpointCallback(per_env, str(ckpt_dir), name_prefix="ppo", save_vecnormalize=True)
     evaluation = GripEvalCallback(
         held_out_scenarios(config.n_eval_episodes), EnvSettings(**settings), config.eval_freq_steps,
-        out / "eval.json", baselines=baselines or {},
+        out / "eval.json", baselines=baselines or {}, on_evaluation=on_evaluation,
     )
     remaining = max(0, total - model.num_timesteps)
     if remaining > 0:
