@@ -70,7 +70,8 @@ def train_seeds(config: TrainConfig, seeds: list[int], backend: str = "process",
     configs = seed_configs(config, seeds)
     cards: dict[int, dict[str, Any]] = {}
     # forkserver: the driver has imported torch (agents.ppo), which must not be forked
-    for index, card in parallel_map(partial(_train_one, baselines=baselines), configs, backend=backend, workers=workers, address=address,
+    job = partial(_train_one, baselines=baselines)
+    for index, card in parallel_map(job, configs, backend=backend, workers=workers, address=address,
                                     progress=progress, desc="seeds", start_method="forkserver"):
         cards[configs[index].seed] = card
         last = card["evaluations"][-1]["average_grip_index"] if card["evaluations"] else float("nan")
