@@ -13,7 +13,7 @@ brake 0-14 bar by 1. :class:`ThesisLookupTable` does that in two ways:
   nodes this reproduces the appendix to within the tables' print rounding (<= 0.002 N s/mm).
 
 :class:`RegeneratedLookupTable` is the same controller on a table that ridegym regenerated on
-its own model (``lookup_tables/ridegym_*.csv``, written by ``scripts/make_lookup_table.py``).
+its own model (``lookup_tables/ridegym_*.csv``, written by ``ridegym lookup --write``).
 
 All tables hold damping in N s/mm as the thesis prints it; it is converted to N s/m once, in
 :func:`load_lookup_csv`. A table file may start with ``#`` comment lines; lines of the form
@@ -323,7 +323,7 @@ class RegeneratedLookupTable(_GridController):
                 raise ValueError(f"delay_ms must be one of {sorted(REGENERATED_GRID_FILES)}, got {source!r}")
             path = TABLE_DIR / REGENERATED_GRID_FILES[int(source)]
             if not path.is_file():
-                raise ValueError(f"{path} does not exist: run scripts/make_lookup_table.py")
+                raise ValueError(f"{path} does not exist: run `ridegym lookup --write`")
         else:
             path = Path(source)
         super().__init__(load_lookup_csv(path), damping_range)

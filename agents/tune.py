@@ -140,7 +140,7 @@ def mark_dead_trials(study, stale_after_s: float | None = None) -> list[int]:
         owner_host, _, pid = owner.rpartition(":")
         gone = owner_host == host and pid.isdigit() and not _alive(int(pid))
         old = (stale_after_s is not None and trial.datetime_start is not None
-               and (now - trial.datetime_start).total_seconds() > stale_after_s)
+               and (now - trial.datetime_start).total_seconds() >= stale_after_s)
         if gone or old:
             study._storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL)
             dead.append(trial.number)
