@@ -120,3 +120,18 @@ def test_a_killed_worker_loses_no_finished_cell(tmp_path, monkeypatch):
     kept = final.merge(first, on=["bank_angle_deg", "brake_pressure_bar"], suffixes=("", "_first"))
     assert len(kept) == len(first)
     np.testing.assert_array_equal(kept["rear_rebound_nsmm"], kept["rear_rebound_nsmm_first"])
+
+
+def test_lookup_command_writes_under_results_unless_told_to_write(tmp_path, monkeypatch, capsys):
+    from lookup_tables import TABLE_DIR
+
+    before = (TABLE_DIR / "ridegym_delay_3ms.csv").read_bytes()
+    monkeypatch.chdir(tmp_path)
+    argv = ["--delay-ms", "3", "--bank-angles-deg", "0", "--brake-pressures-bar", "0", "--physics-hz", "1000",
+            "--backend", "serial"]
+    assert lookup_generation.main(argv) == 0
+    assert (tmp_path / "results" / "lookup" / "ridegym_delay_3ms.csv").is_file()
+    assert (TABLE_DIR / "ridegym_delay_3ms.csv").read_bytes() == before
+    with pytest.raises(SystemExit):
+        lookup_generation.main([*argv, "--write", "--out-dir", str(tmp_path)])
+    assert "not allowed with" in capsys.readouterr().err
