@@ -190,9 +190,9 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address:
     if started:
         env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}} if env else {}
-        if address is None:
-            kwargs["num_cpus"] = workers or os.cpu_count() or 1
-        ray.init(address=address, include_dashboard=False, logging_level="WARNING", **kwargs)
+        if address is None:  # a private local instance
+            kwargs |= {"num_cpus": workers or os.cpu_count() or 1, "include_dashboard": False}
+        ray.init(address=address, logging_level="WARNING", **kwargs)
     try:
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)
@@ -209,7 +209,8 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address:
                     result = ray.get(done[0])
                 except Exception:
                     # the results that have finished meanwhile first, then the error
-                    ready, _ = ray.wait([r for r in running if r != done[0]], num_returns=len(running) - 1, timeout=0)
+                    others = [r for r in running if r != done[0]]
+                    ready = ray.wait(others, num_returns=len(others), timeout=0)[0] if others else []
                     for ref in ready:
                         try:
                             value = ray.get(ref)
