@@ -17,8 +17,9 @@ Backends:
     modules and compiled kernels), else ``spawn``. ``workers=1`` runs in the driver, as a pool
     of one process would only add start-up and pickling.
 ``"ray"``
-    Ray tasks (``pip install ridegym[cluster]``). ``address=None`` starts a local Ray instance
-    with ``workers`` CPUs (default: the core count) and shuts it down afterwards; ``"auto"``
+    Ray tasks (``pip install ridegym[cluster]``). ``address=None`` starts a private local Ray
+    instance with ``workers`` CPUs (default: the core count), even where a cluster runs, and
+    shuts it down afterwards; ``"auto"``
     joins the cluster this machine belongs to (``ray start --head`` / ``ray start
     --address=HEAD:6379``); ``"ray://HOST:PORT"`` connects through Ray Client. A driver that has
     already called ``ray.init`` keeps its session. ``workers`` caps the tasks in flight
@@ -192,7 +193,7 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address:
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}} if env else {}
         if address is None:  # a private local instance
             kwargs |= {"num_cpus": workers or os.cpu_count() or 1, "include_dashboard": False}
-        ray.init(address=address, logging_level="WARNING", **kwargs)
+        ray.init(address=address or "local", logging_level="WARNING", **kwargs)
     try:
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)
