@@ -300,7 +300,8 @@ def _objective(args: argparse.Namespace, out_dir: Path):
 
         def report(timesteps: int, grip: float) -> None:
             trial.report(grip, step=int(timesteps))
-            if trial.should_prune():
+            # the last evaluation is the trial's score: pruning there would only throw it away
+            if timesteps < args.total_timesteps and trial.should_prune():
                 raise optuna.TrialPruned(f"held-out grip {grip:.4f} at {timesteps} steps is below the median")
 
         card = train(config, on_evaluation=report)
