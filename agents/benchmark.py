@@ -36,6 +36,7 @@ import pandas as pd
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
 from ridegym.files import atomic_write_bytes, check_writable, output_set
+from ridegym.parallel import BACKENDS
 from ridegym.provenance import provenance_line
 from ridegym.scenarios import Scenario
 from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
@@ -61,6 +62,8 @@ class BenchmarkConfig:
     control_rates_hz: tuple[int, ...] = (100, 1000)
     held_out_count: int | None = None  # None: as the suite file says (built-in: 32)
     workers: int = 2
+    backend: str = "process"  # ridegym.parallel backend: serial | process | ray
+    address: str | None = None  # Ray only: None (local) | "auto" | "ray://HOST:PORT"
     policy_dir: str = str(POLICY_DIR)
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
     suite: str | None = None  # suite file (ridegym.suites); None: the built-in families
@@ -181,31 +184,20 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     return rows
 
 
-def _run_star(args: tuple[dict, list]) -> list[dict]:
-    return run_job(*args)
-
-
 def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFrame:
-    """Run every job (``config.workers`` processes) and return one row per episode."""
-    import multiprocessing as mp
+    """Run every job through :func:`ridegym.parallel.parallel_map` (``config.backend``,
+    ``config.workers``, ``config.address``) and return one row per episode."""
+    from functools import partial
 
-    from tqdm import tqdm
+    from ridegym.parallel import parallel_map
 
     suite = benchmark_suite(config.quick, config.held_out_count, config.suite)
     specs = controller_specs(config)
     rows: list[dict] = []
-    bar = tqdm(total=len(specs), desc="benchmark", unit="job", disable=not progress)
-    if config.workers > 1:
-        ctx = mp.get_context("forkserver")
-        with ctx.Pool(config.workers) as pool:
-            for part in pool.imap_unordered(_run_star, [(s, suite) for s in specs]):
-                rows += part
-                bar.update()
-    else:
-        for s in specs:
-            rows += run_job(s, suite)
-            bar.update()
-    bar.close()
+    # forkserver: a PPO job loads torch, which must not be forked from a parent that has used it
+    for _, part in parallel_map(partial(run_job, suite=suite), specs, backend=config.backend, workers=config.workers,
+                                address=config.address, progress=progress, desc="benchmark", start_method="forkserver"):
+        rows += part
     df = pd.DataFrame(rows)
     return df.sort_values(["controller", "policy", "delay", "control_hz", "family", "scenario"]).reset_index(drop=True)
 
@@ -457,6 +449,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--suite", default=d.suite, metavar="FILE",
                    help="YAML suite of scenarios by family (format: ridegym/suites.py); default: the built-in families")
     p.add_argument("--workers", type=int, default=d.workers, help="worker processes")
+    p.add_argument("--backend", default=d.backend, choices=BACKENDS, help="ridegym.parallel backend")
+    p.add_argument("--address", default=d.address, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
     p.add_argument("--policy-dir", default=d.policy_dir, help="folder of the policies (ppo_delay*_seed*/)")
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (default: all)")
     p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
@@ -490,7 +484,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(exc))
     config = BenchmarkConfig(out_dir=str(out), quick=a.quick, delays_ms=tuple(a.delays_ms),
                              delay_models=tuple(a.delay_models), control_rates_hz=tuple(a.control_rates_hz),
-                             held_out_count=a.held_out_count, workers=a.workers, policy_dir=str(policy_dir),
+                             held_out_count=a.held_out_count, workers=a.workers, backend=a.backend,
+                             address=a.address, policy_dir=str(policy_dir),
                              controllers=tuple(a.controllers), suite=a.suite)
     t0 = time.perf_counter()
     df = run_benchmark(config)

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
 import time
 from pathlib import Path
 
@@ -120,10 +119,11 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
     print(f"tuning {len(jobs)} laws (differential evolution, popsize {popsize}, maxiter {maxiter}) on {workers} "
           "workers; one line as each finishes", flush=True)
     results = {}
-    with _pool_context().Pool(workers) as pool:
-        for key, entry in pool.imap_unordered(_tune_one, jobs):
-            results[key] = entry
-            print(f"[{time.perf_counter() - t0:6.0f} s] {key} done ({len(results)}/{len(jobs)})", flush=True)
+    from ridegym.parallel import parallel_map
+
+    for _, (key, entry) in parallel_map(_tune_one, jobs, workers=workers, desc="gain tuning"):
+        results[key] = entry
+        print(f"[{time.perf_counter() - t0:6.0f} s] {key} done ({len(results)}/{len(jobs)})", flush=True)
     print("\nTuned semi-active gains (N s/m per corner, front, rear) and the average grip index on "
           f"{TUNING_SCENARIO} at {control_hz:g} Hz control:")
     for key in SEMI_ACTIVE_LAWS:
@@ -149,12 +149,6 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
                               "per_corner_average_grip_index": reference["average_grip_index"]},
         "controllers": {key: results[key] for key in SEMI_ACTIVE_LAWS},
     }
-
-
-def _pool_context() -> multiprocessing.context.BaseContext:
-    """fork where the platform has it (workers inherit the loaded modules and kernels), else spawn."""
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
 def main(argv: list[str] | None = None) -> int:

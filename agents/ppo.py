@@ -14,7 +14,6 @@ folder also holds ``run.json`` (the configuration it belongs to), ``checkpoints/
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import json
 import re
@@ -32,6 +31,7 @@ from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import EnvSettings
 from ridegym.files import atomic_write_bytes, output_set
 from ridegym.scenarios import Scenario, TrainingSampler
+from ridegym.settings import DEFAULT_DELAY_MODEL
 
 from .policy_format import (
     ACTIVATIONS,
@@ -59,9 +59,7 @@ CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
 CHECKPOINT_MANIFEST = "manifest.json"
-_ENV_FIELDS = {f.name: f for f in dataclasses.fields(EnvSettings)}
 # the env's own default; "thesis" (the delay model of the earlier code) when the env has no such setting
-DEFAULT_DELAY_MODEL = _ENV_FIELDS["delay_model"].default if "delay_model" in _ENV_FIELDS else "thesis"
 
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
@@ -130,17 +128,13 @@ class TrainConfig:
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
 
     def env_settings(self) -> dict[str, Any]:
-        """The env's keyword settings (``delay_model`` only where the env has it)."""
-        out = dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, control_hz=self.control_hz,
-                   physics_hz=self.physics_hz, objective=self.objective, observation=self.observation)
-        if "delay_model" in _ENV_FIELDS:
-            out["delay_model"] = self.delay_model
-        elif self.delay_model != "thesis":
-            raise ValueError(f"delay_model {self.delay_model!r}: this ridegym's env has only the 'thesis' delay model")
-        return out
+        """The env's keyword settings."""
+        return dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, delay_model=self.delay_model,
+                    control_hz=self.control_hz, physics_hz=self.physics_hz, objective=self.objective,
+                    observation=self.observation)
 
     def card_settings(self) -> dict[str, Any]:
-        return self.env_settings() | {"delay_model": self.delay_model}
+        return self.env_settings()
 
     def run_dir(self) -> Path:
         return Path(self.out_dir) if self.out_dir else default_run_dir(self)

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import multiprocessing
 import os
 import time
 from pathlib import Path
@@ -139,14 +138,13 @@ def _progress(k: int, n: int, result: dict, t0: float) -> dict:
     return result
 
 
-def run_jobs(jobs: list[dict], workers: int) -> dict[str, dict]:
+def run_jobs(jobs: list[dict], workers: int, backend: str = "process", address: str | None = None) -> dict[str, dict]:
+    """Every optimisation through :func:`ridegym.parallel.parallel_map` (results stream back)."""
+    from ridegym.parallel import parallel_map
+
     t0 = time.perf_counter()
-    if workers > 1:
-        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-        with ctx.Pool(workers) as pool:
-            out = [_progress(k, len(jobs), r, t0) for k, r in enumerate(pool.imap_unordered(run_job, jobs, chunksize=1))]
-    else:
-        out = [_progress(k, len(jobs), run_job(j), t0) for k, j in enumerate(jobs)]
+    out = [_progress(k, len(jobs), r, t0) for k, (_, r) in
+           enumerate(parallel_map(run_job, jobs, backend=backend, workers=workers, address=address, desc="optimisations"))]
     print(f"{len(jobs)} optimisations in {time.perf_counter() - t0:.1f} s on {workers} worker(s)", flush=True)
     return {r["id"]: r for r in out}
 
@@ -622,6 +620,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ridegym reproduce", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
+    parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
+                        help="ridegym.parallel backend of the optimisations")
+    parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
     parser.add_argument("--no-baselines", action="store_true", help="skip the baselines' grip table")
     parser.add_argument("--out-dir", default=None, help="output folder (default: results/reproduce/)")
     parser.add_argument("--docs", action="store_true",
@@ -638,7 +639,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"reproduce: {len(study_jobs())} optimisations on {args.workers} worker(s), then the delay, grid and "
           "baseline sections (a few minutes)", flush=True)
     t0 = time.perf_counter()
-    res = run_jobs(study_jobs(), args.workers)
+    res = run_jobs(study_jobs(), args.workers, args.backend, args.address)
     s1, tr1 = section_step(res)
     s2, tr2 = section_roads(res, 10_000.0)
     s3, tr3 = section_braking(res)

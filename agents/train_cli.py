@@ -1,6 +1,7 @@
 """``ridegym train``: train a PPO damping policy on the native vector env (resumes its own run).
 
     ridegym train --seed 0 --damper-delay-s 0.003
+    ridegym train --damper-delay-s 0.003 --seeds 0-9 --workers 2   # a sweep: <out-dir>/seed<k> each
 
 Writes the policy folder (card.json, weights.safetensors, normalisation.json, policy.onnx,
 eval.json) into --out-dir (default ``runs/ppo/<name from the settings>``), with run.json,
@@ -23,8 +24,10 @@ __all__ = ["build_parser", "parse_args", "main"]
 def build_parser():
     from .ppo import TrainConfig
 
-    parser = argparse.ArgumentParser(prog="ridegym train", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    parser = argparse.ArgumentParser(prog="ridegym train", description=__doc__, formatter_class=Formatter)
     defaults = TrainConfig()
     for f in fields(TrainConfig):
         if f.name == "extra_hyperparams":
@@ -32,23 +35,31 @@ def build_parser():
         value = getattr(defaults, f.name)
         flag = "--" + f.name.replace("_", "-")
         if isinstance(value, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value)
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=" ")
         else:
             kind = int if f.name in ("total_timesteps", "n_envs") else type(value) if value is not None else str
-            parser.add_argument(flag, type=kind, default=value)
+            parser.add_argument(flag, type=kind, default=value, help=" ")
     parser.add_argument("--hyperparam", action="append", default=[], metavar="KEY=JSON",
                         help="override one YAML hyperparameter, e.g. --hyperparam gamma=0.99")
     parser.add_argument("--baselines-json", default=None,
                         help="JSON file {name: mean average grip index on the held-out set} to time PPO against")
+    parser.add_argument("--seeds", default=None, help="a seed sweep, e.g. 0-9 or 0,2,5: one run folder per seed")
+    parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
+                        help="seed sweep: ridegym.parallel backend")
+    parser.add_argument("--workers", type=int, default=None, help="seed sweep: trainings at once")
+    parser.add_argument("--address", default=None, help="seed sweep on Ray: auto | ray://HOST:PORT")
     return parser
 
 
-def parse_args(argv: list[str] | None = None):
-    """(TrainConfig, baselines) from the command line."""
+def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
+    """(TrainConfig, baselines) from the command line; the seed-sweep flags go into ``sweep``."""
     from .ppo import TrainConfig
 
     parser = build_parser()
     args = vars(parser.parse_args(argv))
+    flags = {k: args.pop(k) for k in ("seeds", "backend", "workers", "address")}
+    if sweep is not None:
+        sweep.update(flags)
     extra = {}
     for item in args.pop("hyperparam"):
         key, _, value = item.partition("=")
@@ -72,8 +83,19 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:  # pragma: no cover - depends on the installed extras
         print(f"ridegym train needs the train extra (pip install 'ridegym[train]'): {exc}", file=sys.stderr)
         return 2
-    config, baselines = parse_args(argv)
+    sweep: dict = {}
+    config, baselines = parse_args(argv, sweep)
     try:
+        if sweep["seeds"] is not None:
+            from .sweep import parse_seeds, train_seeds
+
+            seeds = parse_seeds(sweep.pop("seeds"))
+            cards = train_seeds(config, seeds, baselines=baselines, **sweep)
+            for seed, c in sorted(cards.items()):
+                last = c["evaluations"][-1] if c["evaluations"] else {}
+                print(f"seed {seed}: {c['timesteps']} steps in {c['wall_time_s']} s; held-out average grip index "
+                      f"{last.get('average_grip_index', float('nan')):.4f}")
+            return 0
         card = train(config, baselines=baselines)
     except ValueError as exc:
         print(f"ridegym train: {exc}", file=sys.stderr)
