@@ -154,9 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="ridegym export",
         description="Write a policy folder's ONNX graph (normalisation, actor, clip, action -> damping) to one file; "
-                    "input 'observation' float32 [batch, obs_dim], outputs 'action' and 'damping_n_s_per_m'.")
-    parser.add_argument("policy_dir")
-    parser.add_argument("out_onnx")
+                    f"input 'observation' float32 [batch, obs_dim], outputs 'action' and 'damping_n_s_per_m' (opset "
+                    f"{OPSET}).", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("policy_dir", help="a policy folder (card.json, weights.safetensors, normalisation.json)")
+    parser.add_argument("out_onnx", nargs="?", default="policy.onnx", help="the ONNX file to write")
     args = parser.parse_args(argv)
     try:
         out = export(args.policy_dir, args.out_onnx)

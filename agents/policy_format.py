@@ -424,7 +424,8 @@ def import_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="ridegym import-sb3",
         description="Convert a stable-baselines3 / RL Zoo policy folder (*.zip + vecnormalize.pkl) into ridegym's "
-                    "safe policy folder. This executes pickle from SRC_DIR: use it only on files you trust.")
+                    "safe policy folder. This executes pickle from SRC_DIR: use it only on files you trust.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("src_dir")
     parser.add_argument("out_dir")
     parser.add_argument("--trust-pickle", action="store_true",

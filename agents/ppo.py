@@ -529,6 +529,13 @@ class PPOController:
     def delay_model(self) -> str:
         return self.settings.get("delay_model", "thesis")  # cards written before the setting: the thesis model
 
+    @property
+    def trained_settings(self) -> dict[str, Any]:
+        """The settings the policy was trained at (control rate, physics rate, delay, delay model,
+        observation, damping range): :func:`ridegym.simulate` runs it so unless told otherwise."""
+        return dict(control_hz=self.control_hz, physics_hz=self.physics_hz, damper_delay_s=self.damper_delay_s,
+                    delay_model=self.delay_model, observation=self.observation, damping_range=self.damping_range)
+
     def _check_graph_matches_weights(self, where: str) -> None:
         """The graph must compute the policy of ``weights.safetensors`` (a few fixed probe inputs)."""
         norm = self.folder.normalisation

@@ -129,7 +129,9 @@ def make_controller(name: str, run: RunSettings | None = None) -> object:
 def at_delay(make: Factory, delay_ms: int) -> Factory:
     """``make`` with the run's damper delay replaced by ``delay_ms`` (a table made for that
     delay, run at whatever delay the run has)."""
-    return lambda run: make(replace(run, damper_delay_ms=delay_ms))
+    # the tables made for a delay were made under the thesis's delay model (a constant damping's
+    # optimum under the command model is the no-delay one)
+    return lambda run: make(replace(run, damper_delay_ms=delay_ms, delay_model="thesis"))
 
 
 def load(target: str) -> object:

@@ -312,7 +312,8 @@ def _objective(args: argparse.Namespace, out_dir: Path):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ridegym tune", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="ridegym tune", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--study-name", default="ppo")
     parser.add_argument("--storage", default=None,
                         help="a journal file (default runs/tune/<study>.journal) or an RDB URL such as postgresql://...")

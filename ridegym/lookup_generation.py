@@ -60,7 +60,8 @@ EXTRA_COLUMNS = ("failure", "base_index", "evaluations", "time_s")  # base_index
 COLUMNS = (("source_table", "road", "bank_angle_deg", "brake_pressure_bar", "delay_ms") + THESIS_DAMPING_COLUMNS
            + INDEX_COLUMNS + EXTRA_COLUMNS)
 # settings that must match for a partial file to be resumed
-RESUME_KEYS = ("objective", "physics_hz", "duration_s", "seed", "damper_delay_ms", "scenario")
+RESUME_KEYS = ("objective", "physics_hz", "duration_s", "seed", "damper_delay_ms", "delay_model", "scenario")
+TABLE_DELAY_MODEL = "thesis"  # the delay model of the tables made for a non-zero delay
 
 _ENGINES: dict[float, RideEngine] = {}
 
@@ -77,8 +78,10 @@ def optimise_cell(job: dict) -> dict:
     delay_ms = job["delay_ms"]
     engine = _ENGINES.get(delay_ms)
     if engine is None:
+        # a table for a non-zero delay is the thesis's kind (Appendix D): made under its delay model;
+        # under the command model a constant damping's optimum is the no-delay table's
         engine = RideEngine(passive_batch_width(), physics_hz=job["physics_hz"], control_hz=job["physics_hz"],
-                            damper_delay_s=delay_ms / 1e3)
+                            damper_delay_s=delay_ms / 1e3, delay_model=TABLE_DELAY_MODEL)
         _ENGINES[delay_ms] = engine
     scenario = cell_scenario(job["bank_angle_deg"], job["brake_pressure_bar"], job["duration_s"])
     result = optimise_passive(scenario, job["objective"], engine=engine, seed=job["seed"],
@@ -151,6 +154,7 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
             "objective": objective,
             "physics_hz": physics_hz,
             "damper_delay_ms": delay_ms,
+            "delay_model": TABLE_DELAY_MODEL if delay_ms else "none",
             "duration_s": duration_s if duration_s is not None else road.duration_s,
             "seed": seed,
         }

@@ -44,23 +44,24 @@ def test_quick_benchmark_runs_every_controller(quick_run):
     config, df, table, out = quick_run
     names = set(df.controller)
     assert {"passive_base", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_3ms", "skyhook",
-            "groundhook", "hybrid", "add", "ppo_0ms", "ppo_3ms"} <= names
+            "groundhook", "hybrid", "add", "ppo_0ms", "ppo_3ms_thesis", "ppo_3ms_command"} <= names
     assert set(df.family) == FAMILIES
-    assert set(df.delay_ms) == {0, 3}
+    assert set(df.delay_ms) == {0, 3} and set(df.delay) == {"0 ms", "3 ms thesis", "3 ms command"}
     assert np.all(np.isfinite(df.average_grip_index))
     base = table[table.controller == "passive_base"]
     np.testing.assert_allclose(base["all"], 1.0)
-    for name in ("benchmark.csv", "summary.md", "grip_vs_brake_delay0ms.png", "grip_vs_brake_delay3ms.png",
-                 "grip_vs_rise_time.png", "bars_delay0ms.png", "bars_delay3ms.png"):
+    for name in ("benchmark.csv", "summary.md", "grip_vs_brake_delay0ms.png", "grip_vs_brake_delay3ms_thesis.png",
+                 "grip_vs_brake_delay3ms_command.png", "grip_vs_rise_time.png", "bars_delay0ms.png",
+                 "bars_delay3ms_thesis.png", "bars_delay3ms_command.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
-    assert "| passive_base | 0 | 100 |" in (out / "summary.md").read_text()
+    assert "| passive_base | 0 ms | 100 |" in (out / "summary.md").read_text()
 
 
 def test_benchmark_is_deterministic(quick_run):
     config, df, _, _ = quick_run
     again = run_benchmark(BenchmarkConfig(quick=True, control_rates_hz=(100,), workers=1,
-                                          controllers=("passive_base", "skyhook", "ppo_3ms")), progress=False)
-    cols = ["controller", "policy", "delay_ms", "control_hz", "scenario"]
+                                          controllers=("passive_base", "skyhook", "ppo_3ms_command")), progress=False)
+    cols = ["controller", "policy", "delay", "control_hz", "scenario"]
     merged = again.merge(df, on=cols, suffixes=("", "_first"))
     assert len(merged) == len(again)
     np.testing.assert_array_equal(merged.average_grip_index, merged.average_grip_index_first)

@@ -214,7 +214,7 @@ def test_malformed_road_csv_names_the_file(tmp_path, content):
 
 
 # ---------------------------------------------------------------------------------- policy folder
-SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "agents" / "policies" / "ppo_delay3ms_seed0"
+SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "agents" / "policies" / "ppo_delay3ms_command_seed0"
 POLICY_FILES = ("card.json", "weights.safetensors", "normalisation.json", "policy.onnx", "eval.json")
 
 
@@ -226,9 +226,9 @@ def policy_folder() -> Path:
 
 def _copy(src: Path, dst: Path, skip: str = "") -> Path:
     dst.mkdir(parents=True, exist_ok=True)
-    for name in POLICY_FILES:
-        if name != skip:
-            (dst / name).write_bytes((src / name).read_bytes())
+    for path in sorted(src.iterdir()):  # the card and every file it lists
+        if path.is_file() and path.name != skip:
+            (dst / path.name).write_bytes(path.read_bytes())
     return dst
 
 

@@ -19,7 +19,7 @@ from ridegym.evaluation import evaluate_controllers
 from ridegym.scenarios import study
 
 REPO = Path(__file__).resolve().parent.parent
-SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_seed0"
+SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_command_seed0"
 AGREEMENT_RTOL = 1e-5
 
 
@@ -134,7 +134,8 @@ def test_export_writes_the_graph(tmp_path: Path, controller: PPOController):
 
 def test_inference_needs_no_torch_and_unpickles_nothing(tmp_path: Path):
     """Importing agents.ppo / agents.benchmark and benchmarking a PPO policy loads neither torch nor
-    stable-baselines3, and no unpickler resolves a single class on the way (audit hook)."""
+    stable-baselines3, and loading and running the policy unpickles nothing (audit hook; the second
+    run, after numba's own kernel cache is loaded, loads the policy folder afresh)."""
     code = f"""
 import json, sys
 events = []
@@ -143,9 +144,10 @@ sys.addaudithook(lambda e, a: events.append(a[:2]) if recording[0] and e == "pic
 import agents.ppo, agents.benchmark
 from agents.benchmark import benchmark_suite, run_job
 suite = benchmark_suite(quick=True)[:2]
-run_job(dict(name="passive_base", delay_ms=3, control_hz=100), suite)  # kernels compiled / cache loaded
+# numba's own kernel cache (written here at compile time) is loaded with pickle: load it first
+run_job(dict(name="ppo_3ms_command", delay_ms=3, delay_model="command", control_hz=100, policy={str(SHIPPED)!r}), suite)
 recording[0] = True
-rows = run_job(dict(name="ppo_3ms", delay_ms=3, control_hz=100, policy={str(SHIPPED)!r}), suite)
+rows = run_job(dict(name="ppo_3ms_command", delay_ms=3, delay_model="command", control_hz=100, policy={str(SHIPPED)!r}), suite)
 recording[0] = False
 heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("torch", "stable_baselines3", "cloudpickle"))
 print(json.dumps({{"heavy": heavy, "events": [list(map(str, e)) for e in events], "rows": len(rows)}}))
@@ -172,3 +174,19 @@ def test_default_dependencies_hold_no_torch():
     assert not default & {"torch", "stable-baselines3", "stable_baselines3", "rl_zoo3"}
     assert {"onnxruntime", "onnx", "safetensors"} <= default
     assert {"torch", "stable-baselines3"} <= names(project["optional-dependencies"]["train"])
+
+
+def test_simulate_runs_a_loaded_policy_as_trained():
+    """A loaded policy knows its control rate, delay, delay model and observation layout;
+    simulate(scenario, controller=policy) uses them without the caller repeating them."""
+    import ridegym
+    from agents.ppo import PPOController
+
+    policy = PPOController.load(SHIPPED)
+    assert policy.trained_settings["delay_model"] == "command" and policy.trained_settings["damper_delay_s"] == 0.003
+    implicit = ridegym.simulate("braking", controller=policy, record_trace=False).metrics
+    explicit = ridegym.simulate("braking", controller=PPOController.load(SHIPPED), record_trace=False,
+                                damper_delay_s=0.003, delay_model="command", control_hz=policy.control_hz).metrics
+    assert implicit == explicit
+    other = ridegym.simulate("braking", controller=policy, record_trace=False, damper_delay_s=0.0).metrics
+    assert other != implicit  # the caller's setting overrides the trained one

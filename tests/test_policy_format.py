@@ -23,7 +23,7 @@ import pytest
 from agents.policy_format import parse_policy_kwargs, read_policy_folder, sha256
 
 REPO = Path(__file__).resolve().parent.parent
-SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_seed0"
+SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_command_seed0"
 
 
 class _Payload:

@@ -58,7 +58,8 @@ def test_one_name_per_controller_and_the_users_read_the_registry():
     assert FEEDBACK == ("skyhook", "groundhook", "hybrid", "hybrid_continuous", "add")
     # the names of the committed results stay
     assert {"passive_base", "passive_thesis_road2", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_0ms",
-            "regenerated_lookup_3ms", "ppo_0ms", "ppo_3ms", *FEEDBACK} == set(controller_names("benchmark"))
+            "regenerated_lookup_3ms", "ppo_0ms", "ppo_3ms_thesis", "ppo_3ms_command",
+            *FEEDBACK} == set(controller_names("benchmark"))
     policy_report = (Path(__file__).resolve().parent.parent / "scripts" / "policy_report.py").read_text()
     assert "make_controller" in policy_report and "ThesisLookupTable" not in policy_report
 
@@ -80,7 +81,9 @@ def test_a_new_controller_is_one_line():
     register("firm_passive", lambda run: registry.load("agents.passive:PassiveController")([9000.0] * 4), feedback=True)
     try:
         specs = controller_specs(BenchmarkConfig(controllers=("firm_passive",), control_rates_hz=(100, 1000)))
-        assert [(s["delay_ms"], s["control_hz"]) for s in specs] == [(0, 100), (0, 1000), (3, 100), (3, 1000)]
+        assert [(s["delay_ms"], s["delay_model"], s["control_hz"]) for s in specs] == [
+            (0, "command", 100), (0, "command", 1000), (3, "thesis", 100), (3, "thesis", 1000), (3, "command", 100),
+            (3, "command", 1000)]
         assert _factory(specs[0])().act(None).tolist() == [9000.0] * 4
         assert "firm_passive" in baseline_controllers(0)
     finally:
@@ -95,6 +98,6 @@ def test_registry_errors():
     with pytest.raises(ValueError, match="unknown group"):
         register("new_law", lambda run: None, groups=("benchmarks",))
     with pytest.raises(ValueError, match="trained policy"):
-        make_controller("ppo_3ms")
+        make_controller("ppo_3ms_command")
     with pytest.raises(ValueError, match=r"unknown controller\(s\) \['skyhok'\]"):
         controller_specs(BenchmarkConfig(controllers=("skyhok",)))
