@@ -288,9 +288,12 @@ def target_report(table: pd.DataFrame, delay: str) -> str:
     lines = [f"### PPO targets at {delay} damper delay (PPO at 100 Hz control, {int(ppo.seeds)} seeds)", "",
              f"| family | PPO / regenerated table {regen_ms} ms (target 1.05) | PPO / thesis table (target 1.10) "
              "| PPO / best classic law (target > 1) | best classic law |", "|---|---|---|---|---|"]
+    def ratio(x: float, y: float) -> str:
+        return f"{x / y:.3f}" if y > 0 else "- (every episode failed)"
+
     for f in families:
         best = laws[f].idxmax()
-        lines.append(f"| {f} | {ppo[f] / regen[f]:.3f} | {ppo[f] / thesis[f]:.3f} | {ppo[f] / laws[f].max():.3f} | "
+        lines.append(f"| {f} | {ratio(ppo[f], regen[f])} | {ratio(ppo[f], thesis[f])} | {ratio(ppo[f], laws[f].max())} | "
                      f"{best[0]} at {best[1]} Hz |")
     return "\n".join(lines) + "\n"
 

@@ -284,11 +284,12 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
             hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace, n_sub, i0, i1):
     """Advance the active slots ``i0:i1`` ``n_sub`` substeps of ``dt`` with ``command`` held.
 
-    ``kernel`` is the tuple :attr:`ridegym.engine.RideEngine.kernel_args` (the engine is the one
-    caller of the kernel, so its argument list is spelled out there alone):
-    ``(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step,
-    valve_alpha, delay_mode, hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc,
-    block, status, trace)``.
+    Two compiled copies of one loop (:func:`_advance`): without any damper delay (the common
+    case, whose loop then holds no delay code at all) and with one, so the delay models cost
+    nothing where they are not used.
+
+    The arguments before ``n_sub`` are :attr:`ridegym.engine.RideEngine.kernel_args`, in that
+    order (the engine is the one caller of the kernel, so the list is spelled out there alone).
 
     :param state: (N, STATE_SIZE) float64, updated in place.
     :param command: (N, 4) commanded damping [N s/m]: front comp, front reb, rear comp, rear reb.
@@ -308,6 +309,22 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
     :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
     """
+    if delay_buf.shape[1] > 0 or delay_mode == DELAY_HYDRAULIC:
+        _advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha,
+                 delay_mode, hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace,
+                 n_sub, i0, i1, True)
+    else:
+        _advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha,
+                 delay_mode, hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace,
+                 n_sub, i0, i1, False)
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def _advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha, delay_mode,
+             hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace, n_sub, i0, i1,
+             with_delay):
+    """The loop of :func:`advance`; ``with_delay`` is a compile-time constant (False: every delay
+    branch folds away)."""
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
     a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
     wheelbase = a + b
@@ -324,9 +341,9 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     pro_dive = params[P_PRODIVE]
     inv_fork_cos = 1.0 / params[P_FORKCOS]
     n_delay = delay_buf.shape[1]
-    rate_delay = n_delay > 0 and delay_mode == DELAY_THESIS
-    command_delay = n_delay > 0 and delay_mode == DELAY_COMMAND
-    hydraulic = delay_mode == DELAY_HYDRAULIC
+    rate_delay = with_delay and n_delay > 0 and delay_mode == DELAY_THESIS
+    command_delay = with_delay and n_delay > 0 and delay_mode == DELAY_COMMAND
+    hydraulic = with_delay and delay_mode == DELAY_HYDRAULIC
     n_wk = wk_sos.shape[0]
     n_trace = trace.shape[1]
     rad2deg = 180.0 / math.pi
@@ -374,182 +391,205 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
         seg_end = -1.0  # substep index at which the current input segment ends
         brake = bank = speed = cb = inv_cb = 0.0
         d_brake = d_bank = d_speed = d_cb = d_inv_cb = 0.0
-        for _ in range(n_here):
-            t = step * dt
-            if step >= seg_end:
-                # inputs are linear between the series samples: evaluate at the segment start,
-                # then step them by a constant increment per substep until the next sample
-                brake, bank, speed, cb, inv_cb = _interp_series(series, i, t, series_dt)
-                j = min(int(t * inv_series_dt), n_series - 2)
-                if j < n_series - 2:
-                    seg_end = math.ceil((j + 1) * series_dt / dt - 1e-9)
-                    per_sub = dt * inv_series_dt
-                    d_brake = (series[i, j + 1, 0] - series[i, j, 0]) * per_sub
-                    d_bank = (series[i, j + 1, 1] - series[i, j, 1]) * per_sub
-                    d_speed = (series[i, j + 1, 2] - series[i, j, 2]) * per_sub
-                    d_cb = (series[i, j + 1, 3] - series[i, j, 3]) * per_sub
-                    d_inv_cb = (series[i, j + 1, 4] - series[i, j, 4]) * per_sub
-                else:  # past the last sample: inputs held
-                    seg_end = 1e300
-                    d_brake = d_bank = d_speed = d_cb = d_inv_cb = 0.0
-            else:
-                brake += d_brake
-                bank += d_bank
-                speed += d_speed
-                cb += d_cb
-                inv_cb += d_inv_cb
-            # cos(bank) comes with the inputs, sampled with them (ScenarioInputs.series)
-            if load_factor_model:
-                k_scale, g_eff, r_scale = 1.0, g * inv_cb, cb
-            else:  # thesis Eq 4-46..4-51: springs scaled by cos(bank)
-                k_scale, g_eff, r_scale = cb, g, 1.0
-            uf, sf = _road_at(road, i, road_start_i, inv_dx, x)
-            ur, sr = _road_at(road, i, road_start_i, inv_dx, x - wheelbase)
-            uf *= r_scale
-            ur *= r_scale
-            duf = sf * speed * r_scale
-            dur = sr * speed * r_scale
+        # the substeps run in chunks that end where a comfort sample falls due (every wk_every
+        # substeps from the episode start), so the inner loop carries no sample counter
+        done = 0
+        failed = False
+        while done < n_here and not failed:
+            m = min(wk_left, n_here - done)
+            for _ in range(m):
+                t = step * dt
+                if step >= seg_end:
+                    # inputs are linear between the series samples: evaluate at the segment start,
+                    # then step them by a constant increment per substep until the next sample
+                    brake, bank, speed, cb, inv_cb = _interp_series(series, i, t, series_dt)
+                    j = min(int(t * inv_series_dt), n_series - 2)
+                    if j < n_series - 2:
+                        seg_end = math.ceil((j + 1) * series_dt / dt - 1e-9)
+                        per_sub = dt * inv_series_dt
+                        d_brake = (series[i, j + 1, 0] - series[i, j, 0]) * per_sub
+                        d_bank = (series[i, j + 1, 1] - series[i, j, 1]) * per_sub
+                        d_speed = (series[i, j + 1, 2] - series[i, j, 2]) * per_sub
+                        d_cb = (series[i, j + 1, 3] - series[i, j, 3]) * per_sub
+                        d_inv_cb = (series[i, j + 1, 4] - series[i, j, 4]) * per_sub
+                    else:  # past the last sample: inputs held
+                        seg_end = 1e300
+                        d_brake = d_bank = d_speed = d_cb = d_inv_cb = 0.0
+                else:
+                    brake += d_brake
+                    bank += d_bank
+                    speed += d_speed
+                    cb += d_cb
+                    inv_cb += d_inv_cb
+                # cos(bank) comes with the inputs, sampled with them (ScenarioInputs.series)
+                if load_factor_model:
+                    k_scale, g_eff, r_scale = 1.0, g * inv_cb, cb
+                else:  # thesis Eq 4-46..4-51: springs scaled by cos(bank)
+                    k_scale, g_eff, r_scale = cb, g, 1.0
+                uf, sf = _road_at(road, i, road_start_i, inv_dx, x)
+                ur, sr = _road_at(road, i, road_start_i, inv_dx, x - wheelbase)
+                uf *= r_scale
+                ur *= r_scale
+                duf = sf * speed * r_scale
+                dur = sr * speed * r_scale
 
-            travel_f = zfu - (z + a * th)
-            travel_r = zru - (z - b * th)
-            rate_f = vfu - (vz + a * vth)
-            rate_r = vru - (vz - b * vth)
+                travel_f = zfu - (z + a * th)
+                travel_r = zru - (z - b * th)
+                rate_f = vfu - (vz + a * vth)
+                rate_r = vru - (vz - b * vth)
 
-            # damper delay (MODEL.md section 10): the rate the damper sees, or the coefficient
-            # the valve is asked for, a delay ago
-            vd_f, vd_r = rate_f, rate_r
-            if rate_delay:  # thesis 4.9: transport delay of the travel rate
-                vd_f = delay_buf[i, pos, 0]
-                vd_r = delay_buf[i, pos, 1]
-                delay_buf[i, pos, 0] = rate_f
-                delay_buf[i, pos, 1] = rate_r
-                pos += 1
-                if pos == n_delay:
-                    pos = 0
-            elif command_delay:  # the valve receives the coefficient commanded a delay ago
-                tgt_fc, tgt_fr = delay_buf[i, pos, 0], delay_buf[i, pos, 1]
-                tgt_rc, tgt_rr = delay_buf[i, pos, 2], delay_buf[i, pos, 3]
-                delay_buf[i, pos, 0], delay_buf[i, pos, 1] = cmd_fc, cmd_fr
-                delay_buf[i, pos, 2], delay_buf[i, pos, 3] = cmd_rc, cmd_rr
-                pos += 1
-                if pos == n_delay:
-                    pos = 0
-                if not has_lag:
-                    cfc, cfr, crc, crr = tgt_fc, tgt_fr, tgt_rc, tgt_rr
-            if has_lag:  # first-order valve lag on the coefficients the valve is asked for
-                cfc += valve_alpha * (tgt_fc - cfc)
-                cfr += valve_alpha * (tgt_fr - cfr)
-                crc += valve_alpha * (tgt_rc - crc)
-                crr += valve_alpha * (tgt_rr - crr)
+                # damper delay (MODEL.md section 10): the rate the damper sees, or the coefficient
+                # the valve is asked for, a delay ago
+                vd_f, vd_r = rate_f, rate_r
+                if rate_delay:  # thesis 4.9: transport delay of the travel rate
+                    vd_f = delay_buf[i, pos, 0]
+                    vd_r = delay_buf[i, pos, 1]
+                    delay_buf[i, pos, 0] = rate_f
+                    delay_buf[i, pos, 1] = rate_r
+                    pos += 1
+                    if pos == n_delay:
+                        pos = 0
+                elif command_delay:  # the valve receives the coefficient commanded a delay ago
+                    tgt_fc, tgt_fr = delay_buf[i, pos, 0], delay_buf[i, pos, 1]
+                    tgt_rc, tgt_rr = delay_buf[i, pos, 2], delay_buf[i, pos, 3]
+                    delay_buf[i, pos, 0], delay_buf[i, pos, 1] = cmd_fc, cmd_fr
+                    delay_buf[i, pos, 2], delay_buf[i, pos, 3] = cmd_rc, cmd_rr
+                    pos += 1
+                    if pos == n_delay:
+                        pos = 0
+                    if not has_lag:
+                        cfc, cfr, crc, crr = tgt_fc, tgt_fr, tgt_rc, tgt_rr
+                if has_lag:  # first-order valve lag on the coefficients the valve is asked for
+                    cfc += valve_alpha * (tgt_fc - cfc)
+                    cfr += valve_alpha * (tgt_fr - cfr)
+                    crc += valve_alpha * (tgt_rc - crc)
+                    crr += valve_alpha * (tgt_rr - crr)
 
-            fs_f = _spring_force(kf, sagf, travel_f, k_scale, spring_floor)
-            fs_r = _spring_force(kr, sagr, travel_r, k_scale, spring_floor)
-            fd_f = _damper_force(cfc, cfr, vd_f)
-            fd_r = _damper_force(crc, crr, vd_r)
-            if hydraulic:  # the force relaxes to C v through the oil's series compliance
-                fd_f = state[i, S_HYDF] + hyd_alpha * (fd_f - state[i, S_HYDF])
-                fd_r = state[i, S_HYDR] + hyd_alpha * (fd_r - state[i, S_HYDR])
-                state[i, S_HYDF], state[i, S_HYDR] = fd_f, fd_r
-            fb_f = _stop_force(travel_f, rate_f, lfc, lfr, kbs, cbs)
-            fb_r = _stop_force(travel_r, rate_r, lrc, lrr, kbs, cbs)
-            ft_f = _tyre_force(dtf, uf, duf, zfu, vfu, ktf, ctf, k_scale)
-            ft_r = _tyre_force(dtr, ur, dur, zru, vru, ktr, ctr, k_scale)
+                fs_f = _spring_force(kf, sagf, travel_f, k_scale, spring_floor)
+                fs_r = _spring_force(kr, sagr, travel_r, k_scale, spring_floor)
+                fd_f = _damper_force(cfc, cfr, vd_f)
+                fd_r = _damper_force(crc, crr, vd_r)
+                if hydraulic:  # the force relaxes to C v through the oil's series compliance
+                    fd_f = state[i, S_HYDF] + hyd_alpha * (fd_f - state[i, S_HYDF])
+                    fd_r = state[i, S_HYDR] + hyd_alpha * (fd_r - state[i, S_HYDR])
+                    state[i, S_HYDF], state[i, S_HYDR] = fd_f, fd_r
+                fb_f = _stop_force(travel_f, rate_f, lfc, lfr, kbs, cbs)
+                fb_r = _stop_force(travel_r, rate_r, lrc, lrr, kbs, cbs)
+                ft_f = _tyre_force(dtf, uf, duf, zfu, vfu, ktf, ctf, k_scale)
+                ft_r = _tyre_force(dtr, ur, dur, zru, vru, ktr, ctr, k_scale)
 
-            brake_force = brake * brake_gain  # Eq 4-52 (corrected)
-            transfer = brake_force * h / wheelbase  # Eq 4-48, 4-49
-            # front suspension as the body feels it: the fork's force less the brake's pro-dive
-            # component along the fork, which compresses it (0 unless brake_pro_dive)
-            susp_f = fs_f + fd_f + fb_f - brake_force * pro_dive
-            susp_r = fs_r + fd_r + fb_r
-            # body: heave at the CoG and pitch; the load transfer is a nose-down moment F_bf h
-            az = (susp_f + susp_r - ms * g_eff) * inv_ms
-            ath = (a * susp_f - b * susp_r - brake_force * h) * inv_iyy
-            afu = (ft_f - susp_f) * inv_mfu - g_eff
-            aru = (ft_r - susp_r) * inv_mru - g_eff
+                brake_force = brake * brake_gain  # Eq 4-52 (corrected)
+                transfer = brake_force * h / wheelbase  # Eq 4-48, 4-49
+                # front suspension as the body feels it: the fork's force less the brake's pro-dive
+                # component along the fork, which compresses it (0 unless brake_pro_dive)
+                susp_f = fs_f + fd_f + fb_f - brake_force * pro_dive
+                susp_r = fs_r + fd_r + fb_r
+                # body: heave at the CoG and pitch; the load transfer is a nose-down moment F_bf h
+                az = (susp_f + susp_r - ms * g_eff) * inv_ms
+                ath = (a * susp_f - b * susp_r - brake_force * h) * inv_iyy
+                afu = (ft_f - susp_f) * inv_mfu - g_eff
+                aru = (ft_r - susp_r) * inv_mru - g_eff
 
-            # semi-implicit Euler into new locals; committed only if the new state is sound, so a
-            # failed environment keeps its last finite, in-bounds state
-            nvz = vz + az * dt
-            nvth = vth + ath * dt
-            nvfu = vfu + afu * dt
-            nvru = vru + aru * dt
-            nz = z + nvz * dt
-            nth = th + nvth * dt
-            nzfu = zfu + nvfu * dt
-            nzru = zru + nvru * dt
-            nair_f = air_f + dt if ft_f == 0.0 else 0.0
-            nair_r = air_r + dt if ft_r == 0.0 else 0.0
-            code = _failure_code(nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru, nzfu - nz - a * nth, nzru - nz + b * nth,
-                                 nair_f, nair_r, max_travel, max_pitch, max_rate, max_pitch_rate, max_air)
-            if code != 0:
-                status[i] = code
+                # semi-implicit Euler into new locals; committed only if the new state is sound, so a
+                # failed environment keeps its last finite, in-bounds state
+                nvz = vz + az * dt
+                nvth = vth + ath * dt
+                nvfu = vfu + afu * dt
+                nvru = vru + aru * dt
+                nz = z + nvz * dt
+                nth = th + nvth * dt
+                nzfu = zfu + nvfu * dt
+                nzru = zru + nvru * dt
+                nair_f = air_f + dt if ft_f == 0.0 else 0.0
+                nair_r = air_r + dt if ft_r == 0.0 else 0.0
+                code = _failure_code(nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru, nzfu - nz - a * nth, nzru - nz + b * nth,
+                                     nair_f, nair_r, max_travel, max_pitch, max_rate, max_pitch_rate, max_air)
+                if code != 0:
+                    status[i] = code
+                    failed = True
+                    break
+                # the substep stands: record it (trace row and sums describe the state at time t)
+                if n_trace > 0:
+                    k = int(step)
+                    if k < n_trace:
+                        row = trace[i, k]
+                        row[0] = t
+                        row[1] = uf
+                        row[2] = ur
+                        row[3] = brake
+                        row[4] = bank * rad2deg
+                        row[5] = speed
+                        row[6] = z
+                        row[7] = th
+                        row[8] = zfu
+                        row[9] = zru
+                        row[10] = travel_f
+                        row[11] = travel_r
+                        row[12] = rate_f
+                        row[13] = rate_r
+                        row[14] = ft_f
+                        row[15] = ft_r
+                        row[16] = fd_f
+                        row[17] = fd_r
+                        row[18] = fb_f
+                        row[19] = fb_r
+                        row[20] = az
+                        row[21] = ath * rad2deg
+                        row[22] = cfc
+                        row[23] = cfr
+                        row[24] = crc
+                        row[25] = crr
+                        row[26] = fs_f
+                        row[27] = fs_r
+                        row[28] = (lfr + travel_f) * inv_fork_cos
+
+                # episode sums (thesis indexes, section 4.6.1-4.6.3, and ride metrics)
+                e_f = ft_f - wf
+                e_r = ft_r - wr
+                ap = ath * rad2deg
+                n_acc += 1.0
+                sf1 += e_f
+                sf2 += e_f * e_f
+                sr1 += e_r
+                sr2 += e_r * e_r
+                saz1 += az
+                saz2 += az * az
+                sap1 += ap
+                sap2 += ap * ap
+                if ft_f == 0.0:
+                    lift_f += 1.0
+                if ft_r == 0.0:
+                    lift_r += 1.0
+                if fb_f != 0.0:
+                    bump_f += 1.0
+                if fb_r != 0.0:
+                    bump_r += 1.0
+                # largest travels: compression front/rear and rebound front/rear
+                maxcf = travel_f if travel_f > maxcf else maxcf
+                maxrf = -travel_f if -travel_f > maxrf else maxrf
+                maxcr = travel_r if travel_r > maxcr else maxcr
+                maxrr = -travel_r if -travel_r > maxrr else maxrr
+                # ISO 2631-1 comfort: the heave acceleration averaged over each comfort sample
+                # interval (a box filter before decimation), then weighted
+                wk_box += az
+                # reward sums: dynamic load about the quasi-static load (static + brake transfer)
+                load_factor = g_eff * inv_g
+                q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
+                q_r = (ft_r - (wr * load_factor - transfer)) * inv_wr
+                blk_f += q_f * q_f
+                blk_r += q_r * q_r
+                az_g = az * inv_g
+                blk_c += az_g * az_g
+
+                z, th, zfu, zru, vz, vth, vfu, vru = nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru
+                air_f, air_r = nair_f, nair_r
+                x += speed * dt
+                step += 1.0
+            if failed:
                 break
-            # the substep stands: record it (trace row and sums describe the state at time t)
-            if n_trace > 0:
-                k = int(step)
-                if k < n_trace:
-                    row = trace[i, k]
-                    row[0] = t
-                    row[1] = uf
-                    row[2] = ur
-                    row[3] = brake
-                    row[4] = bank * rad2deg
-                    row[5] = speed
-                    row[6] = z
-                    row[7] = th
-                    row[8] = zfu
-                    row[9] = zru
-                    row[10] = travel_f
-                    row[11] = travel_r
-                    row[12] = rate_f
-                    row[13] = rate_r
-                    row[14] = ft_f
-                    row[15] = ft_r
-                    row[16] = fd_f
-                    row[17] = fd_r
-                    row[18] = fb_f
-                    row[19] = fb_r
-                    row[20] = az
-                    row[21] = ath * rad2deg
-                    row[22] = cfc
-                    row[23] = cfr
-                    row[24] = crc
-                    row[25] = crr
-                    row[26] = fs_f
-                    row[27] = fs_r
-                    row[28] = (lfr + travel_f) * inv_fork_cos
-
-            # episode sums (thesis indexes, section 4.6.1-4.6.3, and ride metrics)
-            e_f = ft_f - wf
-            e_r = ft_r - wr
-            ap = ath * rad2deg
-            n_acc += 1.0
-            sf1 += e_f
-            sf2 += e_f * e_f
-            sr1 += e_r
-            sr2 += e_r * e_r
-            saz1 += az
-            saz2 += az * az
-            sap1 += ap
-            sap2 += ap * ap
-            if ft_f == 0.0:
-                lift_f += 1.0
-            if ft_r == 0.0:
-                lift_r += 1.0
-            if fb_f != 0.0:
-                bump_f += 1.0
-            if fb_r != 0.0:
-                bump_r += 1.0
-            # largest travels: compression front/rear and rebound front/rear
-            maxcf = travel_f if travel_f > maxcf else maxcf
-            maxrf = -travel_f if -travel_f > maxrf else maxrf
-            maxcr = travel_r if travel_r > maxcr else maxcr
-            maxrr = -travel_r if -travel_r > maxrr else maxrr
-            # ISO 2631-1 comfort: the heave acceleration averaged over each comfort sample
-            # interval (a box filter before decimation), then weighted
-            wk_box += az
-            wk_left -= 1
-            if wk_left == 0:
+            done += m
+            wk_left -= m
+            if wk_left == 0:  # the heave acceleration averaged over the interval, then weighted
                 wk_left = wk_every
                 if n_wk > 0:
                     y = _wk_update(wk_state[i], wk_sos, wk_box * inv_wk_every)
@@ -557,19 +597,6 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
                     acc[i, A_WK2] += y * y
                     acc[i, A_WKN] += 1.0
                 wk_box = 0.0
-            # reward sums: dynamic load about the quasi-static load (static + brake transfer)
-            load_factor = g_eff * inv_g
-            q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
-            q_r = (ft_r - (wr * load_factor - transfer)) * inv_wr
-            blk_f += q_f * q_f
-            blk_r += q_r * q_r
-            az_g = az * inv_g
-            blk_c += az_g * az_g
-
-            z, th, zfu, zru, vz, vth, vfu, vru = nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru
-            air_f, air_r = nair_f, nair_r
-            x += speed * dt
-            step += 1.0
 
         state[i, S_Z], state[i, S_PITCH], state[i, S_ZFU], state[i, S_ZRU] = z, th, zfu, zru
         state[i, S_VZ], state[i, S_VPITCH], state[i, S_VFU], state[i, S_VRU] = vz, vth, vfu, vru

@@ -687,7 +687,10 @@ def check_5dof_trends(run: _Run) -> list[dict]:
     bank50 = make_scenario("banking", bank_peak_deg=50.0)
     for rate, step_ms in ((hz, 0.5), (1000.0, 1.0)):
         for d_ms in np.arange(0.0, 12.0 + 1e-9, step_ms):
-            m = simulate_batch(bank50, BASE[None, :], params=P, physics_hz=rate, damper_delay_s=d_ms / 1000.0)[0]
+            # the thesis's delay study: its own delay model (the command model leaves a constant
+            # damping unchanged by any delay, docs/MODEL.md section 4)
+            m = simulate_batch(bank50, BASE[None, :], params=P, physics_hz=rate, damper_delay_s=d_ms / 1000.0,
+                               delay_model="thesis")[0]
             delay_rows.append(dict(physics_hz=rate, delay_ms=d_ms, front=m["front_grip_index"], rear=m["rear_grip_index"],
                                    average=m["average_grip_index"], failure=m["failure"]))
     delay = pd.DataFrame(delay_rows)
@@ -773,13 +776,14 @@ def check_5dof_trends(run: _Run) -> list[dict]:
     unstable = d10[d10.failure != ""]
     collapsed = d10[(d10.failure == "") & (d10.average < 0.8 * d10.average.iloc[0])]
     add(
-        "7f damper delay (banking 50 deg, base damping): optimum delay",
+        "7f damper delay (banking 50 deg, base damping, the thesis's delay model): optimum delay",
         f"3 ms (App. C, 10 kHz, road 6, 0 deg, optimised damping: {tc10.average_grip_index.iloc[0]:.3f} at 0 ms, "
         f"{tpk.average_grip_index:.3f} at {tpk_ms} ms, {tc10.average_grip_index.iloc[-1]:.3f} at 12 ms)",
         f"{peak10.delay_ms:g} ms at {hz / 1000:g} kHz ({d10.average.iloc[0]:.3f} to {peak10.average:.3f}, "
         f"{gain10:+.1%}); {peak1.delay_ms:g} ms at 1 kHz",
         "reproduced" if abs(peak10.delay_ms - 3.0) <= 1.0 else "not reproduced",
-        (f"beyond the peak the delayed damper feeds the ~26 Hz wheel hop: index below 80 % of 0 ms from "
+        (f"beyond the peak the delayed damper feeds energy into a mode near 1/(4 delay) (docs/MODEL.md section 10): "
+         f"index below 80 % of 0 ms from "
          f"{collapsed.delay_ms.min() if len(collapsed) else float('nan'):g} ms, runs end "
          f"({unstable.failure.iloc[0] if len(unstable) else 'none'}) from "
          f"{unstable.delay_ms.min() if len(unstable) else float('nan'):g} ms; the thesis's index falls only "

@@ -40,40 +40,61 @@ def parse_args() -> Args:
     return Args(**vars(p.parse_args()))
 
 
-def baseline_scores(delay_ms: int, control_hz: float, n_scenarios: int) -> dict[str, float]:
-    settings = EnvSettings(damper_delay_s=delay_ms / 1000.0, control_hz=control_hz)
+def baseline_scores(delay_ms: int, delay_model: str, control_hz: float, n_scenarios: int) -> dict[str, float]:
+    settings = EnvSettings(damper_delay_s=delay_ms / 1000.0, delay_model=delay_model, control_hz=control_hz)
     scenarios = held_out_scenarios(n_scenarios)
-    run = RunSettings(damper_delay_ms=delay_ms, control_hz=control_hz)
+    run = RunSettings(damper_delay_ms=delay_ms, control_hz=control_hz, delay_model=delay_model)
     out = {}
-    for name in ("passive_base", f"thesis_lookup_{delay_ms}ms", f"regenerated_lookup_{delay_ms}ms"):
+    regen = run.regenerated_table_delay_ms
+    for name in ("passive_base", f"thesis_lookup_{run.table_delay_ms}ms", f"regenerated_lookup_{regen}ms"):
         instance = make_controller(name, run)
         results = evaluate_controllers(lambda instance=instance: instance, scenarios, settings, name=name)
-        out[name] = float(np.mean([r["average_grip_index"] for r in results]))
+        out[name] = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
     return out
 
 
+def iqm_interval(values: list[float], n_boot: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+    """Interquartile mean of seed-level scores and its 95 % percentile-bootstrap interval
+    (resampling seeds), as rliable reports them."""
+    x = np.sort(np.asarray(values, dtype=np.float64))
+
+    def iqm(v: np.ndarray) -> float:
+        v = np.sort(v)
+        n = len(v)
+        lo, hi = int(np.floor(0.25 * n)), int(np.ceil(0.75 * n))
+        return float(v[lo:hi].mean()) if hi > lo else float(v.mean())
+
+    rng = np.random.default_rng(seed)
+    boots = [iqm(rng.choice(x, len(x), replace=True)) for _ in range(n_boot)]
+    return iqm(x), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
+
 if __name__ == "__main__":
     args = parse_args()
-    folders = sorted(p for p in Path(args.policy_dir).glob("ppo_delay*ms_seed*") if (p / "card.json").is_file())
+    folders = sorted(p for p in Path(args.policy_dir).glob("ppo_delay*_seed*") if (p / "card.json").is_file())
     rows, cache = [], {}
     for folder in folders:
         card = json.loads((folder / "card.json").read_text())
         history = json.loads((folder / "eval.json").read_text())["history"]
         delay_ms = int(round(1000 * card["settings"]["damper_delay_s"]))
+        model = card["settings"].get("delay_model", "thesis")
         hz = card["settings"]["control_hz"]
-        key = (delay_ms, hz)
+        delay = f"{delay_ms} ms" if delay_ms == 0 else f"{delay_ms} ms {model}"
+        key = (delay_ms, model, hz)
         if key not in cache:
-            cache[key] = baseline_scores(delay_ms, hz, 16)
+            cache[key] = baseline_scores(delay_ms, model, hz, 16)
         base = cache[key]
         passed = {}
         for name, score in base.items():
             first = next((h for h in history if h["average_grip_index"] > score), None)
             passed[name] = None if first is None else (first["wall_time_s"], first["timesteps"])
-        rows.append(dict(policy=folder.name, delay_ms=delay_ms, control_hz=hz, timesteps=card["timesteps"],
+        rows.append(dict(policy=folder.name, delay=delay, control_hz=hz, timesteps=card["timesteps"],
                          wall_s=card["wall_time_s"], steps_per_s=card["timesteps"] / max(card["wall_time_s"], 1e-9),
                          final=history[-1]["average_grip_index"], passed=passed, base=base))
 
-    lines = ["| policy | delay ms | Hz | steps | wall s | env steps/s | final avg grip (16 held-out) | "
+    lines = ["Each policy's training (from its card and eval.json), scored on the 16 held-out scenarios its training "
+             "callback used, against the baselines at the policy's own delay, delay model and control rate (a failed "
+             "episode scores 0).", "",
+             "| policy | delay | Hz | steps | wall s | env steps/s | final avg grip (16 held-out) | "
              "vs passive base | vs thesis table | vs regenerated table | passed base at s | passed thesis table at s | "
              "passed regenerated table at s |", "|" + "---|" * 13]
     for r in rows:
@@ -82,15 +103,22 @@ if __name__ == "__main__":
         cells = [f"{r['final'] / b[n]:.3f}" for n in names]
         when = ["never" if r["passed"][n] is None else f"{r['passed'][n][0]:.0f} ({r['passed'][n][1] // 1000}k steps)"
                 for n in names]
-        lines.append(f"| {r['policy']} | {r['delay_ms']} | {r['control_hz']:g} | {r['timesteps']} | {r['wall_s']:.0f} | "
+        lines.append(f"| {r['policy']} | {r['delay']} | {r['control_hz']:g} | {r['timesteps']} | {r['wall_s']:.0f} | "
                      f"{r['steps_per_s']:.0f} | {r['final']:.4f} | " + " | ".join(cells + when) + " |")
     lines.append("")
-    lines.append("| delay ms | seeds | final avg grip mean | spread (max - min) | baselines on the same scenarios |")
-    lines.append("|---|---|---|---|---|")
-    for delay in sorted({r["delay_ms"] for r in rows}):
-        finals = [r["final"] for r in rows if r["delay_ms"] == delay]
-        b = next(r["base"] for r in rows if r["delay_ms"] == delay)
-        lines.append(f"| {delay} | {len(finals)} | {np.mean(finals):.4f} | {max(finals) - min(finals):.4f} | "
+    lines.append("Seed-level results: interquartile mean (IQM) of the seeds' final held-out grip, with its 95 % "
+                 "bootstrap interval over seeds; the ratio to passive base is the IQM's.")
+    lines.append("")
+    lines.append("| delay | seeds | final avg grip IQM [95 % CI] | / passive base [95 % CI] | spread (max - min) | "
+                 "baselines on the same scenarios |")
+    lines.append("|---|---|---|---|---|---|")
+    for delay in sorted({r["delay"] for r in rows}):
+        finals = [r["final"] for r in rows if r["delay"] == delay]
+        b = next(r["base"] for r in rows if r["delay"] == delay)
+        mid, lo, hi = iqm_interval(finals)
+        base = b["passive_base"]
+        lines.append(f"| {delay} | {len(finals)} | {mid:.4f} [{lo:.4f}, {hi:.4f}] | {mid / base:.3f} "
+                     f"[{lo / base:.3f}, {hi / base:.3f}] | {max(finals) - min(finals):.4f} | "
                      + ", ".join(f"{k} {v:.4f}" for k, v in b.items()) + " |")
     text = "\n".join(lines) + "\n"
     print(text)
