@@ -8,6 +8,7 @@ observations, reward sums, metrics and traces. The kernel is :func:`ridegym.dyna
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from .roads import ROAD_DX_M
 from .scenarios import INPUT_DT_S, SERIES_COLUMNS, ScenarioInputs
 from .settings import RideSettings
 
-__all__ = ["RideEngine", "validate_rates", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
+__all__ = ["RideEngine", "SlotState", "validate_rates", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
 
 COMFORT_RATE_HZ = 1_000.0  # sample rate of the ISO 2631-1 comfort filter [Hz]
 DELAY_INDEX = {name: i for i, name in enumerate(dyn.DELAY_MODELS)}
@@ -51,6 +52,31 @@ def validate_rates(physics_hz: float, control_hz: float, damper_delay_s: float, 
 def comfort_decimation(physics_hz: float) -> int:
     """Physics steps averaged into one sample of the ISO 2631-1 comfort filter (about 1 kHz)."""
     return max(1, int(round(physics_hz / COMFORT_RATE_HZ)))
+
+
+@dataclass
+class SlotState:
+    """Everything the kernel reads or writes for one slot (:meth:`RideEngine.snapshot`), as copies.
+
+    Restored into a slot of an engine of the same settings (:meth:`RideEngine.restore`), the slot's
+    future under the same commands is bit-identical to the source's. ``road`` / ``series`` are the
+    slot's rows (any length: the kernel holds their ends, so a row shorter than the destination's
+    arrays is padded with its last value without changing a bit). The trace is not part of it.
+    """
+
+    state: np.ndarray  # (STATE_SIZE,)
+    command: np.ndarray  # (4,) [N s/m]
+    road: np.ndarray  # (M,) road heights [m] from road_start_m every ROAD_DX_M
+    road_start_m: float
+    series: np.ndarray  # (K, SERIES_COLUMNS) inputs every INPUT_DT_S
+    total_substeps: int
+    delay_buf: np.ndarray  # (D, 4)
+    delay_pos: int
+    wk_state: np.ndarray  # comfort filter state
+    acc: np.ndarray  # (ACC_SIZE,) episode accumulators
+    block: np.ndarray  # (BLOCK_SIZE,) sums of the last kernel call
+    status: int
+    inputs: ScenarioInputs | None
 
 
 class RideEngine:
@@ -200,6 +226,68 @@ class RideEngine:
         self.road[i, heights.size:] = heights[-1]
         inputs.kernel_series(out=self.series[i, :n_series])
         self.series[i, n_series:] = self.series[i, n_series - 1]
+
+    # ------------------------------------------------------------------ cloning
+    def snapshot(self, i: int) -> SlotState:
+        """A copy of every per-slot array of slot ``i`` that the kernel reads or writes."""
+        return SlotState(
+            state=self.state[i].copy(), command=self.command[i].copy(), road=self.road[i].copy(),
+            road_start_m=float(self.road_start[i]), series=self.series[i].copy(),
+            total_substeps=int(self.total_substeps[i]), delay_buf=self.delay_buf[i].copy(),
+            delay_pos=int(self.delay_pos[i]), wk_state=self.wk_state[i].copy(), acc=self.acc[i].copy(),
+            block=self.block[i].copy(), status=int(self.status[i]), inputs=self.inputs[i],
+        )
+
+    def restore(self, slots: int | np.ndarray | list[int], snap: SlotState, inputs: bool = True) -> None:
+        """Put ``snap`` (of an engine with the same settings) into ``slots`` (one or many).
+
+        :param inputs: also write the road and input series rows, ``road_start`` and the scenario
+            inputs; False restores the dynamic state alone, for slots whose rows already hold them
+            (rollouts restarted from one state: the rows are never written by the kernel).
+        :raises ValueError: for a snapshot whose delay line or comfort filter has another shape.
+        """
+        idx = np.atleast_1d(np.asarray(slots, dtype=np.int64))
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_envs):
+            raise ValueError(f"slots must be in [0, {self.n_envs}), got {slots!r}")
+        for name in ("state", "command", "delay_buf", "wk_state", "acc", "block"):
+            have, given = getattr(self, name).shape[1:], getattr(snap, name).shape
+            if have != given:
+                raise ValueError(f"snapshot field {name!r} has shape {given}, this engine's slots {have}: "
+                                 "restore only into an engine of the same settings")
+        if inputs:
+            self._grow(snap.road.size, snap.series.shape[0])
+            self.road[idx, : snap.road.size] = snap.road
+            self.road[idx, snap.road.size:] = snap.road[-1]
+            self.series[idx, : snap.series.shape[0]] = snap.series
+            self.series[idx, snap.series.shape[0]:] = snap.series[-1]
+            self.road_start[idx] = snap.road_start_m
+            for j in idx:
+                self.inputs[int(j)] = snap.inputs
+        self.state[idx] = snap.state
+        self.command[idx] = snap.command
+        self.total_substeps[idx] = snap.total_substeps
+        self.delay_buf[idx] = snap.delay_buf
+        self.delay_pos[idx] = snap.delay_pos
+        self.wk_state[idx] = snap.wk_state
+        self.acc[idx] = snap.acc
+        self.block[idx] = snap.block
+        self.status[idx] = snap.status
+
+    def copy_slot(self, src: int, dst_slots: int | np.ndarray | list[int]) -> None:
+        """Clone slot ``src`` into ``dst_slots`` of this engine (:meth:`snapshot`, :meth:`restore`)."""
+        self.restore(dst_slots, self.snapshot(src))
+
+    def _grow(self, road_width: int, series_length: int) -> None:
+        """Widen the road and series arrays to at least ``road_width`` / ``series_length``
+        samples, each row padded with its last value (which the kernel reads as the row held)."""
+        if road_width > self.road.shape[1]:
+            self.road = np.concatenate(
+                [self.road, np.repeat(self.road[:, -1:], road_width - self.road.shape[1], axis=1)], axis=1)
+            self._kernel_args = None
+        if series_length > self.series.shape[1]:
+            self.series = np.concatenate(
+                [self.series, np.repeat(self.series[:, -1:], series_length - self.series.shape[1], axis=1)], axis=1)
+            self._kernel_args = None
 
     # ------------------------------------------------------------------ stepping
     def advance(self, command_n_s_per_m: np.ndarray | None = None, substeps: int | None = None) -> None:

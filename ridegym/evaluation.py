@@ -38,6 +38,7 @@ from .scenarios import Scenario
 
 __all__ = [
     "Decide",
+    "attach_plant",
     "check_damping_output",
     "controller_label",
     "controller_decider",
@@ -103,6 +104,17 @@ def controller_decider(controllers: Sequence[object], names: Sequence[str | None
     return decide_each
 
 
+def attach_plant(controllers: Sequence[object], engine: RideEngine) -> None:
+    """Hand slot ``i`` of ``engine`` to ``controllers[i]`` when it asks for the plant (has an
+    ``attach_plant(engine, slot)`` method: a model-predictive controller that clones the plant's
+    state into its own rollouts, :mod:`agents.mpc`). Called once the slots are loaded; such a
+    controller reads the plant and never writes it."""
+    for i, controller in enumerate(controllers):
+        hook = getattr(controller, "attach_plant", None)
+        if hook is not None:
+            hook(engine, i)
+
+
 def _step_reward(block: np.ndarray, failed_now: np.ndarray, steps_left: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """The env's reward of the control step just run (as :func:`ridegym.dynamics.control_step`)."""
     m = np.maximum(block[:, dyn.B_N], 1.0)
@@ -152,8 +164,9 @@ def drive(
 
 
 def _run_scenarios(make_decide: Callable[[int], Decide], scenarios: Sequence[Scenario],
-                   settings: EnvSettings | None) -> list[dict]:
-    """One episode per scenario in one engine, under ``make_decide(n)``; metrics and return."""
+                   settings: EnvSettings | None, controllers: Sequence[object] = ()) -> list[dict]:
+    """One episode per scenario in one engine, under ``make_decide(n)``; metrics and return.
+    ``controllers`` (one per slot) get their slots by :func:`attach_plant` once loaded."""
     settings = settings if settings is not None else EnvSettings()
     n = len(scenarios)
     if n == 0:
@@ -161,6 +174,7 @@ def _run_scenarios(make_decide: Callable[[int], Decide], scenarios: Sequence[Sce
     batch = EpisodeBatch(n, settings)
     for i, scenario in enumerate(scenarios):
         batch.reset_slot(i, options={"scenario": scenario})
+    attach_plant(controllers, batch.engine)
     returns = drive(batch.engine, make_decide(n), settings.damping_range, batch.weights, batch.max_steps)
     results = []
     for i in range(n):
@@ -188,7 +202,7 @@ def evaluate_controllers(
     controllers = [make_controller() for _ in scenarios]
     for c in controllers:
         c.reset()
-    return _run_scenarios(lambda n: controller_decider(controllers, [name] * n), scenarios, settings)
+    return _run_scenarios(lambda n: controller_decider(controllers, [name] * n), scenarios, settings, controllers)
 
 
 def evaluate_batch(

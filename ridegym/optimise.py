@@ -37,7 +37,7 @@ from scipy.stats import qmc
 
 from .actions import DampingRange
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
-from .evaluation import controller_decider, drive
+from .evaluation import attach_plant, controller_decider, drive
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
 from .simulate import Controller, simulate_batch
@@ -345,6 +345,7 @@ def run_controllers(
     for i, controller in enumerate(controllers):
         controller.reset()
         engine.load(i, inputs)
+    attach_plant(controllers, engine)
     drive(engine, controller_decider(list(controllers), names), rng)
     return [engine.metrics(i) for i in range(n)]
 

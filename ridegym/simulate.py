@@ -16,7 +16,7 @@ import numpy as np
 
 from .actions import DampingRange, check_damping
 from .engine import RideEngine
-from .evaluation import controller_decider, drive
+from .evaluation import attach_plant, controller_decider, drive
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
 from .settings import RideSettings
@@ -102,6 +102,7 @@ def simulate(
     else:
         controller.reset()
         engine.load(0, inputs)
+        attach_plant([controller], engine)
         drive(engine, controller_decider([controller]), s.damping_range)
     metrics = engine.metrics(0)
     trace = engine.trace_frame(0) if record_trace else None
