@@ -68,6 +68,7 @@ __all__ = [
     "METHODS",
     "rollout_scores",
     "state_model_snapshot",
+    "make_mpc",
 ]
 
 VARIANTS = ("preview", "state")
@@ -324,3 +325,15 @@ class MPCState(SamplingMPC):
     the road ahead held flat and brake, bank and speed held at their present values."""
 
     variant = "state"
+
+
+def make_mpc(variant: str, plant_control_hz: float = 100.0, **changes: object) -> SamplingMPC:
+    """The registry's MPC of ``variant`` for a plant at ``plant_control_hz``: decisions at 100 Hz
+    when that period is a whole number of the plant's control steps (the command held between),
+    else at the plant's rate; ``changes`` override :class:`MPCSettings`."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    ratio = float(plant_control_hz) / 100.0
+    hz = 100.0 if ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9 else float(plant_control_hz)
+    settings = MPCSettings(**({"control_hz": hz} | changes))
+    return (MPCPreview if variant == "preview" else MPCState)(settings)

@@ -14,7 +14,8 @@ Entries:
 * ``feedback``: the controller reads the observation, so the benchmark runs it at each control
   rate (passive settings and tables run at one rate);
 * ``groups``: ``"benchmark"`` (in the benchmark's default set) and/or ``"baselines"`` (in
-  :func:`agents.baseline_grip_table`);
+  :func:`agents.baseline_grip_table`), or ``"bounds"`` (upper bounds and model-predictive
+  baselines, :mod:`agents.mpc`: slow, run only when asked by name);
 * ``policies``: a glob of policy folders (trained policies): the benchmark runs one job per folder
   it finds, and the factory gets the folder in ``run.policy``;
 * ``stateless``: one instance may serve every slot of a batch (through its ``act_batch``).
@@ -78,10 +79,11 @@ class ControllerEntry:
 
 #: name -> entry, in the order the benchmark lists them
 CONTROLLERS: dict[str, ControllerEntry] = {}
-GROUPS = ("benchmark", "baselines")
+DEFAULT_GROUPS = ("benchmark", "baselines")
+GROUPS = (*DEFAULT_GROUPS, "bounds")
 
 
-def register(name: str, make: Factory, *, feedback: bool = False, groups: tuple[str, ...] = GROUPS,
+def register(name: str, make: Factory, *, feedback: bool = False, groups: tuple[str, ...] = DEFAULT_GROUPS,
              policies: str | None = None, stateless: bool = True) -> ControllerEntry:
     """Add a controller; ValueError for a name already taken or an unknown group."""
     if not isinstance(name, str) or not name.isidentifier():
@@ -146,6 +148,7 @@ def _regenerated_lookup(run: RunSettings) -> object:
 # ---------------------------------------------------------------------------- the controllers
 BENCHMARK_ONLY = ("benchmark",)
 BASELINES_ONLY = ("baselines",)
+BOUNDS = ("bounds",)
 
 register("passive_base", lambda run: PassiveController.thesis_base())
 register("passive_thesis_road2", lambda run: PassiveController.thesis_road2_optimum())
@@ -168,4 +171,8 @@ register("hybrid_continuous", lambda run: HybridSkyhookGroundhook(form="continuo
 register("add", lambda run: AccelerationDrivenDamper(), feedback=True)
 register("ppo_0ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay0ms_seed*")
 register("ppo_3ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_seed*")
+register("mpc_state", lambda run: load("agents.mpc:make_mpc")("state", run.control_hz), feedback=True,
+         stateless=False, groups=BOUNDS)
+register("mpc_preview", lambda run: load("agents.mpc:make_mpc")("preview", run.control_hz), feedback=True,
+         stateless=False, groups=BOUNDS)  # clairvoyant: an upper bound, not a bike's controller
 del _delay

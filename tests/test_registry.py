@@ -12,6 +12,8 @@ from agents import BASE, baseline_controllers, registry
 from agents.benchmark import FEEDBACK, POLICY_DIR, BenchmarkConfig, _factory, controller_specs
 from agents.lookup import RegeneratedLookupTable, ThesisLookupTable
 from agents.registry import CONTROLLERS, RunSettings, at_delay, controller_names, make_controller, register
+from ridegym import make_scenario
+from ridegym.engine import RideEngine
 from ridegym.evaluation import check_damping_output
 from ridegym.observation import N_SENSORS
 
@@ -42,6 +44,10 @@ def test_every_registered_controller_constructs_and_acts(name, run):
     c = make_controller(name, run)
     assert c.registry_name == name
     c.reset()
+    if hasattr(c, "attach_plant"):  # a model-predictive controller (agents.mpc) acts on the plant's state
+        plant = RideEngine(1, damper_delay_s=run.damper_delay_ms / 1000.0, control_hz=run.control_hz)
+        plant.load(0, make_scenario("random_road", duration_s=0.2).build(plant.params.wheelbase_m))
+        c.attach_plant(plant, 0)
     obs = _observations()
     label = f"controller {name!r}"
     rows = np.array([check_damping_output(c.act(o), (4,), label, "act") for o in obs])
