@@ -15,12 +15,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ridegym import make_scenario, simulate
-from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
-from ridegym.optimise import PassiveOptimum, optimise_passive, passive_batch_width
+from ridegym.engine import BASE_DAMPING_N_S_PER_M
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import RideSettings
 
-from .mpc import MPCPreview, MPCSettings, MPCState, SamplingMPC
+from .mpc import MPCPreview, MPCSettings, MPCState, SamplingMPC, passive_floor
 from .semi_active import Groundhook, Skyhook
 
 __all__ = [
@@ -42,16 +41,6 @@ DELAY_SETTINGS: tuple[tuple[str, RideSettings], ...] = (
 #: the table's controllers, in order
 BOUND_COLUMNS = ("passive_floor", "skyhook_1khz", "groundhook_1khz", "mpc_state", "mpc_preview")
 CLASSIC_HZ = 1000.0
-
-
-def passive_floor(scenario: Scenario | str, settings: RideSettings | None = None, objective: str = "average",
-                  **options: object) -> PassiveOptimum:
-    """The per-episode optimal passive damping of ``scenario`` at ``settings`` (physics rate,
-    delay model, damper delay, valve lag): a floor for any schedule. ``options`` go to
-    :func:`ridegym.optimise.optimise_passive` (``n_screen``, ``max_iterations``, ...)."""
-    s = RideSettings.resolve(settings).ride_settings()
-    engine = RideEngine(passive_batch_width(), settings=s.replace(control_hz=s.physics_hz))
-    return optimise_passive(scenario, objective, engine=engine, **options)
 
 
 def bound_scenarios(duration_s: float = 3.0, held_out: int = 3, seed: int = 13) -> list[Scenario]:

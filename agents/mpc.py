@@ -9,9 +9,20 @@ action space (:func:`ridegym.actions.action_to_damping`: the log domain of the d
 each held over one control step. Its score is the episode's grip index so far plus the horizon,
 read from the kernel's accumulators (the average grip index is built from sums of tyre-force
 deviations, so the score of a rollout is the whole-episode-so-far metric at the end of its
-horizon); a rollout that fails (a kernel runaway) scores below every completed one. The
-optimiser is the cross-entropy method (default) or MPPI (``MPCSettings.method``); the executed
-command is the first step of the best sequence found, and the rest warm-starts the next decision.
+horizon); a rollout that fails (a kernel runaway) scores below every completed one. After the horizon
+each rollout holds the base damping for ``tail_s`` before it is scored (a terminal cost for the
+state a plan leaves behind). The optimiser is the cross-entropy method (default; MPPI,
+``MPCSettings.method``, measured alike in docs/BOUNDS.md, CEM slightly ahead for the bound).
+
+Fortified receding horizon (``verify``): the controller keeps the plan it follows (its horizon,
+then the base damping to the end of the episode) and the whole-episode score of that plan; each
+decision the best candidates are rolled out to the end of the episode the same way and replace
+it only when they score higher. On an exact model (``mpc_preview``) the realised episode then
+equals the last prediction and is never below the base policy's episode: with the base policy
+the per-episode optimal passive damping (:func:`passive_floor`, computed when the plant is
+attached), the bound is never below the passive floor, whatever the delay model. Without it a
+greedy horizon under the thesis's delay model steers into the delay's instability and ends
+below passive (docs/BOUNDS.md).
 
 What each variant knows (nothing else is read from the plant):
 
@@ -35,9 +46,8 @@ the past is the present height; "flat at the last height" is therefore the class
 expectation of the road ahead (its realisation is not known, so the rollout uses its mean).
 
 ``mpc_preview`` is not a controller a bike can have: it is a bound on what any schedule of the
-semi-active damper could reach on this model, labelled so wherever it is reported. A bound needs
-a horizon long enough: under the thesis's delay model a short greedy horizon may steer into the
-delay's instability (docs/BOUNDS.md). The plant must run in :func:`ridegym.evaluation.drive`
+semi-active damper could reach on this model, labelled so wherever it is reported (a lower
+estimate of the true optimum: a better optimiser can only raise it). The plant must run in :func:`ridegym.evaluation.drive`
 (the benchmark, :func:`ridegym.simulate`), which hands the controller its slot through
 :func:`ridegym.evaluation.attach_plant`.
 """
@@ -53,9 +63,10 @@ from ridegym import dynamics as dyn
 from ridegym.actions import action_to_damping, damping_to_action
 from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine, SlotState
 from ridegym.metrics import RMS_FLOOR
-from ridegym.optimise import OBJECTIVES
+from ridegym.optimise import OBJECTIVES, PassiveOptimum, optimise_passive, passive_batch_width
 from ridegym.roads import ROAD_DX_M
-from ridegym.settings import is_number
+from ridegym.scenarios import Scenario
+from ridegym.settings import RideSettings, is_number
 
 from .base import DampingController, DampingRange
 
@@ -69,10 +80,12 @@ __all__ = [
     "rollout_scores",
     "state_model_snapshot",
     "make_mpc",
+    "passive_floor",
 ]
 
 VARIANTS = ("preview", "state")
 METHODS = ("cem", "mppi")
+BASE_POLICIES = ("auto", "passive_floor", "initial")
 #: score of a failed rollout: below any completed one (a grip index is > 0), later failures higher
 FAILED_SCORE = -1.0
 #: road kept behind the rear wheel in the state variant's road window [m]
@@ -94,6 +107,17 @@ class MPCSettings:
     :param min_std: floor of the spread [action units].
     :param method: ``"cem"`` (cross-entropy) or ``"mppi"`` (exponentially weighted mean).
     :param temperature: MPPI's temperature, in units of the iteration's score spread.
+    :param tail_s: after the horizon, each rollout holds the initial damping (default the
+        passive base) this long [s] before it is scored: a terminal cost for the state the plan
+        leaves (stored energy, a growing oscillation), which a greedy horizon does not see.
+    :param verify: candidates (the best ones) checked each decision against the plan followed so
+        far over the whole rest of the episode (then the base damping); 0: off, follow the
+        horizon's best (plain receding horizon).
+    :param base_policy: the damping held after a plan (tail, verification) and planned at the
+        start: ``"passive_floor"`` (per-episode optimal passive damping; clairvoyant, so
+        mpc_preview only), ``"initial"`` (the controller's initial damping), ``"auto"``: the first
+        for mpc_preview, the second for mpc_state.
+    :param floor_iterations: L-BFGS-B iterations of the floor (:func:`passive_floor`).
     :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip index.
     :param seed: seed of the sampling; the controller is deterministic for a seed.
     """
@@ -108,13 +132,17 @@ class MPCSettings:
     min_std: float = 0.02
     method: str = "cem"
     temperature: float = 0.1
+    tail_s: float = 0.1
+    verify: int = 4
+    base_policy: str = "auto"
+    floor_iterations: int = 60
     objective: str = "average"
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("horizon_steps", "samples", "iterations", "seed"):
+        for name in ("horizon_steps", "samples", "iterations", "seed", "verify", "floor_iterations"):
             v = getattr(self, name)
-            low = 0 if name == "seed" else 1
+            low = 0 if name in ("seed", "verify") else 1
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < low:
                 raise ValueError(f"MPCSettings.{name} must be an integer >= {low}, got {v!r}")
         if self.samples < 2:
@@ -129,6 +157,12 @@ class MPCSettings:
             v = getattr(self, name)
             if not is_number(v) or v <= 0:
                 raise ValueError(f"MPCSettings.{name} must be > 0, got {v!r}")
+        if not is_number(self.tail_s) or not 0.0 <= self.tail_s <= 10.0:
+            raise ValueError(f"MPCSettings.tail_s must be in [0, 10] s, got {self.tail_s!r}")
+        if self.verify + 2 > self.samples:
+            raise ValueError(f"MPCSettings.verify ({self.verify}) + 2 must not exceed samples ({self.samples})")
+        if self.base_policy not in BASE_POLICIES:
+            raise ValueError(f"MPCSettings.base_policy must be one of {BASE_POLICIES}, got {self.base_policy!r}")
         if self.method not in METHODS:
             raise ValueError(f"MPCSettings.method must be one of {METHODS}, got {self.method!r}")
         if self.objective not in OBJECTIVES:
@@ -161,6 +195,16 @@ def rollout_scores(engine: RideEngine, objective: str = "average") -> np.ndarray
     failed = engine.status != 0
     done = n / np.maximum(engine.total_substeps, 1)
     return np.where(failed, FAILED_SCORE + np.minimum(done, 1.0) * 0.5, score)
+
+
+def passive_floor(scenario: Scenario | str, settings: RideSettings | None = None, objective: str = "average",
+                  **options: object) -> PassiveOptimum:
+    """The per-episode optimal passive damping of ``scenario`` at ``settings`` (physics rate,
+    delay model, damper delay, valve lag): a floor for any schedule. ``options`` go to
+    :func:`ridegym.optimise.optimise_passive` (``n_screen``, ``max_iterations``, ...)."""
+    s = RideSettings.resolve(settings).ride_settings()
+    engine = RideEngine(passive_batch_width(), settings=s.replace(control_hz=s.physics_hz))
+    return optimise_passive(scenario, objective, engine=engine, **options)
 
 
 def state_model_snapshot(snap: SlotState, wheelbase_m: float) -> SlotState:
@@ -210,7 +254,10 @@ class SamplingMPC(DampingController):
         if not isinstance(self.settings, MPCSettings):
             raise ValueError(f"settings must be an MPCSettings, got {type(self.settings).__name__}")
         base = BASE_DAMPING_N_S_PER_M if initial_damping_n_s_per_m is None else initial_damping_n_s_per_m
-        self._initial_action = damping_to_action(base, self.damping_range).astype(np.float64)
+        self._given_action = damping_to_action(base, self.damping_range).astype(np.float64)
+        if self.settings.base_policy == "passive_floor" and self.variant != "preview":
+            raise ValueError("MPCSettings.base_policy 'passive_floor' needs the whole episode (mpc_preview only)")
+        self._set_base(self._given_action)
         self._plant: RideEngine | None = None
         self._slot = 0
         self._rollout: RideEngine | None = None
@@ -225,14 +272,32 @@ class SamplingMPC(DampingController):
         return {"name": self.name, "clairvoyant": self.variant == "preview"} | asdict(self.settings)
 
     # ------------------------------------------------------------------ episode
+    def _set_base(self, action: np.ndarray) -> None:
+        """The base policy: this damping held (the initial plan, the tail and the verification's
+        continuation); kept as an action so a plan's base steps give exactly the same command."""
+        self._base_action = np.asarray(action, dtype=np.float64)
+        self._base_command = action_to_damping(self._base_action, self.damping_range)
+
+    @property
+    def base_policy(self) -> str:
+        """``"passive_floor"`` (the per-episode optimal passive damping, computed when the plant is
+        attached) or ``"initial"`` (the initial damping held)."""
+        b = self.settings.base_policy
+        return b if b != "auto" else ("passive_floor" if self.variant == "preview" else "initial")
+
     def reset(self) -> None:
-        h = self.settings.horizon_steps
         self._rng = np.random.default_rng(self.settings.seed)
-        self._plan = np.tile(self._initial_action, (h, 1))
-        self._command = action_to_damping(self._initial_action, self.damping_range)
+        self._set_base(self._given_action)
+        self._start_plan()
         self._decisions = 0
-        #: per decision: (score of the first iteration's mean, best score found)
+        #: per decision: (score of the first iteration's mean, best score found over the horizon)
         self.history: list[tuple[float, float]] = []
+        #: per decision: whole-episode score of the plan followed (verification on)
+        self.incumbent_scores: list[float] = []
+
+    def _start_plan(self) -> None:
+        self._plan = np.tile(self._base_action, (self.settings.horizon_steps, 1))
+        self._command = self._base_command.copy()
 
     def attach_plant(self, engine: RideEngine, slot: int) -> None:
         """Take slot ``slot`` of ``engine`` as the plant (read only) and build the rollout engine
@@ -250,6 +315,14 @@ class SamplingMPC(DampingController):
         self._plant, self._slot = engine, int(slot)
         if self.variant == "preview":  # the true scenario's rows, once: the kernel never writes them
             self._rollout.restore(np.arange(self.settings.samples), engine.snapshot(slot))
+        if self.base_policy == "passive_floor":  # clairvoyant: the episode's optimal passive damping
+            inputs = engine.inputs[slot]
+            if inputs is None or inputs.scenario is None:
+                raise ValueError(f"{self.name}: the plant's slot {slot} holds no scenario to compute the floor of")
+            floor = passive_floor(inputs.scenario, s, max_iterations=self.settings.floor_iterations)
+            self._set_base(damping_to_action(floor.damping_n_s_per_m, self.damping_range).astype(np.float64))
+            self.floor = floor
+            self._start_plan()
 
     # ------------------------------------------------------------------ deciding
     def act(self, observation: np.ndarray) -> np.ndarray:
@@ -275,7 +348,25 @@ class SamplingMPC(DampingController):
         engine.restore(slots, snap, inputs=write_inputs)
         for h in range(plans.shape[1]):
             engine.advance(action_to_damping(plans[:, h], self.damping_range))
+        tail = int(round(self.settings.tail_s * engine.physics_hz))
+        if tail:
+            engine.advance(np.tile(self._base_command, (engine.n_envs, 1)), substeps=tail)
         return rollout_scores(engine, self.settings.objective)
+
+    def _full_scores(self, plans: np.ndarray, snap: SlotState) -> np.ndarray:
+        """Whole-episode scores of ``plans`` (m, horizon, 4), each followed by the base damping to
+        the end of the episode (the slots beyond ``m`` are frozen, so they cost nothing)."""
+        engine = self._rollout
+        m = plans.shape[0]
+        engine.restore(np.arange(m), snap, inputs=False)
+        engine.status[m:] = 1  # a non-zero status: the kernel skips the slot (restored next time)
+        command = np.tile(self._base_command, (engine.n_envs, 1))
+        for h in range(plans.shape[1]):
+            command[:m] = action_to_damping(plans[:, h], self.damping_range)
+            engine.advance(command)
+        remaining = max(int(snap.total_substeps - snap.state[dyn.S_STEP]), 0)
+        engine.advance(np.tile(self._base_command, (engine.n_envs, 1)), substeps=remaining)
+        return rollout_scores(engine, self.settings.objective)[:m]
 
     def _decide(self) -> np.ndarray:
         cfg = self.settings
@@ -284,6 +375,7 @@ class SamplingMPC(DampingController):
         mean = self._plan.copy()
         std = np.full((h, 4), cfg.initial_std)
         best_plan, best_score, first_score = mean.copy(), -math.inf, math.nan
+        plans, scores = mean[None], np.zeros(1)
         for it in range(cfg.iterations):
             noise = self._rng.standard_normal((n, h, 4))
             plans = np.clip(mean + std * noise, -1.0, 1.0)
@@ -308,9 +400,21 @@ class SamplingMPC(DampingController):
             mean = cfg.smoothing * mean + (1.0 - cfg.smoothing) * new_mean
             std = np.maximum(cfg.smoothing * std + (1.0 - cfg.smoothing) * new_std, cfg.min_std)
         self.history.append((first_score, best_score))
-        # receding horizon: the rest of the best plan, its last step repeated, starts the next decision
-        self._plan = np.vstack([best_plan[1:], best_plan[-1:]])
-        return action_to_damping(best_plan[0], self.damping_range)
+        chosen = best_plan
+        if cfg.verify > 0:
+            # fortified rollout: the incumbent (the plan followed so far, then the base damping to
+            # the end) against the best candidates, each scored over the whole episode; a candidate
+            # replaces it only when better, so on an exact model (mpc_preview) the realised
+            # episode is never below the base policy's (the per-episode passive floor)
+            top = plans[np.argsort(-scores, kind="stable")[: cfg.verify]]
+            candidates = np.concatenate([self._plan[None], best_plan[None], top])
+            full = self._full_scores(candidates, snap)
+            j = int(np.argmax(full))  # ties keep the incumbent (index 0)
+            chosen = candidates[j]
+            self.incumbent_scores.append(float(full[j]))
+        # receding horizon: the rest of the chosen plan, then the base damping, starts the next decision
+        self._plan = np.vstack([chosen[1:], self._base_action[None]])
+        return action_to_damping(chosen[0], self.damping_range)
 
 
 class MPCPreview(SamplingMPC):

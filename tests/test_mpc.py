@@ -9,7 +9,7 @@ import pytest
 from agents.bounds import passive_floor
 from agents.mpc import MPCPreview, MPCSettings, MPCState, rollout_scores, state_model_snapshot
 from agents.registry import CONTROLLERS, controller_names, make_controller
-from agents.semi_active import Skyhook
+from agents.semi_active import Groundhook, Skyhook
 from ridegym import dynamics as dyn
 from ridegym import make_scenario, simulate
 from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
@@ -79,20 +79,36 @@ def test_mpc_improves_on_its_initial_guess() -> None:
     assert np.mean(best > first) > 0.5
 
 
-@pytest.mark.parametrize("name", ["random_road", "braking"])
+@pytest.mark.parametrize("name", ["random_road", "braking", "trail_braking"])
 def test_preview_bound_is_above_the_other_controllers(name: str) -> None:
     scenario = make_scenario(name, duration_s=0.8)
     grip = {
         "passive_base": simulate(scenario, damping=BASE_DAMPING_N_S_PER_M, record_trace=False).metrics,
         "skyhook_1khz": simulate(scenario, controller=Skyhook(), control_hz=1000, record_trace=False).metrics,
+        "groundhook_1khz": simulate(scenario, controller=Groundhook(), control_hz=1000, record_trace=False).metrics,
         "passive_optimum": passive_floor(scenario, RideSettings(), max_iterations=15).metrics,
         "mpc_preview": simulate(scenario, controller=MPCPreview(SMALL.replace(horizon_steps=16)),
                                 record_trace=False).metrics,
     }
     value = {k: m["average_grip_index"] for k, m in grip.items()}
     assert grip["mpc_preview"]["failure"] == ""
-    for other in ("passive_base", "skyhook_1khz", "passive_optimum"):
+    for other in ("passive_base", "skyhook_1khz", "groundhook_1khz", "passive_optimum"):
         assert value["mpc_preview"] > value[other], value
+
+
+@pytest.mark.parametrize("delay_model", ["command", "thesis"])
+def test_preview_follows_its_whole_episode_prediction_and_never_falls_below_its_floor(delay_model: str) -> None:
+    settings = RideSettings(damper_delay_s=0.003, delay_model=delay_model)
+    scenario = make_scenario("braking", duration_s=0.6)
+    controller = MPCPreview(SMALL)
+    result = simulate(scenario, controller=controller, settings=settings, record_trace=False).metrics
+    scores = np.array(controller.incumbent_scores)
+    assert np.all(np.diff(scores) >= -1e-9 * scores[:-1])  # the plan followed only ever improves
+    assert result["average_grip_index"] == pytest.approx(scores[-1], rel=1e-9)  # the model is exact
+    assert result["average_grip_index"] >= controller.floor.index * (1 - 1e-9)
+    plain = MPCPreview(SMALL.replace(verify=0))
+    simulate(scenario, controller=plain, settings=settings, record_trace=False)
+    assert plain.incumbent_scores == []
 
 
 def test_mpc_is_deterministic_for_a_seed() -> None:
@@ -114,6 +130,8 @@ def test_mpc_needs_the_plant_and_a_dividing_rate() -> None:
                  control_hz=1000, record_trace=False)
     with pytest.raises(ValueError, match="samples"):
         MPCSettings(samples=1)
+    with pytest.raises(ValueError, match="mpc_preview only"):
+        MPCState(SMALL.replace(base_policy="passive_floor"))
 
 
 def test_rollout_scores_rank_failures_last() -> None:
