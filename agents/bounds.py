@@ -100,15 +100,17 @@ def bound_rows(scenarios: Sequence[Scenario], delays: Sequence[tuple[str, RideSe
 def convergence_rows(scenario: Scenario, settings: RideSettings, base: MPCSettings,
                      sweeps: dict[str, Sequence[object]], variant: type[SamplingMPC] = MPCPreview) -> list[dict]:
     """The bound as one MPC setting varies at a time around ``base`` (``sweeps``: setting ->
-    values): grip relative to the passive base, failure, wall time of the episode [s]."""
+    values; a dict value is a set of changes made together): grip relative to the passive base,
+    failure, wall time of the episode [s]."""
     b = _episode(scenario, settings, damping=BASE_DAMPING_N_S_PER_M)[0]["average_grip_index"]
     rows = []
     for field, values in sweeps.items():
         for value in values:
-            cfg = base.replace(**{field: value})
+            cfg = base.replace(**(value if isinstance(value, dict) else {field: value}))
             m, wall_s = _episode(scenario, settings, variant(cfg))
             rows.append({"setting": field, "value": value, "horizon_steps": cfg.horizon_steps,
                          "samples": cfg.samples, "iterations": cfg.iterations, "method": cfg.method,
+                         "verify": cfg.verify, "tail_s": cfg.tail_s,
                          **_cell(m, b), "time_s": wall_s})
     return rows
 
@@ -135,9 +137,9 @@ def markdown_table(rows: Sequence[dict]) -> str:
 
 def convergence_markdown(rows: Sequence[dict]) -> str:
     """The convergence rows as markdown."""
-    lines = ["| varied | horizon | samples | iterations | method | mpc / passive base | wall time per episode [s] |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| varied | horizon | samples | iterations | method | verify | tail [s] | mpc / passive base "
+             "| wall time per episode [s] |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['setting']} | {r['horizon_steps']} | {r['samples']} | {r['iterations']} | {r['method']} "
-                     f"| {_fmt(r)} | {r['time_s']:.1f} |")
+                     f"| {r['verify']} | {r['tail_s']:g} | {_fmt(r)} | {r['time_s']:.1f} |")
     return "\n".join(lines)

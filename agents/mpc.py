@@ -122,7 +122,7 @@ class MPCSettings:
     :param seed: seed of the sampling; the controller is deterministic for a seed.
     """
 
-    horizon_steps: int = 16
+    horizon_steps: int = 8
     samples: int = 48
     iterations: int = 3
     elite_fraction: float = 0.125

@@ -95,11 +95,18 @@ def main(argv: list[str] | None = None) -> int:
                         f"iterations, {mpc.method})\n\n{convergence_markdown(conv)}")
         print(sections[-1], flush=True)
         label, thesis = DELAY_SETTINGS[2]
-        braking = by_name["braking"]
-        conv = convergence_rows(braking, thesis, mpc, {"horizon_steps": [4, 8, 16, 32]})
-        sections.append(f"## Horizon of mpc_preview on braking at {label} (the delay's instability)\n\n"
-                        f"{convergence_markdown(conv)}")
-        print(sections[-1], flush=True)
+        plain = {"verify": 0, "tail_s": 0.0}  # a plain greedy receding horizon
+        for name in ("braking", "held_out_0"):
+            if name not in by_name:
+                continue
+            conv = convergence_rows(by_name[name], thesis, mpc, {
+                "horizon_steps": [4, 8, 16, 32], "plain greedy": [plain],
+                "plain greedy, horizon": [plain | {"horizon_steps": 16}, plain | {"horizon_steps": 32}],
+                "verify": [0], "tail_s": [0.0]})
+            sections.append(f"## mpc_preview on {name} at {label}: horizon, and the plain greedy receding "
+                            f"horizon (no whole-episode check, no tail), which walks into the delay's "
+                            f"instability\n\n{convergence_markdown(conv)}")
+            print(sections[-1], flush=True)
     wall = time.perf_counter() - t0
     print(f"\ntotal wall time {wall:.0f} s", flush=True)
     if args.write:
