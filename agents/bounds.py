@@ -54,7 +54,12 @@ def bound_scenarios(duration_s: float = 3.0, held_out: int = 3, seed: int = 13) 
 
 
 def _episode(scenario: Scenario, settings: RideSettings, controller: object | None = None,
-             control_hz: float = 100.0, damping: np.ndarray | None = None) -> tuple[dict, float]:
+             control_hz: float | None = None, damping: np.ndarray | None = None) -> tuple[dict, float]:
+    """One episode's metrics and wall time [s]; the plant runs at ``control_hz`` (default: an
+    MPC's own decision rate, else 100 Hz)."""
+    if control_hz is None:
+        own = controller.settings.control_hz if isinstance(controller, SamplingMPC) else None
+        control_hz = 100.0 if own is None else float(own)
     t0 = time.perf_counter()
     if controller is None:
         m = simulate(scenario, damping=damping, settings=settings, record_trace=False).metrics
@@ -110,7 +115,7 @@ def convergence_rows(scenario: Scenario, settings: RideSettings, base: MPCSettin
             m, wall_s = _episode(scenario, settings, variant(cfg))
             rows.append({"setting": field, "value": value, "horizon_steps": cfg.horizon_steps,
                          "samples": cfg.samples, "iterations": cfg.iterations, "method": cfg.method,
-                         "verify": cfg.verify, "tail_s": cfg.tail_s,
+                         "verify": cfg.verify, "tail_s": cfg.tail_s, "control_hz": cfg.control_hz,
                          **_cell(m, b), "time_s": wall_s})
     return rows
 
@@ -137,9 +142,10 @@ def markdown_table(rows: Sequence[dict]) -> str:
 
 def convergence_markdown(rows: Sequence[dict]) -> str:
     """The convergence rows as markdown."""
-    lines = ["| varied | horizon | samples | iterations | method | verify | tail [s] | mpc / passive base "
-             "| wall time per episode [s] |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| varied | rate [Hz] | horizon | samples | iterations | method | verify | tail [s] "
+             "| mpc / passive base | wall time per episode [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['setting']} | {r['horizon_steps']} | {r['samples']} | {r['iterations']} | {r['method']} "
-                     f"| {r['verify']} | {r['tail_s']:g} | {_fmt(r)} | {r['time_s']:.1f} |")
+        lines.append(f"| {r['setting']} | {r['control_hz']:g} | {r['horizon_steps']} | {r['samples']} "
+                     f"| {r['iterations']} | {r['method']} | {r['verify']} | {r['tail_s']:g} | {_fmt(r)} "
+                     f"| {r['time_s']:.1f} |")
     return "\n".join(lines)

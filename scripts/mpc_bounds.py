@@ -88,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         scenario = by_name[args.convergence_scenario]
         zero = DELAY_SETTINGS[0][1]
         sweeps = {"horizon_steps": [4, 8, 16, 32], "samples": [16, 48, 128], "iterations": [1, 3, 6],
-                  "method": ["cem", "mppi"]}
+                  "method": ["cem", "mppi"],
+                  "control_hz (same horizon in time)": [{"control_hz": 200.0, "horizon_steps": 2 * mpc.horizon_steps}]}
         conv = convergence_rows(scenario, zero, mpc, sweeps)
         sections.append(f"## Convergence of mpc_preview on {scenario.name} at 0 ms (one setting varied at a "
                         f"time around horizon {mpc.horizon_steps}, {mpc.samples} samples, {mpc.iterations} "
