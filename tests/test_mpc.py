@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from agents.benchmark import POLICY_DIR
 from agents.bounds import passive_floor
 from agents.mpc import MPCPreview, MPCSettings, MPCState, rollout_scores, state_model_snapshot
-from agents.registry import CONTROLLERS, controller_names, make_controller
+from agents.registry import CONTROLLERS, RunSettings, controller_names, make_controller
 from agents.semi_active import Groundhook, Skyhook
 from ridegym import dynamics as dyn
 from ridegym import make_scenario, simulate
@@ -152,3 +153,22 @@ def test_mpcs_are_registered_as_bounds_only() -> None:
         assert entry.feedback and not entry.stateless and entry.groups == ("bounds",)
         assert name not in controller_names("benchmark") and name in controller_names("bounds")
         assert make_controller(name).name == name
+
+
+def test_preview_bound_is_above_every_benchmark_controller() -> None:
+    """Every controller of the default benchmark (feedback laws at 1 kHz, tables, one shipped PPO
+    policy at its own rate) on one short scenario at 0 ms."""
+    scenario = make_scenario("random_road", duration_s=0.8)
+    bound = simulate(scenario, controller=MPCPreview(SMALL.replace(horizon_steps=16)), record_trace=False).metrics
+    assert bound["failure"] == ""
+    for name in controller_names("benchmark"):
+        entry = CONTROLLERS[name]
+        folder = None
+        if entry.policies is not None:
+            if name != "ppo_0ms":
+                continue
+            folder = str(sorted(POLICY_DIR.glob(entry.policies))[0])
+        controller = make_controller(name, RunSettings(control_hz=100, policy=folder))
+        hz = 1000 if entry.feedback and entry.policies is None else None
+        m = simulate(scenario, controller=controller, control_hz=hz, record_trace=False).metrics
+        assert bound["average_grip_index"] > m["average_grip_index"], name
