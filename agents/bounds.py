@@ -77,7 +77,8 @@ def _cell(metrics: dict, base: float) -> dict:
 def bound_rows(scenarios: Sequence[Scenario], delays: Sequence[tuple[str, RideSettings]] = DELAY_SETTINGS,
                mpc: MPCSettings | None = None, passive_options: dict | None = None) -> list[dict]:
     """One row per (delay setting, scenario): each :data:`BOUND_COLUMNS` controller's average grip
-    index relative to the passive base, its failure, and the wall time of its episode [s]."""
+    index relative to the passive base, its failure, and the wall time of its episode [s] (the
+    preview's includes computing the floor, its base policy; the floor's is that computation)."""
     mpc = mpc if mpc is not None else MPCSettings()
     rows = []
     for label, settings in delays:
@@ -86,14 +87,17 @@ def bound_rows(scenarios: Sequence[Scenario], delays: Sequence[tuple[str, RideSe
             b = base["average_grip_index"]
             row: dict = {"delay": label, "scenario": scenario.name, "passive_base": b,
                          "passive_base_failure": base["failure"]}
-            t0 = time.perf_counter()
-            floor = passive_floor(scenario, settings, **(passive_options or {}))
+            preview = MPCPreview(mpc)
+            bound = _episode(scenario, settings, preview)  # computes the floor, its base policy
+            floor = getattr(preview, "floor", None)
+            if floor is None:  # a preview on another base policy: the floor on its own
+                floor = passive_floor(scenario, settings, **(passive_options or {}))
             runs: dict[str, tuple[dict, float]] = {
-                "passive_floor": (floor.metrics, time.perf_counter() - t0),
+                "passive_floor": (floor.metrics, floor.time_s),
                 "skyhook_1khz": _episode(scenario, settings, Skyhook(), CLASSIC_HZ),
                 "groundhook_1khz": _episode(scenario, settings, Groundhook(), CLASSIC_HZ),
                 "mpc_state": _episode(scenario, settings, MPCState(mpc)),
-                "mpc_preview": _episode(scenario, settings, MPCPreview(mpc)),
+                "mpc_preview": bound,
             }
             for name, (m, wall_s) in runs.items():
                 row[name] = _cell(m, b)
