@@ -119,11 +119,12 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
     controllers (:mod:`agents.registry`); a trained policy runs once per policy folder, at its
     card's control rate. ``config.controllers`` picks by name (ValueError for an unknown one)."""
     names = controller_names("benchmark")
-    unknown = [n for n in config.controllers if n not in names]
+    runnable = names + controller_names("bounds")  # the bounds (MPC) run when asked for by name
+    unknown = [n for n in config.controllers if n not in runnable]
     if unknown:
-        raise ValueError(f"unknown controller(s) {unknown}; the benchmark's controllers: {', '.join(names)}")
+        raise ValueError(f"unknown controller(s) {unknown}; the benchmark's controllers: {', '.join(runnable)}")
     if config.controllers:
-        names = [n for n in names if n in config.controllers]
+        names = [n for n in runnable if n in config.controllers]
     specs = []
     policy_dir = Path(config.policy_dir)
     for delay, model in delay_configs(config):
@@ -464,9 +465,8 @@ def main(argv: list[str] | None = None) -> int:
     policy_dir = Path(a.policy_dir)
     if not policy_dir.is_dir():
         p.error(f"--policy-dir {policy_dir}: no such folder")
-    known = controller_names("benchmark") + [n for n in controller_names() if n not in controller_names("benchmark")
-                                             and CONTROLLERS[n].feedback]
-    unknown = [c for c in a.controllers if c not in CONTROLLERS]
+    known = controller_names("benchmark") + controller_names("bounds")
+    unknown = [c for c in a.controllers if c not in known]
     if unknown:
         p.error(f"unknown controller(s) {', '.join(unknown)}; choose from {', '.join(known)}")
     wanted = a.controllers or controller_names("benchmark")

@@ -16,8 +16,7 @@ def test_generated_doc_is_fresh(doc):
     if not path.is_file():
         pytest.skip(f"{doc} is not in this tree")
     recorded = recorded_digest(path.read_text(encoding="utf-8"))
-    if recorded is None:
-        pytest.skip(f"{doc} records no inputs digest yet (regenerate it with its --docs command to record one)")
+    assert recorded is not None, f"{doc} records no inputs digest: regenerate it with its --docs command"
     assert recorded == inputs_digest(), (
         f"{doc} was generated from other inputs than the current ones: regenerate it (its --docs command)")
 

@@ -115,5 +115,5 @@ def test_quick_benchmark_from_the_wheel(wheel_venv):
     proc = _run([str(venv / "bin" / "ridegym"), "benchmark", "--quick", "--out-dir", str(out)], cwd=work, env=env,
                 timeout=600)
     assert "episodes in" in proc.stdout and "relative to the thesis's base passive setting" in proc.stdout
-    assert {"benchmark.csv", "summary.md", "bars_delay3ms.png"} <= {p.name for p in out.iterdir()}
+    assert {"benchmark.csv", "summary.md", "bars_delay3ms_command.png"} <= {p.name for p in out.iterdir()}
     assert not list(work.iterdir())
