@@ -670,6 +670,9 @@ def write_observations(state, params, obs, i0, i1):
 
 
 N_SENSOR_OBS = 16  # entries of the "sensors" observation; "full" appends the model state
+# how control_step reads its commands: actions in [-1, 1] mapped linearly or in ratio (the env),
+# or damping [N s/m] as they are (a controller, ridegym.evaluation.drive)
+MAP_LINEAR, MAP_LOG, MAP_DAMPING = 0, 1, 2
 
 
 @nb.njit(cache=True)
@@ -679,14 +682,18 @@ def control_step(kernel, n_sub, i0, i1, actions, active, episode):
     ``episode`` the episode arrays of :class:`ridegym.episodes.EpisodeBatch`. Returns False
     (nothing changed) on a NaN action."""
     command, params, block, status, state = kernel[1], kernel[2], kernel[19], kernel[20], kernel[0]
-    lo, hi, log_map, weights, steps, max_steps, reward, q, terminated, truncated, obs = episode
+    lo, hi, map_mode, weights, steps, max_steps, reward, q, terminated, truncated, obs = episode
+    log_map = map_mode == MAP_LOG
     for i in range(i0, i1):
         for c in range(4):
             if np.isnan(actions[i, c]):
                 return False
     for i in range(i0, i1):
         for c in range(4):
-            command[i, c] = action_to_damping_scalar(actions[i, c], lo, hi, log_map)
+            if map_mode == MAP_DAMPING:  # damping [N s/m] already: clipped to the range, as the env clips
+                command[i, c] = min(max(actions[i, c], lo), hi)
+            else:
+                command[i, c] = action_to_damping_scalar(actions[i, c], lo, hi, log_map)
     was_running = np.empty(i1 - i0, dtype=np.bool_)
     for i in range(i0, i1):
         was_running[i - i0] = active[i] and status[i] == 0

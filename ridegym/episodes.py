@@ -108,7 +108,8 @@ class EpisodeBatch:
         self._built: dict[Scenario, ScenarioInputs] = {}
         rng = settings.damping_range
         self._episode = (
-            float(rng.min_n_s_per_m), float(rng.max_n_s_per_m), rng.mapping == "log", self.weights, self.steps,
+            float(rng.min_n_s_per_m), float(rng.max_n_s_per_m), dyn.MAP_LOG if rng.mapping == "log" else dyn.MAP_LINEAR,
+            self.weights, self.steps,
             self.max_steps, self._reward, self._q, self._terminated, self._truncated, self.engine.obs,
         )
 

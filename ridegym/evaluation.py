@@ -115,14 +115,6 @@ def attach_plant(controllers: Sequence[object], engine: RideEngine) -> None:
             hook(engine, i)
 
 
-def _step_reward(block: np.ndarray, failed_now: np.ndarray, steps_left: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """The env's reward of the control step just run (as :func:`ridegym.dynamics.control_step`)."""
-    m = np.maximum(block[:, dyn.B_N], 1.0)
-    q_front, q_rear, q_comfort = block[:, dyn.B_DLCF] / m, block[:, dyn.B_DLCR] / m, block[:, dyn.B_AZ2] / m
-    q_failure = np.where(failed_now, steps_left.astype(np.float64), 0.0)
-    return -(weights[0] * q_front + weights[1] * q_rear + weights[2] * q_comfort + weights[3] * q_failure)
-
-
 def drive(
     engine: RideEngine,
     decide: Decide,
@@ -142,24 +134,26 @@ def drive(
     :returns: each slot's return (zeros without ``weights``).
     """
     n = engine.n_envs
-    lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
     if max_steps is None:
         max_steps = np.array([math.ceil(t / engine.substeps - 1e-9) for t in engine.total_substeps], dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
     returns = np.zeros(n)
+    reward, q = np.zeros(n), np.zeros((n, 4))
+    terminated, truncated = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+    # the env's own control step, fed damping instead of actions: the same clipping, reward and
+    # failure forfeit as the env's (no second copy of them here)
+    episode = (float(damping_range.min_n_s_per_m), float(damping_range.max_n_s_per_m), dyn.MAP_DAMPING,
+               np.zeros(4) if weights is None else np.asarray(weights, dtype=np.float64), steps,
+               np.asarray(max_steps, dtype=np.int64), reward, q, terminated, truncated, engine.obs)
     running = (engine.status == 0) & (steps < max_steps)
     obs = engine.observe()
     while running.any():
-        damping = decide(obs.copy(), running.copy())
-        engine.command[running] = np.clip(damping[running], lo, hi)
-        engine.advance()  # a stopped slot does not move: failed (status) or at its end step
-        steps[running] += 1
-        if weights is not None:
-            failed_now = running & (engine.status > 0)
-            reward = _step_reward(engine.block, failed_now, max_steps - steps, weights)
-            returns[running] += reward[running]
+        damping = np.ascontiguousarray(decide(obs.copy(), running.copy()), dtype=np.float64)
+        if not engine.control_step(damping, running, episode):  # a stopped slot does not move
+            raise ValueError("damping holds NaN")
+        returns[running] += reward[running]
         running &= (engine.status == 0) & (steps < max_steps)
-        obs = engine.observe()
+        obs = engine.obs
     return returns
 
 
