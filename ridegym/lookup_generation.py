@@ -63,7 +63,7 @@ COLUMNS = (("source_table", "road", "bank_angle_deg", "brake_pressure_bar", "del
 RESUME_KEYS = ("objective", "physics_hz", "duration_s", "seed", "damper_delay_ms", "delay_model", "scenario")
 TABLE_DELAY_MODEL = "thesis"  # the delay model of the tables made for a non-zero delay
 
-_ENGINES: dict[float, RideEngine] = {}
+_ENGINES: dict[tuple[float, float], RideEngine] = {}
 
 
 def cell_scenario(bank_deg: float, brake_bar: float, duration_s: float | None):
@@ -74,15 +74,16 @@ def cell_scenario(bank_deg: float, brake_bar: float, duration_s: float | None):
 
 
 def optimise_cell(job: dict) -> dict:
-    """Worker: optimise one cell; one reusable engine per delay and process."""
+    """Worker: optimise one cell; one reusable engine per (delay, physics rate) and process."""
     delay_ms = job["delay_ms"]
-    engine = _ENGINES.get(delay_ms)
+    key = (delay_ms, job["physics_hz"])  # a forked worker inherits its parent's engines: key on every setting
+    engine = _ENGINES.get(key)
     if engine is None:
         # a table for a non-zero delay is the thesis's kind (Appendix D): made under its delay model;
         # under the command model a constant damping's optimum is the no-delay table's
         engine = RideEngine(passive_batch_width(), physics_hz=job["physics_hz"], control_hz=job["physics_hz"],
                             damper_delay_s=delay_ms / 1e3, delay_model=TABLE_DELAY_MODEL)
-        _ENGINES[delay_ms] = engine
+        _ENGINES[key] = engine
     scenario = cell_scenario(job["bank_angle_deg"], job["brake_pressure_bar"], job["duration_s"])
     result = optimise_passive(scenario, job["objective"], engine=engine, seed=job["seed"],
                               starts_n_s_per_m=job["starts"])

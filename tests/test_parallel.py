@@ -135,3 +135,23 @@ def test_lookup_command_writes_under_results_unless_told_to_write(tmp_path, monk
     with pytest.raises(SystemExit):
         lookup_generation.main([*argv, "--write", "--out-dir", str(tmp_path)])
     assert "not allowed with" in capsys.readouterr().err
+
+
+def test_a_worker_keeps_one_engine_per_physics_rate():
+    """A forked worker inherits its parent's cached engines: a cell at another physics rate must
+    not run on an engine made for the first (results would depend on which jobs ran before)."""
+    lookup_generation._ENGINES.clear()
+    fresh = _cells_serial(physics_hz=2000.0)
+    lookup_generation._ENGINES.clear()
+    _cells_serial(physics_hz=1000.0)  # leaves a 1 kHz engine for the same delay in this process
+    after = _cells_serial(physics_hz=2000.0)
+    pd.testing.assert_frame_equal(fresh.drop(columns="time_s"), after.drop(columns="time_s"))
+
+
+def _cells_serial(physics_hz: float) -> pd.DataFrame:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = lookup_generation.make_tables([3.0], [0.0], [14.0], "average", physics_hz=physics_hz, duration_s=0.2,
+                                              seed=0, workers=1, out_dir=Path(tmp), progress=False, backend="serial")
+        return pd.read_csv(paths[3.0], comment="#")
