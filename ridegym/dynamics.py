@@ -76,6 +76,10 @@ STATE_SIZE = 28
 DELAY_MODELS = ("thesis", "command", "hydraulic")
 DELAY_THESIS, DELAY_COMMAND, DELAY_HYDRAULIC = 0, 1, 2
 
+# ----------------------------------------------------------------------------- timing layout
+T_ROAD_DX, T_SERIES_DT, T_DT, T_VALVE_ALPHA, T_DELAY_MODE, T_HYD_ALPHA, T_WK_EVERY = range(7)
+TIMING_SIZE = 7
+
 # ----------------------------------------------------------------------------- params layout
 (
     P_MS, P_MFU, P_MRU, P_A, P_B, P_H, P_IYY, P_G,
@@ -280,8 +284,8 @@ def _wk_update(wk, sos, x):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha, delay_mode,
-            hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace, n_sub, i0, i1):
+def advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
+            wk_state, acc, block, status, trace, n_sub, i0, i1):
     """Advance the active slots ``i0:i1`` ``n_sub`` substeps of ``dt`` with ``command`` held.
 
     Two compiled copies of one loop (:func:`_advance`): without any damper delay (the common
@@ -298,33 +302,34 @@ def advance(state, command, params, road, road_start, road_dx, series, series_dt
     :param series: (N, K, 5) brake [bar], bank [rad], speed [m/s], cos(bank), 1/cos(bank) every
         ``series_dt`` [s].
     :param end_step: (N,) int64, the substep count at which each episode ends: never passed.
-    :param valve_alpha: per-substep first-order lag factor of the valve, 1.0 for no lag.
-    :param delay_mode: ``DELAY_THESIS``, ``DELAY_COMMAND`` or ``DELAY_HYDRAULIC``.
-    :param hyd_alpha: per-substep relaxation factor of the hydraulic-lag damper force.
+    :param timing: (TIMING_SIZE,) the scalars (``T_*``): road grid step [m], input sample step
+        [s], physics step [s], the valve's per-substep lag factor (1.0: no lag), the delay model
+        (``DELAY_THESIS``, ``DELAY_COMMAND``, ``DELAY_HYDRAULIC``), the hydraulic-lag relaxation
+        factor, and the substeps per comfort sample.
     :param delay_buf: (N, D, 4) ring buffer of the delay (D = 0: no delay): past travel rates
         (thesis model, columns 0-1) or past commanded coefficients (command model).
     :param wk_sos: (S, 6) second-order sections of the comfort weighting at the rate of one
-        sample per ``wk_every`` substeps (S = 0: off); ``wk_state``: (N, 2 + 2 S).
+        sample per ``timing[T_WK_EVERY]`` substeps (S = 0: off); ``wk_state``: (N, 2 + 2 S).
     :param acc: (N, ACC_SIZE) episode accumulators; ``block``: (N, BLOCK_SIZE) per-call sums.
     :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
     :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
     """
-    if delay_buf.shape[1] > 0 or delay_mode == DELAY_HYDRAULIC:
-        _advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha,
-                 delay_mode, hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace,
-                 n_sub, i0, i1, True)
+    if delay_buf.shape[1] > 0 or int(timing[T_DELAY_MODE]) == DELAY_HYDRAULIC:
+        _advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
+                 wk_state, acc, block, status, trace, n_sub, i0, i1, True)
     else:
-        _advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha,
-                 delay_mode, hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace,
-                 n_sub, i0, i1, False)
+        _advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
+                 wk_state, acc, block, status, trace, n_sub, i0, i1, False)
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH)
-def _advance(state, command, params, road, road_start, road_dx, series, series_dt, dt, end_step, valve_alpha, delay_mode,
-             hyd_alpha, delay_buf, delay_pos, wk_sos, wk_every, wk_state, acc, block, status, trace, n_sub, i0, i1,
-             with_delay):
+def _advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
+             wk_state, acc, block, status, trace, n_sub, i0, i1, with_delay):
     """The loop of :func:`advance`; ``with_delay`` is a compile-time constant (False: every delay
     branch folds away)."""
+    road_dx, series_dt, dt = timing[T_ROAD_DX], timing[T_SERIES_DT], timing[T_DT]
+    valve_alpha, hyd_alpha = timing[T_VALVE_ALPHA], timing[T_HYD_ALPHA]
+    delay_mode, wk_every = int(timing[T_DELAY_MODE]), int(timing[T_WK_EVERY])
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
     a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
     wheelbase = a + b
@@ -681,7 +686,7 @@ def control_step(kernel, n_sub, i0, i1, actions, active, episode):
     flags and observations. ``kernel`` is :attr:`ridegym.engine.RideEngine.kernel_args`,
     ``episode`` the episode arrays of :class:`ridegym.episodes.EpisodeBatch`. Returns False
     (nothing changed) on a NaN action."""
-    command, params, block, status, state = kernel[1], kernel[2], kernel[19], kernel[20], kernel[0]
+    state, command, params, block, status = kernel[0], kernel[1], kernel[2], kernel[13], kernel[14]
     lo, hi, map_mode, weights, steps, max_steps, reward, q, terminated, truncated, obs = episode
     log_map = map_mode == MAP_LOG
     for i in range(i0, i1):

@@ -141,6 +141,10 @@ class RideEngine:
         self.wk_every = comfort_decimation(self.physics_hz)
         self.wk_sos = np.ascontiguousarray(wk_sos(self.physics_hz / self.wk_every), dtype=np.float64)
         self.wk_state = np.zeros((n, dyn.WK_Z + 2 * self.wk_sos.shape[0]))
+        self.timing = np.zeros(dyn.TIMING_SIZE)
+        self.timing[dyn.T_ROAD_DX], self.timing[dyn.T_SERIES_DT], self.timing[dyn.T_DT] = ROAD_DX_M, INPUT_DT_S, self.dt_s
+        self.timing[dyn.T_VALVE_ALPHA], self.timing[dyn.T_HYD_ALPHA] = self.valve_alpha, s.hydraulic_alpha
+        self.timing[dyn.T_DELAY_MODE], self.timing[dyn.T_WK_EVERY] = DELAY_INDEX[s.delay_model], self.wk_every
         self.road = np.zeros((n, 2))
         self.road_start = np.zeros(n)
         self.series = np.zeros((n, 2, SERIES_COLUMNS))
@@ -167,10 +171,9 @@ class RideEngine:
 
     def _build_kernel_args(self) -> tuple:
         return (
-            self.state, self.command, self.packed, self.road, self.road_start, ROAD_DX_M, self.series, INPUT_DT_S,
-            self.dt_s, self.total_substeps, self.valve_alpha, DELAY_INDEX[self.delay_model],
-            self.settings.hydraulic_alpha, self.delay_buf, self.delay_pos, self.wk_sos, self.wk_every, self.wk_state,
-            self.acc, self.block, self.status, self.trace,
+            self.state, self.command, self.packed, self.road, self.road_start, self.series, self.total_substeps,
+            self.timing, self.delay_buf, self.delay_pos, self.wk_sos, self.wk_state, self.acc, self.block, self.status,
+            self.trace,
         )
 
     # ------------------------------------------------------------------ loading
