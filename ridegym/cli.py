@@ -43,6 +43,7 @@ def _one_line_error(self: argparse.ArgumentParser, message: str) -> NoReturn:
 def simulate_main(argv: Sequence[str] | None = None) -> int:
     """``ridegym simulate SCENARIO``: fixed damping over one named scenario; metrics as JSON."""
     from . import SCENARIO_NAMES, simulate
+    from .params import VehicleParams
 
     parser = argparse.ArgumentParser(prog="ridegym simulate", description="one scenario with fixed damping",
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -51,13 +52,18 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
                         metavar=("FC", "FR", "RC", "RR"), help="front comp/reb, rear comp/reb [N s/mm]")
     parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
     parser.add_argument("--damper-delay-s", type=float, default=0.0, help="damper delay [s]")
+    parser.add_argument("--delay-model", default="command", choices=("command", "thesis", "hydraulic"),
+                        help="how the delay acts (docs/MODEL.md section 4)")
+    parser.add_argument("--preset", default="thesis", choices=("thesis", "knock_hill_2013"),
+                        help="vehicle parameter preset (docs/MODEL.md section 11)")
     parser.add_argument("--trace-csv", default=None, help="write the trace to this CSV file")
     args = parser.parse_args(argv)
     if args.scenario not in SCENARIO_NAMES:
         parser.error(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIO_NAMES)}")
     try:
         result = simulate(args.scenario, damping=[1000.0 * c for c in args.damping_nsmm], physics_hz=args.physics_hz,
-                          damper_delay_s=args.damper_delay_s, record_trace=args.trace_csv is not None)
+                          damper_delay_s=args.damper_delay_s, delay_model=args.delay_model,
+                          params=VehicleParams.preset(args.preset), record_trace=args.trace_csv is not None)
     except ValueError as exc:
         parser.error(str(exc))
     print(json.dumps(result.metrics, indent=2))

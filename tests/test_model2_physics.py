@@ -201,3 +201,21 @@ def test_enveloping_smooths_what_the_wheel_sees():
     road_rate = lambda tr: np.std(np.diff(tr["road_front_m"].to_numpy()))  # noqa: E731
     assert road_rate(env.trace) < 0.8 * road_rate(point.trace)
     assert env.metrics["average_grip_index"] > point.metrics["average_grip_index"]
+
+
+# grip indexes the kernel gave before model 2 (the thesis's linear springs and transport delay),
+# at base damping, as float.hex: the thesis's forms, where selected, reproduce them bit for bit
+BEFORE_MODEL_2 = {
+    ("random_road", 0.003): ("0x1.e7766863b2c49p+0", "0x1.548d57a82c751p+1"),
+    ("braking", 0.003): ("0x1.d8d7a993e3458p+0", "0x1.4e13834363e47p+1"),
+    ("trail_braking", 0.0): ("0x1.db8f2bd27fd4bp+0", "0x1.41da0dc1c5929p+1"),
+    ("step", 0.003): ("0x1.9baf6851d4b52p+1", "0x1.92d761ee0986cp+2"),
+}
+
+
+@pytest.mark.parametrize(("scenario", "delay_s"), sorted(BEFORE_MODEL_2))
+def test_thesis_forms_reproduce_the_results_before_model_2(scenario, delay_s):
+    m = ridegym.simulate(scenario, damping=BASE, params=VehicleParams(spring_model="thesis"), damper_delay_s=delay_s,
+                         delay_model="thesis", record_trace=False).metrics
+    front, rear = BEFORE_MODEL_2[(scenario, delay_s)]
+    assert m["front_grip_index"] == float.fromhex(front) and m["rear_grip_index"] == float.fromhex(rear)
