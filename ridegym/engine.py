@@ -22,7 +22,7 @@ from .scenarios import INPUT_DT_S, SERIES_COLUMNS, ScenarioInputs
 from .settings import RideSettings
 from .threads import FasterOfTwo, quiet_openmp_wait
 
-__all__ = ["RideEngine", "SlotState", "validate_rates", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
+__all__ = ["RideEngine", "SlotState", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
 
 COMFORT_RATE_HZ = 1_000.0  # sample rate of the ISO 2631-1 comfort filter [Hz]
 DELAY_INDEX = {name: i for i, name in enumerate(dyn.DELAY_MODELS)}
@@ -40,14 +40,6 @@ def check_num_threads(num_threads: object) -> int:
 
 # thesis base setting, section 4.1: 2.5 N s/mm compression, 3.0 N s/mm rebound, front and rear
 BASE_DAMPING_N_S_PER_M = np.array([2500.0, 3000.0, 2500.0, 3000.0])
-
-
-def validate_rates(physics_hz: float, control_hz: float, damper_delay_s: float, valve_lag_s: float) -> tuple[int, int]:
-    """Check the timing settings (by :class:`RideSettings`'s rules); return (substeps per control
-    step, delay in substeps)."""
-    s = RideSettings(physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
-                     valve_lag_s=valve_lag_s)
-    return s.substeps, s.delay_steps
 
 
 def comfort_decimation(physics_hz: float) -> int:

@@ -25,12 +25,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
-from .engine import BASE_DAMPING_N_S_PER_M, RideEngine, check_num_threads
+from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .observation import observation_bounds
 from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
 from .settings import RideSettings, is_number
 
-__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "check_num_threads"]  # check_num_threads: see engine
+__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES"]
 
 
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
