@@ -10,6 +10,7 @@ import errno
 import os
 import secrets
 import shutil
+import stat
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -110,7 +111,11 @@ def output_set(final_dir: str | Path) -> Iterator[Path]:
     :raises ValueError: when ``final_dir`` is a file or its parent is not writable.
     """
     final = Path(final_dir)
-    if final.exists() and not final.is_dir():
+    try:  # one stat: a concurrent writer may move the folder aside between two checks
+        is_file = not stat.S_ISDIR(final.stat().st_mode)
+    except (FileNotFoundError, NotADirectoryError):  # absent, or under a file (check_writable says so)
+        is_file = False
+    if is_file:
         raise ValueError(f"output folder {final} is a file")
     check_writable(final.parent if str(final.parent) else Path("."))
     tmp = None
