@@ -133,9 +133,6 @@ class TrainConfig:
                     control_hz=self.control_hz, physics_hz=self.physics_hz, objective=self.objective,
                     observation=self.observation)
 
-    def card_settings(self) -> dict[str, Any]:
-        return self.env_settings()
-
     def run_dir(self) -> Path:
         return Path(self.out_dir) if self.out_dir else default_run_dir(self)
 
@@ -167,7 +164,7 @@ def held_out_scenarios(n: int, seed: int = EVAL_SEED) -> list[Scenario]:
 def _run_identity(config: TrainConfig, hp: dict[str, Any], n_envs: int) -> dict[str, Any]:
     """What makes two runs the same run (a resume must match it; the step budget may grow)."""
     return json.loads(json.dumps({
-        "settings": config.card_settings(), "seed": config.seed, "n_envs": n_envs,
+        "settings": config.env_settings(), "seed": config.seed, "n_envs": n_envs,
         "hyperparams": {k: v for k, v in hp.items() if k != "n_timesteps"},
         "eval_freq_steps": config.eval_freq_steps, "n_eval_episodes": config.n_eval_episodes,
     }, default=str))
@@ -429,7 +426,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
             "algo": "PPO",
             "git_commit": _git_commit(),
             "env_id": ENV_ID,
-            **policy_card_fields(config.card_settings(), EnvSettings(**settings).damping_range,
+            **policy_card_fields(config.env_settings(), EnvSettings(**settings).damping_range,
                                  ACTIVATIONS[pk["activation_fn"]], pk.get("net_arch"), stats),
             "seed": config.seed,
             "timesteps": int(model.num_timesteps),

@@ -128,16 +128,17 @@ def metrics_from_trace(trace, params: VehicleParams, dt_s: float) -> dict[str, f
 
 def heave_wk_rms_from_trace(heave_accel_mps2: np.ndarray, dt_s: float) -> float:
     """The kernel's comfort measure recomputed from a physics-rate heave acceleration: averaged
-    over each comfort sample interval (the kernel's box filter), weighted by Wk, RMS about the mean."""
-    from .comfort import wk_sos
-    from .engine import comfort_decimation
-
-    every = comfort_decimation(1.0 / dt_s)
-    n = len(heave_accel_mps2) // every
-    sos = wk_sos(1.0 / (dt_s * every))
-    if n == 0 or sos.shape[0] == 0:
-        return 0.0
+    over each comfort sample interval (:func:`ridegym.comfort.decimated_rms_inputs`, whole
+    intervals only, as the kernel samples), weighted by Wk, RMS about the mean."""
     from scipy.signal import sosfilt
 
-    boxed = np.asarray(heave_accel_mps2[: n * every], dtype=np.float64).reshape(n, every).mean(axis=1)
-    return rms_about_mean(sosfilt(sos, boxed))
+    from .comfort import decimated_rms_inputs, wk_sos
+    from .engine import comfort_decimation
+
+    physics_hz = 1.0 / dt_s
+    every = comfort_decimation(physics_hz)
+    whole = np.asarray(heave_accel_mps2, dtype=np.float64)[: (len(heave_accel_mps2) // every) * every]
+    if whole.size == 0:
+        return 0.0
+    boxed, fs_hz = decimated_rms_inputs(whole, physics_hz, physics_hz / every)
+    return rms_about_mean(sosfilt(wk_sos(fs_hz), boxed))

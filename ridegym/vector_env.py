@@ -13,9 +13,6 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .episodes import EnvSettings, EpisodeBatch
-from .threads import quiet_openmp_wait
-
-quiet_openmp_wait()  # before numba starts its threads
 
 __all__ = ["Motorcycle5DOFVectorEnv"]
 

@@ -156,14 +156,16 @@ def measured_table(delay_models: list[str | None], table: dict) -> None:
     print("\n5. Kernel runaway threshold on random_road (smallest failing constant damping at one corner, the other")
     print("   at the thesis base 2.5/3.0 N s/mm; bisection to 0.025 N s/mm; N s/mm; 'base fails': the other corner's")
     print("   base damping alone ends the episode; 'none': no failure up to 30 N s/mm)")
-    print(f"   {'model':>9} {'tau ms':>6} | {'front':>10} {'analytic':>9} | {'rear':>10} {'analytic':>9}")
+    print(f"   {'model':>9} {'tau ms':>6} | {'front':>10} {'analytic':>9} | {'rear':>10} {'analytic':>9}"
+          "   (analytic: the thesis form's critical damping; the other forms have none)")
     for model in delay_models:
         label = model if model is not None else "(default)"
         for tau_ms in DELAYS_MS:
             cells = []
             for corner in CORNERS:
                 c = measured_threshold(corner, tau_ms / 1000, delay_model=model)
-                cells.append(f"{_fmt(c):>10} {_fmt(table[(corner, tau_ms)][0]):>9}")
+                analytic = table[(corner, tau_ms)][0] if model in (None, "thesis") else None
+                cells.append(f"{_fmt(c):>10} {(_fmt(analytic) if analytic is not None else '-'):>9}")
             print(f"   {label:>9} {tau_ms:6d} | {cells[0]} | {cells[1]}", flush=True)
 
 
