@@ -32,6 +32,7 @@ import numpy as np
 
 from ridegym.actions import DampingRange
 from ridegym.files import atomic_write_bytes, output_set
+from ridegym.features import MAX_HISTORY, feature_names
 from ridegym.observation import observation_names
 
 __all__ = [
@@ -198,6 +199,19 @@ class PolicyFolder:
         return self.card["observation"]["kind"]
 
 
+def card_observation_names(kind: Any, settings: Mapping[str, Any]) -> tuple[str, ...]:
+    """The observation's entries of a policy trained with ``settings``: the ``kind`` layout and
+    the features appended (``observation_history``, ``wheelbase_preview``, :mod:`ridegym.features`)."""
+    base = observation_names(kind)
+    history = settings.get("observation_history", 0)
+    preview = settings.get("wheelbase_preview", False)
+    if not (isinstance(history, int) and not isinstance(history, bool) and 0 <= history <= MAX_HISTORY):
+        raise ValueError(f"observation_history must be an integer in [0, {MAX_HISTORY}], got {history!r}")
+    if not isinstance(preview, bool):
+        raise ValueError(f"wheelbase_preview must be true or false, got {preview!r}")
+    return base + feature_names(base, history, preview)
+
+
 def _check_card(card: Any, where: Path) -> None:
     if not isinstance(card, dict):
         raise ValueError(f"{where} must be a JSON object")
@@ -211,9 +225,9 @@ def _check_card(card: Any, where: Path) -> None:
         raise ValueError(f"{where} has an invalid damping_range: {exc}") from exc
     obs = card["observation"]
     try:
-        names = observation_names(obs.get("kind"))
+        names = card_observation_names(obs.get("kind"), card["settings"])
     except ValueError as exc:
-        raise ValueError(f"{where}: observation kind: {exc}") from exc
+        raise ValueError(f"{where}: observation: {exc}") from exc
     if list(obs.get("names", [])) != list(names):
         raise ValueError(f"{where}: observation names differ from ridegym's {obs.get('kind')!r} layout")
     if card["architecture"].get("activation") not in _NUMPY_ACTIVATIONS:
@@ -338,7 +352,7 @@ def policy_card_fields(settings: Mapping[str, Any], damping_range: DampingRange,
     return {
         "settings": dict(settings),
         "damping_range": asdict(damping_range),
-        "observation": {"kind": kind, "names": list(observation_names(kind))},
+        "observation": {"kind": kind, "names": list(card_observation_names(kind, settings))},
         "architecture": {"net_arch": net_arch, "activation": activation},
         "normalisation": {k: v for k, v in normalisation.items() if not isinstance(v, (list, np.ndarray))},
     }

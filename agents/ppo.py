@@ -30,6 +30,7 @@ from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import EnvSettings
 from ridegym.files import atomic_write_bytes, output_set
+from ridegym.observation import observation_names
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import DEFAULT_DELAY_MODEL
 
@@ -119,6 +120,12 @@ class TrainConfig:
     objective: str = "average"
     observation: str = "sensors"
     scenario: str = "training"
+    action_mode: str = "damping"  # "law_gains" / "law_residual": the actions drive inner_law (ridegym.laws)
+    inner_law: str = "skyhook_on_off"
+    inner_law_hz: float = 1000
+    residual_ratio: float = 4.0
+    observation_history: int = 0  # past observations appended (ridegym.features)
+    wheelbase_preview: bool = False  # the front's passage over the rear's road ahead (ridegym.features)
     eval_freq_steps: int = 50_000
     n_eval_episodes: int = 16
     checkpoint_freq_steps: int = 50_000
@@ -129,9 +136,17 @@ class TrainConfig:
 
     def env_settings(self) -> dict[str, Any]:
         """The env's keyword settings."""
-        return dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, delay_model=self.delay_model,
-                    control_hz=self.control_hz, physics_hz=self.physics_hz, objective=self.objective,
-                    observation=self.observation)
+        settings = dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, delay_model=self.delay_model,
+                        control_hz=self.control_hz, physics_hz=self.physics_hz, objective=self.objective,
+                        observation=self.observation)
+        if self.observation_history:
+            settings["observation_history"] = self.observation_history
+        if self.wheelbase_preview:
+            settings["wheelbase_preview"] = True
+        if self.action_mode != "damping":  # what the actions mean: part of the policy, kept on its card
+            settings |= dict(action_mode=self.action_mode, inner_law=self.inner_law, inner_law_hz=self.inner_law_hz,
+                             residual_ratio=self.residual_ratio)
+        return settings
 
     def run_dir(self) -> Path:
         return Path(self.out_dir) if self.out_dir else default_run_dir(self)
@@ -146,6 +161,12 @@ def default_run_dir(config: TrainConfig) -> Path:
         name += f"_{config.observation}"
     if config.scenario != "training":
         name += f"_{config.scenario}"
+    if config.action_mode != "damping":
+        name += f"_{config.action_mode}_{config.inner_law}_{config.inner_law_hz:g}hz"
+    if config.observation_history:
+        name += f"_history{config.observation_history}"
+    if config.wheelbase_preview:
+        name += "_preview"
     return RUNS_DIR / f"{name}_seed{config.seed}"
 
 
@@ -439,7 +460,13 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
             "skipped_checkpoints": skipped,
             "command": f"python scripts/train.py --out-dir {out} --seed {config.seed} "
                        f"--damper-delay-s {config.damper_delay_s} --delay-model {config.delay_model} "
-                       f"--control-hz {config.control_hz} --total-timesteps {total}",
+                       f"--control-hz {config.control_hz} --total-timesteps {total}"
+                       + (f" --scenario {config.scenario}" if config.scenario != "training" else "")
+                       + (f" --action-mode {config.action_mode} --inner-law {config.inner_law} --inner-law-hz "
+                          f"{config.inner_law_hz:g} --residual-ratio {config.residual_ratio:g}"
+                          if config.action_mode != "damping" else "")
+                       + (f" --observation-history {config.observation_history}" if config.observation_history else "")
+                       + (" --wheelbase-preview" if config.wheelbase_preview else ""),
         }
         card["architecture"]["log_std_init"] = pk.get("log_std_init")
         weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
@@ -493,6 +520,8 @@ class PPOController:
         self.damping_range: DampingRange = folder.damping_range
         self.observation: str = folder.observation_kind
         self.obs_dim = len(folder.card["observation"]["names"])
+        self.base_dim = len(observation_names(self.observation))
+        self._features = None  # the appended features (ridegym.features), built from base observations
         where = str(folder.path / ONNX)
         check_onnx(folder.onnx_bytes, self.obs_dim, where)
         try:
@@ -527,6 +556,23 @@ class PPOController:
         return self.settings.get("delay_model", "thesis")  # cards written before the setting: the thesis model
 
     @property
+    def law_fields(self) -> dict[str, Any]:
+        """What the policy's actions mean (``action_mode`` and its law's settings,
+        :class:`ridegym.episodes.EnvSettings`): ``{"action_mode": "damping"}`` for a policy whose
+        actions are the damping; the evaluator runs a law-driving policy with its law inside the
+        kernel, as trained (:func:`ridegym.evaluation.kernel_plan`)."""
+        mode = self.settings.get("action_mode", "damping")
+        if mode == "damping":
+            return {"action_mode": "damping"}
+        return {k: self.settings[k] for k in ("action_mode", "inner_law", "inner_law_hz", "residual_ratio")}
+
+    def _damping_policy(self, method: str) -> None:
+        if self.settings.get("action_mode", "damping") != "damping":
+            raise ValueError(f"this policy's actions set the {self.settings['inner_law']!r} law "
+                             f"({self.settings['action_mode']}), not the damping: {method} has no meaning; "
+                             "run it with ridegym.simulate or the benchmark, or use action()")
+
+    @property
     def trained_settings(self) -> dict[str, Any]:
         """The settings the policy was trained at (control rate, physics rate, delay, delay model,
         observation, damping range): :func:`ridegym.simulate` runs it so unless told otherwise."""
@@ -551,14 +597,38 @@ class PPOController:
 
     def _checked(self, observations: np.ndarray) -> np.ndarray:
         obs = np.asarray(observations, dtype=np.float32)
-        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(f"observations must have shape (N, {self.obs_dim}), got {obs.shape}")
+        dims = (self.obs_dim,) if self.obs_dim == self.base_dim else (self.obs_dim, self.base_dim)
+        if obs.ndim != 2 or obs.shape[1] not in dims:
+            raise ValueError(f"observations must have shape (N, {' or '.join(map(str, dims))}), got {obs.shape}")
         if not np.all(np.isfinite(obs)):
             raise ValueError("observation holds NaN or infinity")
+        if obs.shape[1] != self.obs_dim:  # base observations: this policy appends its features itself
+            obs = self._with_features(obs)
         return np.ascontiguousarray(obs)
 
+    def _with_features(self, base: np.ndarray) -> np.ndarray:
+        """The features of the card's settings appended to base observations, one row per slot,
+        kept across calls until :meth:`reset` (the history is the slot's own past)."""
+        if self._features is None or self._features.n != base.shape[0]:
+            s = self.settings
+            from ridegym.features import ObservationFeatures
+
+            self._features = ObservationFeatures(base.shape[0], self.base_dim, int(s.get("observation_history", 0)),
+                                                 bool(s.get("wheelbase_preview", False)), self.control_hz,
+                                                 self._wheelbase_m)
+            self._features.reset(np.arange(base.shape[0]), base)
+            return self._features.build().copy()
+        return self._features.push(base).copy()
+
+    @property
+    def _wheelbase_m(self) -> float:
+        from ridegym.params import VehicleParams
+
+        return VehicleParams().wheelbase_m
+
     def reset(self) -> None:
-        """Stateless policy: nothing to reset."""
+        """Forget the observation history (a policy with appended features); otherwise nothing."""
+        self._features = None
 
     def action(self, observation: np.ndarray) -> np.ndarray:
         """The env action in [-1, 1] for one observation (d,) or a batch (N, d)."""
@@ -568,6 +638,7 @@ class PPOController:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """Damping (4,) [N s/m] for one observation (d,)."""
+        self._damping_policy("act")
         obs = np.asarray(observation)
         if obs.ndim != 1:
             raise ValueError(f"act takes one observation ({self.obs_dim},), got shape {obs.shape}; use act_batch")
@@ -575,4 +646,5 @@ class PPOController:
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
         """Damping (N, 4) [N s/m] for observations (N, d), one graph call."""
+        self._damping_policy("act_batch")
         return self._run(self._checked(observations))[1]

@@ -53,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ridegym.laws import law_row
 from ridegym.observation import OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
 
 from .base import DampingController, DampingRange
@@ -212,6 +213,15 @@ class SemiActiveController(DampingController):
             columns.append(np.clip(c, self._lo, self._hi))
         return np.column_stack([columns[0], columns[0], columns[1], columns[1]])
 
+    def kernel_law(self) -> np.ndarray | None:
+        """This law as the kernel runs it (:func:`ridegym.laws.law_row`): the same coefficients
+        as :meth:`act` from the same observation, bit for bit (tested). None for a subclass that
+        is not one of the laws here (its own Python rules then run)."""
+        if type(self) not in _KERNEL_CLASSES:
+            return None
+        return law_row(self.law, self.form, self.gain_n_s_per_m, self.off_n_s_per_m,
+                       float(getattr(self, "alpha", 1.0)), self._lo, self._hi)
+
     def describe(self) -> dict:
         return {"name": self.key, "gain_n_s_per_m": list(self.gain_n_s_per_m),
                 "off_n_s_per_m": list(self.off_n_s_per_m)}
@@ -315,6 +325,9 @@ SEMI_ACTIVE_LAWS: dict[str, tuple[type[SemiActiveController], str]] = {
     "hybrid_continuous": (HybridSkyhookGroundhook, "continuous"),
     "add_on_off": (AccelerationDrivenDamper, "on_off"),
 }
+
+
+_KERNEL_CLASSES = (Skyhook, Groundhook, HybridSkyhookGroundhook, AccelerationDrivenDamper)
 
 
 # ---------------------------------------------------------------------------- tuning space

@@ -36,6 +36,7 @@ import numba as nb
 import numpy as np
 
 from .actions import action_to_damping_scalar  # the one action map (not under fastmath: bit-exact)
+from .laws import L_ALPHA, L_CODE, L_FORM, L_GAIN_F, L_HI, L_LO, L_OFF_F, law_corner_damping
 from .params import VehicleParams
 
 __all__ = [
@@ -676,8 +677,43 @@ def write_observations(state, params, obs, i0, i1):
 
 N_SENSOR_OBS = 16  # entries of the "sensors" observation; "full" appends the model state
 # how control_step reads its commands: actions in [-1, 1] mapped linearly or in ratio (the env),
-# or damping [N s/m] as they are (a controller, ridegym.evaluation.drive)
-MAP_LINEAR, MAP_LOG, MAP_DAMPING = 0, 1, 2
+# damping [N s/m] as they are (a controller, ridegym.evaluation.drive), or the settings of a
+# semi-active law run inside the step (ridegym.laws: its gains, or residual factors on its output)
+MAP_LINEAR, MAP_LOG, MAP_DAMPING, MAP_LAW_GAINS, MAP_LAW_RESIDUAL = 0, 1, 2, 3, 4
+MAP_MODES = {"linear": MAP_LINEAR, "log": MAP_LOG, "damping": MAP_DAMPING, "law_gains": MAP_LAW_GAINS,
+             "law_residual": MAP_LAW_RESIDUAL}
+
+
+@nb.njit(cache=True)
+def _law_command(state, params, command, law, actions, lo, hi, map_mode, log_residual, i):
+    """Slot ``i``'s command [N s/m] from its law (``law[i]``, :mod:`ridegym.laws`) at the present
+    state, read as the observation reads it (float32), under the step's ``actions``."""
+    a_len, b_len = params[P_A], params[P_B]
+    s = state[i]
+    row = law[i]
+    code, form, alpha = int(row[L_CODE]), int(row[L_FORM]), row[L_ALPHA]
+    law_lo, law_hi = row[L_LO], row[L_HI]
+    acc_max = ACCEL_RANGE_MPS2
+    for corner in range(2):
+        if corner == 0:
+            r = np.float64(np.float32(s[S_VFU] - (s[S_VZ] + a_len * s[S_VPITCH])))
+            v_w = np.float64(np.float32(s[S_VFU]))
+            a_b = np.float64(np.float32(min(max(s[S_AZ] + a_len * s[S_APITCH], -acc_max), acc_max)))
+        else:
+            r = np.float64(np.float32(s[S_VRU] - (s[S_VZ] - b_len * s[S_VPITCH])))
+            v_w = np.float64(np.float32(s[S_VRU]))
+            a_b = np.float64(np.float32(min(max(s[S_AZ] - b_len * s[S_APITCH], -acc_max), acc_max)))
+        gain, off = row[L_GAIN_F + corner], row[L_OFF_F + corner]
+        if map_mode == MAP_LAW_GAINS:  # the actions scale this step's gain and off value of each corner
+            gain = min(max(gain * math.exp(min(max(actions[i, 2 * corner], -1.0), 1.0) * log_residual), lo), hi)
+            off = min(max(off * math.exp(min(max(actions[i, 2 * corner + 1], -1.0), 1.0) * log_residual), lo), hi)
+        c = law_corner_damping(code, form, gain, off, alpha, law_lo, law_hi, r, v_w, a_b)
+        for k in range(2 * corner, 2 * corner + 2):
+            if map_mode == MAP_LAW_RESIDUAL:
+                factor = math.exp(min(max(actions[i, k], -1.0), 1.0) * log_residual)
+                command[i, k] = min(max(c * factor, lo), hi)
+            else:
+                command[i, k] = min(max(c, lo), hi)
 
 
 @nb.njit(cache=True)
@@ -685,26 +721,50 @@ def control_step(kernel, n_sub, i0, i1, actions, active, episode):
     """Slots ``i0:i1``: actions -> damping, one kernel block for the active slots, rewards, end
     flags and observations. ``kernel`` is :attr:`ridegym.engine.RideEngine.kernel_args`,
     ``episode`` the episode arrays of :class:`ridegym.episodes.EpisodeBatch`. Returns False
-    (nothing changed) on a NaN action."""
+    (nothing changed) on a NaN action.
+
+    In the law modes (``MAP_LAW_GAINS``, ``MAP_LAW_RESIDUAL``) the law ``law[i]`` sets the command
+    every ``law_every`` substeps inside the step, from the state at that instant: the step's
+    reward is still the mean over the whole step."""
     state, command, params, block, status = kernel[0], kernel[1], kernel[2], kernel[13], kernel[14]
-    lo, hi, map_mode, weights, steps, max_steps, reward, q, terminated, truncated, obs = episode
+    lo, hi, map_mode, weights, steps, max_steps, reward, q, terminated, truncated, obs = episode[:11]
+    law, law_every, log_residual = episode[11], episode[12], episode[13]
     log_map = map_mode == MAP_LOG
+    with_law = map_mode == MAP_LAW_GAINS or map_mode == MAP_LAW_RESIDUAL
     for i in range(i0, i1):
         for c in range(4):
             if np.isnan(actions[i, c]):
                 return False
-    for i in range(i0, i1):
-        for c in range(4):
-            if map_mode == MAP_DAMPING:  # damping [N s/m] already: clipped to the range, as the env clips
-                command[i, c] = min(max(actions[i, c], lo), hi)
-            else:
-                command[i, c] = action_to_damping_scalar(actions[i, c], lo, hi, log_map)
+    if not with_law:
+        for i in range(i0, i1):
+            for c in range(4):
+                if map_mode == MAP_DAMPING:  # damping [N s/m] already: clipped to the range, as the env clips
+                    command[i, c] = min(max(actions[i, c], lo), hi)
+                else:
+                    command[i, c] = action_to_damping_scalar(actions[i, c], lo, hi, log_map)
     was_running = np.empty(i1 - i0, dtype=np.bool_)
     for i in range(i0, i1):
         was_running[i - i0] = active[i] and status[i] == 0
         if not active[i] and status[i] == 0:
             status[i] = -1  # paused for this step
-    advance(*kernel, n_sub, i0, i1)
+    if not with_law:
+        advance(*kernel, n_sub, i0, i1)
+    else:
+        sums = np.zeros((i1 - i0, BLOCK_SIZE))
+        done = 0
+        while done < n_sub:
+            chunk = min(law_every, n_sub - done)
+            for i in range(i0, i1):
+                if status[i] == 0:
+                    _law_command(state, params, command, law, actions, lo, hi, map_mode, log_residual, i)
+            advance(*kernel, chunk, i0, i1)
+            for i in range(i0, i1):
+                for k in range(BLOCK_SIZE):
+                    sums[i - i0, k] += block[i, k]
+            done += chunk
+        for i in range(i0, i1):
+            for k in range(BLOCK_SIZE):
+                block[i, k] = sums[i - i0, k]
     for i in range(i0, i1):
         if status[i] == -1:
             status[i] = 0

@@ -121,7 +121,7 @@ class Motorcycle5DOFEnv(gym.Env):
         # the slot's generator follows the env's np_random so seeding is reproducible
         self._batch.rngs[0] = self.np_random
         self._batch.reset_slot(0, None, options)
-        return self._batch.engine.observe()[0].copy(), {"scenario": self._batch.scenarios[0].name}
+        return self._batch.observe()[0].copy(), {"scenario": self._batch.scenarios[0].name}
 
     def step(self, action: np.ndarray):
         a = np.asarray(action)
@@ -136,7 +136,7 @@ class Motorcycle5DOFEnv(gym.Env):
             info["episode_metrics"] = self._batch.episode_info(0)
             info["failure"] = self._batch.failure(0)
             info["reward_failure"] = -q_fail * self.settings.failure_penalty_per_step
-        return self._batch.engine.obs[0].copy(), float(reward[0]), terminated, truncated, info
+        return self._batch.obs[0].copy(), float(reward[0]), terminated, truncated, info
 
     def episode_metrics(self) -> dict:
         """The thesis's indexes and ride metrics of the episode so far (what ``info["episode_metrics"]``

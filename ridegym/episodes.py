@@ -25,14 +25,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
+from .laws import LAW_SIZE
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
-from .observation import observation_bounds
+from .features import MAX_HISTORY, ObservationFeatures, feature_bounds, feature_names
+from .observation import observation_bounds, observation_names
 from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
 from .settings import RideSettings, is_number
 
-__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES"]
+__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "ACTION_MODES", "LAW_FIELDS"]
 
 
+ACTION_MODES = ("damping", "law_gains", "law_residual")
+#: the settings that say what an action means (a policy's card keeps them)
+LAW_FIELDS = ("action_mode", "inner_law", "inner_law_hz", "residual_ratio", "inner_law_settings")
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
 BUILT_CACHE_SIZE = 16  # fixed scenarios whose built road and inputs a batch keeps
 
@@ -50,6 +55,21 @@ class EnvSettings(RideSettings):
     :param failure_penalty_per_step: reward lost per control step left when an episode fails
         (1.0: as if both tyres carried no load for the rest of it), so failing never pays.
     :param initial_damping_n_s_per_m: damping applied before the first action.
+    :param action_mode: what the four actions set (all in [-1, 1]): ``"damping"`` (default) the
+        four coefficients; ``"law_gains"`` factors on the gains and off values of the semi-active
+        law ``inner_law`` run inside each control step at ``inner_law_hz``; ``"law_residual"``
+        factors on that law's coefficients (:mod:`ridegym.laws`). Zero actions are the law.
+    :param inner_law: the law of the law modes, a key of ``agents/gains/semi_active.json``
+        (e.g. ``"skyhook_on_off"``, ``"hybrid_continuous"``).
+    :param inner_law_hz: its update rate [Hz], a multiple of ``control_hz`` dividing ``physics_hz``.
+    :param residual_ratio: the law modes: an action of +-1 multiplies what it scales by
+        ``residual_ratio ** +-1``, in (1, 100].
+    :param observation_history: past observations appended to each observation, in [0, 16]
+        (:mod:`ridegym.features`).
+    :param wheelbase_preview: append the front's travel rate and wheel velocity at the instants
+        whose road the rear meets now and in the next control steps (:mod:`ridegym.features`).
+    :param inner_law_settings: the law's ``(gain_f, gain_r, off_f, off_r, alpha)`` [N s/m, -];
+        None: the tuned defaults of ``agents/gains/semi_active.json``.
     """
 
     scenario: object = "training"
@@ -57,9 +77,22 @@ class EnvSettings(RideSettings):
     comfort_weight: float = 0.0
     failure_penalty_per_step: float = 1.0
     initial_damping_n_s_per_m: tuple[float, float, float, float] = tuple(BASE_DAMPING_N_S_PER_M)
+    action_mode: str = "damping"
+    inner_law: str = "skyhook_on_off"
+    inner_law_hz: float = 1000
+    residual_ratio: float = 4.0
+    inner_law_settings: tuple[float, float, float, float, float] | None = None
+    observation_history: int = 0
+    wheelbase_preview: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self._check_action_mode()
+        h = self.observation_history
+        if not (isinstance(h, (int, np.integer)) and not isinstance(h, bool) and 0 <= h <= MAX_HISTORY):
+            raise ValueError(f"observation_history must be an integer in [0, {MAX_HISTORY}], got {h!r}")
+        if not isinstance(self.wheelbase_preview, (bool, np.bool_)):
+            raise ValueError(f"wheelbase_preview must be True or False, got {self.wheelbase_preview!r}")
         object.__setattr__(self, "scenario", resolve_scenario(self.scenario))
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {self.objective!r}")
@@ -73,6 +106,66 @@ class EnvSettings(RideSettings):
         lo, hi = self.damping_range.min_n_s_per_m, self.damping_range.max_n_s_per_m
         object.__setattr__(self, "initial_damping_n_s_per_m", tuple(float(v) for v in np.clip(c, lo, hi)))
 
+    def _check_action_mode(self) -> None:
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        if not is_number(self.residual_ratio) or not 1.0 < self.residual_ratio <= 100.0:
+            raise ValueError(f"residual_ratio must be in (1, 100], got {self.residual_ratio!r}")
+        from agents.semi_active import SEMI_ACTIVE_LAWS
+
+        if self.inner_law not in SEMI_ACTIVE_LAWS:
+            raise ValueError(f"inner_law must be one of {sorted(SEMI_ACTIVE_LAWS)}, got {self.inner_law!r}")
+        hz = self.inner_law_hz
+        if not is_number(hz):
+            raise ValueError(f"inner_law_hz must be a number [Hz], got {hz!r}")
+        if self.action_mode == "damping":
+            return  # no law runs: its rate and settings are not read
+        if not self.control_hz <= hz <= self.physics_hz:
+            raise ValueError(f"inner_law_hz must be in [control_hz = {self.control_hz}, physics_hz = {self.physics_hz}] Hz, "
+                             f"got {hz!r}")
+        for ratio, what in ((self.physics_hz / hz, "physics_hz"), (hz / self.control_hz, "control_hz")):
+            if abs(ratio - round(ratio)) > 1e-9 * ratio:
+                raise ValueError(f"inner_law_hz ({hz}) must be a whole multiple of control_hz and divide physics_hz "
+                                 f"(not so with {what})")
+        if self.inner_law_settings is not None:
+            v = self.inner_law_settings
+            if (not isinstance(v, (tuple, list)) or len(v) != 5 or not all(is_number(x) for x in v)
+                    or min(v[:4]) <= 0 or not 0.0 <= v[4] <= 1.0):
+                raise ValueError("inner_law_settings must be (gain_f, gain_r, off_f, off_r) > 0 N s/m and alpha in "
+                                 f"[0, 1], got {v!r}")
+            object.__setattr__(self, "inner_law_settings", tuple(float(x) for x in v))
+
+    @property
+    def inner_law_every(self) -> int:
+        """Substeps between two updates of the inner law."""
+        return int(round(self.physics_hz / self.inner_law_hz))
+
+    @property
+    def law_fields(self) -> dict[str, object]:
+        """The settings that say what the actions mean (``action_mode`` and the law's)."""
+        return {name: getattr(self, name) for name in LAW_FIELDS}
+
+    def law_arrays(self, n: int) -> tuple[int, np.ndarray, int, float]:
+        """``(map mode, law rows (n, LAW_SIZE), substeps per law update, ln residual_ratio)`` of
+        the kernel's control step for this action mode (:func:`ridegym.dynamics.control_step`)."""
+        rng = self.damping_range
+        if self.action_mode == "damping":
+            mode = dyn.MAP_LOG if rng.mapping == "log" else dyn.MAP_LINEAR
+            return mode, np.zeros((n, LAW_SIZE)), self.substeps, 0.0
+        from agents.semi_active import SEMI_ACTIVE_LAWS, make_law
+
+        if self.inner_law_settings is None:
+            cls, form = SEMI_ACTIVE_LAWS[self.inner_law]
+            law = cls(form=form, damping_range=rng)  # the tuned defaults
+        else:
+            g_f, g_r, o_f, o_r, alpha = self.inner_law_settings
+            settings = {"gain_n_s_per_m": (g_f, g_r), "off_n_s_per_m": (o_f, o_r)}
+            if self.inner_law.startswith("hybrid"):
+                settings["alpha"] = alpha
+            law = make_law(self.inner_law, settings, rng)
+        mode = dyn.MAP_LAW_GAINS if self.action_mode == "law_gains" else dyn.MAP_LAW_RESIDUAL
+        return mode, np.tile(law.kernel_law(), (n, 1)), self.inner_law_every, math.log(self.residual_ratio)
+
     @classmethod
     def from_kwargs(cls, **kwargs: object) -> EnvSettings:
         known = set(cls.__dataclass_fields__)
@@ -82,7 +175,19 @@ class EnvSettings(RideSettings):
         return cls(**kwargs)
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return observation_bounds(self.observation, self.damping_range.max_n_s_per_m, self.params)
+        """(low, high) of the env's observation: the base layout and the features appended."""
+        low, high = observation_bounds(self.observation, self.damping_range.max_n_s_per_m, self.params)
+        return feature_bounds(low, high, self.observation_history, self.wheelbase_preview)
+
+    def observation_names(self) -> tuple[str, ...]:
+        """Names of the env's observation entries, in order."""
+        base = observation_names(self.observation)
+        return base + feature_names(base, self.observation_history, self.wheelbase_preview)
+
+    def make_features(self, n: int) -> ObservationFeatures:
+        """The feature builder of ``n`` slots for these settings (:mod:`ridegym.features`)."""
+        return ObservationFeatures(n, len(observation_names(self.observation)), self.observation_history,
+                                   self.wheelbase_preview, self.control_hz, self.params.wheelbase_m)
 
 
 class EpisodeBatch:
@@ -106,11 +211,14 @@ class EpisodeBatch:
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._built: dict[Scenario, ScenarioInputs] = {}
+        self.features = settings.make_features(n)
+        self._obs = self.engine.obs
         rng = settings.damping_range
+        mode, law, law_every, log_residual = settings.law_arrays(n)
         self._episode = (
-            float(rng.min_n_s_per_m), float(rng.max_n_s_per_m), dyn.MAP_LOG if rng.mapping == "log" else dyn.MAP_LINEAR,
-            self.weights, self.steps,
+            float(rng.min_n_s_per_m), float(rng.max_n_s_per_m), mode, self.weights, self.steps,
             self.max_steps, self._reward, self._q, self._terminated, self._truncated, self.engine.obs,
+            law, law_every, log_residual,
         )
 
     # ------------------------------------------------------------------ reset
@@ -134,6 +242,20 @@ class EpisodeBatch:
             self.scenarios[i] = scenario
             self.steps[i] = 0
             self.max_steps[i] = int(math.ceil(self.engine.total_substeps[i] / self.engine.substeps - 1e-9))
+        if self.features.active:
+            self.features.reset(slots, self.engine.observe())
+
+    @property
+    def obs(self) -> np.ndarray:
+        """The env's observations of every slot after the last step (a view, overwritten by the
+        next step): the engine's, with the features of :mod:`ridegym.features` appended."""
+        return self._obs
+
+    def observe(self) -> np.ndarray:
+        """The observations of every slot now (after a reset: without a new history sample)."""
+        base = self.engine.observe()
+        self._obs = self.features.build() if self.features.active else base
+        return self._obs
 
     def _draw(self, i: int, seed: int | None, options: dict | None) -> tuple[Scenario, np.ndarray, bool]:
         """Slot ``i``'s next scenario and initial damping, and whether its build may be kept: a
@@ -173,7 +295,7 @@ class EpisodeBatch:
 
         One numba call maps the actions, runs the kernel and computes rewards and flags.
         :returns: (reward, terminated, truncated, (q_front, q_rear, q_comfort, q_failure)) arrays of length n
-            (views, overwritten by the next step); ``engine.obs`` holds the new observations.
+            (views, overwritten by the next step); :attr:`obs` holds the new observations.
         """
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.n, 4):
@@ -182,6 +304,8 @@ class EpisodeBatch:
             active = self._all_active
         if not self.engine.control_step(a, active, self._episode):
             raise ValueError(f"action holds NaN: {actions!r}")
+        if self.features.active:  # a paused slot repeats its observation
+            self._obs = self.features.push(self.engine.obs)
         return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2], self._q[:, 3])
 
     def episode_info(self, i: int) -> dict:

@@ -3,8 +3,8 @@ end of their episodes, one kernel call per control step.
 
 :func:`drive` is the loop. Its ``decide(observations, running)`` returns the damping [N s/m] of
 every slot, which goes to the kernel as it is (clipped to the damping range, like the env's
-actions); only :func:`evaluate_batch`, the entry for a policy that outputs the env's actions,
-maps actions to damping first (:func:`ridegym.actions.action_to_damping`, the kernel's own map).
+actions), or, with an ``action_map``, the env's actions, which the kernel reads as the env does
+(:func:`evaluate_batch`, a policy; :func:`kernel_plan`: a semi-active law run inside the kernel).
 Behind it:
 
 * :func:`evaluate_controllers`: one controller on many scenarios (the benchmark);
@@ -27,14 +27,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import fields as dc_fields
+from dataclasses import replace
 
 import numpy as np
 
 from . import dynamics as dyn
-from .actions import DampingRange, action_to_damping, check_damping
+from .actions import DampingRange, check_damping
 from .engine import RideEngine
 from .episodes import EnvSettings, EpisodeBatch
+from .laws import LAW_SIZE
 from .scenarios import Scenario
+from .settings import RideSettings
 
 __all__ = [
     "Decide",
@@ -43,6 +47,7 @@ __all__ = [
     "controller_label",
     "controller_decider",
     "drive",
+    "kernel_plan",
     "evaluate_batch",
     "evaluate_controllers",
 ]
@@ -115,12 +120,59 @@ def attach_plant(controllers: Sequence[object], engine: RideEngine) -> None:
             hook(engine, i)
 
 
+#: the engine's step rate [Hz] under which a semi-active law runs inside the kernel at its own rate
+KERNEL_LAW_STEP_HZ = 100.0
+
+
+def kernel_plan(controllers: Sequence[object], settings: RideSettings,
+                names: Sequence[str | None] | None = None) -> tuple[RideSettings, tuple | None, Decide]:
+    """How the engine runs ``controllers`` (one per slot) at ``settings``: the settings to build
+    the engine with, the ``action_map`` of :func:`drive` and its ``decide``.
+
+    * one shared semi-active law (its ``kernel_law`` gives a row): the law runs inside the kernel's step at
+      ``settings.control_hz``, the engine stepping at about ``KERNEL_LAW_STEP_HZ`` (no Python
+      call per law update; the same coefficients as its ``act`` at that rate, tested);
+    * a policy whose actions drive a law (``law_fields``, e.g. a policy trained with
+      ``action_mode="law_gains"``): its ``action`` (the env's actions) at its control rate, the
+      law inside the kernel as in training;
+    * otherwise the controllers' damping (:func:`controller_decider`).
+    """
+    n = len(controllers)
+    first = controllers[0] if n else None
+    shared = n > 0 and all(c is first for c in controllers)
+    row = first.kernel_law() if shared and callable(getattr(first, "kernel_law", None)) else None
+    if row is not None:
+        law_hz = float(settings.control_hz)
+        per_step = max(1, int(law_hz // KERNEL_LAW_STEP_HZ))
+        engine_settings = replace(settings, control_hz=law_hz / per_step)
+        every = int(round(settings.physics_hz / law_hz))
+        zeros = np.zeros((n, 4))
+        action_map = (dyn.MAP_LAW_RESIDUAL, np.tile(row, (n, 1)), every, 0.0)
+        return engine_settings, action_map, lambda observations, running: zeros
+    fields = getattr(first, "law_fields", None) if n else None
+    if fields and fields.get("action_mode", "damping") != "damping":
+        if not shared:
+            raise ValueError("a policy that drives a law must serve every slot as one instance")
+        law_settings = EnvSettings(**{f.name: getattr(settings, f.name) for f in dc_fields(RideSettings)}, **fields)
+        label = controller_label(first, names[0] if names else None)
+
+        def decide_actions(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
+            actions = np.asarray(first.action(observations), dtype=np.float64)
+            if actions.shape != (n, 4) or np.isnan(actions).any():
+                raise ValueError(f"{label} returned actions of shape {actions.shape} (or NaN), expected ({n}, 4)")
+            return actions
+
+        return settings, law_settings.law_arrays(n), decide_actions
+    return settings, None, controller_decider(controllers, names)
+
+
 def drive(
     engine: RideEngine,
     decide: Decide,
     damping_range: DampingRange,
     weights: np.ndarray | None = None,
     max_steps: np.ndarray | None = None,
+    action_map: tuple[int, np.ndarray, int, float] | None = None,
 ) -> np.ndarray:
     """Run every loaded slot of ``engine`` to the end of its episode under ``decide``.
 
@@ -131,6 +183,9 @@ def drive(
 
     :param weights: ``(w_front, w_rear, w_comfort, w_failure)`` of the env's reward
         (:attr:`ridegym.episodes.EpisodeBatch.weights`); None: no return is summed.
+    :param action_map: what ``decide`` returns, as :meth:`ridegym.episodes.EnvSettings.law_arrays`
+        gives it (``(map mode, law rows, substeps per law update, ln residual ratio)``); None:
+        damping [N s/m]. With a law mode, ``decide`` returns the env's actions in [-1, 1].
     :returns: each slot's return (zeros without ``weights``).
     """
     n = engine.n_envs
@@ -142,9 +197,13 @@ def drive(
     terminated, truncated = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
     # the env's own control step, fed damping instead of actions: the same clipping, reward and
     # failure forfeit as the env's (no second copy of them here)
-    episode = (float(damping_range.min_n_s_per_m), float(damping_range.max_n_s_per_m), dyn.MAP_DAMPING,
+    if action_map is None:
+        action_map = (dyn.MAP_DAMPING, np.zeros((n, LAW_SIZE)), engine.substeps, 0.0)
+    mode, law, law_every, log_residual = action_map
+    episode = (float(damping_range.min_n_s_per_m), float(damping_range.max_n_s_per_m), mode,
                np.zeros(4) if weights is None else np.asarray(weights, dtype=np.float64), steps,
-               np.asarray(max_steps, dtype=np.int64), reward, q, terminated, truncated, engine.obs)
+               np.asarray(max_steps, dtype=np.int64), reward, q, terminated, truncated, engine.obs,
+               np.ascontiguousarray(law, dtype=np.float64), int(law_every), float(log_residual))
     running = (engine.status == 0) & (steps < max_steps)
     obs = engine.observe()
     while running.any():
@@ -157,19 +216,24 @@ def drive(
     return returns
 
 
-def _run_scenarios(make_decide: Callable[[int], Decide], scenarios: Sequence[Scenario],
-                   settings: EnvSettings | None, controllers: Sequence[object] = ()) -> list[dict]:
-    """One episode per scenario in one engine, under ``make_decide(n)``; metrics and return.
+Plan = Callable[[int, EnvSettings], tuple[EnvSettings, "tuple | None", Decide]]
+
+
+def _run_scenarios(plan: Plan, scenarios: Sequence[Scenario], settings: EnvSettings | None,
+                   controllers: Sequence[object] = ()) -> list[dict]:
+    """One episode per scenario in one engine, as ``plan(n, settings)`` says (the engine's
+    settings, the action map and the decide of :func:`drive`); metrics and return.
     ``controllers`` (one per slot) get their slots by :func:`attach_plant` once loaded."""
     settings = settings if settings is not None else EnvSettings()
     n = len(scenarios)
     if n == 0:
         return []
+    settings, action_map, decide = plan(n, settings)
     batch = EpisodeBatch(n, settings)
     for i, scenario in enumerate(scenarios):
         batch.reset_slot(i, options={"scenario": scenario})
     attach_plant(controllers, batch.engine)
-    returns = drive(batch.engine, make_decide(n), settings.damping_range, batch.weights, batch.max_steps)
+    returns = drive(batch.engine, decide, settings.damping_range, batch.weights, batch.max_steps, action_map)
     results = []
     for i in range(n):
         metrics = batch.episode_info(i)
@@ -189,14 +253,17 @@ def evaluate_controllers(
     Each slot gets its own controller from ``make_controller``, so stateful controllers never
     share state across episodes; a factory that returns one stateless instance with an
     ``act_batch(observations) -> (N, 4)`` method is called once per step for all slots.
-    ``name`` (the registry name) labels errors.
+    A semi-active law runs inside the kernel, and a policy that drives a law runs as trained
+    (:func:`kernel_plan`). ``name`` (the registry name) labels errors.
 
-    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
+    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``;
+        the return is summed at the engine's step rate, see :func:`kernel_plan`).
     """
     controllers = [make_controller() for _ in scenarios]
     for c in controllers:
         c.reset()
-    return _run_scenarios(lambda n: controller_decider(controllers, [name] * n), scenarios, settings, controllers)
+    return _run_scenarios(lambda n, settings: kernel_plan(controllers, settings, [name] * n), scenarios, settings,
+                          controllers)
 
 
 def evaluate_batch(
@@ -205,20 +272,29 @@ def evaluate_batch(
     settings: EnvSettings | None = None,
 ) -> list[dict]:
     """Run one episode per scenario under a policy: ``act`` maps observations (N, d) to the env's
-    actions, exactly (N, 4) in [-1, 1] (clipped; NaN raises), mapped to damping as the env does.
+    actions, exactly (N, 4) in [-1, 1] (clipped; NaN raises), read as the env reads them (its
+    ``action_mode``: damping, or a law's settings).
 
     :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
     """
-    settings = settings if settings is not None else EnvSettings()
-    damping_range = settings.damping_range
 
-    def make_decide(n: int) -> Decide:
+    def plan(n: int, settings: EnvSettings) -> tuple[EnvSettings, tuple, Decide]:
+        features = settings.make_features(n)  # the env's appended features, built as the env builds them
+        started = [False]
+
         def decide(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
+            if features.active:
+                if not started[0]:
+                    features.reset(np.arange(n), observations)
+                    observations = features.build().copy()
+                    started[0] = True
+                else:
+                    observations = features.push(observations).copy()
             actions = np.asarray(act(observations), dtype=np.float64)
             if actions.shape != (n, 4):
                 raise ValueError(f"the policy returned actions of shape {actions.shape}, expected exactly ({n}, 4)")
-            return action_to_damping(actions, damping_range)
+            return actions
 
-        return decide
+        return settings, settings.law_arrays(n), decide
 
-    return _run_scenarios(make_decide, scenarios, settings)
+    return _run_scenarios(plan, scenarios, settings)

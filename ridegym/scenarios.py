@@ -405,6 +405,7 @@ class TrainingSampler:
     p_step: float = 0.25
     step_height_range_m: tuple[float, float] = (0.02, 0.1)
     step_rise_range_s: tuple[float, float] = (0.04, 0.2)
+    brake_time_scale_range: tuple[float, float] = (0.6, 1.4)  # ramp/hold/release scale: panic to slow onsets
     split: str = "train"  # "train" draws road seeds below HELD_OUT_SEED_BASE, "held_out" above
 
     HELD_OUT_SEED_BASE = 1_000_000
@@ -414,7 +415,7 @@ class TrainingSampler:
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"TrainingSampler.{name} must be in [0, 1], got {getattr(self, name)!r}")
         for name in ("speed_range_mps", "brake_peak_range_bar", "bank_peak_range_deg",
-                     "step_height_range_m", "step_rise_range_s"):
+                     "step_height_range_m", "step_rise_range_s", "brake_time_scale_range"):
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise ValueError(f"TrainingSampler.{name} must be (low, high) with low <= high, got {(lo, hi)!r}")
@@ -451,7 +452,7 @@ class TrainingSampler:
             road_seed=seed_base + int(rng.integers(0, self.HELD_OUT_SEED_BASE)),
         )
         if rng.random() < self.p_brake:
-            scale = float(rng.uniform(0.6, 1.4))
+            scale = float(rng.uniform(*self.brake_time_scale_range))
             kw |= dict(
                 brake_peak_bar=float(rng.uniform(*self.brake_peak_range_bar)),
                 brake_start_s=float(rng.uniform(0.0, 0.3 * d)),
@@ -475,12 +476,22 @@ class TrainingSampler:
         return Scenario(**kw)
 
 
+#: ``"training_wide"``: wider domain randomisation than ``"training"`` (speeds 5-55 m/s, road
+#: classes A-D, brakes 1-18 bar from panic-fast to slow onsets, banks to 55 deg, more steps)
+WIDE_TRAINING_SAMPLER = TrainingSampler(
+    speed_range_mps=(5.0, 55.0), road_classes=("A", "B", "C", "D"), brake_peak_range_bar=(1.0, 18.0),
+    bank_peak_range_deg=(5.0, 55.0), p_step=0.35, brake_time_scale_range=(0.2, 2.5))
+
+
 def resolve_scenario(spec: object) -> Scenario | TrainingSampler:
-    """Accept a scenario name, a :class:`Scenario`, ``"training"``, ``"held_out"`` or a :class:`TrainingSampler`."""
+    """Accept a scenario name, a :class:`Scenario`, ``"training"``, ``"training_wide"``, ``"held_out"``
+    or a :class:`TrainingSampler`."""
     if isinstance(spec, (Scenario, TrainingSampler)):
         return spec
     if spec == "training":
         return TrainingSampler()
+    if spec == "training_wide":
+        return WIDE_TRAINING_SAMPLER
     if spec == "held_out":
         return TrainingSampler(split="held_out")
     if isinstance(spec, str):

@@ -16,7 +16,7 @@ import numpy as np
 
 from .actions import DampingRange, check_damping
 from .engine import RideEngine
-from .evaluation import attach_plant, controller_decider, drive
+from .evaluation import attach_plant, drive, kernel_plan
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
 from .settings import RideSettings
@@ -84,7 +84,9 @@ def simulate(
     arguments as overrides; a controller that records how it was trained (a loaded policy) runs
     at its own control rate, delay, delay model and observation unless the caller says otherwise.
     A controller runs in :func:`ridegym.evaluation.drive`: its commands are checked (4 finite
-    values >= 0, else ValueError naming it) and clipped to ``damping_range`` like the env's actions.
+    values >= 0, else ValueError naming it) and clipped to ``damping_range`` like the env's actions;
+    a semi-active law runs inside the kernel at ``control_hz``, and a policy that drives a law
+    runs it as trained (:func:`ridegym.evaluation.kernel_plan`).
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
@@ -92,6 +94,10 @@ def simulate(
         params=params, physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
         valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model))
     scen = _scenario(scenario, seed)
+    action_map = decide = None
+    if controller is not None:
+        controller.reset()
+        s, action_map, decide = kernel_plan([controller], s)
     n_total = int(round(scen.duration_s * s.physics_hz))
     engine = RideEngine(1, settings=s, trace_steps=n_total if record_trace else 0)
     inputs = scen.build(s.params.wheelbase_m)
@@ -100,10 +106,9 @@ def simulate(
         engine.load(0, inputs, fixed)
         engine.advance(fixed[None, :], substeps=n_total)
     else:
-        controller.reset()
         engine.load(0, inputs)
         attach_plant([controller], engine)
-        drive(engine, controller_decider([controller]), s.damping_range)
+        drive(engine, decide, s.damping_range, action_map=action_map)
     metrics = engine.metrics(0)
     trace = engine.trace_frame(0) if record_trace else None
     return SimulationResult(scen, metrics, trace)

@@ -71,7 +71,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
             self._np_random_seed = seeds[0]
         self._batch.reset_slots(range(self.num_envs), seeds, options)
         self._needs_reset[:] = False
-        return self._batch.engine.observe().copy(), {}
+        return self._batch.observe().copy(), {}
 
     def step(self, actions: np.ndarray):
         a = np.asarray(actions, dtype=np.float64)
@@ -96,7 +96,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         done = terminated | truncated
         if done.any():
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                final_obs = batch.engine.obs.copy()
+                final_obs = batch.obs.copy()
             for i in np.flatnonzero(done):
                 end_info = {"episode_metrics": batch.episode_info(int(i)), "failure": batch.failure(int(i)),
                             "reward_failure": -float(q_fail[i]) * self.settings.failure_penalty_per_step}
@@ -108,9 +108,9 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
                 batch.reset_slots(np.flatnonzero(done))
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
-            obs = batch.engine.obs.copy()  # written by the step
+            obs = batch.obs.copy()  # written by the step
         else:
-            obs = batch.engine.observe().copy()  # slots reset above
+            obs = batch.observe().copy()  # slots reset above
         return obs, reward, terminated, truncated, infos
 
     @property

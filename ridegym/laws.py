@@ -1,0 +1,113 @@
+"""The classic semi-active laws inside the kernel's control step (numba), at any rate up to the
+physics rate, with no Python call per law update.
+
+:mod:`agents.semi_active` holds the laws' definitions, derivations and sign conventions, in
+Python; this module computes the same coefficients from the kernel state, so a law runs inside
+:func:`ridegym.dynamics.control_step` every ``law_every`` substeps. The signals are those of the
+observation, rounded to float32 as the observation rounds them, so a law here gives the very
+coefficient its Python form gives from the observation at the same instant (tested bit for bit).
+
+A law is one row of ``LAW_SIZE`` floats (:func:`law_row`):
+
+===== ============ ======================================================== ========
+index name         meaning                                                  unit
+===== ============ ======================================================== ========
+0     code         ``LAW_SKYHOOK``, ``LAW_GROUNDHOOK``, ``LAW_HYBRID``,     -
+                   ``LAW_ADD``
+1     form         0: two-state (on/off), 1: continuous                     -
+2, 3  gain f, r    ``c_on`` (two-state) or the law's coefficient            N s/m
+4, 5  off f, r     ``c_off``, and the continuous form's floor               N s/m
+6     alpha        hybrid's skyhook weight (1: skyhook, 0: groundhook)      -
+7, 8  lo, hi       the law's saturation                                     N s/m
+===== ============ ======================================================== ========
+
+How the env's actions drive a law (``EnvSettings.action_mode``, :mod:`ridegym.episodes`):
+
+* ``"law_gains"``: the four actions in [-1, 1] scale the law's front gain, front off value, rear
+  gain and rear off value by ``residual_ratio ** a`` (clipped to the damping range) for the
+  control step, so zero actions are the law with its own settings; the law runs inside the step;
+* ``"law_residual"``: the law keeps its own gains; action ``k`` multiplies damper ``k``'s
+  coefficient (front comp, front reb, rear comp, rear reb) by ``residual_ratio ** a_k``, so zero
+  actions are the law itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = [
+    "LAW_SIZE",
+    "LAW_CODES",
+    "LAW_SKYHOOK",
+    "LAW_GROUNDHOOK",
+    "LAW_HYBRID",
+    "LAW_ADD",
+    "law_row",
+    "law_corner_damping",
+]
+
+LAW_SIZE = 9
+L_CODE, L_FORM, L_GAIN_F, L_GAIN_R, L_OFF_F, L_OFF_R, L_ALPHA, L_LO, L_HI = range(LAW_SIZE)
+LAW_SKYHOOK, LAW_GROUNDHOOK, LAW_HYBRID, LAW_ADD = 1, 2, 3, 4
+#: law name (as in agents/gains/semi_active.json, before the form) -> code
+LAW_CODES = {"skyhook": LAW_SKYHOOK, "groundhook": LAW_GROUNDHOOK, "hybrid": LAW_HYBRID, "add": LAW_ADD}
+FORM_CODES = {"on_off": 0, "continuous": 1}
+
+
+def law_row(law: str, form: str, gain_n_s_per_m: tuple[float, float], off_n_s_per_m: tuple[float, float],
+            alpha: float, lo_n_s_per_m: float, hi_n_s_per_m: float) -> np.ndarray:
+    """The ``LAW_SIZE`` row of a law (module table); ValueError naming a bad field."""
+    if law not in LAW_CODES:
+        raise ValueError(f"law must be one of {tuple(LAW_CODES)}, got {law!r}")
+    if form not in FORM_CODES or (law == "add" and form != "on_off"):
+        raise ValueError(f"form of law {law!r} must be one of {('on_off',) if law == 'add' else tuple(FORM_CODES)}, "
+                         f"got {form!r}")
+    values = [*gain_n_s_per_m, *off_n_s_per_m, lo_n_s_per_m, hi_n_s_per_m]
+    if len(values) != 6 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in values):
+        raise ValueError("gain_n_s_per_m, off_n_s_per_m (front, rear) and the range must be finite numbers > 0 N s/m")
+    if not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+        raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
+    row = np.zeros(LAW_SIZE)
+    row[L_CODE], row[L_FORM] = LAW_CODES[law], FORM_CODES[form]
+    row[L_GAIN_F], row[L_GAIN_R] = gain_n_s_per_m
+    row[L_OFF_F], row[L_OFF_R] = off_n_s_per_m
+    row[L_ALPHA], row[L_LO], row[L_HI] = alpha, lo_n_s_per_m, hi_n_s_per_m
+    return row
+
+
+@nb.njit(cache=True, inline="always")
+def law_corner_damping(code, form, gain, off, alpha, lo, hi, r, v_w, a_b):
+    """One corner's coefficient [N s/m], saturated to ``[lo, hi]``, from its travel rate ``r``
+    (compression +), wheel velocity ``v_w`` [m/s] and body acceleration at the axle ``a_b``
+    [m/s^2]; the arithmetic of :meth:`agents.semi_active.SemiActiveController.corner_damping`
+    step for step, so the two agree bit for bit."""
+    v_b = v_w - r
+    sky = v_b * (v_b - v_w) > 0.0
+    ground = v_w * (v_w - v_b) > 0.0
+    if code == LAW_SKYHOOK:
+        on = sky
+        ideal = -v_b
+    elif code == LAW_GROUNDHOOK:
+        on = ground
+        ideal = v_w
+    elif code == LAW_HYBRID:
+        on = (sky and alpha > 0.0) or (ground and alpha < 1.0)
+        ideal = alpha * (-v_b if sky else 0.0) + (1.0 - alpha) * (v_w if ground else 0.0)
+        if form == 0:  # the two-state hybrid mixes the two on/off laws
+            c = alpha * (gain if sky else off) + (1.0 - alpha) * (gain if ground else off)
+            return min(max(c, lo), hi)
+    else:  # LAW_ADD, two-state only
+        on = a_b * (v_b - v_w) > 0.0
+        ideal = 0.0
+    if form == 0:
+        c = gain if on else off
+    elif not on:
+        c = off
+    elif r == 0.0:
+        c = hi
+    else:
+        c = max(off, gain * ideal / r)
+    return min(max(c, lo), hi)
