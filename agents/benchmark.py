@@ -155,12 +155,14 @@ def _factory(spec: dict) -> Callable[[], object]:
 
 def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     """Evaluate one controller spec over the suite; rows of metrics (``failure`` non-empty for an
-    episode that failed: it scores 0 in the summary, see :data:`FAILURE_RULE`)."""
+    episode that failed: it scores 0 in the summary, see :data:`FAILURE_RULE`). ``spec["params"]``
+    (optional): the bike's :class:`~ridegym.params.VehicleParams`, default the thesis's."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     model = spec.get("delay_model", DEFAULT_DELAY_MODEL)
-    settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, delay_model=model, control_hz=spec["control_hz"])
+    settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, delay_model=model, control_hz=spec["control_hz"],
+                           **({"params": spec["params"]} if spec.get("params") is not None else {}))
     t0 = time.perf_counter()
     # scenarios of unequal duration run in separate batches so each batch ends together
     rows = []

@@ -345,6 +345,26 @@ def write_policy_folder(folder: str | Path, card: dict[str, Any], weights: Mappi
     return card
 
 
+def ship_policy_folder(src: str | Path, dst: str | Path) -> Path:
+    """Copy a trained policy (a run folder: the policy's files beside checkpoints and logs) to
+    ``dst``: the card and the files it lists, verified first (:func:`read_policy_folder`) and
+    written whole or not at all; ``dst`` must not exist."""
+    import shutil
+
+    from ridegym.files import output_set
+
+    folder = read_policy_folder(src)
+    dst = Path(dst)
+    if dst.exists():
+        raise ValueError(f"{dst} exists: remove it first to replace the policy")
+    names = [CARD, *sorted(folder.card["files"])]
+    with output_set(dst) as tmp:
+        for name in names:
+            shutil.copyfile(Path(src) / name, Path(tmp) / name)
+    read_policy_folder(dst)
+    return dst
+
+
 def policy_card_fields(settings: Mapping[str, Any], damping_range: DampingRange, activation: str,
                        net_arch: Any, normalisation: Mapping[str, Any]) -> dict[str, Any]:
     """The card entries the loader and the exporter need (settings, range, observation, architecture)."""

@@ -28,7 +28,7 @@ import numpy as np
 
 from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
-from ridegym.episodes import EnvSettings
+from ridegym.episodes import LAW_FIELDS, EnvSettings
 from ridegym.files import atomic_write_bytes, output_set
 from ridegym.observation import observation_names
 from ridegym.scenarios import Scenario, TrainingSampler
@@ -564,7 +564,7 @@ class PPOController:
         mode = self.settings.get("action_mode", "damping")
         if mode == "damping":
             return {"action_mode": "damping"}
-        return {k: self.settings[k] for k in ("action_mode", "inner_law", "inner_law_hz", "residual_ratio")}
+        return {k: self.settings[k] for k in LAW_FIELDS if k in self.settings}
 
     def _damping_policy(self, method: str) -> None:
         if self.settings.get("action_mode", "damping") != "damping":

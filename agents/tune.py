@@ -295,7 +295,8 @@ def _objective(args: argparse.Namespace, out_dir: Path):
             n_envs=args.n_envs, damper_delay_s=args.damper_delay_s, delay_model=args.delay_model,
             control_hz=args.control_hz, eval_freq_steps=args.eval_freq_steps, n_eval_episodes=args.n_eval_episodes,
             checkpoint_freq_steps=10 * args.total_timesteps, progress_bar=False, tensorboard=False,
-            hyperparams_path=str(args.hyperparams_path), extra_hyperparams=hp,
+            hyperparams_path=str(args.hyperparams_path), extra_hyperparams=hp, action_mode=args.action_mode,
+            inner_law=args.inner_law, inner_law_hz=args.inner_law_hz, scenario=args.scenario,
         )
 
         def report(timesteps: int, grip: float) -> None:
@@ -326,6 +327,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--damper-delay-s", type=float, default=0.0)
     parser.add_argument("--delay-model", default="command", help="the env's delay model (TrainConfig.delay_model)")
     parser.add_argument("--control-hz", type=float, default=100)
+    parser.add_argument("--action-mode", default="damping", help="TrainConfig.action_mode: damping | law_gains | law_residual")
+    parser.add_argument("--inner-law", default="skyhook_on_off", help="the law of the law modes")
+    parser.add_argument("--inner-law-hz", type=float, default=1000, help="its rate [Hz]")
+    parser.add_argument("--scenario", default="training", help="training | training_wide | a scenario name")
     parser.add_argument("--hyperparams-path", type=Path, default=HYPERPARAMS_PATH,
                         help="base settings (keys not tuned come from here)")
     parser.add_argument("--seed", type=int, default=0, help="trial k trains with seed + k; seeds the sampler")

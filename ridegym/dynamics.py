@@ -36,7 +36,7 @@ import numba as nb
 import numpy as np
 
 from .actions import action_to_damping_scalar  # the one action map (not under fastmath: bit-exact)
-from .laws import L_ALPHA, L_CODE, L_FORM, L_GAIN_F, L_HI, L_LO, L_OFF_F, law_corner_damping
+from .laws import L_ALPHA, L_CODE, L_FORM, L_GAIN_F, L_HI, L_LO, L_OFF_F, LAW_GROUNDHOOK, LAW_HYBRID, LAW_SKYHOOK
 from .params import VehicleParams
 
 __all__ = [
@@ -682,6 +682,42 @@ N_SENSOR_OBS = 16  # entries of the "sensors" observation; "full" appends the mo
 MAP_LINEAR, MAP_LOG, MAP_DAMPING, MAP_LAW_GAINS, MAP_LAW_RESIDUAL = 0, 1, 2, 3, 4
 MAP_MODES = {"linear": MAP_LINEAR, "log": MAP_LOG, "damping": MAP_DAMPING, "law_gains": MAP_LAW_GAINS,
              "law_residual": MAP_LAW_RESIDUAL}
+
+
+@nb.njit(cache=True, inline="always")
+def law_corner_damping(code, form, gain, off, alpha, lo, hi, r, v_w, a_b):
+    """A semi-active law (:mod:`ridegym.laws`): one corner's coefficient [N s/m], saturated to
+    ``[lo, hi]``, from its travel rate ``r``
+    (compression +), wheel velocity ``v_w`` [m/s] and body acceleration at the axle ``a_b``
+    [m/s^2]; the arithmetic of :meth:`agents.semi_active.SemiActiveController.corner_damping`
+    step for step, so the two agree bit for bit."""
+    v_b = v_w - r
+    sky = v_b * (v_b - v_w) > 0.0
+    ground = v_w * (v_w - v_b) > 0.0
+    if code == LAW_SKYHOOK:
+        on = sky
+        ideal = -v_b
+    elif code == LAW_GROUNDHOOK:
+        on = ground
+        ideal = v_w
+    elif code == LAW_HYBRID:
+        on = (sky and alpha > 0.0) or (ground and alpha < 1.0)
+        ideal = alpha * (-v_b if sky else 0.0) + (1.0 - alpha) * (v_w if ground else 0.0)
+        if form == 0:  # the two-state hybrid mixes the two on/off laws
+            c = alpha * (gain if sky else off) + (1.0 - alpha) * (gain if ground else off)
+            return min(max(c, lo), hi)
+    else:  # LAW_ADD, two-state only
+        on = a_b * (v_b - v_w) > 0.0
+        ideal = 0.0
+    if form == 0:
+        c = gain if on else off
+    elif not on:
+        c = off
+    elif r == 0.0:
+        c = hi
+    else:
+        c = max(off, gain * ideal / r)
+    return min(max(c, lo), hi)
 
 
 @nb.njit(cache=True)

@@ -29,6 +29,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import fields as dc_fields
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,6 +49,7 @@ __all__ = [
     "controller_decider",
     "drive",
     "kernel_plan",
+    "KernelPlan",
     "evaluate_batch",
     "evaluate_controllers",
 ]
@@ -124,10 +126,20 @@ def attach_plant(controllers: Sequence[object], engine: RideEngine) -> None:
 KERNEL_LAW_STEP_HZ = 100.0
 
 
+class KernelPlan(NamedTuple):
+    """How the engine runs a set of controllers (:func:`kernel_plan`)."""
+
+    settings: RideSettings  # to build the engine with
+    action_map: tuple | None  # drive's action_map (None: damping)
+    decide: Decide
+    reward_scale: float = 1.0  # engine steps per control step of the run: the return as the run's rate sums it
+
+
 def kernel_plan(controllers: Sequence[object], settings: RideSettings,
-                names: Sequence[str | None] | None = None) -> tuple[RideSettings, tuple | None, Decide]:
+                names: Sequence[str | None] | None = None) -> KernelPlan:
     """How the engine runs ``controllers`` (one per slot) at ``settings``: the settings to build
-    the engine with, the ``action_map`` of :func:`drive` and its ``decide``.
+    the engine with, the ``action_map`` of :func:`drive`, its ``decide``, and the factor that
+    makes the return the one summed at ``settings.control_hz``.
 
     * one shared semi-active law (its ``kernel_law`` gives a row): the law runs inside the kernel's step at
       ``settings.control_hz``, the engine stepping at about ``KERNEL_LAW_STEP_HZ`` (no Python
@@ -148,7 +160,9 @@ def kernel_plan(controllers: Sequence[object], settings: RideSettings,
         every = int(round(settings.physics_hz / law_hz))
         zeros = np.zeros((n, 4))
         action_map = (dyn.MAP_LAW_RESIDUAL, np.tile(row, (n, 1)), every, 0.0)
-        return engine_settings, action_map, lambda observations, running: zeros
+        # each engine step's reward is the mean over ``per_step`` law updates of equal length:
+        # times per_step, the sum of their rewards (to rounding; at a failure, within one engine step)
+        return KernelPlan(engine_settings, action_map, lambda observations, running: zeros, float(per_step))
     fields = getattr(first, "law_fields", None) if n else None
     if fields and fields.get("action_mode", "damping") != "damping":
         if not shared:
@@ -162,8 +176,8 @@ def kernel_plan(controllers: Sequence[object], settings: RideSettings,
                 raise ValueError(f"{label} returned actions of shape {actions.shape} (or NaN), expected ({n}, 4)")
             return actions
 
-        return settings, law_settings.law_arrays(n), decide_actions
-    return settings, None, controller_decider(controllers, names)
+        return KernelPlan(settings, law_settings.law_arrays(n), decide_actions)
+    return KernelPlan(settings, None, controller_decider(controllers, names))
 
 
 def drive(
@@ -216,7 +230,7 @@ def drive(
     return returns
 
 
-Plan = Callable[[int, EnvSettings], tuple[EnvSettings, "tuple | None", Decide]]
+Plan = Callable[[int, EnvSettings], KernelPlan]
 
 
 def _run_scenarios(plan: Plan, scenarios: Sequence[Scenario], settings: EnvSettings | None,
@@ -228,12 +242,13 @@ def _run_scenarios(plan: Plan, scenarios: Sequence[Scenario], settings: EnvSetti
     n = len(scenarios)
     if n == 0:
         return []
-    settings, action_map, decide = plan(n, settings)
+    settings, action_map, decide, reward_scale = plan(n, settings)
     batch = EpisodeBatch(n, settings)
     for i, scenario in enumerate(scenarios):
         batch.reset_slot(i, options={"scenario": scenario})
     attach_plant(controllers, batch.engine)
-    returns = drive(batch.engine, decide, settings.damping_range, batch.weights, batch.max_steps, action_map)
+    returns = reward_scale * drive(batch.engine, decide, settings.damping_range, batch.weights, batch.max_steps,
+                                   action_map)
     results = []
     for i in range(n):
         metrics = batch.episode_info(i)
@@ -256,8 +271,7 @@ def evaluate_controllers(
     A semi-active law runs inside the kernel, and a policy that drives a law runs as trained
     (:func:`kernel_plan`). ``name`` (the registry name) labels errors.
 
-    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``;
-        the return is summed at the engine's step rate, see :func:`kernel_plan`).
+    :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
     """
     controllers = [make_controller() for _ in scenarios]
     for c in controllers:
@@ -278,7 +292,7 @@ def evaluate_batch(
     :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
     """
 
-    def plan(n: int, settings: EnvSettings) -> tuple[EnvSettings, tuple, Decide]:
+    def plan(n: int, settings: EnvSettings) -> KernelPlan:
         features = settings.make_features(n)  # the env's appended features, built as the env builds them
         started = [False]
 
@@ -295,6 +309,6 @@ def evaluate_batch(
                 raise ValueError(f"the policy returned actions of shape {actions.shape}, expected exactly ({n}, 4)")
             return actions
 
-        return settings, settings.law_arrays(n), decide
+        return KernelPlan(settings, settings.law_arrays(n), decide)
 
     return _run_scenarios(plan, scenarios, settings)

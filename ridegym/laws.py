@@ -7,7 +7,9 @@ Python; this module computes the same coefficients from the kernel state, so a l
 observation, rounded to float32 as the observation rounds them, so a law here gives the very
 coefficient its Python form gives from the observation at the same instant (tested bit for bit).
 
-A law is one row of ``LAW_SIZE`` floats (:func:`law_row`):
+The per-corner law itself is :func:`ridegym.dynamics.law_corner_damping` (beside the kernel that
+inlines it: numba's cache follows one source file). A law is one row of ``LAW_SIZE`` floats
+(:func:`law_row`):
 
 ===== ============ ======================================================== ========
 index name         meaning                                                  unit
@@ -35,7 +37,6 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 __all__ = [
@@ -46,7 +47,6 @@ __all__ = [
     "LAW_HYBRID",
     "LAW_ADD",
     "law_row",
-    "law_corner_damping",
 ]
 
 LAW_SIZE = 9
@@ -76,38 +76,3 @@ def law_row(law: str, form: str, gain_n_s_per_m: tuple[float, float], off_n_s_pe
     row[L_OFF_F], row[L_OFF_R] = off_n_s_per_m
     row[L_ALPHA], row[L_LO], row[L_HI] = alpha, lo_n_s_per_m, hi_n_s_per_m
     return row
-
-
-@nb.njit(cache=True, inline="always")
-def law_corner_damping(code, form, gain, off, alpha, lo, hi, r, v_w, a_b):
-    """One corner's coefficient [N s/m], saturated to ``[lo, hi]``, from its travel rate ``r``
-    (compression +), wheel velocity ``v_w`` [m/s] and body acceleration at the axle ``a_b``
-    [m/s^2]; the arithmetic of :meth:`agents.semi_active.SemiActiveController.corner_damping`
-    step for step, so the two agree bit for bit."""
-    v_b = v_w - r
-    sky = v_b * (v_b - v_w) > 0.0
-    ground = v_w * (v_w - v_b) > 0.0
-    if code == LAW_SKYHOOK:
-        on = sky
-        ideal = -v_b
-    elif code == LAW_GROUNDHOOK:
-        on = ground
-        ideal = v_w
-    elif code == LAW_HYBRID:
-        on = (sky and alpha > 0.0) or (ground and alpha < 1.0)
-        ideal = alpha * (-v_b if sky else 0.0) + (1.0 - alpha) * (v_w if ground else 0.0)
-        if form == 0:  # the two-state hybrid mixes the two on/off laws
-            c = alpha * (gain if sky else off) + (1.0 - alpha) * (gain if ground else off)
-            return min(max(c, lo), hi)
-    else:  # LAW_ADD, two-state only
-        on = a_b * (v_b - v_w) > 0.0
-        ideal = 0.0
-    if form == 0:
-        c = gain if on else off
-    elif not on:
-        c = off
-    elif r == 0.0:
-        c = hi
-    else:
-        c = max(off, gain * ideal / r)
-    return min(max(c, lo), hi)

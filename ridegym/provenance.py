@@ -20,6 +20,8 @@ SOURCE_ROOT = Path(__file__).resolve().parent.parent
 
 DIGEST_INPUTS: tuple[str, ...] = (
     "ridegym/dynamics.py",
+    "ridegym/laws.py",
+    "ridegym/features.py",
     "ridegym/params.py",
     "ridegym/roads.py",
     "ridegym/scenarios.py",
@@ -35,7 +37,9 @@ DIGEST_INPUTS: tuple[str, ...] = (
     "agents/lookup.py",
     "agents/semi_active.py",
     "agents/registry.py",
+    "agents/ppo.py",
     "agents/policies/*/*",
+    "agents/policies/ablation/*/*/*",
     "agents/gains/*.json",
     "lookup_tables/*.csv",
 )

@@ -97,7 +97,7 @@ def simulate(
     action_map = decide = None
     if controller is not None:
         controller.reset()
-        s, action_map, decide = kernel_plan([controller], s)
+        s, action_map, decide, _ = kernel_plan([controller], s)
     n_total = int(round(scen.duration_s * s.physics_hz))
     engine = RideEngine(1, settings=s, trace_steps=n_total if record_trace else 0)
     inputs = scen.build(s.params.wheelbase_m)

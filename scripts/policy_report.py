@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 from agents.benchmark import POLICY_DIR  # noqa: E402
 from agents.ppo import held_out_scenarios  # noqa: E402
 from agents.registry import RunSettings, make_controller  # noqa: E402
+from agents.stats import iqm_interval  # noqa: E402
 from ridegym.episodes import EnvSettings  # noqa: E402
 from ridegym.evaluation import evaluate_controllers  # noqa: E402
 from ridegym.files import atomic_write_text  # noqa: E402
@@ -52,21 +53,6 @@ def baseline_scores(delay_ms: int, delay_model: str, control_hz: float, n_scenar
         out[name] = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
     return out
 
-
-def iqm_interval(values: list[float], n_boot: int = 2000, seed: int = 0) -> tuple[float, float, float]:
-    """Interquartile mean of seed-level scores and its 95 % percentile-bootstrap interval
-    (resampling seeds), as rliable reports them."""
-    x = np.sort(np.asarray(values, dtype=np.float64))
-
-    def iqm(v: np.ndarray) -> float:
-        v = np.sort(v)
-        n = len(v)
-        lo, hi = int(np.floor(0.25 * n)), int(np.ceil(0.75 * n))
-        return float(v[lo:hi].mean()) if hi > lo else float(v.mean())
-
-    rng = np.random.default_rng(seed)
-    boots = [iqm(rng.choice(x, len(x), replace=True)) for _ in range(n_boot)]
-    return iqm(x), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
 
 if __name__ == "__main__":
     args = parse_args()

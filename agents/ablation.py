@@ -1,0 +1,291 @@
+"""The learned-controller ablation: which architecture wins, measured on the benchmark's
+families, on scenarios outside the training distribution, on other bikes, and against the
+upper bounds.
+
+Every variant is a set of trained policy folders (>= 5 seeds, under ``agents/policies``); each
+is evaluated with the registry's policy factory, as the benchmark runs it, beside the baselines
+run on the same episodes: the passive base, the regenerated and the thesis's tables, and every
+classic semi-active law at 100 Hz, 1 kHz and the physics rate (in the kernel, :mod:`ridegym.laws`).
+The suites (:data:`EVALUATIONS`):
+
+* ``benchmark``: the benchmark's families (``ridegym/suite_files/benchmark.yaml``);
+* ``ood``: ``ridegym/suite_files/ood.yaml`` (other speeds, a rough road, other brake programmes,
+  fast steps, 15 s rides), on the thesis's bike and on two others (:data:`BIKES`);
+* ``bounds``: the bound table's 3 s scenarios (:func:`agents.bounds.bound_scenarios`) with the
+  model-predictive controllers ``mpc_state`` and the clairvoyant ``mpc_preview``.
+
+Scores (:func:`summary`): per seed and family, the mean average grip index (0 for a failed
+episode) over the passive base's; against the best classic law of that family (the best law at
+its best rate, chosen per family after the fact, which favours the classic laws), and against the
+regenerated table. Seed-level results are the interquartile mean with its 95 % bootstrap
+interval (:mod:`agents.stats`); a variant "beats" a baseline only where the interval's low end
+is above 1. The headroom fraction on the bound scenarios is ``(learned - best classic) /
+(bound - best classic)``, per scenario, averaged.
+
+    python scripts/ablation.py --markdown docs/ABLATION.md
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ridegym.params import VehicleParams
+from ridegym.scenarios import Scenario
+from ridegym.suites import BUILTIN_SUITE, load_suite
+
+from .benchmark import POLICY_DIR, run_job, scored
+from .bounds import bound_scenarios
+from .stats import iqm_interval
+
+__all__ = ["Variant", "VARIANTS", "BIKES", "EVALUATIONS", "CLASSIC_LAWS", "CLASSIC_RATES_HZ", "OOD_SUITE",
+           "ablation_jobs", "run_ablation", "family_ratios", "summary", "markdown"]
+
+ABLATION_DIR = POLICY_DIR / "ablation"
+OOD_SUITE = BUILTIN_SUITE.parent / "ood.yaml"
+DELAY_MS, DELAY_MODEL = 3, "command"  # the ablation's delay configuration (the physical 3 ms valve)
+CLASSIC_LAWS = ("skyhook", "skyhook_continuous", "groundhook", "groundhook_continuous", "hybrid",
+                "hybrid_continuous", "add")
+CLASSIC_RATES_HZ = (100, 1000, 10000)
+TABLES = ("regenerated_lookup_0ms", "thesis_lookup_3ms")  # at 3 ms command the regenerated table is the 0 ms one
+BOUNDS = ("mpc_state", "mpc_preview")
+#: bikes of the out-of-distribution runs (the policies were trained on "thesis")
+BIKES: dict[str, VehicleParams | None] = {
+    "thesis": None,
+    "knock_hill_2013": VehicleParams.preset("knock_hill_2013"),
+    "heavy_rider": VehicleParams(sprung_mass_kg=200.0),  # 40 kg more on the springs
+}
+#: (suite, bike) pairs evaluated
+EVALUATIONS: tuple[tuple[str, str], ...] = (
+    ("benchmark", "thesis"), ("ood", "thesis"), ("ood", "knock_hill_2013"), ("ood", "heavy_rider"),
+    ("bounds", "thesis"),
+)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One architecture: ``letter`` of the issue's list, what it changes, its policy folders
+    (a glob relative to ``agents/policies``)."""
+
+    key: str
+    letter: str
+    what: str
+    folders: str
+
+
+VARIANTS: tuple[Variant, ...] = (
+    Variant("ppo", "a", "PPO as shipped: the four coefficients at 100 Hz", "ppo_delay3ms_command_seed*"),
+    Variant("gains", "b", "PPO at 100 Hz scaling the gains and off values of skyhook (two-state) run at 1 kHz "
+            "in the kernel", "ablation/gains_3ms_command/seed*"),
+    Variant("residual", "c", "PPO at 100 Hz: a factor in [1/4, 4] on each of the 4 coefficients of skyhook "
+            "(two-state) run at 1 kHz", "ablation/residual_3ms_command/seed*"),
+    Variant("history", "d", "(c) with the 3 previous observations appended (frame stack)",
+            "ablation/history3_residual_3ms_command/seed*"),
+    Variant("wide_residual", "e", "(c) trained on training_wide: speeds 5-55 m/s, roads A-D, brakes 1-18 bar "
+            "from panic to slow onsets, banks to 55 deg", "ablation/wide_residual_3ms_command/seed*"),
+    Variant("wide_ppo", "e", "(a) trained on training_wide", "ablation/wide_3ms_command/seed*"),
+    Variant("tuned", "f", "(c) with the hyperparameters of `ridegym tune` (16 trials of 200k steps)",
+            "ablation/tuned_residual_3ms_command/seed*"),
+    Variant("preview", "g", "(c) with the wheelbase preview: the front's travel rate and wheel velocity at the "
+            "instants whose road the rear meets now and in the next 2 control steps",
+            "ablation/preview_residual_3ms_command/seed*"),
+)
+
+
+def variant_folders(variant: Variant, policy_dir: Path = POLICY_DIR) -> list[Path]:
+    """The variant's policy folders (those holding a card), sorted."""
+    return sorted(p for p in policy_dir.glob(variant.folders) if (p / "card.json").is_file())
+
+
+@lru_cache(maxsize=None)
+def _suite(name: str) -> tuple[tuple[str, Scenario], ...]:
+    if name == "benchmark":
+        return tuple(load_suite(BUILTIN_SUITE))
+    if name == "ood":
+        return tuple(load_suite(OOD_SUITE))
+    if name == "bounds":  # one family per scenario: the headroom is taken scenario by scenario
+        return tuple((s.name, s) for s in bound_scenarios())
+    raise ValueError(f"unknown ablation suite {name!r}")
+
+
+def ablation_jobs(variants: Sequence[Variant] = VARIANTS, evaluations: Sequence[tuple[str, str]] = EVALUATIONS,
+                  policy_dir: Path = POLICY_DIR, classic_rates_hz: Sequence[int] = CLASSIC_RATES_HZ) -> list[dict]:
+    """One job per (suite, bike, controller): the baselines, the bounds (``bounds`` suite only)
+    and every policy folder of every variant; a variant without folders is skipped."""
+    base = dict(delay_ms=DELAY_MS, delay_model=DELAY_MODEL)
+    jobs = []
+    for suite, bike in evaluations:
+        controllers = [dict(name="passive_base", control_hz=100, key="passive_base")]
+        controllers += [dict(name=t, control_hz=100, key=t) for t in TABLES]
+        controllers += [dict(name=law, control_hz=hz, key=f"{law}@{hz}") for law in CLASSIC_LAWS for hz in classic_rates_hz]
+        if suite == "bounds":
+            controllers += [dict(name=b, control_hz=100, key=b) for b in BOUNDS]
+        for v in variants:
+            for folder in variant_folders(v, policy_dir):
+                card = json.loads((folder / "card.json").read_text())
+                controllers.append(dict(name="ppo_3ms_command", control_hz=int(card["settings"]["control_hz"]),
+                                        policy=str(folder), key=v.key))
+        jobs += [base | c | dict(suite=suite, bike=bike) for c in controllers]
+    return jobs
+
+
+def _run(job: dict) -> list[dict]:
+    """One job's episode rows, labelled with its suite, bike and key."""
+    spec = dict(job, params=BIKES[job["bike"]])
+    rows = run_job(spec, list(_suite(job["suite"])))
+    for row in rows:
+        row |= {"suite": job["suite"], "bike": job["bike"], "key": job["key"]}
+    return rows
+
+
+def run_ablation(jobs: Sequence[dict], workers: int = 2, backend: str = "process", progress: bool = True) -> pd.DataFrame:
+    """Every job through :func:`ridegym.parallel.parallel_map`; one row per episode."""
+    from ridegym.parallel import parallel_map
+
+    rows: list[dict] = []
+    # forkserver: a policy job loads onnxruntime, which must not be forked from a parent using threads
+    for _, part in parallel_map(_run, list(jobs), backend=backend, workers=workers, progress=progress,
+                                desc="ablation", start_method="forkserver"):
+        rows += part
+    return pd.DataFrame(rows)
+
+
+def family_ratios(df: pd.DataFrame) -> pd.DataFrame:
+    """Per (suite, bike, family, key, policy): the mean score over the family's episodes over the
+    passive base's (``ratio``), and the failed episodes behind it."""
+    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
+    per = (df.groupby(["suite", "bike", "family", "key", "policy"])
+             .agg(score=("score", "mean"), failed=("failed", "sum")).reset_index())
+    base = per[per.key == "passive_base"].set_index(["suite", "bike", "family"])["score"]
+    per["ratio"] = per.score / base.reindex(pd.MultiIndex.from_frame(per[["suite", "bike", "family"]])).to_numpy()
+    return per
+
+
+def _classic_keys() -> list[str]:
+    return [f"{law}@{hz}" for law in CLASSIC_LAWS for hz in CLASSIC_RATES_HZ]
+
+
+def summary(per: pd.DataFrame, variants: Sequence[Variant] = VARIANTS) -> dict:
+    """The ablation's figures (module docstring) from :func:`family_ratios`: per variant and
+    (suite, bike), seed-level IQM [95 % interval] of learned / best classic law, learned /
+    regenerated table, and the worst family's learned / passive base; the headroom fractions on
+    the bound scenarios; the best classic law per family."""
+    ref = per[per.policy == ""].set_index(["suite", "bike", "family", "key"])["ratio"]
+    classic = per[per.key.isin(_classic_keys())]
+    best_idx = classic.groupby(["suite", "bike", "family"])["ratio"].idxmax()
+    best = classic.loc[best_idx].set_index(["suite", "bike", "family"])[["key", "ratio"]]
+    out: dict = {"best_classic": best.reset_index().to_dict("records"), "variants": {}}
+    for v in variants:
+        mine = per[per.key == v.key]
+        if mine.empty:
+            continue
+        entry: dict = {}
+        for (suite, bike), part in mine.groupby(["suite", "bike"]):
+            seeds = part.groupby("policy")
+            vs_best, vs_regen, worst, failed = [], [], [], 0
+            for _, fam in seeds:
+                idx = list(zip(fam.suite, fam.bike, fam.family))
+                b = best.loc[idx, "ratio"].to_numpy()
+                regen = np.array([ref.loc[(s, k, f, TABLES[0])] for s, k, f in idx])
+                vs_best.append(float(np.mean(fam.ratio.to_numpy() / b)))
+                vs_regen.append(float(np.mean(fam.ratio.to_numpy() / regen)))
+                worst.append(float(fam.ratio.min()))
+                failed += int(fam.failed.sum())
+            cell = {"seeds": len(vs_best), "vs_best_classic": iqm_interval(vs_best), "vs_regenerated": iqm_interval(vs_regen),
+                    "worst_family_vs_passive": float(min(worst)), "failed": failed}
+            if suite == "bounds":
+                for bound in BOUNDS:
+                    fractions = []
+                    for _, fam in seeds:
+                        idx = list(zip(fam.suite, fam.bike, fam.family))
+                        b = best.loc[idx, "ratio"].to_numpy()
+                        top = np.array([ref.loc[(s, k, f, bound)] for s, k, f in idx])
+                        fractions.append(float(np.mean((fam.ratio.to_numpy() - b) / (top - b))))
+                    cell[f"headroom_{bound}"] = iqm_interval(fractions)
+            entry[f"{suite}/{bike}"] = cell
+        out["variants"][v.key] = entry
+    return out
+
+
+def _ci(t: Sequence[float]) -> str:
+    mid, lo, hi = t
+    mark = " **beats**" if lo > 1.0 else (" *loses*" if hi < 1.0 else "")
+    return f"{mid:.3f} [{lo:.3f}, {hi:.3f}]{mark}"
+
+
+def _frac(t: Sequence[float]) -> str:
+    mid, lo, hi = t
+    return f"{100 * mid:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def markdown(per: pd.DataFrame, figures: dict, variants: Sequence[Variant] = VARIANTS,
+             cards: dict[str, list[dict]] | None = None) -> str:
+    """The ablation's tables (docs/ABLATION.md's generated part)."""
+    cards = cards or {}
+    md = ["## Variants (3 ms damper delay, command model; trained 600k steps, 8 envs)", "",
+          "| variant | issue item | what changes | seeds | training wall time per seed [s] |", "|---|---|---|---|---|"]
+    for v in variants:
+        cs = cards.get(v.key, [])
+        wall = f"{np.mean([c['wall_time_s'] for c in cs]):.0f}" if cs else "-"
+        md.append(f"| {v.key} | ({v.letter}) | {v.what} | {len(cs)} | {wall} |")
+    evaluations = [e for e in EVALUATIONS]
+    for column, title in (("vs_best_classic", "learned / best classic law at its best rate (chosen per family)"),
+                          ("vs_regenerated", "learned / regenerated table")):
+        md += ["", f"## {title}: IQM over seeds [95 % bootstrap interval], mean over the families", "",
+               "| variant | " + " | ".join(f"{s} / {b}" for s, b in evaluations) + " |",
+               "|---|" + "---|" * len(evaluations)]
+        for v in variants:
+            entry = figures["variants"].get(v.key)
+            if entry is None:
+                continue
+            cells = [(_ci(entry[f"{s}/{b}"][column]) if f"{s}/{b}" in entry else "-") for s, b in evaluations]
+            md.append(f"| {v.key} | " + " | ".join(cells) + " |")
+    md += ["", "## Worst family (learned / passive base, lowest seed) and failed episodes (all seeds)", "",
+           "| variant | " + " | ".join(f"{s} / {b}" for s, b in evaluations) + " |", "|---|" + "---|" * len(evaluations)]
+    for v in variants:
+        entry = figures["variants"].get(v.key)
+        if entry is None:
+            continue
+        cells = []
+        for s, b in evaluations:
+            c = entry.get(f"{s}/{b}")
+            cells.append("-" if c is None else f"{c['worst_family_vs_passive']:.3f}" + (f" ({c['failed']} failed)" if c["failed"] else ""))
+        md.append(f"| {v.key} | " + " | ".join(cells) + " |")
+    md += ["", "## Headroom captured on the bound scenarios (3 s, 3 ms command): (learned - best classic) / "
+           "(bound - best classic), mean over the scenarios, IQM over seeds [95 % interval]", "",
+           "| variant | of mpc_state's headroom | of mpc_preview's (clairvoyant) headroom |", "|---|---|---|"]
+    for v in variants:
+        c = figures["variants"].get(v.key, {}).get("bounds/thesis")
+        if c is not None:
+            md.append(f"| {v.key} | {_frac(c['headroom_mpc_state'])} | {_frac(c['headroom_mpc_preview'])} |")
+    ref = per[per.policy == ""].set_index(["suite", "bike", "family", "key"])["ratio"]
+    best = {(r["suite"], r["bike"], r["family"]): r for r in figures["best_classic"]}
+    md += ["", "Reference figures on the bound scenarios (relative to the passive base):", "",
+           "| scenario | best classic law | best classic | mpc_state | mpc_preview |", "|---|---|---|---|---|"]
+    for (s, b, f), r in sorted(best.items()):
+        if s == "bounds":
+            md.append(f"| {f} | {r['key']} | {r['ratio']:.3f} | {ref.loc[(s, b, f, 'mpc_state')]:.3f} | "
+                      f"{ref.loc[(s, b, f, 'mpc_preview')]:.3f} |")
+    return "\n".join(md) + "\n"
+
+
+def family_table(per: pd.DataFrame, figures: dict, key: str) -> str:
+    """Per family: the best classic law and its ratio, variant ``key``'s IQM ratio, and the two's
+    seed-level ratio with its interval."""
+    best = {(r["suite"], r["bike"], r["family"]): r for r in figures["best_classic"]}
+    mine = per[per.key == key]
+    md = [f"## {key} by family (relative to the passive base; learned / best classic per seed, IQM [95 % interval])", "",
+          "| suite / bike | family | best classic law | best classic | learned (IQM) | learned / best classic |",
+          "|---|---|---|---|---|---|"]
+    for (s, b, f), fam in mine.groupby(["suite", "bike", "family"]):
+        r = best[(s, b, f)]
+        ratios = fam.ratio.to_numpy()
+        md.append(f"| {s} / {b} | {f} | {r['key']} | {r['ratio']:.3f} | {iqm_interval(ratios)[0]:.3f} | "
+                  f"{_ci(iqm_interval(ratios / r['ratio']))} |")
+    return "\n".join(md) + "\n"
