@@ -84,7 +84,7 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("gains", "b", "PPO at 100 Hz scaling the gains and off values of skyhook (two-state) run at 1 kHz "
             "in the kernel", "ablation/gains_3ms_command/seed*"),
     Variant("residual", "c", "PPO at 100 Hz: a factor in [1/4, 4] on each of the 4 coefficients of skyhook "
-            "(two-state) run at 1 kHz", "ablation/residual_3ms_command/seed*"),
+            "(two-state) run at 1 kHz (shipped: `ppo_residual_*`)", "ppo_residual_delay3ms_command_seed*"),
     Variant("history", "d", "(c) with the 3 previous observations appended (frame stack)",
             "ablation/history3_residual_3ms_command/seed*"),
     Variant("wide_residual", "e", "(c) trained on training_wide: speeds 5-55 m/s, roads A-D, brakes 1-18 bar "
@@ -95,6 +95,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("preview", "g", "(c) with the wheelbase preview: the front's travel rate and wheel velocity at the "
             "instants whose road the rear meets now and in the next 2 control steps",
             "ablation/preview_residual_3ms_command/seed*"),
+    Variant("long", "-", "(c) trained 2M steps instead of 600k", "ablation/long_residual_3ms_command/seed*"),
+    Variant("oracle_full", "-", "(c) observing the model's whole state, the tyre forces and the road heights "
+            "under the wheels: a diagnostic of observability, not a bike's controller",
+            "ablation/full_residual_3ms_command/seed*"),
 )
 
 
@@ -224,39 +228,9 @@ def _frac(t: Sequence[float]) -> str:
     return f"{100 * mid:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
 
 
-def markdown(per: pd.DataFrame, figures: dict, variants: Sequence[Variant] = VARIANTS,
-             cards: dict[str, list[dict]] | None = None) -> str:
-    """The ablation's tables (docs/ABLATION.md's generated part)."""
-    cards = cards or {}
-    md = ["## Variants (3 ms damper delay, command model; trained 600k steps, 8 envs)", "",
-          "| variant | issue item | what changes | seeds | training wall time per seed [s] |", "|---|---|---|---|---|"]
-    for v in variants:
-        cs = cards.get(v.key, [])
-        wall = f"{np.mean([c['wall_time_s'] for c in cs]):.0f}" if cs else "-"
-        md.append(f"| {v.key} | ({v.letter}) | {v.what} | {len(cs)} | {wall} |")
-    evaluations = [e for e in EVALUATIONS]
-    for column, title in (("vs_best_classic", "learned / best classic law at its best rate (chosen per family)"),
-                          ("vs_regenerated", "learned / regenerated table")):
-        md += ["", f"## {title}: IQM over seeds [95 % bootstrap interval], mean over the families", "",
-               "| variant | " + " | ".join(f"{s} / {b}" for s, b in evaluations) + " |",
-               "|---|" + "---|" * len(evaluations)]
-        for v in variants:
-            entry = figures["variants"].get(v.key)
-            if entry is None:
-                continue
-            cells = [(_ci(entry[f"{s}/{b}"][column]) if f"{s}/{b}" in entry else "-") for s, b in evaluations]
-            md.append(f"| {v.key} | " + " | ".join(cells) + " |")
-    md += ["", "## Worst family (learned / passive base, lowest seed) and failed episodes (all seeds)", "",
-           "| variant | " + " | ".join(f"{s} / {b}" for s, b in evaluations) + " |", "|---|" + "---|" * len(evaluations)]
-    for v in variants:
-        entry = figures["variants"].get(v.key)
-        if entry is None:
-            continue
-        cells = []
-        for s, b in evaluations:
-            c = entry.get(f"{s}/{b}")
-            cells.append("-" if c is None else f"{c['worst_family_vs_passive']:.3f}" + (f" ({c['failed']} failed)" if c["failed"] else ""))
-        md.append(f"| {v.key} | " + " | ".join(cells) + " |")
+def _headroom(per: pd.DataFrame, figures: dict, variants: Sequence[Variant]) -> list[str]:
+    """The headroom table and the bound scenarios' reference figures."""
+    md: list[str] = []
     md += ["", "## Headroom captured on the bound scenarios (3 s, 3 ms command): (learned - best classic) / "
            "(bound - best classic), mean over the scenarios, IQM over seeds [95 % interval]", "",
            "| variant | of mpc_state's headroom | of mpc_preview's (clairvoyant) headroom |", "|---|---|---|"]
@@ -272,6 +246,44 @@ def markdown(per: pd.DataFrame, figures: dict, variants: Sequence[Variant] = VAR
         if s == "bounds":
             md.append(f"| {f} | {r['key']} | {r['ratio']:.3f} | {ref.loc[(s, b, f, 'mpc_state')]:.3f} | "
                       f"{ref.loc[(s, b, f, 'mpc_preview')]:.3f} |")
+    return md
+
+
+def markdown(per: pd.DataFrame, figures: dict, variants: Sequence[Variant] = VARIANTS,
+             cards: dict[str, list[dict]] | None = None) -> str:
+    """The ablation's tables (docs/ABLATION.md's generated part)."""
+    cards = cards or {}
+    md = ["## Variants (3 ms damper delay, command model; trained 600k steps, 8 envs)", "",
+          "| variant | issue item | what changes | seeds | training wall time per seed [s] |", "|---|---|---|---|---|"]
+    for v in variants:
+        cs = cards.get(v.key, [])
+        wall = f"{np.mean([c['wall_time_s'] for c in cs]):.0f}" if cs else "-"
+        md.append(f"| {v.key} | ({v.letter}) | {v.what} | {len(cs)} | {wall} |")
+    evaluations = list(EVALUATIONS)
+    md += ["", "<!-- headline -->"]
+    for column, title in (("vs_best_classic", "learned / best classic law at its best rate (chosen per family)"),
+                          ("vs_regenerated", "learned / regenerated table")):
+        md += ["", f"## {title}: IQM over seeds [95 % bootstrap interval], mean over the families", "",
+               "| variant | " + " | ".join(f"{s} / {b}" for s, b in evaluations) + " |",
+               "|---|" + "---|" * len(evaluations)]
+        for v in variants:
+            entry = figures["variants"].get(v.key)
+            if entry is None:
+                continue
+            cells = [(_ci(entry[f"{s}/{b}"][column]) if f"{s}/{b}" in entry else "-") for s, b in evaluations]
+            md.append(f"| {v.key} | " + " | ".join(cells) + " |")
+    md += _headroom(per, figures, variants) + ["", "<!-- headline -->"]
+    md += ["", "## Worst family (learned / passive base, lowest seed) and failed episodes (all seeds)", "",
+           "| variant | " + " | ".join(f"{s} / {b}" for s, b in evaluations) + " |", "|---|" + "---|" * len(evaluations)]
+    for v in variants:
+        entry = figures["variants"].get(v.key)
+        if entry is None:
+            continue
+        cells = []
+        for s, b in evaluations:
+            c = entry.get(f"{s}/{b}")
+            cells.append("-" if c is None else f"{c['worst_family_vs_passive']:.3f}" + (f" ({c['failed']} failed)" if c["failed"] else ""))
+        md.append(f"| {v.key} | " + " | ".join(cells) + " |")
     return "\n".join(md) + "\n"
 
 

@@ -59,7 +59,7 @@ class BenchmarkConfig:
     quick: bool = False
     delays_ms: tuple[int, ...] = (0, 3)
     delay_models: tuple[str, ...] = ("thesis", "command")  # each non-zero delay runs under each
-    control_rates_hz: tuple[int, ...] = (100, 1000)
+    control_rates_hz: tuple[int, ...] = (100, 1000, 10000)  # classic laws (in the kernel; 10 kHz: the physics rate)
     held_out_count: int | None = None  # None: as the suite file says (built-in: 32)
     workers: int = 2
     backend: str = "process"  # ridegym.parallel backend: serial | process | ray
@@ -87,11 +87,6 @@ def delay_configs(config: BenchmarkConfig) -> list[tuple[int, str]]:
     for delay in config.delays_ms:
         out += [(delay, DEFAULT_DELAY_MODEL)] if delay == 0 else [(delay, m) for m in config.delay_models]
     return out
-
-
-def ppo_controller_name(delay_ms: int, delay_model: str) -> str:
-    """The registry name of the shipped PPO policies trained at that delay configuration."""
-    return "ppo_0ms" if delay_ms == 0 else f"ppo_{delay_ms}ms_{delay_model}"
 
 
 def _slug(delay: str) -> str:
@@ -131,7 +126,8 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
         for name in names:
             entry = CONTROLLERS[name]
             if entry.policies is None:
-                rates = config.control_rates_hz if entry.feedback else (100,)
+                # the bounds (model-predictive) decide at 100 Hz; classic laws run at every rate
+                rates = config.control_rates_hz if entry.feedback and "bounds" not in entry.groups else (100,)
                 specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=r) for r in rates]
                 continue
             for folder in _policy_folders(policy_dir, entry.policies):
@@ -271,34 +267,70 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     return table
 
 
-def target_report(table: pd.DataFrame, delay: str) -> str:
-    """The PPO targets of the benchmark at the delay configuration ``delay`` (e.g. ``"3 ms command"``),
-    computed from the summary table: PPO against the regenerated table made for that delay, the
-    thesis's table for that delay and the best classic law."""
-    part = table[table.delay == delay].set_index(["controller", "control_hz"])
-    families = [f for f in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if f in table]
-    ms, model = parse_delay_label(delay)
-    ppo_name = ppo_controller_name(ms, model)
-    if ppo_name not in part.index.get_level_values(0):
-        return ""
-    ppo = part.loc[ppo_name].iloc[0]
-    # the table made for this delay: constant damping is unchanged by the command delay, so its
-    # optimum is the no-delay table; the thesis's delay has its own table
-    regen_ms = 3 if (ms == 3 and model == "thesis") else 0
-    regen = part.loc[f"regenerated_lookup_{regen_ms}ms"].iloc[0]
-    thesis = part.loc[f"thesis_lookup_{3 if ms == 3 else 0}ms"].iloc[0]
-    laws = part[part.index.get_level_values(0).isin(FEEDBACK)]
-    lines = [f"### PPO targets at {delay} damper delay (PPO at 100 Hz control, {int(ppo.seeds)} seeds)", "",
-             f"| family | PPO / regenerated table {regen_ms} ms (target 1.05) | PPO / thesis table (target 1.10) "
-             "| PPO / best classic law (target > 1) | best classic law |", "|---|---|---|---|---|"]
-    def ratio(x: float, y: float) -> str:
-        return f"{x / y:.3f}" if y > 0 else "- (every episode failed)"
+LEARNED_KINDS = ("ppo", "ppo_residual")  # registry prefixes of the trained policies (one entry per delay config)
 
-    for f in families:
-        best = laws[f].idxmax()
-        lines.append(f"| {f} | {ratio(ppo[f], regen[f])} | {ratio(ppo[f], thesis[f])} | {ratio(ppo[f], laws[f].max())} | "
-                     f"{best[0]} at {best[1]} Hz |")
-    return "\n".join(lines) + "\n"
+
+def learned_name(kind: str, delay_ms: int, delay_model: str) -> str:
+    """The registry name of the ``kind`` policies trained at that delay configuration."""
+    return f"{kind}_0ms" if delay_ms == 0 else f"{kind}_{delay_ms}ms_{delay_model}"
+
+
+def target_report(df: pd.DataFrame, delay: str) -> str:
+    """The learned controllers' targets at the delay configuration ``delay`` (e.g. ``"3 ms command"``)
+    from the per-episode rows: each learned kind trained at that configuration against the
+    regenerated table made for it, the thesis's table for that delay and the best classic law at
+    its best rate (per family), seed-level IQM with its 95 % bootstrap interval
+    (:mod:`agents.stats`); **beats** where the interval is above 1."""
+    from .stats import iqm_interval
+
+    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
+    part = df[df.delay == delay]
+    per = part.groupby(["controller", "policy", "control_hz", "family"])["score"].mean().reset_index()
+    base = per[per.controller == "passive_base"].set_index("family")["score"]
+    per["ratio"] = per.score / base.reindex(per.family).to_numpy()
+    ms, model = parse_delay_label(delay)
+    regen_ms = 3 if (ms == 3 and model == "thesis") else 0  # constant damping: the command delay changes nothing
+    ref = per[per.policy == ""].set_index(["controller", "family"])["ratio"]
+    laws = per[per.controller.isin(FEEDBACK)]
+    best = laws.loc[laws.groupby("family")["ratio"].idxmax()].set_index("family")
+    families = [f for f in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if f in set(per.family)]
+    lines = []
+    for kind in LEARNED_KINDS:
+        name = learned_name(kind, ms, model)
+        mine = per[per.controller == name]
+        if mine.empty:
+            continue
+        n_seeds = mine.policy.nunique()
+        lines += [f"### {name} at {delay} damper delay ({n_seeds} seeds; IQM over seeds [95 % bootstrap interval])", "",
+                  f"| family | / regenerated table {regen_ms} ms (target 1.05) | / thesis table | / best classic law "
+                  "(target 1.05) | best classic law |", "|---|---|---|---|---|"]
+        for f in families:
+            seeds = mine[mine.family == f].ratio.to_numpy()
+            cells = []
+            for denom in (ref.get((f"regenerated_lookup_{regen_ms}ms", f)), ref.get((f"thesis_lookup_{3 if ms == 3 else 0}ms", f)),
+                          best.loc[f, "ratio"]):
+                if denom is None or not denom > 0:
+                    cells.append("- (every episode failed)")
+                    continue
+                mid, lo, hi = iqm_interval(seeds / denom)
+                cells.append(f"{mid:.3f} [{lo:.3f}, {hi:.3f}]" + (" **beats**" if lo > 1 else (" *loses*" if hi < 1 else "")))
+            lines.append(f"| {f} | " + " | ".join(cells) + f" | {best.loc[f, 'controller']} at {int(best.loc[f, 'control_hz'])} Hz |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def ablation_headline(path: Path) -> str:
+    """The headline part of docs/ABLATION.md (between its ``<!-- headline -->`` markers), with a
+    pointer to the whole: the ablation, the bounds and the headroom captured."""
+    if not path.is_file():
+        return ""
+    text = path.read_text(encoding="utf-8")
+    parts = text.split("<!-- headline -->")
+    if len(parts) < 3:
+        return ""
+    return ("## The learned-controller ablation, the bounds and the headroom (from docs/ABLATION.md)\n\n"
+            + parts[1].strip() + "\n\nThe whole ablation, with every family: `docs/ABLATION.md` "
+            "(`scripts/ablation.py --markdown docs/ABLATION.md`); the bounds' convergence: `docs/BOUNDS.md`.\n")
 
 
 def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_episodes: int,
@@ -325,7 +357,9 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "Per-episode figures: `docs/benchmark_results.csv` (a copy of `results/benchmark.csv`).",
         "PPO training (throughput, wall time until each baseline was passed, seed spread):",
         "`docs/ppo_training.md`, made by `python scripts/policy_report.py --markdown docs/ppo_training.md`.",
-        "Semi-active laws run at 100 and 1000 Hz; PPO, the tables and passive settings at 100 Hz.",
+        "Semi-active laws run at 100 Hz, 1 kHz and 10 kHz (the physics rate), inside the kernel (`ridegym.laws`);",
+        "the learned policies, the tables and passive settings at 100 Hz (`ppo_residual` policies set factors",
+        "on skyhook run at 1 kHz: `agents/ablation.py`).",
         "",
         provenance_line(),
         "",
@@ -333,8 +367,11 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "",
         table_md,
         notes,
-        *(target_report(summary, d) for summary in [summarise(pd.read_csv(out / "benchmark.csv", keep_default_na=False))]
-          for d in sorted(summary.delay.unique()) if d != "0 ms"),
+        "## Learned controllers against the baselines",
+        "",
+        *(target_report(rows, d) for rows in [pd.read_csv(out / "benchmark.csv", keep_default_na=False)]
+          for d in sorted(rows.delay.unique())),
+        ablation_headline(doc_path.parent / "ABLATION.md"),
         "",
         "## Plots",
         "",

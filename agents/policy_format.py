@@ -205,6 +205,8 @@ def card_observation_names(kind: Any, settings: Mapping[str, Any]) -> tuple[str,
     base = observation_names(kind)
     history = settings.get("observation_history", 0)
     preview = settings.get("wheelbase_preview", False)
+    history = int(history) if isinstance(history, np.integer) else history
+    preview = bool(preview) if isinstance(preview, np.bool_) else preview
     if not (isinstance(history, int) and not isinstance(history, bool) and 0 <= history <= MAX_HISTORY):
         raise ValueError(f"observation_history must be an integer in [0, {MAX_HISTORY}], got {history!r}")
     if not isinstance(preview, bool):

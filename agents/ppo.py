@@ -606,9 +606,21 @@ class PPOController:
             obs = self._with_features(obs)
         return np.ascontiguousarray(obs)
 
+    @property
+    def feature_control_hz(self) -> float | None:
+        """The rate at which this policy's appended features (history, preview) expect base
+        observations [Hz]: its control rate; None for a policy without features."""
+        s = self.settings
+        return self.control_hz if (s.get("observation_history", 0) or s.get("wheelbase_preview", False)) else None
+
     def _with_features(self, base: np.ndarray) -> np.ndarray:
         """The features of the card's settings appended to base observations, one row per slot,
-        kept across calls until :meth:`reset` (the history is the slot's own past)."""
+        kept across calls until :meth:`reset` (the history is the slot's own past).
+
+        Each call with base observations is one control step of the slots: call once per step
+        (``act``, ``act_batch`` or ``action``, not two of them on the same step), at
+        :attr:`feature_control_hz`, with the same number of slots (another number restarts the
+        history)."""
         if self._features is None or self._features.n != base.shape[0]:
             s = self.settings
             from ridegym.features import ObservationFeatures

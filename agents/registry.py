@@ -180,11 +180,13 @@ register("groundhook_continuous", lambda run: Groundhook(form="continuous"), fee
 register("hybrid", lambda run: HybridSkyhookGroundhook(), feedback=True)
 register("hybrid_continuous", lambda run: HybridSkyhookGroundhook(form="continuous"), feedback=True)
 register("add", lambda run: AccelerationDrivenDamper(), feedback=True)
-register("ppo_0ms", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay0ms_seed*")
-register("ppo_3ms_thesis", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_thesis_seed*")
-register("ppo_3ms_command", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies="ppo_delay3ms_command_seed*")
+# trained policies, one entry per delay configuration trained at; the residual policies set factors
+# on skyhook run at 1 kHz inside the kernel (agents/ablation.py: the measured winner)
+for _kind in ("ppo", "ppo_residual"):
+    for _label, _folder in (("0ms", "delay0ms"), ("3ms_thesis", "delay3ms_thesis"), ("3ms_command", "delay3ms_command")):
+        register(f"{_kind}_{_label}", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies=f"{_kind}_{_folder}_seed*")
 register("mpc_state", lambda run: load("agents.mpc:make_mpc")("state", run.control_hz), feedback=True,
          stateless=False, groups=BOUNDS)
 register("mpc_preview", lambda run: load("agents.mpc:make_mpc")("preview", run.control_hz), feedback=True,
          stateless=False, groups=BOUNDS)  # clairvoyant: an upper bound, not a bike's controller
-del _delay
+del _delay, _kind, _label, _folder

@@ -163,6 +163,10 @@ def kernel_plan(controllers: Sequence[object], settings: RideSettings,
         # each engine step's reward is the mean over ``per_step`` law updates of equal length:
         # times per_step, the sum of their rewards (to rounding; at a failure, within one engine step)
         return KernelPlan(engine_settings, action_map, lambda observations, running: zeros, float(per_step))
+    feature_hz = getattr(first, "feature_control_hz", None) if n else None
+    if feature_hz is not None and float(feature_hz) != float(settings.control_hz):
+        raise ValueError(f"{controller_label(first, names[0] if names else None)} builds its observation history at "
+                         f"{feature_hz} Hz: run it at control_hz={feature_hz}, not {settings.control_hz}")
     fields = getattr(first, "law_fields", None) if n else None
     if fields and fields.get("action_mode", "damping") != "damping":
         if not shared:

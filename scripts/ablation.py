@@ -5,8 +5,9 @@ out-of-distribution scenarios, other bikes and the bound scenarios.
     PYTHONPATH=$PWD .venv/bin/python scripts/ablation.py --markdown docs/ABLATION.md
     PYTHONPATH=$PWD .venv/bin/python scripts/ablation.py --ship-from runs/ablation   # copy trained runs in first
 
-``--ship-from DIR`` copies each finished run ``DIR/<name>/seed<k>`` (card.json present) to
-``agents/policies/ablation/<name>/seed<k>`` (the policy's files only), skipping those shipped.
+``--ship-from DIR`` copies each finished run ``DIR/<name>/seed<k>`` (card.json present) of a
+variant kept under ``agents/policies/ablation/<name>`` there (the policy's files only),
+skipping those shipped.
 Per-episode rows go to results/ablation.csv, the figures to results/ablation.json.
 """
 
@@ -77,12 +78,16 @@ docs/ABLATION.md` (`agents/ablation.py` says how each figure is taken).
 
 def main() -> int:
     args = parse_args()
-    if args.ship_from:
-        for run in sorted(Path(args.ship_from).glob("*/seed*")):
-            dst = ABLATION_DIR / run.parent.name / run.name
-            if (run / "card.json").is_file() and not dst.exists():
-                ship_policy_folder(run, dst)
-                print(f"shipped {run} -> {dst}")
+    if args.ship_from:  # the runs of the variants kept under agents/policies/ablation/<name>/
+        for v in VARIANTS:
+            if not v.folders.startswith("ablation/"):
+                continue
+            name = v.folders.split("/")[1]
+            for run in sorted((Path(args.ship_from) / name).glob("seed*")):
+                dst = ABLATION_DIR / name / run.name
+                if (run / "card.json").is_file() and not dst.exists():
+                    ship_policy_folder(run, dst)
+                    print(f"shipped {run} -> {dst}")
     t0 = time.perf_counter()
     jobs = ablation_jobs()
     df = run_ablation(jobs, workers=args.workers)

@@ -50,6 +50,13 @@ def test_every_registered_controller_constructs_and_acts(name, run):
         c.attach_plant(plant, 0)
     obs = _observations()
     label = f"controller {name!r}"
+    if getattr(c, "law_fields", {}).get("action_mode", "damping") != "damping":
+        # a policy whose actions drive a law in the kernel: its actions, not a damping, per observation
+        with pytest.raises(ValueError, match="not the damping"):
+            c.act(obs[0])
+        actions = c.action(obs)
+        assert actions.shape == (len(obs), 4) and np.all(np.abs(actions) <= 1.0 + 1e-6)
+        return
     rows = np.array([check_damping_output(c.act(o), (4,), label, "act") for o in obs])
     if hasattr(c, "act_batch"):
         np.testing.assert_allclose(check_damping_output(c.act_batch(obs), (len(obs), 4), label, "act_batch"), rows,
@@ -64,8 +71,8 @@ def test_one_name_per_controller_and_the_users_read_the_registry():
     assert FEEDBACK == ("skyhook", "groundhook", "hybrid", "hybrid_continuous", "add")
     # the names of the committed results stay
     assert {"passive_base", "passive_thesis_road2", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_0ms",
-            "regenerated_lookup_3ms", "ppo_0ms", "ppo_3ms_thesis", "ppo_3ms_command",
-            *FEEDBACK} == set(controller_names("benchmark"))
+            "regenerated_lookup_3ms", "ppo_0ms", "ppo_3ms_thesis", "ppo_3ms_command", "ppo_residual_0ms",
+            "ppo_residual_3ms_thesis", "ppo_residual_3ms_command", *FEEDBACK} == set(controller_names("benchmark"))
     policy_report = (Path(__file__).resolve().parent.parent / "scripts" / "policy_report.py").read_text()
     assert "make_controller" in policy_report and "ThesisLookupTable" not in policy_report
 

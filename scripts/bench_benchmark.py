@@ -1,0 +1,106 @@
+"""How much of the benchmark's time is physics: the full benchmark (no bounds) against the same
+episodes run with fixed damping in one kernel call per batch (the physics-only floor), on the
+same workers, in one run; and the classic laws at 1 kHz and 10 kHz in the kernel
+(ridegym.laws) against the same laws called from Python once per control step.
+
+    PYTHONPATH=$PWD .venv/bin/python scripts/bench_benchmark.py [--workers 2] [--quick]
+
+Prints the wall times and their ratios (the figures of docs/PERFORMANCE.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import dataclass, replace
+from functools import partial
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from agents.benchmark import BenchmarkConfig, benchmark_suite, controller_specs, run_benchmark  # noqa: E402
+from agents.registry import make_controller  # noqa: E402
+from ridegym.episodes import EnvSettings, EpisodeBatch  # noqa: E402
+from ridegym.evaluation import evaluate_controllers  # noqa: E402
+from ridegym.parallel import parallel_map  # noqa: E402
+
+
+@dataclass
+class Args:
+    workers: int = 2
+    quick: bool = False
+
+
+def physics_only(spec: dict, suite: list) -> float:
+    """The spec's episodes with the base damping held, one kernel call per batch of equal
+    durations: the physics the benchmark cannot avoid [s of wall time]."""
+    settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, delay_model=spec["delay_model"],
+                           control_hz=spec["control_hz"])
+    by_duration: dict[float, list] = {}
+    for _, s in suite:
+        by_duration.setdefault(s.duration_s, []).append(s)
+    t0 = time.perf_counter()
+    for scenarios in by_duration.values():
+        batch = EpisodeBatch(len(scenarios), settings)
+        for i, s in enumerate(scenarios):
+            batch.reset_slot(i, options={"scenario": s})
+        batch.engine.advance(substeps=int(batch.engine.total_substeps.max()))
+    return time.perf_counter() - t0
+
+
+class PythonLaw:
+    """A classic law called from Python once per control step (its ``act_batch``), as before the
+    kernel ran the laws."""
+
+    def __init__(self, law: object) -> None:
+        self.law = law
+
+    def reset(self) -> None:
+        pass
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        return self.law.act_batch(observations)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--workers", type=int, default=Args.workers)
+    p.add_argument("--quick", action="store_true")
+    args = Args(**vars(p.parse_args()))
+    config = BenchmarkConfig(out_dir="results/bench_benchmark", quick=args.quick, workers=args.workers)
+    suite = benchmark_suite(config.quick)
+    specs = controller_specs(config)
+    n_episodes = len(specs) * len(suite)
+
+    t0 = time.perf_counter()
+    list(parallel_map(partial(physics_only, suite=suite), specs, workers=args.workers, progress=False,
+                      start_method="forkserver"))
+    floor_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    run_benchmark(config, progress=False)
+    bench_s = time.perf_counter() - t0
+    print(f"benchmark ({len(specs)} jobs, {n_episodes} episodes, {args.workers} workers): {bench_s:.1f} s")
+    print(f"physics only (the same episodes, base damping, one kernel call per batch): {floor_s:.1f} s")
+    print(f"ratio benchmark / physics only: {bench_s / floor_s:.2f}")
+
+    scenarios = [s for _, s in suite]
+    for hz in (1000, 10000):
+        settings = EnvSettings(damper_delay_s=0.003, delay_model="command", control_hz=hz)
+        law = make_controller("skyhook")
+        t0 = time.perf_counter()
+        kernel = evaluate_controllers(lambda: law, scenarios, settings)
+        kernel_s = time.perf_counter() - t0
+        wrapped = PythonLaw(law)
+        t0 = time.perf_counter()
+        python = evaluate_controllers(lambda: wrapped, scenarios, settings)
+        python_s = time.perf_counter() - t0
+        same = all(a["average_grip_index"] == b["average_grip_index"] for a, b in zip(kernel, python))
+        print(f"skyhook at {hz} Hz over the suite ({len(scenarios)} episodes): kernel {kernel_s:.2f} s, "
+              f"Python per step {python_s:.2f} s, ratio {python_s / kernel_s:.1f}x; identical grip: {same}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
