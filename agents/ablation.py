@@ -85,6 +85,8 @@ VARIANTS: tuple[Variant, ...] = (
             "in the kernel", "ablation/gains_3ms_command/seed*"),
     Variant("residual", "c", "PPO at 100 Hz: a factor in [1/4, 4] on each of the 4 coefficients of skyhook "
             "(two-state) run at 1 kHz (shipped: `ppo_residual_*`)", "ppo_residual_delay3ms_command_seed*"),
+    Variant("residual_10khz", "c", "(c) on skyhook run at the physics rate (10 kHz), the best classic law on most "
+            "families", "ablation/residual10k_3ms_command/seed*"),
     Variant("history", "d", "(c) with the 3 previous observations appended (frame stack)",
             "ablation/history3_residual_3ms_command/seed*"),
     Variant("wide_residual", "e", "(c) trained on training_wide: speeds 5-55 m/s, roads A-D, brakes 1-18 bar "

@@ -37,6 +37,17 @@ class Motorcycle5DOFEnv(gym.Env):
     | 2     | rear compression damping           | [-1, 1] | -> N s/m |
     | 3     | rear rebound damping               | [-1, 1] | -> N s/m |
 
+    With ``action_mode="law_gains"`` or ``"law_residual"`` the actions drive the semi-active law
+    ``inner_law`` (e.g. ``"skyhook_on_off"``), which runs inside the step at ``inner_law_hz``
+    (default 1 kHz) from the state at each update (``ridegym.laws``); zero actions are the law:
+
+    | index | ``"law_gains"``: factor ``residual_ratio ** a`` on | ``"law_residual"``: factor on |
+    |-------|----------------------------------------------------|-------------------------------|
+    | 0     | the front gain (two-state: ``c_on``)              | front compression damping     |
+    | 1     | the front off value (``c_off``)                   | front rebound damping         |
+    | 2     | the rear gain                                     | rear compression damping      |
+    | 3     | the rear off value                                | rear rebound damping          |
+
     ## Observation Space
 
     ``Box(float32)``, ``observation="sensors"`` (16 values) or ``"full"`` (26):
@@ -59,6 +70,9 @@ class Motorcycle5DOFEnv(gym.Env):
 
     ``"full"`` adds 16-25: heave, pitch, front and rear wheel positions, heave rate, front and
     rear tyre forces, road heights under both wheels, time (``ridegym.observation``).
+    ``observation_history=h`` appends the previous ``h`` observations, ``wheelbase_preview=True``
+    the front's travel rate and wheel velocity over the road the rear meets now and in the next
+    two control steps (``ridegym.features``); ``EnvSettings.observation_names()`` names them all.
 
     ## Rewards
 
@@ -95,7 +109,8 @@ class Motorcycle5DOFEnv(gym.Env):
     ``gymnasium.make("ridegym/Motorcycle5DOF-v0", scenario="training", physics_hz=10_000,
     control_hz=100, damper_delay_s=0.0, valve_lag_s=0.0, params=VehicleParams(),
     damping_range=DampingRange(), objective="average", comfort_weight=0.0, failure_penalty_per_step=1.0,
-    observation="sensors", render_mode=None)``. Per episode:
+    observation="sensors", action_mode="damping", inner_law="skyhook_on_off", inner_law_hz=1000,
+    residual_ratio=4.0, observation_history=0, wheelbase_preview=False, render_mode=None)``. Per episode:
     ``reset(options={"scenario": ..., "initial_damping_n_s_per_m": ...})``.
     """
 

@@ -7,7 +7,9 @@ import pytest
 
 from ridegym.provenance import DIGEST_INPUTS, SOURCE_ROOT, inputs_digest, provenance_line, recorded_digest
 
-GENERATED_DOCS = ("docs/RESULTS.md", "docs/REPRODUCTION.md", "docs/validation_table.md", "docs/ppo_training.md")
+GENERATED_DOCS = (
+    "docs/RESULTS.md", "docs/REPRODUCTION.md", "docs/validation_table.md", "docs/ppo_training.md", "docs/ABLATION.md",
+)
 
 
 @pytest.mark.parametrize("doc", GENERATED_DOCS)

@@ -1,0 +1,286 @@
+"""A policy distilled from ``mpc_state``: behaviour cloning with DAgger rounds.
+
+``mpc_state`` (:mod:`agents.mpc`) plans on the kernel from the plant's state; it is far above the
+classic laws (docs/BOUNDS.md) but costs seconds per episode and needs the model state. Here a
+small network learns its decisions from what a bike's sensors give (the sensor observation, its
+history and the wheelbase preview, :mod:`ridegym.features`), at 100 Hz:
+
+1. round 0: the MPC rides sampled scenarios; every decision is recorded with the observation;
+2. round ``r >= 1`` (DAgger): the policy fitted after round ``r - 1`` rides, the MPC, run beside
+   it on the same plant, labels every state the policy visits; the data of all rounds are pooled;
+3. each seed fits the network on the pool (seeded initialisation and batches; 10 % of the
+   episodes held out, the weights of the best held-out loss kept) and is written as an ordinary
+   policy folder (:mod:`agents.policy_format`: the ONNX graph, loaded by
+   :class:`agents.ppo.PPOController`), with its held-out evaluation on the card.
+
+The data of a round are written whole (``round<k>.npz``) beside ``config.json``; a rerun reuses
+the rounds already made and refuses a folder made with other settings. The labels are actions
+in [-1, 1] (the log map of the damping range), the policy's outputs likewise.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ridegym.actions import DampingRange, damping_to_action
+from ridegym.episodes import EnvSettings
+from ridegym.features import ObservationFeatures
+from ridegym.files import atomic_write_bytes
+from ridegym.params import VehicleParams
+from ridegym.scenarios import TrainingSampler
+
+__all__ = ["DistillConfig", "collect_round", "fit_policy", "distill"]
+
+SENSOR_DIM = 16
+
+
+@dataclass(frozen=True)
+class DistillConfig:
+    """Everything a distillation depends on (kept in ``config.json``; another run's folder is refused)."""
+
+    out_dir: str = "runs/distill/mpc_state_3ms_command"
+    damper_delay_s: float = 0.003
+    delay_model: str = "command"
+    control_hz: float = 100.0
+    episodes_per_round: int = 60
+    rounds: int = 3  # round 0: the MPC rides; then DAgger rounds
+    duration_s: float = 3.0  # of the sampled training scenarios
+    sampler_seed: int = 7
+    observation_history: int = 3
+    wheelbase_preview: bool = True
+    hidden: tuple[int, ...] = (256, 256)
+    epochs: int = 80
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    weight_decay: float = 1e-4
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    workers: int = 2
+    n_eval_episodes: int = 16
+    mpc_changes: dict[str, Any] = field(default_factory=dict)  # MPCSettings overrides
+
+    def env_settings(self) -> dict[str, Any]:
+        """The settings the policy runs at (its card's)."""
+        return dict(scenario="training", damper_delay_s=self.damper_delay_s, delay_model=self.delay_model,
+                    control_hz=self.control_hz, physics_hz=10_000, objective="average", observation="sensors",
+                    observation_history=self.observation_history, wheelbase_preview=self.wheelbase_preview)
+
+
+class _Recorder:
+    """Rides one episode: ``driver`` (the MPC, or a policy) acts; the MPC's decision at every
+    step is the label; both see the same plant."""
+
+    def __init__(self, mpc: object, policy: object | None) -> None:
+        self.mpc, self.policy = mpc, policy
+        self.observations: list[np.ndarray] = []
+        self.labels: list[np.ndarray] = []
+
+    def reset(self) -> None:
+        self.mpc.reset()
+        if self.policy is not None:
+            self.policy.reset()
+
+    def attach_plant(self, engine: object, slot: int) -> None:
+        self.mpc.attach_plant(engine, slot)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        label = self.mpc.act(observation)
+        self.observations.append(np.asarray(observation, dtype=np.float32).copy())
+        self.labels.append(damping_to_action(label))
+        if self.policy is None:
+            return label
+        return self.policy.act_batch(np.asarray(observation, dtype=np.float32)[None, :])[0]
+
+
+def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.ndarray, float]:
+    """One recorded episode: (observations (T, 16), labels (T, 4), the driver's average grip index)."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from ridegym import simulate
+
+    from .mpc import make_mpc
+    from .ppo import PPOController
+
+    config_dict, round_index, k, policy_folder = job
+    config = DistillConfig(**(config_dict | {"hidden": tuple(config_dict["hidden"]), "seeds": tuple(config_dict["seeds"])}))
+    rng = np.random.default_rng([config.sampler_seed, round_index, k])
+    scenario = TrainingSampler(duration_s=config.duration_s).sample(rng)
+    mpc = make_mpc("state", config.control_hz, **config.mpc_changes)
+    policy = PPOController.load(policy_folder) if policy_folder else None
+    recorder = _Recorder(mpc, policy)
+    result = simulate(scenario, controller=recorder, damper_delay_s=config.damper_delay_s,
+                      delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False)
+    grip = 0.0 if result.metrics["failure"] else float(result.metrics["average_grip_index"])
+    return np.array(recorder.observations), np.array(recorder.labels), grip
+
+
+def collect_round(config: DistillConfig, round_index: int, policy_folder: str | None) -> dict[str, np.ndarray]:
+    """Record ``config.episodes_per_round`` episodes (the MPC drives in round 0, else the policy
+    in ``policy_folder``), in parallel; arrays ``obs``, ``labels``, ``lengths``, ``grip``."""
+    from ridegym.parallel import parallel_map
+
+    jobs = [(asdict(config), round_index, k, policy_folder) for k in range(config.episodes_per_round)]
+    results: list = [None] * len(jobs)
+    for i, r in parallel_map(_episode, jobs, workers=config.workers, progress=False, start_method="forkserver",
+                             desc=f"round {round_index}"):
+        results[i] = r
+    return {"obs": np.concatenate([r[0] for r in results]), "labels": np.concatenate([r[1] for r in results]),
+            "lengths": np.array([len(r[0]) for r in results]), "grip": np.array([r[2] for r in results])}
+
+
+def _features(config: DistillConfig, obs: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The env's feature vectors of recorded episodes (each from its own start)."""
+    wheelbase = VehicleParams().wheelbase_m
+    out, start = [], 0
+    for n in lengths:
+        f = ObservationFeatures(1, SENSOR_DIM, config.observation_history, config.wheelbase_preview,
+                                config.control_hz, wheelbase)
+        ep = obs[start:start + n]
+        f.reset([0], ep[:1])
+        out.append(f.build()[0].copy())
+        out += [f.push(o[None, :])[0].copy() for o in ep[1:]]
+        start += n
+    return np.array(out, dtype=np.float32)
+
+
+def fit_policy(config: DistillConfig, x: np.ndarray, y: np.ndarray, lengths: np.ndarray, seed: int
+               ) -> tuple[dict[str, np.ndarray], dict[str, Any], dict[str, float]]:
+    """Fit the network (seeded) on features ``x`` and labels ``y``; returns the weights in the
+    policy format's layout (SB3's actor names), the normalisation and the losses."""
+    import torch
+
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    n_ep = len(lengths)
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    held = set(rng.permutation(n_ep)[: max(1, n_ep // 10)].tolist())
+    is_val = np.zeros(len(x), dtype=bool)
+    for e in held:
+        is_val[starts[e]:starts[e] + lengths[e]] = True
+    mean, var = x[~is_val].mean(0).astype(np.float64), x[~is_val].var(0).astype(np.float64)
+    eps, clip = 1e-8, 10.0
+    z = np.clip((x - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
+    layers, width = [], x.shape[1]
+    for h in config.hidden:
+        layers += [torch.nn.Linear(width, h), torch.nn.Tanh()]
+        width = h
+    layers.append(torch.nn.Linear(width, 4))
+    net = torch.nn.Sequential(*layers)
+    opt = torch.optim.AdamW(net.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    zt, yt = torch.from_numpy(z), torch.from_numpy(y.astype(np.float32))
+    train_idx, val_idx = np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+    def loss_of(idx: np.ndarray) -> torch.Tensor:
+        return ((torch.clamp(net(zt[idx]), -1.0, 1.0) - yt[idx]) ** 2).mean()
+
+    best, best_state = float("inf"), None
+    for _ in range(config.epochs):
+        for b in np.array_split(rng.permutation(train_idx), max(1, len(train_idx) // config.batch_size)):
+            opt.zero_grad()
+            loss = loss_of(b)
+            loss.backward()
+            opt.step()
+        with torch.no_grad():
+            v = float(loss_of(val_idx))
+        if v < best:
+            best, best_state = v, {k: t.detach().clone() for k, t in net.state_dict().items()}
+    net.load_state_dict(best_state)
+    weights: dict[str, np.ndarray] = {}
+    linear = [m for m in net if isinstance(m, torch.nn.Linear)]
+    for i, m in enumerate(linear[:-1]):
+        weights[f"mlp_extractor.policy_net.{2 * i}.weight"] = m.weight.detach().numpy().astype(np.float32)
+        weights[f"mlp_extractor.policy_net.{2 * i}.bias"] = m.bias.detach().numpy().astype(np.float32)
+    weights["action_net.weight"] = linear[-1].weight.detach().numpy().astype(np.float32)
+    weights["action_net.bias"] = linear[-1].bias.detach().numpy().astype(np.float32)
+    norm = {"norm_obs": True, "obs_mean": mean.tolist(), "obs_var": var.tolist(), "clip_obs": clip, "epsilon": eps}
+    with torch.no_grad():
+        train_loss = float(loss_of(train_idx))
+    return weights, norm, {"train_loss": train_loss, "held_out_loss": best}
+
+
+def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict, seed: int, info: dict) -> dict:
+    from .policy_format import policy_card_fields, write_policy_folder
+    from .ppo import PPOController, held_out_scenarios, _git_commit  # noqa: PLC2701
+    from ridegym.evaluation import evaluate_controllers
+
+    settings = config.env_settings()
+    card = {"algo": "BC+DAgger from mpc_state", "git_commit": _git_commit(),
+            **policy_card_fields(settings, DampingRange(), "tanh", {"pi": list(config.hidden), "vf": []}, norm),
+            "seed": seed, "timesteps": int(info["samples"]), "n_envs": 0, "wall_time_s": round(info["wall_time_s"], 1),
+            "hyperparams": {k: v for k, v in asdict(config).items() if k not in ("out_dir", "workers")},
+            "evaluations": [], "distillation": info,
+            "command": f"python scripts/distill.py --out-dir {config.out_dir}"}
+    write_policy_folder(folder, card, weights, norm)
+    policy = PPOController.load(folder)  # the evaluation runs the shipped graph
+    results = evaluate_controllers(lambda: policy, held_out_scenarios(config.n_eval_episodes),
+                                   EnvSettings(**policy.trained_settings))
+    grip = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
+    entry = {"timesteps": int(info["samples"]), "wall_time_s": round(info["wall_time_s"], 1), "average_grip_index": grip,
+             "mean_return": float(np.mean([r["return"] for r in results])),
+             "failures": int(sum(bool(r["failure"]) for r in results))}
+    card["evaluations"] = [entry]
+    eval_json = json.dumps({"history": [entry], "passed": {}}).encode()
+    write_policy_folder(folder, card, weights, norm, {"eval.json": eval_json})
+    return card
+
+
+def _save_round(path: Path, data: dict[str, np.ndarray]) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, **data)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _load_round(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as f:  # data, never code
+        return {k: f[k] for k in f.files}
+
+
+def distill(config: DistillConfig, log: Any = print) -> list[Path]:
+    """Run (or resume) the distillation; returns the policy folders, ``<out_dir>/seed<k>``."""
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    identity = json.dumps(asdict(config), sort_keys=True, default=list)
+    ident_path = out / "config.json"
+    if ident_path.is_file() and ident_path.read_text() != identity:
+        raise ValueError(f"{out} holds a distillation with other settings: use another --out-dir")
+    atomic_write_bytes(ident_path, identity.encode())
+    t0 = time.perf_counter()
+    pool: list[dict[str, np.ndarray]] = []
+    driver: str | None = None
+    folders: list[Path] = []
+    for r in range(config.rounds):
+        path = out / f"round{r}.npz"
+        if path.is_file():
+            data = _load_round(path)
+        else:
+            data = collect_round(config, r, driver)
+            _save_round(path, data)
+        pool.append(data)
+        log(f"round {r}: {len(data['lengths'])} episodes, driver mean grip {data['grip'].mean():.4f}"
+            f" ({'mpc_state' if driver is None else 'policy of round ' + str(r - 1)})")
+        obs = np.concatenate([d["obs"] for d in pool])
+        labels = np.concatenate([d["labels"] for d in pool])
+        lengths = np.concatenate([d["lengths"] for d in pool])
+        x = _features(config, obs, lengths)
+        last = r == config.rounds - 1
+        seeds = config.seeds if last else config.seeds[:1]  # DAgger drives with seed 0's policy
+        folders = []
+        for seed in seeds:
+            weights, norm, losses = fit_policy(config, x, labels, lengths, seed)
+            folder = out / (f"seed{seed}" if last else f"round{r}_seed{seed}")
+            info = {"rounds": r + 1, "samples": int(len(x)), "episodes": int(len(lengths)),
+                    "wall_time_s": time.perf_counter() - t0, **losses}
+            card = _write_policy(config, folder, weights, norm, seed, info)
+            log(f"  seed {seed}: held-out loss {losses['held_out_loss']:.4f}, held-out grip "
+                f"{card['evaluations'][0]['average_grip_index']:.4f} -> {folder}")
+            folders.append(folder)
+        driver = str(folders[0])
+    return folders

@@ -1,0 +1,58 @@
+"""Distillation of mpc_state (agents/distill.py) end to end on a tiny budget: the rounds are
+recorded and reused, the policies are ordinary policy folders that reproduce their card, and a
+folder made with other settings is refused."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from agents.distill import DistillConfig, distill  # noqa: E402
+from agents.ppo import PPOController, held_out_scenarios  # noqa: E402
+from ridegym.episodes import EnvSettings  # noqa: E402
+from ridegym.evaluation import evaluate_controllers  # noqa: E402
+
+TINY = dict(episodes_per_round=2, rounds=2, duration_s=0.3, epochs=3, seeds=(0, 1), n_eval_episodes=2, workers=1,
+            hidden=(16,), mpc_changes={"samples": 8, "iterations": 1, "horizon_steps": 4})
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("distill") / "run"
+    config = DistillConfig(out_dir=str(out), **TINY)
+    return config, distill(config, log=lambda *_: None)
+
+
+def test_policies_are_policy_folders_that_reproduce_their_card(run):
+    config, folders = run
+    assert [f.name for f in folders] == ["seed0", "seed1"]
+    for folder in folders:
+        card = json.loads((folder / "card.json").read_text())
+        assert card["settings"]["observation_history"] == 3 and card["settings"]["wheelbase_preview"] is True
+        assert card["distillation"]["rounds"] == 2 and card["distillation"]["episodes"] == 4
+        policy = PPOController.load(folder)
+        results = evaluate_controllers(lambda: policy, held_out_scenarios(2), EnvSettings(**policy.trained_settings))
+        grip = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
+        assert grip == pytest.approx(card["evaluations"][0]["average_grip_index"], rel=1e-9)
+    a = PPOController.load(folders[0]).folder.weights["action_net.weight"]
+    b = PPOController.load(folders[1]).folder.weights["action_net.weight"]
+    assert not np.array_equal(a, b)  # the seeds differ
+
+
+def test_rounds_are_reused_and_other_settings_refused(run):
+    config, _ = run
+    out = Path(config.out_dir)
+    stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("round*.npz")}
+    assert set(stamps) == {"round0.npz", "round1.npz"}
+    with np.load(out / "round0.npz", allow_pickle=False) as f:
+        assert f["obs"].shape[1] == 16 and f["labels"].shape[1] == 4 and np.all(np.abs(f["labels"]) <= 1.0)
+        assert f["lengths"].sum() == f["obs"].shape[0]
+    distill(config, log=lambda *_: None)
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("round*.npz")} == stamps
+    with pytest.raises(ValueError, match="other settings"):
+        distill(DistillConfig(out_dir=str(out), **(TINY | {"epochs": 4})), log=lambda *_: None)
