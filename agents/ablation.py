@@ -97,10 +97,9 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("preview", "g", "(c) with the wheelbase preview: the front's travel rate and wheel velocity at the "
             "instants whose road the rear meets now and in the next 2 control steps",
             "ablation/preview_residual_3ms_command/seed*"),
-    Variant("long", "-", "(c) trained 2M steps instead of 600k", "ablation/long_residual_3ms_command/seed*"),
-    Variant("oracle_full", "-", "(c) observing the model's whole state, the tyre forces and the road heights "
-            "under the wheels: a diagnostic of observability, not a bike's controller",
-            "ablation/full_residual_3ms_command/seed*"),
+    Variant("distilled", "-", "mpc_state distilled into a sensor policy at 100 Hz: behaviour cloning with 2 DAgger "
+            "rounds, 180 MPC episodes of 3 s, sensors + 3 past observations + wheelbase preview "
+            "(`agents/distill.py`; shipped: `mpc_distilled_*`)", "mpc_distilled_delay3ms_command_seed*"),
 )
 
 

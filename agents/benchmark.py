@@ -267,7 +267,7 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     return table
 
 
-LEARNED_KINDS = ("ppo", "ppo_residual")  # registry prefixes of the trained policies (one entry per delay config)
+LEARNED_KINDS = ("ppo", "ppo_residual", "mpc_distilled")  # registry prefixes of the learned policies (one entry per delay config)
 
 
 def learned_name(kind: str, delay_ms: int, delay_model: str) -> str:

@@ -180,9 +180,10 @@ register("groundhook_continuous", lambda run: Groundhook(form="continuous"), fee
 register("hybrid", lambda run: HybridSkyhookGroundhook(), feedback=True)
 register("hybrid_continuous", lambda run: HybridSkyhookGroundhook(form="continuous"), feedback=True)
 register("add", lambda run: AccelerationDrivenDamper(), feedback=True)
-# trained policies, one entry per delay configuration trained at; the residual policies set factors
-# on skyhook run at 1 kHz inside the kernel (agents/ablation.py: the measured winner)
-for _kind in ("ppo", "ppo_residual"):
+# trained policies, one entry per delay configuration trained at: PPO on the damping, PPO setting
+# factors on skyhook run at 1 kHz inside the kernel, and mpc_state distilled into a sensor policy
+# (agents/distill.py); agents/ablation.py measures them against each other
+for _kind in ("ppo", "ppo_residual", "mpc_distilled"):
     for _label, _folder in (("0ms", "delay0ms"), ("3ms_thesis", "delay3ms_thesis"), ("3ms_command", "delay3ms_command")):
         register(f"{_kind}_{_label}", _ppo, feedback=True, groups=BENCHMARK_ONLY, policies=f"{_kind}_{_folder}_seed*")
 register("mpc_state", lambda run: load("agents.mpc:make_mpc")("state", run.control_hz), feedback=True,

@@ -72,7 +72,8 @@ def test_one_name_per_controller_and_the_users_read_the_registry():
     # the names of the committed results stay
     assert {"passive_base", "passive_thesis_road2", "thesis_lookup_0ms", "thesis_lookup_3ms", "regenerated_lookup_0ms",
             "regenerated_lookup_3ms", "ppo_0ms", "ppo_3ms_thesis", "ppo_3ms_command", "ppo_residual_0ms",
-            "ppo_residual_3ms_thesis", "ppo_residual_3ms_command", *FEEDBACK} == set(controller_names("benchmark"))
+            "ppo_residual_3ms_thesis", "ppo_residual_3ms_command", "mpc_distilled_0ms", "mpc_distilled_3ms_thesis",
+            "mpc_distilled_3ms_command", *FEEDBACK} == set(controller_names("benchmark"))
     policy_report = (Path(__file__).resolve().parent.parent / "scripts" / "policy_report.py").read_text()
     assert "make_controller" in policy_report and "ThesisLookupTable" not in policy_report
 
