@@ -1,5 +1,6 @@
-"""Training report of the shipped PPO policies: throughput, wall time until each baseline is
-passed on the training run's held-out evaluation scenarios, final scores and their spread.
+"""Training report of the shipped policies (PPO, residual PPO, distilled MPC): throughput, wall
+time until each baseline is passed on the training run's held-out evaluation scenarios, final
+scores and their spread.
 
     python scripts/policy_report.py [--policy-dir agents/policies] [--markdown out.md]
 
@@ -56,7 +57,7 @@ def baseline_scores(delay_ms: int, delay_model: str, control_hz: float, n_scenar
 
 if __name__ == "__main__":
     args = parse_args()
-    folders = sorted(p for p in Path(args.policy_dir).glob("ppo_delay*_seed*") if (p / "card.json").is_file())
+    folders = sorted(p for p in Path(args.policy_dir).glob("*_delay*_seed*") if (p / "card.json").is_file())
     rows, cache = [], {}
     for folder in folders:
         card = json.loads((folder / "card.json").read_text())
@@ -73,13 +74,15 @@ if __name__ == "__main__":
         for name, score in base.items():
             first = next((h for h in history if h["average_grip_index"] > score), None)
             passed[name] = None if first is None else (first["wall_time_s"], first["timesteps"])
-        rows.append(dict(policy=folder.name, delay=delay, control_hz=hz, timesteps=card["timesteps"],
+        kind = folder.name.split("_delay")[0]
+        rows.append(dict(policy=folder.name, kind=kind, delay=delay, control_hz=hz, timesteps=card["timesteps"],
                          wall_s=card["wall_time_s"], steps_per_s=card["timesteps"] / max(card["wall_time_s"], 1e-9),
                          final=history[-1]["average_grip_index"], passed=passed, base=base))
 
     lines = ["Each policy's training (from its card and eval.json), scored on the 16 held-out scenarios its training "
              "callback used, against the baselines at the policy's own delay, delay model and control rate (a failed "
-             "episode scores 0).", "",
+             "episode scores 0). For `mpc_distilled` policies the steps are the MPC-labelled samples (all rounds) and "
+             "the wall time includes recording them with `mpc_state`.", "",
              "| policy | delay | Hz | steps | wall s | env steps/s | final avg grip (16 held-out) | "
              "vs passive base | vs thesis table | vs regenerated table | passed base at s | passed thesis table at s | "
              "passed regenerated table at s |", "|" + "---|" * 13]
@@ -95,15 +98,15 @@ if __name__ == "__main__":
     lines.append("Seed-level results: interquartile mean (IQM) of the seeds' final held-out grip, with its 95 % "
                  "bootstrap interval over seeds; the ratio to passive base is the IQM's.")
     lines.append("")
-    lines.append("| delay | seeds | final avg grip IQM [95 % CI] | / passive base [95 % CI] | spread (max - min) | "
+    lines.append("| policies | delay | seeds | final avg grip IQM [95 % CI] | / passive base [95 % CI] | spread (max - min) | "
                  "baselines on the same scenarios |")
-    lines.append("|---|---|---|---|---|---|")
-    for delay in sorted({r["delay"] for r in rows}):
-        finals = [r["final"] for r in rows if r["delay"] == delay]
+    lines.append("|---|---|---|---|---|---|---|")
+    for kind, delay in sorted({(r["kind"], r["delay"]) for r in rows}):
+        finals = [r["final"] for r in rows if r["delay"] == delay and r["kind"] == kind]
         b = next(r["base"] for r in rows if r["delay"] == delay)
         mid, lo, hi = iqm_interval(finals)
         base = b["passive_base"]
-        lines.append(f"| {delay} | {len(finals)} | {mid:.4f} [{lo:.4f}, {hi:.4f}] | {mid / base:.3f} "
+        lines.append(f"| {kind} | {delay} | {len(finals)} | {mid:.4f} [{lo:.4f}, {hi:.4f}] | {mid / base:.3f} "
                      f"[{lo / base:.3f}, {hi / base:.3f}] | {max(finals) - min(finals):.4f} | "
                      + ", ".join(f"{k} {v:.4f}" for k, v in b.items()) + " |")
     text = "\n".join(lines) + "\n"
