@@ -27,7 +27,7 @@ def test_suite_covers_the_thesis_studies_and_held_out_scenarios():
 def test_every_shipped_policy_is_benchmarked():
     specs = controller_specs(BenchmarkConfig())
     policies = {Path(s["policy"]).name for s in specs if "policy" in s}
-    shipped = {p.name for p in POLICY_DIR.glob("ppo_*") if (p / "card.json").is_file()}
+    shipped = {p.name for p in POLICY_DIR.glob("*_delay*_seed*") if (p / "card.json").is_file()}
     assert shipped and policies == shipped
 
 

@@ -56,7 +56,8 @@ def _load(folder: Path):
 
 
 def test_shipped_policies_load_and_hash_every_file():
-    for policy in sorted((REPO / "agents" / "policies").glob("ppo_*")):
+    policies = REPO / "agents" / "policies"
+    for policy in sorted([*policies.glob("*_delay*_seed*"), *policies.glob("ablation/*/seed*")]):
         loaded = read_policy_folder(policy)
         names = {p.name for p in policy.iterdir()}
         assert names == set(loaded.card["files"]) | {"card.json"}, policy

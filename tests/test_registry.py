@@ -57,7 +57,16 @@ def test_every_registered_controller_constructs_and_acts(name, run):
         actions = c.action(obs)
         assert actions.shape == (len(obs), 4) and np.all(np.abs(actions) <= 1.0 + 1e-6)
         return
-    rows = np.array([check_damping_output(c.act(o), (4,), label, "act") for o in obs])
+    stateful = getattr(c, "feature_control_hz", None) is not None  # keeps each slot's observation history
+
+    def single(o):
+        if stateful:
+            c.reset()  # each observation as the first of its episode
+        return check_damping_output(c.act(o), (4,), label, "act")
+
+    rows = np.array([single(o) for o in obs])
+    if stateful:
+        c.reset()
     if hasattr(c, "act_batch"):
         np.testing.assert_allclose(check_damping_output(c.act_batch(obs), (len(obs), 4), label, "act_batch"), rows,
                                    rtol=1e-6)
