@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -40,7 +40,7 @@ from ridegym.params import VehicleParams
 from ridegym.scenarios import Scenario
 from ridegym.suites import BUILTIN_SUITE, load_suite
 
-from .benchmark import POLICY_DIR, run_job, scored
+from .benchmark import POLICY_DIR, delay_label, run_job, scored
 from .bounds import bound_scenarios
 from .stats import iqm_interval
 
@@ -53,7 +53,6 @@ DELAY_MS, DELAY_MODEL = 3, "command"  # the ablation's delay configuration (the 
 CLASSIC_LAWS = ("skyhook", "skyhook_continuous", "groundhook", "groundhook_continuous", "hybrid",
                 "hybrid_continuous", "add")
 CLASSIC_RATES_HZ = (100, 1000, 10000)
-TABLES = ("regenerated_lookup_0ms", "thesis_lookup_3ms")  # at 3 ms command the regenerated table is the 0 ms one
 BOUNDS = ("mpc_state", "mpc_preview")
 #: bikes of the out-of-distribution runs (the policies were trained on "thesis")
 BIKES: dict[str, VehicleParams | None] = {
@@ -61,11 +60,30 @@ BIKES: dict[str, VehicleParams | None] = {
     "knock_hill_2013": VehicleParams.preset("knock_hill_2013"),
     "heavy_rider": VehicleParams(sprung_mass_kg=200.0),  # 40 kg more on the springs
 }
-#: (suite, bike) pairs evaluated
-EVALUATIONS: tuple[tuple[str, str], ...] = (
-    ("benchmark", "thesis"), ("ood", "thesis"), ("ood", "knock_hill_2013"), ("ood", "heavy_rider"),
-    ("bounds", "thesis"),
+#: (suite, bike, delay ms, delay model) evaluated: every variant at the ablation's delay; the
+#: shipped kinds (variants whose folders are ``*_delay3ms_command_*``) also at the other delay
+#: configurations, with the policies trained at those
+EVALUATIONS: tuple[tuple[str, str, int, str], ...] = (
+    ("benchmark", "thesis", 3, "command"), ("ood", "thesis", 3, "command"), ("ood", "knock_hill_2013", 3, "command"),
+    ("ood", "heavy_rider", 3, "command"), ("bounds", "thesis", 3, "command"),
+    ("benchmark", "thesis", 0, "command"), ("ood", "thesis", 0, "command"),
+    ("benchmark", "thesis", 3, "thesis"), ("ood", "thesis", 3, "thesis"),
 )
+SHIPPED_AT = "delay3ms_command"  # how a shipped kind's folder names its delay configuration
+
+
+def evaluation_label(bike: str, delay_ms: int, delay_model: str) -> str:
+    """The ``bike`` column of an evaluation: the bike, and the delay when not the ablation's."""
+    return bike if (delay_ms, delay_model) == (DELAY_MS, DELAY_MODEL) else f"{bike}, {delay_label(delay_ms, delay_model)}"
+
+
+def _folders_at(variant: Variant, delay_ms: int, delay_model: str) -> str | None:
+    """The variant's folder glob at a delay configuration (None: trained at the ablation's only)."""
+    if (delay_ms, delay_model) == (DELAY_MS, DELAY_MODEL):
+        return variant.folders
+    if variant.folders.startswith("ablation/") or SHIPPED_AT not in variant.folders:
+        return None
+    return variant.folders.replace(SHIPPED_AT, "delay0ms" if delay_ms == 0 else f"delay{delay_ms}ms_{delay_model}")
 
 
 @dataclass(frozen=True)
@@ -119,30 +137,34 @@ def _suite(name: str) -> tuple[tuple[str, Scenario], ...]:
     raise ValueError(f"unknown ablation suite {name!r}")
 
 
-def ablation_jobs(variants: Sequence[Variant] = VARIANTS, evaluations: Sequence[tuple[str, str]] = EVALUATIONS,
+def ablation_jobs(variants: Sequence[Variant] = VARIANTS,
+                  evaluations: Sequence[tuple[str, str, int, str]] = EVALUATIONS,
                   policy_dir: Path = POLICY_DIR, classic_rates_hz: Sequence[int] = CLASSIC_RATES_HZ) -> list[dict]:
-    """One job per (suite, bike, controller): the baselines, the bounds (``bounds`` suite only)
-    and every policy folder of every variant; a variant without folders is skipped."""
-    base = dict(delay_ms=DELAY_MS, delay_model=DELAY_MODEL)
+    """One job per (evaluation, controller): the baselines, the bounds (``bounds`` suite only)
+    and every policy folder of every variant evaluated there; a variant without folders is skipped."""
     jobs = []
-    for suite, bike in evaluations:
-        controllers = [dict(name="passive_base", control_hz=100, key="passive_base")]
-        controllers += [dict(name=t, control_hz=100, key=t) for t in TABLES]
+    for suite, bike, ms, model in evaluations:
+        regen_ms = 3 if (ms == 3 and model == "thesis") else 0  # constant damping: the command delay changes nothing
+        controllers = [dict(name="passive_base", control_hz=100, key="passive_base"),
+                       dict(name=f"regenerated_lookup_{regen_ms}ms", control_hz=100, key="regenerated_table"),
+                       dict(name=f"thesis_lookup_{3 if ms == 3 else 0}ms", control_hz=100, key="thesis_table")]
         controllers += [dict(name=law, control_hz=hz, key=f"{law}@{hz}") for law in CLASSIC_LAWS for hz in classic_rates_hz]
         if suite == "bounds":
             controllers += [dict(name=b, control_hz=100, key=b) for b in BOUNDS]
         for v in variants:
-            for folder in variant_folders(v, policy_dir):
+            pattern = _folders_at(v, ms, model)
+            for folder in ([] if pattern is None else variant_folders(replace(v, folders=pattern), policy_dir)):
                 card = json.loads((folder / "card.json").read_text())
                 controllers.append(dict(name="ppo_3ms_command", control_hz=int(card["settings"]["control_hz"]),
                                         policy=str(folder), key=v.key))
-        jobs += [base | c | dict(suite=suite, bike=bike) for c in controllers]
+        label = evaluation_label(bike, ms, model)
+        jobs += [c | dict(delay_ms=ms, delay_model=model, suite=suite, bike=label, bike_params=bike) for c in controllers]
     return jobs
 
 
 def _run(job: dict) -> list[dict]:
-    """One job's episode rows, labelled with its suite, bike and key."""
-    spec = dict(job, params=BIKES[job["bike"]])
+    """One job's episode rows, labelled with its suite, bike (and delay) label and key."""
+    spec = dict(job, params=BIKES[job["bike_params"]])
     rows = run_job(spec, list(_suite(job["suite"])))
     for row in rows:
         row |= {"suite": job["suite"], "bike": job["bike"], "key": job["key"]}
@@ -197,7 +219,7 @@ def summary(per: pd.DataFrame, variants: Sequence[Variant] = VARIANTS) -> dict:
             for _, fam in seeds:
                 idx = list(zip(fam.suite, fam.bike, fam.family))
                 b = best.loc[idx, "ratio"].to_numpy()
-                regen = np.array([ref.loc[(s, k, f, TABLES[0])] for s, k, f in idx])
+                regen = np.array([ref.loc[(s, k, f, "regenerated_table")] for s, k, f in idx])
                 vs_best.append(float(np.mean(fam.ratio.to_numpy() / b)))
                 vs_regen.append(float(np.mean(fam.ratio.to_numpy() / regen)))
                 worst.append(float(fam.ratio.min()))
@@ -254,13 +276,13 @@ def markdown(per: pd.DataFrame, figures: dict, variants: Sequence[Variant] = VAR
              cards: dict[str, list[dict]] | None = None) -> str:
     """The ablation's tables (docs/ABLATION.md's generated part)."""
     cards = cards or {}
-    md = ["## Variants (3 ms damper delay, command model; trained 600k steps, 8 envs)", "",
+    md = ["## Variants (trained at the 3 ms damper delay, command model; the PPO variants 600k steps on 8 envs)", "",
           "| variant | issue item | what changes | seeds | training wall time per seed [s] |", "|---|---|---|---|---|"]
     for v in variants:
         cs = cards.get(v.key, [])
         wall = f"{np.mean([c['wall_time_s'] for c in cs]):.0f}" if cs else "-"
         md.append(f"| {v.key} | ({v.letter}) | {v.what} | {len(cs)} | {wall} |")
-    evaluations = list(EVALUATIONS)
+    evaluations = [(s_, evaluation_label(b, ms, m)) for s_, b, ms, m in EVALUATIONS]
     md += ["", "<!-- headline -->"]
     for column, title in (("vs_best_classic", "learned / best classic law at its best rate (chosen per family)"),
                           ("vs_regenerated", "learned / regenerated table")):

@@ -68,6 +68,9 @@ docs/ABLATION.md` (`agents/ablation.py` says how each figure is taken).
 - Figures are interquartile means over the seeds with 95 % percentile-bootstrap intervals;
   **beats** marks an interval entirely above 1, *loses* one entirely below.
 - A failed episode scores 0.
+- Columns are `suite / bike`, and the delay configuration where it is not 3 ms command: the
+  shipped kinds (`ppo`, `residual`, `distilled`) also run at 0 ms and at 3 ms under the thesis's
+  delay model, each with the seeds trained at that configuration, against the baselines there.
 - `ood` is `ridegym/suite_files/ood.yaml`: speeds of 6-8 and 50-55 m/s, class D roads, pulsed /
   panic / slow-onset / two-phase brakes, fast steps and drops, 15 s rides.
 - Bikes: `knock_hill_2013` is the preset fitted to the thesis's track log (soft forks, caster

@@ -36,14 +36,14 @@ def _frame() -> pd.DataFrame:
     rows = []
     for family, base, sky1k, sky10k in (("f1", 2.0, 2.2, 2.1), ("f2", 1.0, 1.05, 1.08)):
         rows += _rows("benchmark", family, "passive_base", base)
-        rows += _rows("benchmark", family, "regenerated_lookup_0ms", base * 1.02)
+        rows += _rows("benchmark", family, "regenerated_table", base * 1.02)
         rows += _rows("benchmark", family, "skyhook@1000", sky1k)
         rows += _rows("benchmark", family, "skyhook@10000", sky10k)
         for seed, gain in enumerate((1.00, 1.01, 1.02, 1.03, 1.04)):
             rows += _rows("benchmark", family, "residual", max(sky1k, sky10k) * gain, policy=f"seed{seed}")
     for family, base, best, bound, preview in (("s1", 1.0, 1.1, 1.3, 1.5),):
         rows += _rows("bounds", family, "passive_base", base)
-        rows += _rows("bounds", family, "regenerated_lookup_0ms", base)
+        rows += _rows("bounds", family, "regenerated_table", base)
         rows += _rows("bounds", family, "skyhook@1000", best)
         rows += _rows("bounds", family, "mpc_state", bound)
         rows += _rows("bounds", family, "mpc_preview", preview)
