@@ -123,7 +123,7 @@ def attach_plant(controllers: Sequence[object], engine: RideEngine) -> None:
 
 
 #: the engine's step rate [Hz] under which a semi-active law runs inside the kernel at its own rate
-KERNEL_LAW_STEP_HZ = 100.0
+KERNEL_LAW_STEP_HZ = 10.0
 
 
 class KernelPlan(NamedTuple):

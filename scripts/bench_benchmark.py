@@ -74,6 +74,8 @@ def main() -> int:
     specs = controller_specs(config)
     n_episodes = len(specs) * len(suite)
 
+    # warm-up, untimed: the workers' first kernel loads and the policies' first graph runs
+    run_benchmark(replace(config, quick=True), progress=False)
     t0 = time.perf_counter()
     list(parallel_map(partial(physics_only, suite=suite), specs, workers=args.workers, progress=False,
                       start_method="forkserver"))
@@ -86,13 +88,16 @@ def main() -> int:
     print(f"ratio benchmark / physics only: {bench_s / floor_s:.2f}")
 
     scenarios = [s for _, s in suite]
+    warm = EnvSettings(control_hz=1000)
+    law = make_controller("skyhook")
+    wrapped = PythonLaw(law)
+    evaluate_controllers(lambda: law, scenarios[:2], warm)  # untimed first calls
+    evaluate_controllers(lambda: wrapped, scenarios[:2], warm)
     for hz in (1000, 10000):
         settings = EnvSettings(damper_delay_s=0.003, delay_model="command", control_hz=hz)
-        law = make_controller("skyhook")
         t0 = time.perf_counter()
         kernel = evaluate_controllers(lambda: law, scenarios, settings)
         kernel_s = time.perf_counter() - t0
-        wrapped = PythonLaw(law)
         t0 = time.perf_counter()
         python = evaluate_controllers(lambda: wrapped, scenarios, settings)
         python_s = time.perf_counter() - t0

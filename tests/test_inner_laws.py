@@ -108,7 +108,7 @@ def test_law_at_physics_rate_runs_in_kernel_and_rate_matters():
     # the engine steps at KERNEL_LAW_STEP_HZ and the law updates every substep
     settings, action_map, _, reward_scale = kernel_plan([make_law("skyhook_on_off")], RideSettings(control_hz=10_000))
     assert settings.control_hz == KERNEL_LAW_STEP_HZ and action_map[0] == dyn.MAP_LAW_RESIDUAL and action_map[2] == 1
-    assert reward_scale == 100.0
+    assert reward_scale == 10_000 / KERNEL_LAW_STEP_HZ
 
 
 def test_kernel_law_return_is_the_one_summed_at_its_rate():
