@@ -5,7 +5,8 @@ classic laws (docs/BOUNDS.md) but costs seconds per episode and needs the model 
 small network learns its decisions from what a bike's sensors give (the sensor observation, its
 history and the wheelbase preview, :mod:`ridegym.features`), at 100 Hz:
 
-1. round 0: the MPC rides sampled scenarios; every decision is recorded with the observation;
+1. round 0: the MPC rides sampled scenarios (with ``bike_spread``, on bikes drawn around the
+   thesis's: sprung mass, spring and tyre rates); every decision is recorded with the observation;
 2. round ``r >= 1`` (DAgger): the policy fitted after round ``r - 1`` rides, the MPC, run beside
    it on the same plant, labels every state the policy visits; the data of all rounds are pooled;
 3. each seed fits the network on the pool (seeded initialisation and batches; 10 % of the
@@ -23,7 +24,7 @@ from __future__ import annotations
 import io
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,7 @@ class DistillConfig:
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     workers: int = 2
     n_eval_episodes: int = 16
+    bike_spread: float = 0.0  # > 0: each episode's bike drawn around the thesis's (see _bike)
     mpc_changes: dict[str, Any] = field(default_factory=dict)  # MPCSettings overrides
 
     def env_settings(self) -> dict[str, Any]:
@@ -98,8 +100,26 @@ class _Recorder:
         return self.policy.act_batch(np.asarray(observation, dtype=np.float32)[None, :])[0]
 
 
-def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.ndarray, float]:
-    """One recorded episode: (observations (T, 16), labels (T, 4), the driver's average grip index)."""
+def _bike(config: DistillConfig, rng: np.random.Generator) -> VehicleParams:
+    """The episode's bike: the thesis's, or with ``bike_spread`` s > 0 its sprung mass (rider and
+    load) and its spring and tyre rates each scaled by a factor drawn in [1 - s, 1 + s]."""
+    base = VehicleParams()
+    s = config.bike_spread
+    if s <= 0:
+        return base
+    f = lambda: float(rng.uniform(1.0 - s, 1.0 + s))  # noqa: E731
+    fork = f()
+    return replace(base, sprung_mass_kg=base.sprung_mass_kg * f(),
+                   fork_spring_left_n_per_m=base.fork_spring_left_n_per_m * fork,
+                   fork_spring_right_n_per_m=base.fork_spring_right_n_per_m * fork,
+                   rear_spring_n_per_m=base.rear_spring_n_per_m * f(),
+                   front_tyre_stiffness_n_per_m=base.front_tyre_stiffness_n_per_m * f(),
+                   rear_tyre_stiffness_n_per_m=base.rear_tyre_stiffness_n_per_m * f())
+
+
+def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """One recorded episode: (observations (T, 16), labels (T, 4), the driver's average grip
+    index, the bike's sprung mass [kg])."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -112,18 +132,20 @@ def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.nda
     config = DistillConfig(**(config_dict | {"hidden": tuple(config_dict["hidden"]), "seeds": tuple(config_dict["seeds"])}))
     rng = np.random.default_rng([config.sampler_seed, round_index, k])
     scenario = TrainingSampler(duration_s=config.duration_s).sample(rng)
+    bike = _bike(config, rng)
     mpc = make_mpc("state", config.control_hz, **config.mpc_changes)
     policy = PPOController.load(policy_folder) if policy_folder else None
     recorder = _Recorder(mpc, policy)
     result = simulate(scenario, controller=recorder, damper_delay_s=config.damper_delay_s,
-                      delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False)
+                      delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False, params=bike)
     grip = 0.0 if result.metrics["failure"] else float(result.metrics["average_grip_index"])
-    return np.array(recorder.observations), np.array(recorder.labels), grip
+    return np.array(recorder.observations), np.array(recorder.labels), grip, bike.sprung_mass_kg
 
 
 def collect_round(config: DistillConfig, round_index: int, policy_folder: str | None) -> dict[str, np.ndarray]:
     """Record ``config.episodes_per_round`` episodes (the MPC drives in round 0, else the policy
-    in ``policy_folder``), in parallel; arrays ``obs``, ``labels``, ``lengths``, ``grip``."""
+    in ``policy_folder``), in parallel; arrays ``obs``, ``labels``, ``lengths``, ``grip``,
+    ``sprung_mass_kg`` (per episode)."""
     from ridegym.parallel import parallel_map
 
     jobs = [(asdict(config), round_index, k, policy_folder) for k in range(config.episodes_per_round)]
@@ -132,7 +154,8 @@ def collect_round(config: DistillConfig, round_index: int, policy_folder: str | 
                              desc=f"round {round_index}"):
         results[i] = r
     return {"obs": np.concatenate([r[0] for r in results]), "labels": np.concatenate([r[1] for r in results]),
-            "lengths": np.array([len(r[0]) for r in results]), "grip": np.array([r[2] for r in results])}
+            "lengths": np.array([len(r[0]) for r in results]), "grip": np.array([r[2] for r in results]),
+            "sprung_mass_kg": np.array([r[3] for r in results])}
 
 
 def _features(config: DistillConfig, obs: np.ndarray, lengths: np.ndarray) -> np.ndarray:

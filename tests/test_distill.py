@@ -52,7 +52,21 @@ def test_rounds_are_reused_and_other_settings_refused(run):
     with np.load(out / "round0.npz", allow_pickle=False) as f:
         assert f["obs"].shape[1] == 16 and f["labels"].shape[1] == 4 and np.all(np.abs(f["labels"]) <= 1.0)
         assert f["lengths"].sum() == f["obs"].shape[0]
+        assert np.all(f["sprung_mass_kg"] == 160.0)  # no bike spread: the thesis's bike
     distill(config, log=lambda *_: None)
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("round*.npz")} == stamps
     with pytest.raises(ValueError, match="other settings"):
         distill(DistillConfig(out_dir=str(out), **(TINY | {"epochs": 4})), log=lambda *_: None)
+
+
+def test_bike_spread_draws_bikes_within_it():
+    from agents.distill import _bike
+
+    rng = np.random.default_rng(0)
+    config = DistillConfig(bike_spread=0.3)
+    bikes = [_bike(config, rng) for _ in range(50)]
+    masses = np.array([b.sprung_mass_kg for b in bikes])
+    assert masses.min() >= 160.0 * 0.7 and masses.max() <= 160.0 * 1.3 and masses.std() > 10.0
+    assert all(b.fork_spring_left_n_per_m / 38_640.0 == pytest.approx(b.fork_spring_right_n_per_m / 40_674.0)
+               for b in bikes)
+    assert _bike(DistillConfig(), rng).sprung_mass_kg == 160.0
