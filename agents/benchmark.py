@@ -329,7 +329,7 @@ def ablation_headline(path: Path) -> str:
     if len(parts) < 3:
         return ""
     return ("## The learned-controller ablation, the bounds and the headroom (from docs/ABLATION.md)\n\n"
-            + parts[1].strip() + "\n\nThe whole ablation, with every family: `docs/ABLATION.md` "
+            + parts[1].strip().replace("## ", "### ") + "\n\nThe whole ablation, with every family: `docs/ABLATION.md` "
             "(`scripts/ablation.py --markdown docs/ABLATION.md`); the bounds' convergence: `docs/BOUNDS.md`.\n")
 
 
@@ -352,10 +352,11 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "Made by `ridegym benchmark --docs` "
         f"({n_episodes} episodes, {wall_s:.0f} s wall time on 2 cores). Average grip index of each controller",
         "relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper delay, by",
-        "scenario family (mean over the family's scenarios; `all` is the mean of the families). PPO rows",
-        "average the shipped seeds; `held-out spread` is their max - min on the held-out family.",
+        "scenario family (mean over the family's scenarios; `all` is the mean of the families). Rows of",
+        "learned policies (`ppo_*`, `ppo_residual_*`, `mpc_distilled_*`, named by the delay they were trained",
+        "at) average the shipped seeds; `held-out spread` is their max - min on the held-out family.",
         "Per-episode figures: `docs/benchmark_results.csv` (a copy of `results/benchmark.csv`).",
-        "PPO training (throughput, wall time until each baseline was passed, seed spread):",
+        "Training (throughput, wall time until each baseline was passed, seed spread):",
         "`docs/ppo_training.md`, made by `python scripts/policy_report.py --markdown docs/ppo_training.md`.",
         "Semi-active laws run at 100 Hz, 1 kHz and 10 kHz (the physics rate), inside the kernel (`ridegym.laws`);",
         "the learned policies, the tables and passive settings at 100 Hz (`ppo_residual` policies set factors",
