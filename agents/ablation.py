@@ -116,11 +116,11 @@ VARIANTS: tuple[Variant, ...] = (
             "instants whose road the rear meets now and in the next 2 control steps",
             "ablation/preview_residual_3ms_command/seed*"),
     Variant("distilled", "-", "mpc_state distilled into a sensor policy at 100 Hz: behaviour cloning with 2 DAgger "
-            "rounds, 180 MPC episodes of 3 s, sensors + 3 past observations + wheelbase preview "
-            "(`agents/distill.py`; shipped: `mpc_distilled_*`)", "mpc_distilled_delay3ms_command_seed*"),
+            "rounds, 180 MPC episodes of 3 s on the thesis's bike, sensors + 3 past observations + wheelbase preview "
+            "(`agents/distill.py`)", "ablation/distilled_3ms_command/seed*"),
     Variant("distilled_bikes", "e", "(distilled) recorded on bikes drawn around the thesis's: sprung mass, spring and "
-            "tyre rates each x [0.7, 1.3] (rider mass and spring rates randomised)",
-            "ablation/distilled_bikes_3ms_command/seed*"),
+            "tyre rates each x [0.7, 1.3] (rider mass and spring rates randomised; shipped: `mpc_distilled_*`)",
+            "mpc_distilled_delay3ms_command_seed*"),
 )
 
 

@@ -64,7 +64,7 @@ class DistillConfig:
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     workers: int = 2
     n_eval_episodes: int = 16
-    bike_spread: float = 0.0  # > 0: each episode's bike drawn around the thesis's (see _bike)
+    bike_spread: float = 0.3  # > 0: each episode's bike drawn around the thesis's (see _bike); 0: the thesis's bike
     mpc_changes: dict[str, Any] = field(default_factory=dict)  # MPCSettings overrides
 
     def env_settings(self) -> dict[str, Any]:
@@ -240,7 +240,9 @@ def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict
             "seed": seed, "timesteps": int(info["samples"]), "n_envs": 0, "wall_time_s": round(info["wall_time_s"], 1),
             "hyperparams": {k: v for k, v in asdict(config).items() if k not in ("out_dir", "workers")},
             "evaluations": [], "distillation": info,
-            "command": f"python scripts/distill.py --out-dir {config.out_dir}"}
+            "command": "python scripts/distill.py " + " ".join(
+                f"--{k.replace('_', '-')} {v}" for k, v in asdict(config).items()
+                if k in ("out_dir", "damper_delay_s", "delay_model", "bike_spread") or v != getattr(DistillConfig(), k))}
     write_policy_folder(folder, card, weights, norm)
     policy = PPOController.load(folder)  # the evaluation runs the shipped graph
     results = evaluate_controllers(lambda: policy, held_out_scenarios(config.n_eval_episodes),

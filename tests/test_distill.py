@@ -17,7 +17,7 @@ from agents.ppo import PPOController, held_out_scenarios  # noqa: E402
 from ridegym.episodes import EnvSettings  # noqa: E402
 from ridegym.evaluation import evaluate_controllers  # noqa: E402
 
-TINY = dict(episodes_per_round=2, rounds=2, duration_s=0.3, epochs=3, seeds=(0, 1), n_eval_episodes=2, workers=1,
+TINY = dict(episodes_per_round=2, rounds=2, duration_s=0.3, epochs=3, seeds=(0, 1), n_eval_episodes=2, workers=1, bike_spread=0.0,
             hidden=(16,), mpc_changes={"samples": 8, "iterations": 1, "horizon_steps": 4})
 
 
@@ -69,4 +69,4 @@ def test_bike_spread_draws_bikes_within_it():
     assert masses.min() >= 160.0 * 0.7 and masses.max() <= 160.0 * 1.3 and masses.std() > 10.0
     assert all(b.fork_spring_left_n_per_m / 38_640.0 == pytest.approx(b.fork_spring_right_n_per_m / 40_674.0)
                for b in bikes)
-    assert _bike(DistillConfig(), rng).sprung_mass_kg == 160.0
+    assert _bike(DistillConfig(bike_spread=0.0), rng).sprung_mass_kg == 160.0
