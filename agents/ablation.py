@@ -40,7 +40,7 @@ from ridegym.params import VehicleParams
 from ridegym.scenarios import Scenario
 from ridegym.suites import BUILTIN_SUITE, load_suite
 
-from .benchmark import POLICY_DIR, delay_label, run_job, scored
+from .benchmark import POLICY_DIR, delay_label, ratios_to_passive, run_job
 from .bounds import bound_scenarios
 from .stats import iqm_interval
 
@@ -189,12 +189,7 @@ def run_ablation(jobs: Sequence[dict], workers: int = 2, backend: str = "process
 def family_ratios(df: pd.DataFrame) -> pd.DataFrame:
     """Per (suite, bike, family, key, policy): the mean score over the family's episodes over the
     passive base's (``ratio``), and the failed episodes behind it."""
-    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
-    per = (df.groupby(["suite", "bike", "family", "key", "policy"])
-             .agg(score=("score", "mean"), failed=("failed", "sum")).reset_index())
-    base = per[per.key == "passive_base"].set_index(["suite", "bike", "family"])["score"]
-    per["ratio"] = per.score / base.reindex(pd.MultiIndex.from_frame(per[["suite", "bike", "family"]])).to_numpy()
-    return per
+    return ratios_to_passive(df, ["suite", "bike", "family", "key", "policy"], who="key", context=("suite", "bike"))
 
 
 def _classic_keys() -> list[str]:

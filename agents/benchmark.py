@@ -44,7 +44,8 @@ from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
 
 from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
 
-__all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored", "FAILURE_RULE",
+__all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored",
+           "ratios_to_passive", "FAILURE_RULE",
            "POLICY_DIR"]
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
@@ -215,15 +216,24 @@ def scored(df: pd.DataFrame) -> pd.DataFrame:
     return df.assign(failed=failed, score=np.where(failed, 0.0, df["average_grip_index"].to_numpy(dtype=float)))
 
 
+def ratios_to_passive(df: pd.DataFrame, keys: list[str], who: str = "controller",
+                      context: tuple[str, ...] = ("delay",)) -> pd.DataFrame:
+    """Per group of ``keys`` (among them ``family``, ``who`` and the ``context`` columns): the mean
+    score of its episodes (:func:`scored`: 0 for a failed one), the failed episodes, and ``ratio``,
+    the score over the passive base's (``who == "passive_base"``) in the same context and family."""
+    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
+    per = df.groupby(keys).agg(score=("score", "mean"), failed=("failed", "sum")).reset_index()
+    cols = [*context, "family"]
+    base = per.loc[per[who] == "passive_base", [*cols, "score"]].rename(columns={"score": "base_score"})
+    per = per.merge(base, on=cols, how="left")
+    return per.assign(ratio=per.score / per.base_score).drop(columns="base_score")
+
+
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
     """Mean score (average grip index, 0 for a failed episode: :data:`FAILURE_RULE`) per (controller,
     delay, rate) and family, relative to passive base at the same delay (base = 1.00); PPO seeds
     averaged, with their spread (max - min); ``failed_<family>`` / ``failed_all`` count failed episodes."""
-    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
-    per = (df.groupby(["controller", "policy", "delay", "control_hz", "family"])
-             .agg(score=("score", "mean"), failed=("failed", "sum")).reset_index())
-    base = per[per.controller == "passive_base"].set_index(["delay", "family"])["score"]
-    per["ratio"] = per.apply(lambda r: r.score / base.loc[(r.delay, r.family)], axis=1)
+    per = ratios_to_passive(df, ["controller", "policy", "delay", "control_hz", "family"])
     keys = ["controller", "delay", "control_hz", "family"]
     seeds = per.groupby(keys)["ratio"]
     table = seeds.mean().unstack("family")
@@ -283,11 +293,7 @@ def target_report(df: pd.DataFrame, delay: str) -> str:
     (:mod:`agents.stats`); **beats** where the interval is above 1."""
     from .stats import iqm_interval
 
-    df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
-    part = df[df.delay == delay]
-    per = part.groupby(["controller", "policy", "control_hz", "family"])["score"].mean().reset_index()
-    base = per[per.controller == "passive_base"].set_index("family")["score"]
-    per["ratio"] = per.score / base.reindex(per.family).to_numpy()
+    per = ratios_to_passive(df[df.delay == delay], ["controller", "policy", "control_hz", "family"], context=())
     ms, model = parse_delay_label(delay)
     regen_ms = 3 if (ms == 3 and model == "thesis") else 0  # constant damping: the command delay changes nothing
     ref = per[per.policy == ""].set_index(["controller", "family"])["ratio"]

@@ -165,10 +165,7 @@ def _features(config: DistillConfig, obs: np.ndarray, lengths: np.ndarray) -> np
     for n in lengths:
         f = ObservationFeatures(1, SENSOR_DIM, config.observation_history, config.wheelbase_preview,
                                 config.control_hz, wheelbase)
-        ep = obs[start:start + n]
-        f.reset([0], ep[:1])
-        out.append(f.build()[0].copy())
-        out += [f.push(o[None, :])[0].copy() for o in ep[1:]]
+        out += [f.observe(o[None, :])[0].copy() for o in obs[start:start + n]]
         start += n
     return np.array(out, dtype=np.float32)
 

@@ -622,21 +622,14 @@ class PPOController:
         :attr:`feature_control_hz`, with the same number of slots (another number restarts the
         history)."""
         if self._features is None or self._features.n != base.shape[0]:
-            s = self.settings
             from ridegym.features import ObservationFeatures
+            from ridegym.params import VehicleParams  # the bike it was trained on
 
+            s = self.settings
             self._features = ObservationFeatures(base.shape[0], self.base_dim, int(s.get("observation_history", 0)),
                                                  bool(s.get("wheelbase_preview", False)), self.control_hz,
-                                                 self._wheelbase_m)
-            self._features.reset(np.arange(base.shape[0]), base)
-            return self._features.build().copy()
-        return self._features.push(base).copy()
-
-    @property
-    def _wheelbase_m(self) -> float:
-        from ridegym.params import VehicleParams
-
-        return VehicleParams().wheelbase_m
+                                                 VehicleParams().wheelbase_m)
+        return self._features.observe(base).copy()
 
     def reset(self) -> None:
         """Forget the observation history (a policy with appended features); otherwise nothing."""

@@ -298,16 +298,10 @@ def evaluate_batch(
 
     def plan(n: int, settings: EnvSettings) -> KernelPlan:
         features = settings.make_features(n)  # the env's appended features, built as the env builds them
-        started = [False]
 
         def decide(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
             if features.active:
-                if not started[0]:
-                    features.reset(np.arange(n), observations)
-                    observations = features.build().copy()
-                    started[0] = True
-                else:
-                    observations = features.push(observations).copy()
+                observations = features.observe(observations).copy()
             actions = np.asarray(act(observations), dtype=np.float64)
             if actions.shape != (n, 4):
                 raise ValueError(f"the policy returned actions of shape {actions.shape}, expected exactly ({n}, 4)")

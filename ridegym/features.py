@@ -80,6 +80,7 @@ class ObservationFeatures:
         self._ring = np.zeros((n, depth, base_dim), dtype=np.float32)  # row 0: the newest
         self.dim = base_dim * (self.history + 1) + (2 * PREVIEW_STEPS if self.preview else 0)
         self._out = np.zeros((n, self.dim), dtype=np.float32)
+        self._started = False  # whether a first observation has been taken (reset or observe)
 
     @property
     def active(self) -> bool:
@@ -90,6 +91,16 @@ class ObservationFeatures:
         """Start ``slots`` anew at their base observation (rows of ``base_obs``, (n, base_dim))."""
         for i in np.atleast_1d(np.asarray(slots, dtype=np.int64)):
             self._ring[i] = base_obs[i]
+        self._started = True
+
+    def observe(self, base_obs: np.ndarray) -> np.ndarray:
+        """The feature vectors of every slot for this control step's base observations: the first
+        call after construction starts every slot's history at them, later calls push them
+        (:meth:`push`). For a caller that sees all slots start together (an evaluation, a policy)."""
+        if not self._started:
+            self.reset(np.arange(self.n), base_obs)
+            return self.build()
+        return self.push(base_obs)
 
     def push(self, base_obs: np.ndarray, slots=None) -> np.ndarray:
         """Take the newest base observation of ``slots`` (default all) and return the feature
