@@ -73,30 +73,30 @@ KERNEL_FUZZ = bounded(30)
 def vehicle_params(draw) -> VehicleParams:
     changes: dict[str, object] = {}
     for name in SCALED_50:
-        changes[name] = getattr(DEFAULTS, name) * draw(st.floats(0.5, 1.5), label=name)
+        changes[name] = getattr(DEFAULTS, name) * draw(st.floats(0.5, 1.5))
     for name in SCALED_20:
-        changes[name] = getattr(DEFAULTS, name) * draw(st.floats(0.8, 1.2), label=name)
-    wheelbase = DEFAULTS.wheelbase_m * draw(st.floats(*WHEELBASE_FACTOR), label="wheelbase_factor")
-    front_share = draw(st.floats(0.35, 0.5), label="cog_to_front_share")  # thesis: 0.6 / 1.4 = 0.43
+        changes[name] = getattr(DEFAULTS, name) * draw(st.floats(0.8, 1.2))
+    wheelbase = DEFAULTS.wheelbase_m * draw(st.floats(*WHEELBASE_FACTOR))
+    front_share = draw(st.floats(0.35, 0.5))  # thesis: 0.6 / 1.4 = 0.43
     changes["cog_to_front_axle_m"] = wheelbase * front_share
     changes["cog_to_rear_axle_m"] = wheelbase * (1.0 - front_share)
-    changes["bank_model"] = draw(st.sampled_from(BANK_MODELS), label="bank_model")
-    changes["pitch_inertia_model"] = draw(st.sampled_from(PITCH_INERTIA_MODELS), label="pitch_inertia_model")
-    changes["caster_projection"] = draw(st.booleans(), label="caster_projection")
-    changes["brake_pro_dive"] = draw(st.booleans(), label="brake_pro_dive")
-    changes["tyre_contact"] = draw(st.sampled_from(("point", "enveloping")), label="tyre_contact")
+    changes["bank_model"] = draw(st.sampled_from(BANK_MODELS))
+    changes["pitch_inertia_model"] = draw(st.sampled_from(PITCH_INERTIA_MODELS))
+    changes["caster_projection"] = draw(st.booleans())
+    changes["brake_pro_dive"] = draw(st.booleans())
+    changes["tyre_contact"] = draw(st.sampled_from(("point", "enveloping")))
     return DEFAULTS.replace(**changes)
 
 
 @st.composite
 def scenarios(draw, max_duration_s: float = 2.0):
     """A Scenario: from the training sampler (either split, seeded) or a named one, shortened."""
-    duration = draw(st.floats(0.2, max_duration_s), label="duration_s")
-    source = draw(st.sampled_from(("training", "held_out", "named")), label="source")
+    duration = draw(st.floats(0.2, max_duration_s))
+    source = draw(st.sampled_from(("training", "held_out", "named")))
     if source == "named":
-        name = draw(st.sampled_from(ridegym.SCENARIO_NAMES), label="name")
+        name = draw(st.sampled_from(ridegym.SCENARIO_NAMES))
         return ridegym.make_scenario(name, duration_s=duration)
-    seed = draw(st.integers(0, 2**32 - 1), label="sampler_seed")
+    seed = draw(st.integers(0, 2**32 - 1))
     sampler = ridegym.TrainingSampler(duration_s=duration, split="train" if source == "training" else "held_out")
     return sampler.sample(np.random.default_rng(seed))
 
@@ -107,12 +107,12 @@ ACTION_KINDS = ("uniform", "bang_bang", "extremes", "min", "max", "out_of_range"
 @st.composite
 def action_programmes(draw):
     """(kind, seed, cycle): how actions are generated step by step (see :func:`action_at`)."""
-    kind = draw(st.sampled_from(ACTION_KINDS), label="action_kind")
-    seed = draw(st.integers(0, 2**31 - 1), label="action_seed")
+    kind = draw(st.sampled_from(ACTION_KINDS))
+    seed = draw(st.integers(0, 2**31 - 1))
     cycle = None
     if kind == "cycle":
         value = st.one_of(st.floats(-1.0, 1.0), st.sampled_from([-1.0, 1.0, -2.5, 7.0, math.inf, -math.inf]))
-        cycle = draw(st.lists(st.lists(value, min_size=4, max_size=4), min_size=1, max_size=8), label="cycle")
+        cycle = draw(st.lists(st.lists(value, min_size=4, max_size=4), min_size=1, max_size=8))
         cycle = np.array(cycle, dtype=np.float64)
     return kind, seed, cycle
 
