@@ -25,6 +25,7 @@ suite (named, parameterised and logged-ride scenarios by family, :mod:`ridegym.s
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -36,6 +37,7 @@ import pandas as pd
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
 from ridegym.files import atomic_write_bytes, check_writable, output_set
+from ridegym.metrics import episode_score, is_failed
 from ridegym.parallel import BACKENDS
 from ridegym.provenance import provenance_line
 from ridegym.scenarios import Scenario
@@ -210,23 +212,30 @@ FAILURE_RULE = (
 
 
 def scored(df: pd.DataFrame) -> pd.DataFrame:
-    """``df`` with ``failed`` (bool) and ``score``: the average grip index, 0 for a failed episode."""
-    failure = df["failure"].fillna("").astype(str) if "failure" in df else pd.Series("", index=df.index)
-    failed = (failure != "").to_numpy()
-    return df.assign(failed=failed, score=np.where(failed, 0.0, df["average_grip_index"].to_numpy(dtype=float)))
+    """``df`` with ``failed`` (bool) and ``score`` (:func:`ridegym.metrics.episode_score`: the
+    average grip index, 0 for a failed episode)."""
+    failure = df["failure"] if "failure" in df else pd.Series("", index=df.index)
+    rows = pd.DataFrame({"failure": failure, "average_grip_index": df["average_grip_index"]}).to_dict("records")
+    return df.assign(failed=np.array([is_failed(m) for m in rows], dtype=bool),
+                     score=np.array([episode_score(m) for m in rows], dtype=float))
 
 
 def ratios_to_passive(df: pd.DataFrame, keys: list[str], who: str = "controller",
                       context: tuple[str, ...] = ("delay",)) -> pd.DataFrame:
     """Per group of ``keys`` (among them ``family``, ``who`` and the ``context`` columns): the mean
     score of its episodes (:func:`scored`: 0 for a failed one), the failed episodes, and ``ratio``,
-    the score over the passive base's (``who == "passive_base"``) in the same context and family."""
+    the score over the passive base's (``who == "passive_base"``) in the same context and family;
+    ``base_failed`` counts the base's failed episodes there, and where any failed the ratio is NaN
+    (no ratio to a base that did not ride its episodes)."""
     df = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
     per = df.groupby(keys).agg(score=("score", "mean"), failed=("failed", "sum")).reset_index()
     cols = [*context, "family"]
-    base = per.loc[per[who] == "passive_base", [*cols, "score"]].rename(columns={"score": "base_score"})
+    base = per.loc[per[who] == "passive_base", [*cols, "score", "failed"]].groupby(cols).agg(
+        base_score=("score", "mean"), base_failed=("failed", "sum")).reset_index()
     per = per.merge(base, on=cols, how="left")
-    return per.assign(ratio=per.score / per.base_score).drop(columns="base_score")
+    per["base_failed"] = per["base_failed"].fillna(0).astype(int)
+    ratio = np.where(per.base_failed > 0, np.nan, per.score / per.base_score)
+    return per.assign(ratio=ratio).drop(columns="base_score")
 
 
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
@@ -239,7 +248,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     table = seeds.mean().unstack("family")
     spread = (seeds.max() - seeds.min()).unstack("family")
     failed = per.groupby(keys)["failed"].sum().unstack("family").fillna(0).astype(int)
-    table["all"] = table.mean(axis=1)
+    base_failed = per.groupby(keys)["base_failed"].max().unstack("family").fillna(0).astype(int)
+    table["all"] = table.mean(axis=1, skipna=False)  # n/a when any family's base failed
     spread["all"] = spread.mean(axis=1)
     n_policies = per.groupby(["controller", "delay", "control_hz"])["policy"].nunique()
     table["seeds"] = n_policies
@@ -247,12 +257,18 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     for family in failed.columns:
         table[f"failed_{family}"] = failed[family]
     table["failed_all"] = failed.sum(axis=1)
+    for family in base_failed.columns:
+        table[f"base_failed_{family}"] = base_failed[family]
+    table["base_failed_all"] = base_failed.sum(axis=1)
     return table.reset_index()
 
 
-def _cell(value: float, n_failed: int) -> str:
-    """A table cell: the figure, and how many episodes behind it failed (when any did)."""
-    return f"{value:.3f}" + (f" ({int(n_failed)} failed)" if n_failed else "")
+def _cell(value: float, n_failed: int, base_failed: int = 0) -> str:
+    """A table cell: the figure, and how many episodes behind it failed (when any did); "n/a"
+    with the passive base's failed episodes where the base failed (no ratio to it)."""
+    text = f"n/a (passive base: {int(base_failed)} failed)" if base_failed else f"{value:.3f}"
+    return text + (f" ({int(n_failed)} failed)" if n_failed else "")
+
 
 
 def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> pd.DataFrame:
@@ -263,10 +279,12 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     md = ["| controller | delay ms | control Hz | " + " | ".join(families) + " | all | seeds | held-out spread |",
           "|" + "---|" * (len(families) + 6)]
     for _, r in table.iterrows():
-        cells = [_cell(r[f], r[f"failed_{f}"]) for f in families]
+        base = r.controller == "passive_base"  # its own failures are the base's: counted once
+        cells = [_cell(r[f], 0 if base else r[f"failed_{f}"], r[f"base_failed_{f}"]) if r[f"base_failed_{f}"]
+                 else _cell(r[f], r[f"failed_{f}"]) for f in [*families, "all"]]
+        spread = "n/a" if np.isnan(r.spread_held_out) else f"{r.spread_held_out:.3f}"
         md.append(f"| {r.controller} | {r.delay} | {r.control_hz} | " + " | ".join(cells)
-                  + f" | {_cell(r['all'], r['failed_all'])} | {int(r.seeds) if r.seeds else '-'} "
-                  f"| {r.spread_held_out:.3f} |")
+                  + f" | {int(r.seeds) if r.seeds else '-'} | {spread} |")
     text = "\n".join(md) + "\n\n" + FAILURE_RULE + "\n"
     meta = {"config": asdict(config), "wall_time_s": round(wall_s, 1), "episodes": len(df),
             "failed_episodes": int(scored(df)["failed"].sum())}
@@ -539,11 +557,16 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     df = run_benchmark(config)
     wall = time.perf_counter() - t0
-    write_outputs(df, config, wall)
+    table = write_outputs(df, config, wall)
     summary = (out / "summary.md").read_text().split("<!--")[0]
     print(f"\n{SUMMARY_CAPTION}\n")
     print(summary)
     if docs is not None:
         write_results_doc(summary, config, wall, len(df), docs / "RESULTS.md", docs / "figures")
     print(f"{len(df)} episodes in {wall:.1f} s -> {out}/")
+    base_failed = int(table.loc[table.controller == "passive_base", "failed_all"].sum())
+    if base_failed:
+        print(f"ridegym benchmark: the passive base failed {base_failed} episode(s): the ratios to it there are n/a "
+              f"(results written to {out}/)", file=sys.stderr)
+        return 1
     return 0

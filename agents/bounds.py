@@ -16,6 +16,7 @@ import numpy as np
 
 from ridegym import make_scenario, simulate
 from ridegym.engine import BASE_DAMPING_N_S_PER_M
+from ridegym.metrics import episode_score
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import RideSettings
 
@@ -70,7 +71,10 @@ def _episode(scenario: Scenario, settings: RideSettings, controller: object | No
 
 
 def _cell(metrics: dict, base: float) -> dict:
-    return {"ratio": metrics["average_grip_index"] / base, "index": metrics["average_grip_index"],
+    """Score over the passive base's (:func:`ridegym.metrics.episode_score`: 0 for a failed
+    episode; NaN when the base scored 0), the grip index, the failure."""
+    score = episode_score(metrics)
+    return {"ratio": score / base if base > 0 else float("nan"), "index": metrics["average_grip_index"],
             "failure": metrics["failure"]}
 
 
@@ -84,7 +88,7 @@ def bound_rows(scenarios: Sequence[Scenario], delays: Sequence[tuple[str, RideSe
     for label, settings in delays:
         for scenario in scenarios:
             base, _ = _episode(scenario, settings, damping=BASE_DAMPING_N_S_PER_M)
-            b = base["average_grip_index"]
+            b = episode_score(base)
             row: dict = {"delay": label, "scenario": scenario.name, "passive_base": b,
                          "passive_base_failure": base["failure"]}
             preview = MPCPreview(mpc)
@@ -111,7 +115,7 @@ def convergence_rows(scenario: Scenario, settings: RideSettings, base: MPCSettin
     """The bound as one MPC setting varies at a time around ``base`` (``sweeps``: setting ->
     values; a dict value is a set of changes made together): grip relative to the passive base,
     failure, wall time of the episode [s]."""
-    b = _episode(scenario, settings, damping=BASE_DAMPING_N_S_PER_M)[0]["average_grip_index"]
+    b = episode_score(_episode(scenario, settings, damping=BASE_DAMPING_N_S_PER_M)[0])
     rows = []
     for field, values in sweeps.items():
         for value in values:

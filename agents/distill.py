@@ -138,7 +138,7 @@ def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.nda
     recorder = _Recorder(mpc, policy)
     result = simulate(scenario, controller=recorder, damper_delay_s=config.damper_delay_s,
                       delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False, params=bike)
-    grip = 0.0 if result.metrics["failure"] else float(result.metrics["average_grip_index"])
+    grip = result.metrics["score"]  # the average grip index, 0 for a failed episode (ridegym.metrics.episode_score)
     return np.array(recorder.observations), np.array(recorder.labels), grip, bike.sprung_mass_kg
 
 
@@ -227,9 +227,10 @@ def fit_policy(config: DistillConfig, x: np.ndarray, y: np.ndarray, lengths: np.
 
 
 def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict, seed: int, info: dict) -> dict:
-    from .policy_format import policy_card_fields, write_policy_folder
-    from .ppo import PPOController, held_out_scenarios, _git_commit  # noqa: PLC2701
     from ridegym.evaluation import evaluate_controllers
+
+    from .policy_format import policy_card_fields, write_policy_folder
+    from .ppo import PPOController, _git_commit, evaluation_entry, held_out_scenarios  # noqa: PLC2701
 
     settings = config.env_settings()
     card = {"algo": "BC+DAgger from mpc_state", "git_commit": _git_commit(),
@@ -244,10 +245,7 @@ def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict
     policy = PPOController.load(folder)  # the evaluation runs the shipped graph
     results = evaluate_controllers(lambda: policy, held_out_scenarios(config.n_eval_episodes),
                                    EnvSettings(**policy.trained_settings))
-    grip = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
-    entry = {"timesteps": int(info["samples"]), "wall_time_s": round(info["wall_time_s"], 1), "average_grip_index": grip,
-             "mean_return": float(np.mean([r["return"] for r in results])),
-             "failures": int(sum(bool(r["failure"]) for r in results))}
+    entry = {"timesteps": int(info["samples"]), "wall_time_s": round(info["wall_time_s"], 1)} | evaluation_entry(results)
     card["evaluations"] = [entry]
     eval_json = json.dumps({"history": [entry], "passed": {}}).encode()
     write_policy_folder(folder, card, weights, norm, {"eval.json": eval_json})

@@ -51,7 +51,7 @@ from .policy_format import (
 from .policy_format import RUN as RUN_FILE
 
 __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_out_scenarios", "default_run_dir",
-           "HYPERPARAMS_PATH", "RUNS_DIR"]
+           "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
@@ -316,8 +316,16 @@ def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None,
 
 # ----------------------------------------------------------------------------- training
 
-def _grip_of(results: list[dict]) -> float:
-    return float(np.mean([r["average_grip_index"] for r in results]))
+def evaluation_entry(results: list[dict]) -> dict[str, Any]:
+    """A held-out evaluation's record (one entry of ``eval.json``'s history and the card's
+    ``evaluations``) from its episodes' metrics: ``average_grip_index`` is the mean score
+    (:func:`ridegym.metrics.mean_score`: 0 for a failed episode), ``failures`` the failed episodes
+    behind it, ``mean_return`` the mean return."""
+    from ridegym.metrics import mean_score
+
+    score = mean_score(results)
+    return {"average_grip_index": score.mean, "mean_return": float(np.mean([r["return"] for r in results])),
+            "failures": score.n_failed}
 
 
 def train(config: TrainConfig, baselines: dict[str, float] | None = None,
@@ -329,10 +337,11 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     the differences; otherwise training resumes from the newest whole, verified checkpoint and
     keeps only the evaluations made up to it.
 
-    :param baselines: name -> a baseline's mean average grip index on the held-out evaluation
-        scenarios; the card records the wall time at which PPO first passed each.
-    :param on_evaluation: called after every held-out evaluation with (timesteps, mean average
-        grip index); an exception it raises ends training and propagates (the run stays resumable).
+    :param baselines: name -> a baseline's mean score on the held-out evaluation scenarios
+        (:func:`ridegym.metrics.mean_score`); the card records the wall time at which PPO's mean
+        score (:func:`evaluation_entry`: a failed episode scores 0) first passed each.
+    :param on_evaluation: called after every held-out evaluation with (timesteps, mean score);
+        an exception it raises ends training and propagates (the run stays resumable).
     """
     import torch
     from stable_baselines3 import PPO
@@ -419,11 +428,9 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
                     return actions
 
                 results = evaluate_batch(act, scenarios, eval_settings)
-                grip = _grip_of(results)
                 wall = self.wall_offset + time.perf_counter() - self.t0
-                entry = {"timesteps": int(self.num_timesteps), "wall_time_s": round(wall, 1), "average_grip_index": grip,
-                         "mean_return": float(np.mean([r["return"] for r in results])),
-                         "failures": int(sum(bool(r["failure"]) for r in results))}
+                entry = {"timesteps": int(self.num_timesteps), "wall_time_s": round(wall, 1)} | evaluation_entry(results)
+                grip = entry["average_grip_index"]
                 history.append(entry)
                 for name, score in (baselines or {}).items():
                     if name not in passed and grip > score:

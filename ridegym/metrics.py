@@ -12,18 +12,27 @@
 Indexes compare only runs of equal duration and sample rate (the rest period raises them).
 An RMS below ``RMS_FLOOR`` is taken as the floor, so an undisturbed run gives a large, finite
 index rather than infinity.
+
+The score of an episode (:func:`episode_score`) is its average grip index, and 0.0 for an episode
+that failed (a non-empty ``failure``): the indexes of a failed run cover only the part before the
+failure, often its calmest, so they never count. Every evaluation (the training callback, the
+tuner, the distillation, the benchmark, the ablation, the policy report) scores by this one rule,
+and :func:`mean_score` counts the failures behind a mean.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from . import dynamics as dyn
 from .params import VehicleParams
 
-__all__ = ["grip_index", "comfort_index", "rms_about_mean", "metrics_from_sums", "metrics_from_trace", "METRIC_NAMES"]
+__all__ = ["grip_index", "comfort_index", "rms_about_mean", "metrics_from_sums", "metrics_from_trace", "METRIC_NAMES",
+           "GRIP_FIELDS", "Score", "is_failed", "episode_score", "mean_score", "mark_failure"]
 
 RMS_FLOOR = 1e-9
 
@@ -142,3 +151,59 @@ def heave_wk_rms_from_trace(heave_accel_mps2: np.ndarray, dt_s: float) -> float:
         return 0.0
     boxed, fs_hz = decimated_rms_inputs(whole, physics_hz, physics_hz / every)
     return rms_about_mean(sosfilt(wk_sos(fs_hz), boxed))
+
+
+# ----------------------------------------------------------------------------- the score
+
+#: the grip indexes :func:`mark_failure` replaces by NaN in a failed episode's metrics
+GRIP_FIELDS = ("front_grip_index", "rear_grip_index", "average_grip_index")
+
+
+class Score(NamedTuple):
+    """A mean score and the failed episodes behind it (:func:`mean_score`)."""
+
+    mean: float
+    n_failed: int
+    n: int
+
+
+def is_failed(metrics: Mapping[str, Any]) -> bool:
+    """Whether the episode of ``metrics`` failed: its ``failure`` is a non-empty reason (a missing
+    value read back from a table, NaN or None, is no failure).
+
+    :raises ValueError: when ``metrics`` has no ``failure`` entry (it cannot be scored).
+    """
+    if "failure" not in metrics:
+        raise ValueError("metrics without a 'failure' entry cannot be scored (failed or not is unknown)")
+    reason = metrics["failure"]
+    return isinstance(reason, str) and reason != ""
+
+
+def episode_score(metrics: Mapping[str, Any]) -> float:
+    """The score of one episode: its average grip index, 0.0 when it failed (:func:`is_failed`)."""
+    return 0.0 if is_failed(metrics) else float(metrics["average_grip_index"])
+
+
+def mean_score(results: Iterable[Mapping[str, Any]]) -> Score:
+    """The mean :func:`episode_score` of ``results`` (episode metrics), the failed episodes among
+    them and their number.
+
+    :raises ValueError: for no episodes.
+    """
+    results = list(results)
+    if not results:
+        raise ValueError("no episodes to score")
+    scores = [episode_score(m) for m in results]
+    return Score(float(np.mean(scores)), sum(is_failed(m) for m in results), len(results))
+
+
+def mark_failure(metrics: dict[str, Any]) -> dict[str, Any]:
+    """``metrics`` with ``failed`` (bool) and ``score`` (:func:`episode_score`); a failed episode's
+    grip indexes (:data:`GRIP_FIELDS`) become NaN, so a mean over them cannot pass for a score."""
+    out = dict(metrics)
+    failed = is_failed(out)
+    out["failed"] = failed
+    out["score"] = episode_score(out)
+    if failed:
+        out.update({name: math.nan for name in GRIP_FIELDS})
+    return out

@@ -17,6 +17,7 @@ import numpy as np
 from .actions import DampingRange, check_damping
 from .engine import RideEngine
 from .evaluation import attach_plant, drive, kernel_plan
+from .metrics import mark_failure
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario
 from .settings import RideSettings
@@ -87,6 +88,12 @@ def simulate(
     values >= 0, else ValueError naming it) and clipped to ``damping_range`` like the env's actions;
     a semi-active law runs inside the kernel at ``control_hz``, and a policy that drives a law
     runs it as trained (:func:`ridegym.evaluation.kernel_plan`).
+
+    The metrics (:mod:`ridegym.metrics`) carry ``failed`` (bool), ``failure`` (the reason, ``""``
+    for a run that completed) and ``score``, the episode's score by the one rule every evaluation
+    uses (:func:`ridegym.metrics.episode_score`: the average grip index, 0.0 for a failed run). A
+    failed run's grip indexes (``front_grip_index``, ``rear_grip_index``, ``average_grip_index``)
+    are NaN: what they measured before the failure is no score (the trace still holds the forces).
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
@@ -109,7 +116,7 @@ def simulate(
         engine.load(0, inputs)
         attach_plant([controller], engine)
         drive(engine, decide, s.damping_range, action_map=action_map)
-    metrics = engine.metrics(0)
+    metrics = mark_failure(engine.metrics(0))
     trace = engine.trace_frame(0) if record_trace else None
     return SimulationResult(scen, metrics, trace)
 

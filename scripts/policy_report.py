@@ -18,8 +18,6 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-
 from agents.benchmark import POLICY_DIR  # noqa: E402
 from agents.ppo import held_out_scenarios  # noqa: E402
 from agents.registry import RunSettings, make_controller  # noqa: E402
@@ -27,6 +25,7 @@ from agents.stats import iqm_interval  # noqa: E402
 from ridegym.episodes import EnvSettings  # noqa: E402
 from ridegym.evaluation import evaluate_controllers  # noqa: E402
 from ridegym.files import atomic_write_text  # noqa: E402
+from ridegym.metrics import mean_score  # noqa: E402
 
 
 @dataclass
@@ -51,7 +50,7 @@ def baseline_scores(delay_ms: int, delay_model: str, control_hz: float, n_scenar
     for name in ("passive_base", f"thesis_lookup_{run.table_delay_ms}ms", f"regenerated_lookup_{regen}ms"):
         instance = make_controller(name, run)
         results = evaluate_controllers(lambda instance=instance: instance, scenarios, settings, name=name)
-        out[name] = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
+        out[name] = mean_score(results).mean
     return out
 
 

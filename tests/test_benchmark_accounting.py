@@ -83,3 +83,41 @@ def test_cells_show_failures_and_the_rule_is_in_results(tmp_path, frame: pd.Data
     text = doc.read_text()
     assert "(2 failed)" in text and FAILURE_RULE in text
     assert (tmp_path / "docs" / "benchmark_results.csv").read_bytes() == (tmp_path / "results" / "benchmark.csv").read_bytes()
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels:UserWarning")
+def test_ratios_to_a_failed_base_are_na_and_the_command_fails(tmp_path, monkeypatch, capsys, frame: pd.DataFrame):
+    """The base itself failing (here: the run-away controller standing in as passive_base) leaves no
+    ratio: its families print n/a with the base's failure count, and the command exits 1 after
+    writing its results; families where the base rode every episode keep their ratios."""
+    swapped = frame.assign(controller=frame.controller.map(
+        {"passive_base": "base_that_rode", "bang_bang": "passive_base", "skyhook": "skyhook"}))
+    table = summarise(swapped).set_index("controller")
+    n_step = int(table.loc["passive_base", "failed_step"])
+    assert n_step == 2 and np.isnan(table.loc["skyhook", "step"]) and np.isnan(table.loc["skyhook", "all"])
+    unchanged = summarise(frame).set_index("controller")
+    if table.loc["passive_base", "failed_random_roads"] == 0:  # a family whose base did not fail: as before
+        expected = (unchanged.loc["skyhook", "random_roads"] * unchanged.loc["passive_base", "random_roads"]
+                    / unchanged.loc["bang_bang", "random_roads"])
+        assert table.loc["skyhook", "random_roads"] == pytest.approx(expected, rel=1e-12)
+    monkeypatch.setattr(benchmark, "run_benchmark", lambda config, progress=True: swapped)
+    out = tmp_path / "results"
+    code = benchmark.main(["--out-dir", str(out), "--controllers", "passive_base", "skyhook"])
+    assert code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "passive base failed" in err[0] and "n/a" in err[0]
+    summary = (out / "summary.md").read_text().split("\n\n")[0]
+    sky = next(line for line in summary.splitlines() if line.startswith("| skyhook |"))
+    assert f"n/a (passive base: {n_step} failed)" in sky
+    assert not {"inf", "nan"} & set(summary.replace("|", " ").split())
+    assert (out / "benchmark.csv").is_file()
+
+
+def test_ratios_are_unchanged_when_nothing_failed(frame: pd.DataFrame):
+    rode = frame[frame.controller != "bang_bang"]
+    table = summarise(rode).set_index("controller")
+    base = benchmark.scored(rode)
+    for family in ("step", "random_roads"):
+        mean = lambda c: base[(base.controller == c) & (base.family == family)].average_grip_index.mean()  # noqa: E731
+        assert table.loc["skyhook", family] == mean("skyhook") / mean("passive_base")
+    assert "n/a" not in benchmark._cell(table.loc["skyhook", "all"], 0, 0)

@@ -11,6 +11,7 @@ from agents.passive import PASSIVE_GAINS_PATH, PassiveController, load_passive_o
 from agents.semi_active import SEMI_ACTIVE_LAWS, make_law, passive_like_vector, settings_from_vector
 from ridegym import DampingRange, action_to_damping, make_scenario, simulate
 from ridegym.observation import N_SENSORS
+from ridegym.metrics import mark_failure
 from ridegym.optimise import run_controllers
 from ridegym.simulate import Controller
 
@@ -128,7 +129,7 @@ def test_run_controllers_matches_simulate():
     batch = run_controllers(SHORT, controllers, control_hz=500)
     for c, m in zip(controllers, batch, strict=True):
         single = simulate(SHORT, controller=c, control_hz=500, record_trace=False).metrics
-        assert single == m
+        assert single == mark_failure(m)
 
 
 def test_baseline_grip_table_is_relative_to_the_base_setting():

@@ -15,6 +15,7 @@ from ridegym.actions import DampingRange, action_to_damping
 from ridegym.engine import RideEngine
 from ridegym.episodes import EnvSettings, EpisodeBatch
 from ridegym.evaluation import controller_decider, drive, evaluate_batch, evaluate_controllers
+from ridegym.metrics import mark_failure
 from ridegym.observation import OBS_RATE_F
 from ridegym.optimise import run_controllers
 
@@ -88,7 +89,7 @@ def test_one_loop_for_simulate_run_controllers_and_evaluate_controllers():
     controllers = [PassiveController.thesis_base(), ThesisLookupTable(0), Skyhook()]
     many = run_controllers(SHORT, controllers, control_hz=100)
     for c, m in zip(controllers, many, strict=True):
-        assert simulate(SHORT, controller=c, control_hz=100, record_trace=False).metrics == m
+        assert simulate(SHORT, controller=c, control_hz=100, record_trace=False).metrics == mark_failure(m)
         one = evaluate_controllers(lambda c=c: c, [SHORT, SHORT], EnvSettings())
         for r in one:
             assert {k: v for k, v in r.items() if k not in ("return", "scenario")} == m

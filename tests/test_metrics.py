@@ -8,7 +8,7 @@ import pytest
 
 import ridegym
 from ridegym import metrics
-from ridegym.metrics import METRIC_NAMES, metrics_from_trace
+from ridegym.metrics import GRIP_FIELDS, METRIC_NAMES, metrics_from_trace
 from ridegym.params import VehicleParams
 
 BASE = [2500.0, 3000.0, 2500.0, 3000.0]
@@ -44,6 +44,9 @@ def test_comfort_index_is_5_minus_inverse_rms(rms, expected):
 def _check_trace_metrics(result, params=None, dt=1e-4):
     recomputed = metrics_from_trace(result.trace, params or VehicleParams(), dt)
     for name in METRIC_NAMES:
+        if result.metrics["failed"] and name in GRIP_FIELDS:  # a failed run's grip is no score: NaN
+            assert math.isnan(result.metrics[name]), name
+            continue
         assert recomputed[name] == pytest.approx(result.metrics[name], rel=1e-9, abs=1e-12), name
     return recomputed
 
