@@ -13,6 +13,7 @@ import pytest
 from agents.ppo import PPOController, held_out_scenarios
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
+from ridegym.metrics import mean_score
 
 POLICIES = Path(__file__).resolve().parent.parent / "agents" / "policies"
 SHIPPED = sorted(p for p in [*POLICIES.glob("ppo_*"), *POLICIES.glob("ablation/*/seed*")] if (p / "card.json").is_file())
@@ -27,5 +28,5 @@ def test_loaded_policy_reproduces_its_card(folder):
     settings = EnvSettings(**trained)
     scenarios = held_out_scenarios(16)  # the training callback's set (TrainConfig.n_eval_episodes)
     results = evaluate_controllers(lambda: policy, scenarios, settings)
-    grip = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
+    grip = mean_score(results).mean
     assert grip == pytest.approx(recorded, rel=2e-3), (folder.name, grip, recorded)
