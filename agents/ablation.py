@@ -27,7 +27,6 @@ is above 1. The headroom fraction on the bound scenarios is ``(learned - best cl
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
@@ -42,6 +41,7 @@ from ridegym.suites import BUILTIN_SUITE, load_suite
 
 from .benchmark import POLICY_DIR, delay_label, ratios_to_passive, run_job
 from .bounds import bound_scenarios
+from .policy_format import read_policy_folder
 from .stats import iqm_interval
 
 __all__ = ["Variant", "VARIANTS", "BIKES", "EVALUATIONS", "CLASSIC_LAWS", "CLASSIC_RATES_HZ", "OOD_SUITE",
@@ -157,7 +157,7 @@ def ablation_jobs(variants: Sequence[Variant] = VARIANTS,
         for v in variants:
             pattern = _folders_at(v, ms, model)
             for folder in ([] if pattern is None else variant_folders(replace(v, folders=pattern), policy_dir)):
-                card = json.loads((folder / "card.json").read_text())
+                card = read_policy_folder(folder).card  # verified before any setting is read
                 controllers.append(dict(name="ppo_3ms_command", control_hz=int(card["settings"]["control_hz"]),
                                         policy=str(folder), key=v.key))
         label = evaluation_label(bike, ms, model)

@@ -44,6 +44,7 @@ from ridegym.scenarios import Scenario
 from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
 from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
 
+from .policy_format import read_policy_folder
 from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored",
@@ -134,7 +135,7 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
                 specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=r) for r in rates]
                 continue
             for folder in _policy_folders(policy_dir, entry.policies):
-                card = json.loads((folder / "card.json").read_text())
+                card = read_policy_folder(folder).card  # verified before any setting is read
                 specs.append(dict(name=name, delay_ms=delay, delay_model=model,
                                   control_hz=int(card["settings"]["control_hz"]),
                                   policy=str(folder)))

@@ -30,7 +30,7 @@ from ridegym.files import atomic_write_bytes
 
 from .policy_format import actor_layers, read_policy_folder
 
-__all__ = ["OPSET", "INPUT", "OUTPUTS", "build_onnx", "check_onnx", "export", "main"]
+__all__ = ["OPSET", "INPUT", "OUTPUTS", "build_onnx", "check_onnx", "verified_graph", "export", "main"]
 
 OPSET = 17
 IR_VERSION = 8
@@ -138,6 +138,27 @@ def check_onnx(data: bytes, obs_dim: int, where: str) -> None:
     dim = graph.input[0].type.tensor_type.shape.dim
     if len(dim) != 2 or dim[1].dim_value != obs_dim:
         raise ValueError(f"{where}: input {INPUT!r} must be [batch, {obs_dim}]")
+
+
+def verified_graph(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, Any], card: Mapping[str, Any],
+                   stored: bytes, where: str) -> bytes:
+    """The graph of a policy folder, as run: :func:`build_onnx` rebuilt from the folder's weights,
+    normalisation and card, which the stored graph ``stored`` must equal byte for byte.
+
+    The stored bytes are compared, never parsed: a graph that differs anywhere (an extra branch,
+    an altered initializer, another exporter's output) is refused before onnx or onnxruntime sees
+    it, so what runs is what ``ridegym export`` writes.
+
+    :raises ValueError: naming ``where`` (the stored graph's path).
+    """
+    try:
+        rebuilt = build_onnx(weights, normalisation, card)
+    except Exception as exc:  # onnx's checker raises its own types
+        raise ValueError(f"{where}: the graph cannot be rebuilt from the folder's weights and card: {exc}") from exc
+    if rebuilt != stored:
+        raise ValueError(f"{where} is not the graph ridegym builds from weights.safetensors, normalisation.json and "
+                         "card.json (altered, or written by another exporter): refused; `ridegym export` writes it")
+    return rebuilt
 
 
 def export(policy_dir: str | Path, out_path: str | Path) -> Path:

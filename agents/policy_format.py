@@ -9,10 +9,12 @@ A policy folder holds exactly these files (see docs/SECURITY.md)::
     eval.json             optional: the held-out evaluation history (plain JSON)
     run.json              optional: the training run's configuration (plain JSON)
 
-:func:`read_policy_folder` refuses a folder with a missing, unlisted or altered file, naming it;
-nothing it calls unpickles or evaluates. Sub-folders (a run's ``checkpoints/``, ``tb/``) are
-never read. :func:`import_sb3` converts a stable-baselines3 / RL Zoo folder (``*.zip`` +
-``vecnormalize.pkl``): that one path does unpickle, so it runs only with ``trust_pickle=True``.
+:func:`read_policy_folder` refuses a folder with a missing, unlisted or altered file, a symbolic
+link, a file over its size cap (:data:`MAX_FILE_BYTES`), invalid card settings, or a graph that is
+not the one ridegym builds from the weights, naming it; nothing it calls unpickles or evaluates.
+Sub-folders (a run's ``checkpoints/``, ``tb/``) are never read. :func:`import_sb3` converts a
+stable-baselines3 / RL Zoo folder (``*.zip`` + ``vecnormalize.pkl``): that one path does
+unpickle, so it runs only with ``trust_pickle=True``.
 """
 
 from __future__ import annotations
@@ -22,21 +24,23 @@ import ast
 import hashlib
 import json
 import math
+import os
+import stat
 import sys
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ridegym.actions import DampingRange
-from ridegym.files import atomic_write_bytes, output_set
 from ridegym.features import MAX_HISTORY, feature_names
+from ridegym.files import atomic_write_bytes, output_set
 from ridegym.observation import observation_names
 
 __all__ = [
-    "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS",
+    "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS", "MAX_FILE_BYTES",
     "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "actor_layers", "numpy_actor", "check_normalisation",
     "read_policy_folder", "write_policy_files", "write_policy_folder", "import_sb3", "import_main",
 ]
@@ -50,6 +54,13 @@ RUN = "run.json"
 REQUIRED = (WEIGHTS, NORMALISATION, ONNX)
 OPTIONAL_JSON = (EVAL, RUN)  # plain JSON records, hashed but never needed to act
 ALLOWED = frozenset((*REQUIRED, *OPTIONAL_JSON))
+_MIB = 1 << 20
+#: the largest size of each file of a policy folder [bytes]; each is read once, with its cap (the
+#: shipped policies' files are under 0.4 MB: the caps leave room for much wider networks)
+MAX_FILE_BYTES = {CARD: 4 * _MIB, WEIGHTS: 64 * _MIB, NORMALISATION: 4 * _MIB, ONNX: 64 * _MIB, EVAL: 16 * _MIB,
+                  RUN: 4 * _MIB}
+#: the card settings a loaded policy reads directly (the others have defaults)
+REQUIRED_SETTINGS = ("control_hz", "damper_delay_s")
 
 # activation name (card) <- torch.nn class name (policy_kwargs); the only names a card may hold
 ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "Sigmoid": "sigmoid"}
@@ -237,23 +248,80 @@ def _check_card(card: Any, where: Path) -> None:
                          f"got {card['architecture'].get('activation')!r}")
 
 
+def _check_settings(card: dict[str, Any], where: Path) -> None:
+    """The card's settings through the env's own validators (:class:`ridegym.episodes.EnvSettings`,
+    one range per setting), with its damping range: ValueError naming the card and the field."""
+    from ridegym.episodes import EnvSettings
+
+    settings = card["settings"]
+    known = {f.name for f in fields(EnvSettings)} - {"params", "damping_range"}
+    unknown = sorted(str(k) for k in settings if k not in known)
+    if unknown:
+        raise ValueError(f"{where}: settings holds unknown field(s) {unknown}")
+    for name in REQUIRED_SETTINGS:
+        if name not in settings:
+            raise ValueError(f"{where}: settings has no {name!r}")
+    try:
+        checked = EnvSettings(**settings, damping_range=DampingRange(**card["damping_range"]))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: settings: {exc}") from exc
+    if checked.observation != card["observation"].get("kind"):
+        raise ValueError(f"{where}: settings observation {checked.observation!r} differs from the observation kind "
+                         f"{card['observation'].get('kind')!r}")
+
+
+def _read_file(path: Path, cap: int) -> bytes:
+    """The bytes of the regular file ``path`` (not a symbolic link), read once, at most ``cap``."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)  # a FIFO must not block
+    if path.is_symlink():
+        raise ValueError(f"{path} is a symbolic link: refused (a policy folder's files must be its own)")
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise ValueError(f"{path} cannot be read ({exc.strerror}): refused") from exc
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError(f"{path} is not a regular file: refused")
+        if info.st_size > cap:
+            raise ValueError(f"{path} is {info.st_size} bytes, over the cap of {cap}: refused")
+        data = f.read(cap + 1)
+    if len(data) > cap:  # grew while being read
+        raise ValueError(f"{path} is over the cap of {cap} bytes: refused")
+    return data
+
+
 def read_policy_folder(path: str | Path) -> PolicyFolder:
     """Read and verify a policy folder; no file is unpickled or evaluated.
+
+    The folder may hold no symbolic link; each file is read once, within its size cap
+    (:data:`MAX_FILE_BYTES`), and the bytes checked are the bytes used. The card's settings pass
+    the env's validators before anything reads them. The graph is rebuilt from the weights
+    (:func:`agents.onnx_export.verified_graph`) and must equal the stored one byte for byte.
 
     :raises ValueError: naming the folder and file for a missing, unlisted, altered or malformed file.
     """
     from safetensors import SafetensorError
     from safetensors.numpy import load as load_safetensors
 
+    from .onnx_export import verified_graph
+
     folder = Path(path)
     card_path = folder / CARD
+    if not folder.is_dir():
+        raise ValueError(f"policy folder {folder} is not a folder")
+    links = sorted(p.name for p in folder.iterdir() if p.is_symlink())
+    if links:
+        raise ValueError(f"policy folder {folder} holds symbolic link(s) {links}: refused "
+                         "(a policy folder's files must be its own)")
     if not card_path.is_file():
         raise ValueError(f"policy folder {folder} has no {CARD}")
     try:
-        card = json.loads(card_path.read_bytes())
+        card = json.loads(_read_file(card_path, MAX_FILE_BYTES[CARD]))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{card_path} is not valid JSON: {exc}") from exc
     _check_card(card, card_path)
+    _check_settings(card, card_path)
     listed = card["files"]
     for name in listed:
         if name not in ALLOWED:
@@ -272,7 +340,7 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
         f = folder / name
         if not f.is_file():
             raise ValueError(f"policy folder {folder} has no {name} (listed in {CARD})")
-        data[name] = f.read_bytes()
+        data[name] = _read_file(f, MAX_FILE_BYTES[name])
         if sha256(data[name]) != digest:
             raise ValueError(f"{f} does not match its SHA-256 in {CARD}: altered or corrupt, refused")
     try:
@@ -289,7 +357,8 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
     if layers[0][0].shape[1] != obs_dim:
         raise ValueError(f"{folder / WEIGHTS}: the actor takes {layers[0][0].shape[1]} inputs, the card's "
                          f"observation has {obs_dim}")
-    return PolicyFolder(folder, card, weights, norm, data[ONNX])
+    graph = verified_graph(weights, norm, card, data[ONNX], str(folder / ONNX))
+    return PolicyFolder(folder, card, weights, norm, graph)
 
 
 # ----------------------------------------------------------------------------- writing
@@ -324,6 +393,7 @@ def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mappin
     card = dict(card)
     card.pop("files", None)
     _check_card(card | {"files": {}}, folder / CARD)
+    _check_settings(card, folder / CARD)
     check_normalisation(norm, len(card["observation"]["names"]))
     blobs = {WEIGHTS: save_safetensors(arrays), NORMALISATION: _json_bytes(norm),
              ONNX: build_onnx(arrays, norm, card)}

@@ -106,14 +106,14 @@ def test_flipped_byte_is_refused_naming_the_file(folder: Path, name: str):
 
 
 def test_flipped_weight_with_a_rehashed_card_is_caught_by_the_graph_check(folder: Path):
-    """Weights changed and the card re-hashed: policy.onnx no longer computes them, so the load refuses."""
+    """Weights changed and the card re-hashed: policy.onnx is no longer their graph, so the load refuses."""
     from safetensors.numpy import load, save
 
     weights = load((folder / "weights.safetensors").read_bytes())
     weights["action_net.bias"] = weights["action_net.bias"] + 0.5
     (folder / "weights.safetensors").write_bytes(save(weights))
     _relist(folder)
-    with pytest.raises(ValueError, match="policy.onnx does not compute the policy held in weights.safetensors"):
+    with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds from weights.safetensors"):
         _load(folder)
 
 
@@ -140,8 +140,12 @@ def test_graph_with_a_custom_domain_is_refused(folder: Path):
     model.opset_import.append(helper.make_opsetid("com.example", 1))
     (folder / "policy.onnx").write_bytes(model.SerializeToString())
     _relist(folder)
-    with pytest.raises(ValueError, match="policy.onnx uses a non-standard operator domain"):
+    with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds"):
         _load(folder)
+    from agents.onnx_export import check_onnx  # and the interface check on its own refuses it too
+
+    with pytest.raises(ValueError, match="policy.onnx uses a non-standard operator domain"):
+        check_onnx(model.SerializeToString(), 16, str(folder / "policy.onnx"))
 
 
 @pytest.mark.parametrize("name", ["../card.json", "sub/weights.safetensors", "extra.bin"])
@@ -237,3 +241,132 @@ def test_import_of_an_sb3_folder_converts_it(tmp_path: Path):
     expected, _ = model.policy.predict(venv.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(ctrl.action(obs), np.clip(expected, -1, 1), rtol=0, atol=2e-6)
     venv.close()
+
+
+# ----------------------------------------------------------------------------- what runs is what was verified
+
+def _backdoored_graph(folder: Path) -> tuple[bytes, float]:
+    """The folder's graph with a branch: 30,000 N s/m on every damper above a brake pressure that
+    none of the load-time probes reaches (so a probe check alone passes it); and that pressure."""
+    import onnx
+    from onnx import helper, numpy_helper
+
+    from agents.ppo import _PROBE_COUNT, _PROBE_SEED
+
+    norm = json.loads((folder / "normalisation.json").read_text())
+    mean, var = np.asarray(norm["obs_mean"]), np.asarray(norm["obs_var"])
+    rng = np.random.default_rng(_PROBE_SEED)
+    probes = mean + np.sqrt(var + norm["epsilon"]) * rng.normal(0.0, 1.5, (_PROBE_COUNT, mean.size))
+    threshold_bar = float(probes[:, 0].max()) + 1.0  # observation 0: brake_pressure_bar
+    model = onnx.load_model_from_string((folder / "policy.onnx").read_bytes())
+    graph = model.graph
+    last = next(n for n in graph.node if "damping_n_s_per_m" in n.output)
+    last.output[0] = "damping_honest"
+    graph.initializer.extend([numpy_helper.from_array(np.array(v, dtype=d), name) for name, v, d in (
+        ("bd_starts", [0], np.int64), ("bd_ends", [1], np.int64), ("bd_axes", [1], np.int64),
+        ("bd_threshold", threshold_bar, np.float32), ("bd_hard", 30_000.0, np.float64))])
+    graph.node.extend([
+        helper.make_node("Slice", ["observation", "bd_starts", "bd_ends", "bd_axes"], ["bd_brake"]),
+        helper.make_node("Greater", ["bd_brake", "bd_threshold"], ["bd_on"]),
+        helper.make_node("Where", ["bd_on", "bd_hard", "damping_honest"], ["damping_n_s_per_m"]),
+    ])
+    onnx.checker.check_model(model)
+    return model.SerializeToString(), threshold_bar
+
+
+def test_a_graph_that_passes_the_probes_but_differs_is_refused(folder: Path):
+    import onnxruntime as ort
+
+    honest = (folder / "policy.onnx").read_bytes()
+    tampered, threshold_bar = _backdoored_graph(folder)
+    obs = np.asarray(json.loads((folder / "normalisation.json").read_text())["obs_mean"], dtype=np.float32)[None, :]
+    obs[0, 0] = threshold_bar + 1.0
+    run = lambda data: ort.InferenceSession(data, providers=["CPUExecutionProvider"]).run(None, {"observation": obs})[1]  # noqa: E731
+    assert np.all(run(tampered) == 30_000.0) and not np.all(run(honest) == 30_000.0)  # a real backdoor
+    (folder / "policy.onnx").write_bytes(tampered)
+    _relist(folder)
+    with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds from weights.safetensors") as info:
+        _load(folder)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("offset", [0.1, 0.5, 0.99])
+def test_any_byte_changed_in_the_graph_is_refused(folder: Path, offset: float):
+    data = bytearray((folder / "policy.onnx").read_bytes())
+    data[int(offset * len(data))] ^= 0x01
+    (folder / "policy.onnx").write_bytes(bytes(data))
+    _relist(folder)  # the hashes agree: only the rebuild can tell
+    with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds"):
+        read_policy_folder(folder)
+
+
+def test_the_loaded_graph_is_the_exported_one(folder: Path, tmp_path: Path):
+    from agents.onnx_export import export
+
+    loaded = _load(folder)
+    assert loaded.folder.onnx_bytes == export(folder, tmp_path / "out.onnx").read_bytes()
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("control_hz", "100", "control_hz must be"),
+    ("control_hz", float("nan"), "control_hz must be"),
+    ("damper_delay_s", -1, "damper_delay_s must be"),
+    ("damper_delay_s", float("inf"), "damper_delay_s must be"),
+    ("delay_model", "telepathic", "delay_model must be one of"),
+    ("physics_hz", 5, "physics_hz must be"),
+    ("objective", "speed", "objective must be one of"),
+    ("observation", "full", "differs from the observation kind"),
+    ("observation_history", -2, "observation_history must be"),
+    ("surprise", 1, r"unknown field\(s\) \['surprise'\]"),
+    ("control_hz", None, "settings has no 'control_hz'"),  # None: the field removed
+])
+def test_bad_card_settings_are_refused_naming_the_field(folder: Path, field: str, value: object, message: str):
+    card = json.loads((folder / "card.json").read_text())
+    if value is None:
+        del card["settings"][field]
+    else:
+        card["settings"][field] = value
+    (folder / "card.json").write_text(json.dumps(card))  # json writes NaN / Infinity as Python reads them
+    with pytest.raises(ValueError, match=message) as info:
+        _load(folder)
+    assert "card.json" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_the_benchmark_reads_only_verified_cards(folder: Path):
+    from agents.benchmark import BenchmarkConfig, controller_specs
+
+    card = json.loads((folder / "card.json").read_text())
+    card["settings"]["control_hz"] = "100"  # int("100") would have run it
+    (folder / "card.json").write_text(json.dumps(card))
+    config = BenchmarkConfig(policy_dir=str(folder.parent), controllers=("ppo_3ms_command",))
+    folder.rename(folder.parent / "ppo_delay3ms_command_seed0")
+    with pytest.raises(ValueError, match="card.json: settings: control_hz must be"):
+        controller_specs(config)
+
+
+def test_a_symbolic_link_in_the_folder_is_refused(folder: Path, tmp_path: Path):
+    outside = tmp_path / "outside_eval.json"
+    shutil.copyfile(folder / "eval.json", outside)  # the same bytes: the hash alone would pass it
+    (folder / "eval.json").unlink()
+    (folder / "eval.json").symlink_to(outside)
+    with pytest.raises(ValueError, match=r"symbolic link\(s\) \['eval.json'\]"):
+        _load(folder)
+    (folder / "eval.json").unlink()
+    shutil.copyfile(outside, folder / "eval.json")
+    _load(folder)
+    (folder / "checkpoints").symlink_to(tmp_path, target_is_directory=True)  # a sub-folder escaping it
+    with pytest.raises(ValueError, match=r"symbolic link\(s\) \['checkpoints'\]"):
+        _load(folder)
+
+
+def test_a_file_over_its_cap_is_refused(folder: Path, monkeypatch):
+    from agents import policy_format
+
+    card = (folder / "card.json").read_bytes()
+    (folder / "card.json").write_bytes(card + b" " * (policy_format.MAX_FILE_BYTES["card.json"] - len(card) + 1))
+    with pytest.raises(ValueError, match=r"card.json is \d+ bytes, over the cap of 4194304: refused"):
+        _load(folder)
+    (folder / "card.json").write_bytes(card)
+    monkeypatch.setitem(policy_format.MAX_FILE_BYTES, "policy.onnx", (folder / "policy.onnx").stat().st_size - 1)
+    with pytest.raises(ValueError, match="policy.onnx is .* over the cap"):
+        _load(folder)

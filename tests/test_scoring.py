@@ -14,8 +14,8 @@ import pytest
 from agents.ppo import HYPERPARAMS_PATH, evaluation_entry, held_out_scenarios
 from agents.semi_active import Groundhook
 from ridegym import simulate
-from ridegym.evaluation import evaluate_batch
 from ridegym.episodes import EnvSettings
+from ridegym.evaluation import evaluate_batch
 from ridegym.metrics import GRIP_FIELDS, episode_score, is_failed, mean_score
 
 #: front dampers hard, rear soft: at the thesis's 3 ms delay every held-out episode runs away,
