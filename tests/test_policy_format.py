@@ -370,3 +370,32 @@ def test_a_file_over_its_cap_is_refused(folder: Path, monkeypatch):
     monkeypatch.setitem(policy_format.MAX_FILE_BYTES, "policy.onnx", (folder / "policy.onnx").stat().st_size - 1)
     with pytest.raises(ValueError, match="policy.onnx is .* over the cap"):
         _load(folder)
+
+
+def test_a_memory_bomb_graph_is_refused_without_being_run(folder: Path):
+    """The folder's graph plus a branch that would allocate 8e12 bytes (added, times 0, to the
+    damping): the interface check alone passes it, so only the comparison keeps it from the
+    runtime (this test never runs it)."""
+    import onnx
+    from onnx import helper, numpy_helper
+
+    from agents.onnx_export import check_onnx
+
+    model = onnx.load_model_from_string((folder / "policy.onnx").read_bytes())
+    graph = model.graph
+    last = next(n for n in graph.node if "damping_n_s_per_m" in n.output)
+    last.output[0] = "damping_honest"
+    graph.initializer.extend([numpy_helper.from_array(np.array([1_000_000, 1_000_000], dtype=np.int64), "bomb_shape"),
+                              numpy_helper.from_array(np.array(0.0), "bomb_zero")])
+    graph.node.extend([
+        helper.make_node("ConstantOfShape", ["bomb_shape"], ["bomb"], value=numpy_helper.from_array(np.array([1.0]))),
+        helper.make_node("ReduceMax", ["bomb"], ["bomb_max"], keepdims=0),
+        helper.make_node("Mul", ["bomb_max", "bomb_zero"], ["bomb_nothing"]),
+        helper.make_node("Add", ["damping_honest", "bomb_nothing"], ["damping_n_s_per_m"]),
+    ])
+    data = model.SerializeToString()
+    check_onnx(data, 16, "bomb.onnx")  # a valid graph of the policy's interface
+    (folder / "policy.onnx").write_bytes(data)
+    _relist(folder)
+    with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds"):
+        _load(folder)
