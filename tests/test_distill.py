@@ -16,6 +16,7 @@ from agents.distill import DistillConfig, distill  # noqa: E402
 from agents.ppo import PPOController, held_out_scenarios  # noqa: E402
 from ridegym.episodes import EnvSettings  # noqa: E402
 from ridegym.evaluation import evaluate_controllers  # noqa: E402
+from ridegym.metrics import mean_score  # noqa: E402
 
 TINY = dict(episodes_per_round=2, rounds=2, duration_s=0.3, epochs=3, seeds=(0, 1), n_eval_episodes=2, workers=1, bike_spread=0.0,
             hidden=(16,), mpc_changes={"samples": 8, "iterations": 1, "horizon_steps": 4})
@@ -37,7 +38,7 @@ def test_policies_are_policy_folders_that_reproduce_their_card(run):
         assert card["distillation"]["rounds"] == 2 and card["distillation"]["episodes"] == 4
         policy = PPOController.load(folder)
         results = evaluate_controllers(lambda: policy, held_out_scenarios(2), EnvSettings(**policy.trained_settings))
-        grip = float(np.mean([0.0 if r["failure"] else r["average_grip_index"] for r in results]))
+        grip = mean_score(results).mean
         assert grip == pytest.approx(card["evaluations"][0]["average_grip_index"], rel=1e-9)
     a = PPOController.load(folders[0]).folder.weights["action_net.weight"]
     b = PPOController.load(folders[1]).folder.weights["action_net.weight"]
