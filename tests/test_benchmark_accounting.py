@@ -118,6 +118,7 @@ def test_ratios_are_unchanged_when_nothing_failed(frame: pd.DataFrame):
     table = summarise(rode).set_index("controller")
     base = benchmark.scored(rode)
     for family in ("step", "random_roads"):
-        mean = lambda c: base[(base.controller == c) & (base.family == family)].average_grip_index.mean()  # noqa: E731
-        assert table.loc["skyhook", family] == mean("skyhook") / mean("passive_base")
+        sky, ref = (base[(base.controller == c) & (base.family == family)].average_grip_index.mean()
+                    for c in ("skyhook", "passive_base"))
+        assert table.loc["skyhook", family] == sky / ref
     assert "n/a" not in benchmark._cell(table.loc["skyhook", "all"], 0, 0)
