@@ -271,7 +271,6 @@ def _cell(value: float, n_failed: int, base_failed: int = 0) -> str:
     return text + (f" ({int(n_failed)} failed)" if n_failed else "")
 
 
-
 def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> pd.DataFrame:
     """CSV, Markdown summary and plots into ``config.out_dir``, written as a whole set: into a fresh
     sibling folder, then moved into place (:func:`ridegym.files.output_set`)."""
@@ -280,9 +279,9 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
     md = ["| controller | delay ms | control Hz | " + " | ".join(families) + " | all | seeds | held-out spread |",
           "|" + "---|" * (len(families) + 6)]
     for _, r in table.iterrows():
-        base = r.controller == "passive_base"  # its own failures are the base's: counted once
-        cells = [_cell(r[f], 0 if base else r[f"failed_{f}"], r[f"base_failed_{f}"]) if r[f"base_failed_{f}"]
-                 else _cell(r[f], r[f"failed_{f}"]) for f in [*families, "all"]]
+        base = r.controller == "passive_base"  # where it failed, its own failures are the base's: counted once
+        cells = [_cell(r[f], 0 if base and r[f"base_failed_{f}"] else r[f"failed_{f}"], r[f"base_failed_{f}"])
+                 for f in [*families, "all"]]
         spread = "n/a" if np.isnan(r.spread_held_out) else f"{r.spread_held_out:.3f}"
         md.append(f"| {r.controller} | {r.delay} | {r.control_hz} | " + " | ".join(cells)
                   + f" | {int(r.seeds) if r.seeds else '-'} | {spread} |")
