@@ -204,7 +204,9 @@ def test_enveloping_smooths_what_the_wheel_sees():
 
 
 # grip indexes the kernel gave before model 2 (the thesis's linear springs and transport delay),
-# at base damping, as float.hex: the thesis's forms, where selected, reproduce them bit for bit
+# at base damping, as float.hex: the thesis's forms, where selected, reproduce them to the last
+# few bits (the step bit for bit; the random roads go through an FFT whose last bit differs
+# between library releases, so those agree to 1e-12 relative, far below any physics change)
 BEFORE_MODEL_2 = {
     ("random_road", 0.003): ("0x1.e7766863b2c49p+0", "0x1.548d57a82c751p+1"),
     ("braking", 0.003): ("0x1.d8d7a993e3458p+0", "0x1.4e13834363e47p+1"),
@@ -218,4 +220,5 @@ def test_thesis_forms_reproduce_the_results_before_model_2(scenario, delay_s):
     m = ridegym.simulate(scenario, damping=BASE, params=VehicleParams(spring_model="thesis"), damper_delay_s=delay_s,
                          delay_model="thesis", record_trace=False).metrics
     front, rear = BEFORE_MODEL_2[(scenario, delay_s)]
-    assert m["front_grip_index"] == float.fromhex(front) and m["rear_grip_index"] == float.fromhex(rear)
+    assert m["front_grip_index"] == pytest.approx(float.fromhex(front), rel=1e-12, abs=0)
+    assert m["rear_grip_index"] == pytest.approx(float.fromhex(rear), rel=1e-12, abs=0)
