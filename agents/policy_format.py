@@ -11,18 +11,16 @@ A policy folder holds exactly these files (see docs/SECURITY.md)::
 
 :func:`read_policy_folder` refuses a folder with a missing, unlisted or altered file, naming it;
 nothing it calls unpickles or evaluates. Sub-folders (a run's ``checkpoints/``, ``tb/``) are
-never read. :func:`import_sb3` converts a stable-baselines3 / RL Zoo folder (``*.zip`` +
-``vecnormalize.pkl``): that one path does unpickle, so it runs only with ``trust_pickle=True``.
+never read. :func:`agents.sb3_import.import_sb3` converts a stable-baselines3 / RL Zoo run: that
+one path does unpickle, so it runs only with ``trust_pickle=True``.
 """
 
 from __future__ import annotations
 
-import argparse
 import ast
 import hashlib
 import json
 import math
-import sys
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -38,7 +36,7 @@ from ridegym.observation import observation_names
 __all__ = [
     "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS",
     "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "actor_layers", "numpy_actor", "check_normalisation",
-    "read_policy_folder", "write_policy_files", "write_policy_folder", "import_sb3", "import_main",
+    "read_policy_folder", "write_policy_files", "write_policy_folder",
 ]
 
 CARD = "card.json"
@@ -378,99 +376,3 @@ def policy_card_fields(settings: Mapping[str, Any], damping_range: DampingRange,
         "architecture": {"net_arch": net_arch, "activation": activation},
         "normalisation": {k: v for k, v in normalisation.items() if not isinstance(v, (list, np.ndarray))},
     }
-
-
-# ----------------------------------------------------------------------------- SB3 / RL Zoo import
-
-def _find_one(src: Path, pattern: str) -> Path:
-    found = sorted(p for p in src.rglob(pattern) if p.is_file())
-    preferred = [p for p in found if p.name in ("policy.zip", "best_model.zip", "vecnormalize.pkl")]
-    found = preferred or found
-    if len(found) != 1:
-        raise ValueError(f"{src}: expected one {pattern} file, found {[str(p) for p in found] or 'none'}")
-    return found[0]
-
-
-def import_sb3(src_dir: str | Path, out_dir: str | Path, trust_pickle: bool = False,
-               settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Convert a stable-baselines3 / RL Zoo folder (``*.zip`` + ``vecnormalize.pkl``) to a policy folder.
-
-    This EXECUTES pickle (SB3's zip holds cloudpickled fields, ``vecnormalize.pkl`` is a pickle):
-    run it only on files you trust, with ``trust_pickle=True``. Settings come from the folder's
-    ``card.json`` (an older ridegym folder), else from ``settings``, else ridegym's defaults.
-    Needs the ``train`` extra (torch, stable-baselines3).
-
-    :raises ValueError: without ``trust_pickle``, or when the source is not a PPO MlpPolicy folder.
-    """
-    src = Path(src_dir)
-    if not trust_pickle:
-        raise ValueError(f"importing {src} would execute pickle (SB3 zip fields and vecnormalize.pkl can run "
-                         "code): pass --trust-pickle only for files you trust")
-    import pickle
-
-    from stable_baselines3 import PPO
-
-    from ridegym.episodes import EnvSettings
-
-    if not src.is_dir():
-        raise ValueError(f"{src} is not a folder")
-    zip_path = _find_one(src, "*.zip")
-    stats_path = _find_one(src, "vecnormalize.pkl")
-    model = PPO.load(str(zip_path), device="cpu")
-    with open(stats_path, "rb") as f:
-        stats = pickle.load(f)  # trusted by the caller (trust_pickle)
-    if isinstance(stats, dict):  # ridegym's earlier format: plain arrays
-        norm = {"obs_mean": stats["obs_mean"], "obs_var": stats["obs_var"], "clip_obs": stats["clip_obs"],
-                "epsilon": stats["epsilon"], "norm_obs": True}
-    else:  # a VecNormalize object
-        norm = {"obs_mean": stats.obs_rms.mean, "obs_var": stats.obs_rms.var, "obs_count": float(stats.obs_rms.count),
-                "clip_obs": float(stats.clip_obs), "epsilon": float(stats.epsilon), "norm_obs": bool(stats.norm_obs),
-                "norm_reward": bool(stats.norm_reward), "clip_reward": float(stats.clip_reward),
-                "gamma": float(stats.gamma), "ret_mean": float(np.asarray(stats.ret_rms.mean)),
-                "ret_var": float(np.asarray(stats.ret_rms.var)), "ret_count": float(stats.ret_rms.count)}
-    norm = {k: (np.asarray(v, dtype=np.float64) if k in ("obs_mean", "obs_var") else v) for k, v in norm.items()}
-    old_card: dict[str, Any] = {}
-    if (src / CARD).is_file():
-        old_card = json.loads((src / CARD).read_text())
-    defaults = EnvSettings()
-    base = {"scenario": "training", "damper_delay_s": defaults.damper_delay_s, "control_hz": defaults.control_hz,
-            "physics_hz": defaults.physics_hz, "objective": defaults.objective, "observation": defaults.observation}
-    merged = base | dict(old_card.get("settings", {})) | dict(settings or {})
-    merged.setdefault("delay_model", "thesis")  # folders written before the setting existed
-    damping_range = DampingRange(**old_card["damping_range"]) if "damping_range" in old_card else defaults.damping_range
-    pk = model.policy_kwargs
-    act_cls = pk.get("activation_fn", model.policy.activation_fn)
-    activation = ACTIVATIONS.get(getattr(act_cls, "__name__", str(act_cls)))
-    if activation is None:
-        raise ValueError(f"{zip_path}: activation {act_cls!r} is not one of {sorted(ACTIVATIONS)}")
-    if getattr(model.policy, "squash_output", False):
-        raise ValueError(f"{zip_path}: squashed (tanh) outputs are not supported")
-    weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
-    card = {k: v for k, v in old_card.items() if k not in ("files",)}
-    card |= {"algo": "PPO", "imported_from": {"zip": zip_path.name, "vecnormalize": stats_path.name}}
-    card.setdefault("timesteps", int(model.num_timesteps))
-    card |= policy_card_fields(merged, damping_range, activation, pk.get("net_arch"), norm)
-    card["architecture"]["log_std_init"] = pk.get("log_std_init")
-    records = {name: (src / name).read_bytes() for name in OPTIONAL_JSON if (src / name).is_file()}
-    return write_policy_folder(out_dir, card, weights, norm, records)
-
-
-def import_main(argv: list[str] | None = None) -> int:
-    """``ridegym import-sb3 SRC_DIR OUT_DIR --trust-pickle``."""
-    parser = argparse.ArgumentParser(
-        prog="ridegym import-sb3",
-        description="Convert a stable-baselines3 / RL Zoo policy folder (*.zip + vecnormalize.pkl) into ridegym's "
-                    "safe policy folder. This executes pickle from SRC_DIR: use it only on files you trust.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("src_dir")
-    parser.add_argument("out_dir")
-    parser.add_argument("--trust-pickle", action="store_true",
-                        help="confirm that SRC_DIR is trusted: its files are unpickled (they can run code)")
-    args = parser.parse_args(argv)
-    try:
-        card = import_sb3(args.src_dir, args.out_dir, trust_pickle=args.trust_pickle)
-    except ValueError as exc:
-        print(f"ridegym import-sb3: {exc}", file=sys.stderr)
-        return 2
-    print(f"wrote {args.out_dir} ({', '.join(sorted(card['files']))} + {CARD})")
-    return 0

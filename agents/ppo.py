@@ -55,7 +55,7 @@ __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_ou
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
-ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack")
+ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack", "env_kwargs")
 CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
@@ -316,6 +316,20 @@ def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None,
 
 # ----------------------------------------------------------------------------- training
 
+def _check_env_kwargs(env_kwargs: Any, settings: dict[str, Any], where: Path) -> None:
+    """A hyperparameter file's ``env_kwargs`` (RL Zoo's, written by ``ridegym tune``) must be the
+    run's settings: training elsewhere would not be the tuned run. Unset settings are the env's defaults."""
+    if not env_kwargs:
+        return
+    defaults = TrainConfig()
+    wanted = {k: getattr(defaults, k) for k in env_kwargs if hasattr(defaults, k)}
+    asked = wanted | settings
+    diff = [f"{k}: file {v!r}, run {asked.get(k, '<unset>')!r}" for k, v in dict(env_kwargs).items() if asked.get(k) != v]
+    if diff:
+        raise ValueError(f"{where}: env_kwargs differ from this run's settings ({'; '.join(diff)}): "
+                         "pass the matching flags")
+
+
 def _grip_of(results: list[dict]) -> float:
     return float(np.mean([r["average_grip_index"] for r in results]))
 
@@ -337,7 +351,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from ridegym.evaluation import evaluate_batch
 
@@ -349,6 +363,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     n_envs = int(config.n_envs or hp.get("n_envs", 8))
     settings = config.env_settings()
     EnvSettings(**settings)  # bad settings fail before any file is written
+    _check_env_kwargs(hp.get("env_kwargs"), settings, Path(config.hyperparams_path))
     ppo_kwargs = _ppo_kwargs(hp)
     out = config.run_dir()
     identity = _run_identity(config, hp, n_envs)
@@ -357,8 +372,9 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     ckpt_dir = out / "checkpoints"
     resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha)
 
-    venv = VecNormalize(make_sb3_vec_env(n_envs, seed=config.seed, **settings), norm_obs=True, norm_reward=True,
-                        gamma=float(hp.get("gamma", 0.99)))
+    # VecMonitor: the episodes' raw returns and lengths, which SB3 logs as rollout/* (as RL Zoo's Monitor does)
+    venv = VecNormalize(VecMonitor(make_sb3_vec_env(n_envs, seed=config.seed, **settings)), norm_obs=True,
+                        norm_reward=True, gamma=float(hp.get("gamma", 0.99)))
     try:
         model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)

@@ -78,11 +78,13 @@ def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
 def main(argv: list[str] | None = None) -> int:
     """Run training; 0 on success, 2 when a setting or the run folder is refused."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
-        from .ppo import train
-    except ImportError as exc:  # pragma: no cover - depends on the installed extras
-        print(f"ridegym train needs the train extra (pip install 'ridegym[train]'): {exc}", file=sys.stderr)
+    from ridegym.cli import missing_extra
+
+    if (message := missing_extra("train", "torch", "stable_baselines3")) is not None:
+        print(message, file=sys.stderr)
         return 2
+    from .ppo import train
+
     sweep: dict = {}
     config, baselines = parse_args(argv, sweep)
     try:

@@ -29,9 +29,11 @@ from __future__ import annotations
 import argparse
 import datetime
 import io
+import json
 import os
 import shutil
 import socket
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +57,14 @@ N_EPOCHS = (3, 5, 10, 20)
 CLIP_RANGES = (0.1, 0.2, 0.3)
 NET_WIDTHS = (64, 128, 256)
 NET_DEPTHS = (1, 2, 3)
+# the TrainConfig fields that set the env (one flag each, as ``ridegym train`` has)
+ENV_FIELDS = ("damper_delay_s", "delay_model", "control_hz", "physics_hz", "objective", "observation", "scenario",
+              "action_mode", "inner_law", "inner_law_hz", "residual_ratio", "observation_history", "wheelbase_preview")
+ENV_HELP = {"delay_model": "the env's delay model", "action_mode": "damping | law_gains | law_residual",
+            "inner_law": "the law of the law modes", "inner_law_hz": "its rate [Hz]",
+            "scenario": "training | training_wide | a scenario name",
+            "observation_history": "past observations appended (ridegym.features)",
+            "wheelbase_preview": "append the wheelbase preview (ridegym.features)"}
 
 
 def _optuna():
@@ -92,7 +102,8 @@ def sample_ppo_params(trial, n_envs: int) -> dict[str, Any]:
         "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
         "clip_range": trial.suggest_categorical("clip_range", CLIP_RANGES),
-        "policy_kwargs": f"dict(log_std_init={log_std_init:.4f}, net_arch=dict(pi=[{layers}], vf=[{layers}]))",
+        # repr: the exact value sampled (a rounded one would not be the trial's policy)
+        "policy_kwargs": f"dict(log_std_init={log_std_init!r}, net_arch=dict(pi=[{layers}], vf=[{layers}]))",
     }
 
 
@@ -148,6 +159,8 @@ def mark_dead_trials(study, stale_after_s: float | None = None) -> list[int]:
 
 
 def _format_value(value: Any) -> str:
+    if isinstance(value, dict):  # env_kwargs: a flow mapping (JSON is YAML)
+        return json.dumps(value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -280,6 +293,16 @@ def _short(value: Any) -> str:
     return f"{value:.3g}" if isinstance(value, float) else str(value)
 
 
+def _env_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The TrainConfig env fields of the command line (every ``--<field>`` of :data:`ENV_FIELDS`)."""
+    return {name: getattr(args, name) for name in ENV_FIELDS}
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The env keyword arguments the trials train with (RL Zoo's ``env_kwargs``)."""
+    return TrainConfig(**_env_fields(args)).env_settings()
+
+
 def _objective(args: argparse.Namespace, out_dir: Path):
     optuna = _optuna()
     from .ppo import train
@@ -287,16 +310,16 @@ def _objective(args: argparse.Namespace, out_dir: Path):
     def objective(trial) -> float:
         trial.set_user_attr("worker", _owner())
         hp = sample_ppo_params(trial, args.n_envs)
-        trial.set_user_attr("hyperparams", hp)
+        # the tuned budget and the env the trial trains on go into best_hyperparams.yml
+        trial.set_user_attr("hyperparams", hp | {"n_timesteps": float(args.total_timesteps),
+                                                 "env_kwargs": _env_kwargs(args)})
         run_dir = out_dir / "trials" / f"trial_{trial.number:04d}"
         shutil.rmtree(run_dir, ignore_errors=True)  # trial numbers are unique: anything here is stale
         config = TrainConfig(
             out_dir=str(run_dir), seed=args.seed + trial.number, total_timesteps=args.total_timesteps,
-            n_envs=args.n_envs, damper_delay_s=args.damper_delay_s, delay_model=args.delay_model,
-            control_hz=args.control_hz, eval_freq_steps=args.eval_freq_steps, n_eval_episodes=args.n_eval_episodes,
+            n_envs=args.n_envs, eval_freq_steps=args.eval_freq_steps, n_eval_episodes=args.n_eval_episodes,
             checkpoint_freq_steps=10 * args.total_timesteps, progress_bar=False, tensorboard=False,
-            hyperparams_path=str(args.hyperparams_path), extra_hyperparams=hp, action_mode=args.action_mode,
-            inner_law=args.inner_law, inner_law_hz=args.inner_law_hz, scenario=args.scenario,
+            hyperparams_path=str(args.hyperparams_path), extra_hyperparams=hp, **_env_fields(args),
         )
 
         def report(timesteps: int, grip: float) -> None:
@@ -324,13 +347,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--eval-freq-steps", type=int, default=None, help="default: a quarter of --total-timesteps")
     parser.add_argument("--n-eval-episodes", type=int, default=16, help="held-out scenarios per evaluation")
     parser.add_argument("--out-dir", type=Path, default=None, help="default runs/tune/<study>")
-    parser.add_argument("--damper-delay-s", type=float, default=0.0)
-    parser.add_argument("--delay-model", default="command", help="the env's delay model (TrainConfig.delay_model)")
-    parser.add_argument("--control-hz", type=float, default=100)
-    parser.add_argument("--action-mode", default="damping", help="TrainConfig.action_mode: damping | law_gains | law_residual")
-    parser.add_argument("--inner-law", default="skyhook_on_off", help="the law of the law modes")
-    parser.add_argument("--inner-law-hz", type=float, default=1000, help="its rate [Hz]")
-    parser.add_argument("--scenario", default="training", help="training | training_wide | a scenario name")
+    defaults = TrainConfig()
+    for name in ENV_FIELDS:  # every env setting of a training run: the trials train on the winner's features
+        value, flag = getattr(defaults, name), "--" + name.replace("_", "-")
+        if isinstance(value, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=ENV_HELP.get(name, " "))
+        else:
+            kind = int if name == "observation_history" else float if isinstance(value, (int, float)) else str
+            parser.add_argument(flag, type=kind, default=value, help=ENV_HELP.get(name, " "))
     parser.add_argument("--hyperparams-path", type=Path, default=HYPERPARAMS_PATH,
                         help="base settings (keys not tuned come from here)")
     parser.add_argument("--seed", type=int, default=0, help="trial k trains with seed + k; seeds the sampler")
@@ -351,6 +375,17 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, name) < (0 if name == "n_trials" else 1):
             parser.error(f"--{name.replace('_', '-')} must be positive")
     args.eval_freq_steps = args.eval_freq_steps or max(1, args.total_timesteps // 4)
+    from ridegym.cli import missing_extra
+
+    if (message := missing_extra("tune", "optuna", "torch", "stable_baselines3")) is not None:
+        print(message, file=sys.stderr)
+        return 2
+    from ridegym.episodes import EnvSettings
+
+    try:
+        EnvSettings(**_env_kwargs(args))  # bad env flags fail before a trial starts
+    except ValueError as exc:
+        parser.error(str(exc))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     optuna = _optuna()
     out_dir = args.out_dir or DEFAULT_TUNE_DIR / args.study_name
@@ -367,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ridegym tune: marked failed the trial(s) {dead} of workers that are gone", flush=True)
     notes = {"per trial": f"{args.total_timesteps} timesteps, {args.n_envs} envs, evaluation every "
                           f"{args.eval_freq_steps} steps on {args.n_eval_episodes} held-out scenarios",
-             "env": f"damper delay {args.damper_delay_s} s, delay model {args.delay_model}, control {args.control_hz} Hz",
+             "env": ", ".join(f"{k}={v}" for k, v in _env_kwargs(args).items()),
              "storage": args.storage or str(DEFAULT_TUNE_DIR / f"{args.study_name}.journal")}
     failures = 0
     objective = _objective(args, out_dir)

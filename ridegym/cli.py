@@ -18,7 +18,7 @@ from typing import NoReturn
 
 from . import __version__
 
-__all__ = ["COMMANDS", "main"]
+__all__ = ["COMMANDS", "EXTRAS", "main", "missing_extra", "missing_package_message"]
 
 #: command -> (module, function, one-line description); the function takes ``argv`` and returns the exit status
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -29,7 +29,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "validate": ("ridegym.validation", "main", "the model checks against the thesis (docs/MODEL.md section 13)"),
     "reproduce": ("agents.reproduction", "main", "the thesis's optimisation studies redone on this model"),
     "tune": ("agents.tune", "main", "hyperparameter search for PPO"),
-    "import-sb3": ("agents.policy_format", "import_main", "convert a stable-baselines3 policy to the shipped format"),
+    "import-sb3": ("agents.sb3_import", "import_main", "convert a stable-baselines3 policy to the shipped format"),
     "export": ("agents.onnx_export", "main", "export a policy to ONNX"),
     "simulate": ("ridegym.cli", "simulate_main", "one scenario with fixed damping; metrics as JSON"),
 }
@@ -81,11 +81,31 @@ def _command(name: str) -> Callable[[list[str]], int]:
     except ModuleNotFoundError as exc:
         if exc.name is not None and module_name.startswith(exc.name):
             raise SystemExit(f"ridegym {name}: this build has no {module_name} module") from None
-        extra = {"torch": "train", "stable_baselines3": "train", "rl_zoo3": "train", "ray": "cluster",
-                 "onnx": "", "onnxruntime": ""}.get((exc.name or "").split(".")[0])
-        hint = f" (install the extra: pip install 'ridegym[{extra}]')" if extra else ""
-        raise SystemExit(f"ridegym {name}: needs the package {exc.name}{hint}") from None
+        raise SystemExit(missing_package_message(name, exc)) from None
     return getattr(module, function)
+
+
+#: top-level package -> the extra that installs it ("" for a core dependency)
+EXTRAS = {"torch": "train", "stable_baselines3": "train", "rl_zoo3": "train", "optuna": "train",
+          "tensorboard": "train", "ray": "cluster", "imageio": "render", "PIL": "render", "onnx": "", "onnxruntime": ""}
+
+
+def missing_package_message(command: str, exc: ModuleNotFoundError) -> str:
+    """One line naming the missing package and the extra that installs it."""
+    extra = EXTRAS.get((exc.name or "").split(".")[0])
+    hint = f" (install the extra: pip install 'ridegym[{extra}]')" if extra else ""
+    return f"ridegym {command}: needs the package {exc.name}{hint}"
+
+
+def missing_extra(command: str, *modules: str) -> str | None:
+    """None when ``modules`` import; else :func:`missing_package_message` for the first that does
+    not (a command checks its extra before it starts work, so it ends in one line, status 2)."""
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            return missing_package_message(command, exc)
+    return None
 
 
 def _usage() -> str:
@@ -117,6 +137,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(exc.code, file=sys.stderr)
             return 2
         return int(exc.code or 0)
+    except ModuleNotFoundError as exc:  # an extra imported only when the command gets to it
+        if (exc.name or "").split(".")[0] in ("ridegym", "agents"):
+            raise
+        print(missing_package_message(name, exc), file=sys.stderr)
+        return 2
     except (ValueError, FileNotFoundError) as exc:  # bad input found after parsing (a file, a field)
         print(f"ridegym {name}: {exc}", file=sys.stderr)
         return 2

@@ -197,7 +197,7 @@ def test_policy_kwargs_code_is_refused_not_run(tmp_path: Path, text: str):
 
 
 def test_import_without_trust_refuses_saying_it_would_run_pickle(tmp_path: Path):
-    from agents.policy_format import import_main
+    from agents.sb3_import import import_main
 
     marker = tmp_path / "pwned_import"
     src = tmp_path / "zoo"
@@ -215,7 +215,7 @@ def test_import_of_an_sb3_folder_converts_it(tmp_path: Path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.policy_format import import_main
+    from agents.sb3_import import import_main
     from agents.sb3_adapter import make_sb3_vec_env
 
     torch.set_num_threads(1)
