@@ -35,7 +35,7 @@ from ridegym.observation import observation_names
 
 __all__ = [
     "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS",
-    "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "actor_layers", "numpy_actor", "check_normalisation",
+    "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "card_feature_recipe", "actor_layers", "numpy_actor", "check_normalisation",
     "read_policy_folder", "write_policy_files", "write_policy_folder",
 ]
 
@@ -228,6 +228,10 @@ def _check_card(card: Any, where: Path) -> None:
         names = card_observation_names(obs.get("kind"), card["settings"])
     except ValueError as exc:
         raise ValueError(f"{where}: observation: {exc}") from exc
+    try:
+        card_feature_recipe(card)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
     if list(obs.get("names", [])) != list(names):
         raise ValueError(f"{where}: observation names differ from ridegym's {obs.get('kind')!r} layout")
     if card["architecture"].get("activation") not in _NUMPY_ACTIVATIONS:
@@ -369,10 +373,41 @@ def policy_card_fields(settings: Mapping[str, Any], damping_range: DampingRange,
                        net_arch: Any, normalisation: Mapping[str, Any]) -> dict[str, Any]:
     """The card entries the loader and the exporter need (settings, range, observation, architecture)."""
     kind = settings.get("observation", "sensors")
-    return {
+    fields = {
         "settings": dict(settings),
         "damping_range": asdict(damping_range),
         "observation": {"kind": kind, "names": list(card_observation_names(kind, settings))},
         "architecture": {"net_arch": net_arch, "activation": activation},
         "normalisation": {k: v for k, v in normalisation.items() if not isinstance(v, (list, np.ndarray))},
     }
+    recipe = card_feature_recipe(fields)
+    if recipe is not None:
+        fields["features"] = recipe
+    return fields
+
+
+def card_feature_recipe(card: Mapping[str, Any]) -> dict[str, Any] | None:
+    """How the card's appended features are built from raw base observations
+    (:func:`ridegym.features.feature_recipe`): the card's own ``features`` entry, else derived
+    from its settings and the thesis bike's wheelbase (what a loaded policy uses); None without features."""
+    s = card["settings"]
+    history, preview = int(s.get("observation_history", 0)), bool(s.get("wheelbase_preview", False))
+    if "features" in card:
+        recipe = card["features"]
+        ok = isinstance(recipe, dict) and (history or preview)
+        ok = ok and isinstance(recipe.get("history"), dict) and recipe["history"].get("steps") == history
+        ok = ok and ("preview" in recipe) == preview
+        if ok and preview:
+            wheelbase = recipe["preview"].get("wheelbase_m") if isinstance(recipe["preview"], dict) else None
+            ok = isinstance(wheelbase, (int, float)) and not isinstance(wheelbase, bool) and 0 < wheelbase < 10
+        if not ok:
+            raise ValueError("features does not match the settings' observation_history / wheelbase_preview "
+                             "(or has no wheelbase_m in (0, 10) m)")
+        return dict(recipe)
+    if not (history or preview):
+        return None
+    from ridegym.features import feature_recipe
+    from ridegym.params import VehicleParams
+
+    base_dim = len(observation_names(s.get("observation", "sensors")))
+    return feature_recipe(base_dim, history, preview, float(s["control_hz"]), VehicleParams().wheelbase_m)

@@ -40,6 +40,7 @@ from .policy_format import (
     EVAL,
     ONNX,
     PolicyFolder,
+    card_feature_recipe,
     check_normalisation,
     numpy_actor,
     parse_policy_kwargs,
@@ -639,12 +640,12 @@ class PPOController:
         history)."""
         if self._features is None or self._features.n != base.shape[0]:
             from ridegym.features import ObservationFeatures
-            from ridegym.params import VehicleParams  # the bike it was trained on
 
             s = self.settings
+            recipe = card_feature_recipe(self.card)  # the card's wheelbase, else the thesis bike's
+            wheelbase_m = recipe["preview"]["wheelbase_m"] if "preview" in recipe else 0.0
             self._features = ObservationFeatures(base.shape[0], self.base_dim, int(s.get("observation_history", 0)),
-                                                 bool(s.get("wheelbase_preview", False)), self.control_hz,
-                                                 VehicleParams().wheelbase_m)
+                                                 bool(s.get("wheelbase_preview", False)), self.control_hz, wheelbase_m)
         return self._features.observe(base).copy()
 
     def reset(self) -> None:

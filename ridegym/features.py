@@ -27,7 +27,8 @@ import numpy as np
 
 from .observation import OBS_RATE_F, OBS_SPEED, OBS_WHEEL_VEL_F
 
-__all__ = ["PREVIEW_STEPS", "PREVIEW_MAX_S", "MAX_HISTORY", "feature_names", "feature_bounds", "ObservationFeatures"]
+__all__ = ["PREVIEW_STEPS", "PREVIEW_MAX_S", "MAX_HISTORY", "feature_names", "feature_bounds", "ObservationFeatures",
+           "shift_in", "build_features", "window_depth", "feature_recipe"]
 
 PREVIEW_STEPS = 3  # control steps of the rear's road ahead in the preview
 PREVIEW_MAX_S = 0.5  # oldest front sample kept for the preview [s]
@@ -73,10 +74,7 @@ class ObservationFeatures:
         self.n, self.base_dim, self.history, self.preview = n, base_dim, int(history), bool(preview)
         self.dt_s = 1.0 / float(control_hz)
         self.wheelbase_m = float(wheelbase_m)
-        depth = self.history + 1
-        if self.preview:
-            depth = max(depth, int(math.ceil(PREVIEW_MAX_S / self.dt_s)) + 1)
-        self.depth = depth
+        self.depth = depth = window_depth(self.history, self.preview, float(control_hz))
         self._ring = np.zeros((n, depth, base_dim), dtype=np.float32)  # row 0: the newest
         self.dim = base_dim * (self.history + 1) + (2 * PREVIEW_STEPS if self.preview else 0)
         self._out = np.zeros((n, self.dim), dtype=np.float32)
@@ -106,8 +104,7 @@ class ObservationFeatures:
         """Take the newest base observation of ``slots`` (default all) and return the feature
         vectors of every slot, (n, dim) float32 (a view, overwritten by the next call)."""
         if slots is None:
-            self._ring[:, 1:] = self._ring[:, :-1]
-            self._ring[:, 0] = base_obs
+            shift_in(self._ring, base_obs)
         else:
             s = np.asarray(slots)
             self._ring[s, 1:] = self._ring[s, :-1]
@@ -116,21 +113,77 @@ class ObservationFeatures:
 
     def build(self) -> np.ndarray:
         """The feature vectors of the present ring (no new sample)."""
-        d = self.base_dim
-        out = self._out
-        out[:, : d * (self.history + 1)] = self._ring[:, : self.history + 1].reshape(self.n, -1)
-        if self.preview:
-            speed = np.maximum(self._ring[:, 0, OBS_SPEED].astype(np.float64), 1e-6)
-            col = d * (self.history + 1)
-            rows = np.arange(self.n)
-            for k in range(PREVIEW_STEPS):
-                # samples ago of the front's passage over what the rear meets k steps from now
-                lag = np.clip(self.wheelbase_m / speed / self.dt_s - k, 0.0, self.depth - 1.0)
-                j0 = np.floor(lag).astype(np.int64)
-                j1 = np.minimum(j0 + 1, self.depth - 1)
-                w = (lag - j0).astype(np.float32)
-                for idx, _ in _PREVIEW_SIGNALS:
-                    a, b = self._ring[rows, j0, idx], self._ring[rows, j1, idx]
-                    out[:, col] = a + w * (b - a)
-                    col += 1
-        return out
+        return build_features(self._ring, self.history, self.preview, self.dt_s, self.wheelbase_m, self._out)
+
+    def recipe(self) -> dict:
+        """What a deployer needs to build these features from raw samples (:func:`feature_recipe`)."""
+        return feature_recipe(self.base_dim, self.history, self.preview, 1.0 / self.dt_s, self.wheelbase_m)
+
+
+def shift_in(ring: np.ndarray, base_obs: np.ndarray) -> None:
+    """Push the newest base observations (n, base_dim) into a window (n, depth, base_dim): every
+    row moves one step older, the oldest drops out. numpy only (shipped with :func:`build_features`)."""
+    ring[:, 1:] = ring[:, :-1]
+    ring[:, 0] = base_obs
+
+
+def build_features(ring: np.ndarray, history: int, preview: bool, dt_s: float, wheelbase_m: float,
+                   out: np.ndarray) -> np.ndarray:
+    """The feature vectors of a window of samples into ``out`` (n, dim) float32; returns ``out``.
+
+    ``ring`` (n, depth, base_dim) float32: row 0 the present base observation, row ``j`` the one
+    ``j`` control steps ago (``dt_s`` apart). numpy only: ``ridegym export`` ships this
+    function's source beside a policy's graph as the deployer's reference (:func:`feature_recipe`).
+    """
+    n, depth, d = ring.shape
+    out[:, : d * (history + 1)] = ring[:, : history + 1].reshape(n, -1)
+    if preview:
+        speed = np.maximum(ring[:, 0, OBS_SPEED].astype(np.float64), 1e-6)
+        col = d * (history + 1)
+        rows = np.arange(n)
+        for k in range(PREVIEW_STEPS):
+            # samples ago of the front's passage over what the rear meets k steps from now
+            lag = np.clip(wheelbase_m / speed / dt_s - k, 0.0, depth - 1.0)
+            j0 = np.floor(lag).astype(np.int64)
+            j1 = np.minimum(j0 + 1, depth - 1)
+            w = (lag - j0).astype(np.float32)
+            for idx, _ in _PREVIEW_SIGNALS:
+                a, b = ring[rows, j0, idx], ring[rows, j1, idx]
+                out[:, col] = a + w * (b - a)
+                col += 1
+    return out
+
+
+def window_depth(history: int, preview: bool, control_hz: float) -> int:
+    """Samples a feature window keeps: the history's, or the preview's look-back when longer."""
+    depth = int(history) + 1
+    if preview:
+        depth = max(depth, int(math.ceil(PREVIEW_MAX_S / (1.0 / float(control_hz)))) + 1)  # as the ring has always kept
+    return depth
+
+
+def feature_recipe(base_dim: int, history: int, preview: bool, control_hz: float, wheelbase_m: float) -> dict:
+    """Everything that builds the appended features from raw base observations, as plain data
+    (a policy card's ``features``; ``ridegym export`` writes it beside the graph)."""
+    depth = window_depth(history, preview, control_hz)
+    recipe: dict = {
+        "base_dim": int(base_dim), "control_hz": float(control_hz), "dtype": "float32",
+        "window": {"samples": depth, "order": "row 0 the present base observation, row j the one j control steps "
+                                              "ago; a new sample shifts every row down one",
+                   "start": "at an episode's first sample every row is that sample"},
+        "history": {"steps": int(history), "order": "newest first: the present sample, then rows 1..steps whole "
+                                                    "(names <name>_t-<k>)"},
+        "vector": f"history rows 0..{int(history)} flattened, then the preview",
+    }
+    if preview:
+        recipe["preview"] = {
+            "steps": PREVIEW_STEPS, "signals": {name: idx for idx, name in _PREVIEW_SIGNALS},
+            "speed_index": OBS_SPEED, "wheelbase_m": float(wheelbase_m), "max_look_back_s": PREVIEW_MAX_S,
+            "look_back_samples": depth,
+            "lag": "lag_k = clip(wheelbase_m / max(speed, 1e-6) / (1 / control_hz) - k, 0, samples - 1) in float64, "
+                   "speed = row 0's speed, k = 0..steps-1",
+            "interpolation": "linear in time: j0 = floor(lag_k), j1 = min(j0 + 1, samples - 1), "
+                             "w = float32(lag_k - j0), value = a + w * (b - a) with a, b the signal in rows j0, j1",
+            "order": "for each k, the signals in the order given",
+        }
+    return recipe

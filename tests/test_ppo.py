@@ -153,3 +153,16 @@ def test_training_is_reproducible_from_its_settings(tmp_path: Path, trained: Pat
         assert np.array_equal(a.weights[name], b.weights[name]), name
     np.testing.assert_array_equal(a.normalisation["obs_mean"], b.normalisation["obs_mean"])
     assert (trained / "policy.onnx").read_bytes() == (tmp_path / "policy.onnx").read_bytes()
+
+
+@pytest.mark.slow
+def test_training_logs_rollout_curves_to_tensorboard(tmp_path: Path):
+    """The episodes' returns reach TensorBoard as rollout/ep_rew_mean (a VecMonitor in training)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    # 2 envs x 640 steps: every env ends at least one 5 s episode (500 control steps)
+    train(TrainConfig(out_dir=str(tmp_path), total_timesteps=1280, n_envs=2, n_eval_episodes=1, progress_bar=False,
+                      eval_freq_steps=10_000, checkpoint_freq_steps=10_000, extra_hyperparams=SMALL))
+    (events,) = [p.parent for p in (tmp_path / "tb").rglob("events.out.tfevents.*")]
+    tags = EventAccumulator(str(events)).Reload().Tags()["scalars"]
+    assert "rollout/ep_rew_mean" in tags and "rollout/ep_len_mean" in tags
