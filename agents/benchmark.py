@@ -62,9 +62,9 @@ class BenchmarkConfig:
     delay_models: tuple[str, ...] = ("thesis", "command")  # each non-zero delay runs under each
     control_rates_hz: tuple[int, ...] = (100, 1000, 10000)  # classic laws (in the kernel; 10 kHz: the physics rate)
     held_out_count: int | None = None  # None: as the suite file says (built-in: 32)
-    workers: int = 2
+    workers: int | None = None  # None: what the backend offers (ridegym.parallel.available_cpus; a Ray cluster's CPUs)
     backend: str = "process"  # ridegym.parallel backend: serial | process | ray
-    address: str | None = None  # Ray only: None (local) | "auto" | "ray://HOST:PORT"
+    address: str | None = None  # Ray only: None (local) | "HOST:PORT" | "ray://HOST:PORT" | "auto"
     policy_dir: str = str(POLICY_DIR)
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
     suite: str | None = None  # suite file (ridegym.suites); None: the built-in families
@@ -498,14 +498,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="held-out draws of each held_out entry (default: as the suite says; built-in 32)")
     p.add_argument("--suite", default=d.suite, metavar="FILE",
                    help="YAML suite of scenarios by family (format: ridegym/suites.py); default: the built-in families")
-    p.add_argument("--workers", type=int, default=d.workers, help="worker processes")
+    p.add_argument("--workers", type=int, default=d.workers,
+                   help="worker processes / Ray tasks in flight (default: this machine's CPUs; on Ray, the cluster's)")
     p.add_argument("--backend", default=d.backend, choices=BACKENDS, help="ridegym.parallel backend")
-    p.add_argument("--address", default=d.address, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
+    p.add_argument("--address", default=d.address,
+                   help="Ray only: your head's HOST:PORT (or ray://HOST:PORT); default: a private local Ray")
     p.add_argument("--policy-dir", default=d.policy_dir, help="folder of the policies (ppo_delay*_seed*/)")
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (default: all)")
     p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
     a = p.parse_args(argv)
-    if (a.workers < 1 or (a.held_out_count is not None and a.held_out_count < 1)
+    if ((a.workers is not None and a.workers < 1) or (a.held_out_count is not None and a.held_out_count < 1)
             or any(r <= 0 for r in a.control_rates_hz) or any(x < 0 for x in a.delays_ms)):
         p.error("--workers and --held-out-count must be >= 1, rates > 0, delays >= 0")
     policy_dir = Path(a.policy_dir)

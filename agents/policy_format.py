@@ -228,12 +228,12 @@ def _check_card(card: Any, where: Path) -> None:
         names = card_observation_names(obs.get("kind"), card["settings"])
     except ValueError as exc:
         raise ValueError(f"{where}: observation: {exc}") from exc
+    if list(obs.get("names", [])) != list(names):
+        raise ValueError(f"{where}: observation names differ from ridegym's {obs.get('kind')!r} layout")
     try:
         card_feature_recipe(card)
     except (ValueError, TypeError, KeyError) as exc:
         raise ValueError(f"{where}: {exc}") from exc
-    if list(obs.get("names", [])) != list(names):
-        raise ValueError(f"{where}: observation names differ from ridegym's {obs.get('kind')!r} layout")
     if card["architecture"].get("activation") not in _NUMPY_ACTIVATIONS:
         raise ValueError(f"{where}: architecture activation must be one of {sorted(_NUMPY_ACTIVATIONS)}, "
                          f"got {card['architecture'].get('activation')!r}")

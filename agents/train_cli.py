@@ -47,7 +47,7 @@ def build_parser():
     parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
                         help="seed sweep: ridegym.parallel backend")
     parser.add_argument("--workers", type=int, default=None, help="seed sweep: trainings at once")
-    parser.add_argument("--address", default=None, help="seed sweep on Ray: auto | ray://HOST:PORT")
+    parser.add_argument("--address", default=None, help="seed sweep on Ray: your head's HOST:PORT (or ray://HOST:PORT)")
     return parser
 
 

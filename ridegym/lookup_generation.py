@@ -14,14 +14,14 @@ Outputs, in the Appendix B format (damping in N s/mm) with a commented provenanc
 in ``lookup_tables/`` instead, replacing the tracked tables the controllers load.
 
 The cells go through :func:`ridegym.parallel.parallel_map` (``--backend process`` with
-``--workers`` processes by default, ``--backend ray --address auto`` on a Ray cluster) with a
+``--workers`` processes by default, ``--backend ray --address HOST:PORT`` on a Ray cluster) with a
 tqdm progress bar. Each finished cell is checkpointed by the driver to ``<table>.partial.csv``
 (rewritten atomically: temp file + ``os.replace``); a rerun resumes from it without redoing or
 losing cells, and the partial file is removed once its table is complete.
 
-    ridegym lookup                                  # both tables, 2 workers -> results/lookup/
+    ridegym lookup                                  # both tables, every CPU -> results/lookup/
     ridegym lookup --delay-ms 3 --workers 1
-    ridegym lookup --backend ray --address auto     # on a Ray cluster
+    ridegym lookup --backend ray --address HEAD:6379  # on a Ray cluster (docs/CLUSTER.md)
     ridegym lookup --write                          # update lookup_tables/ridegym_*.csv
 """
 
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
@@ -133,7 +132,7 @@ def read_partial(path: Path, settings: dict) -> list[dict]:
 
 
 def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list[float], objective: str,
-                physics_hz: float, duration_s: float | None, seed: int, workers: int, out_dir: Path,
+                physics_hz: float, duration_s: float | None, seed: int, workers: int | None, out_dir: Path,
                 file_names: dict[float, str] | None = None, progress: bool = True, backend: str = "process",
                 address: str | None = None) -> dict[float, Path]:
     """Optimise every cell of every table, checkpointing; return the finished table paths.
@@ -209,7 +208,7 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
         if len(s["rows"]) == n_cells and not s["final"].is_file():
             atomic_write_text(s["final"], _table_text(s["rows"], provenance(delay_ms, True)))
             s["partial"].unlink(missing_ok=True)
-    print(f"grid: {len(jobs)} cell optimisations in {time.perf_counter() - t0:.1f} s on {workers} worker(s) "
+    print(f"grid: {len(jobs)} cell optimisations in {time.perf_counter() - t0:.1f} s on {workers or 'all offered'} worker(s) "
           f"({backend})")
     return {d: s["final"] for d, s in state.items()}
 
@@ -226,9 +225,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--brake-pressures-bar", type=float, nargs="+", default=list(BRAKE_PEAKS_BAR),
                         help="a reduced grid (default: the thesis's 0-14 bar)")
     parser.add_argument("--backend", default="process", choices=BACKENDS)
-    parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                        help="processes (process backend) or Ray tasks in flight")
+    parser.add_argument("--address", default=None,
+                        help="Ray only: your head's HOST:PORT (or ray://HOST:PORT); default: a private local Ray")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes (process backend) or Ray tasks in flight (default: this machine's CPUs; "
+                             "on Ray, the cluster's)")
     out = parser.add_mutually_exclusive_group()
     out.add_argument("--out-dir", type=Path, default=DEFAULT_OUT_DIR, help=f"default {DEFAULT_OUT_DIR}/")
     out.add_argument("--write", action="store_true", help=f"write into {TABLE_DIR} (the tracked tables)")

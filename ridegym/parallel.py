@@ -13,15 +13,16 @@ Backends:
     In the driver process, in order.
 ``"process"`` (default)
     A :class:`concurrent.futures.ProcessPoolExecutor` of ``workers`` processes (default: the
-    core count), started by ``fork`` where the platform has it (the workers inherit the loaded
-    modules and compiled kernels), else ``spawn``. ``workers=1`` runs in the driver, as a pool
-    of one process would only add start-up and pickling.
+    CPUs this process may run on, :func:`available_cpus`), started by ``fork`` where the
+    platform has it (the workers inherit the loaded modules and compiled kernels), else ``spawn``.
+    ``workers=1`` runs in the driver, as a pool of one process would only add start-up and pickling.
 ``"ray"``
     Ray tasks (``pip install ridegym[cluster]``). ``address=None`` starts a private local Ray
-    instance with ``workers`` CPUs (default: the core count), even where a cluster runs, and
-    shuts it down afterwards; ``"auto"``
-    joins the cluster this machine belongs to (``ray start --head`` / ``ray start
-    --address=HEAD:6379``); ``"ray://HOST:PORT"`` connects through Ray Client. A driver that has
+    instance with ``workers`` CPUs (default: :func:`available_cpus`), even where a cluster runs,
+    and shuts it down afterwards; ``"HOST:PORT"`` joins the cluster whose head listens there
+    (``ray start --head --port=PORT``); ``"ray://HOST:PORT"`` connects through Ray Client;
+    ``"auto"`` joins whichever Ray instance this machine finds first, which on a shared node may
+    be another user's, so it prints a warning: name your head instead. A driver that has
     already called ``ray.init`` keeps its session. ``workers`` caps the tasks in flight
     (default: the cluster's CPUs). Each task takes one CPU; a task whose worker process dies is
     retried by Ray (``max_retries``).
@@ -41,7 +42,8 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
-__all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "FORWARDED_ENV"]
+__all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "available_cpus", "FORWARDED_ENV",
+           "AUTO_ADDRESS_WARNING"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -52,6 +54,17 @@ FORWARDED_ENV = ("OMP_NUM_THREADS", "NUMBA_CACHE_DIR", "NUMBA_NUM_THREADS", "RID
 KERNELS = ("advance", "control_step", "write_observations")  # ridegym.dynamics kernels every job runs
 
 _REPORTED_PID: int | None = None
+AUTO_ADDRESS_WARNING = ("ridegym: Ray address 'auto' joins whichever Ray instance this machine finds first (on a "
+                        "shared node possibly another user's): give your head's HOST:PORT instead")
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on: its affinity mask where the platform has one (a batch
+    scheduler's allocation), else the core count."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def numba_cache_status() -> str:
@@ -126,7 +139,8 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, backend: str = "pr
     :param fn: a picklable function of one item (module-level, or a ``functools.partial`` of one).
     :param backend: ``"serial"``, ``"process"`` or ``"ray"`` (module docstring).
     :param workers: processes (``process``), tasks in flight (``ray``); ignored by ``serial``.
-    :param address: Ray only: ``None`` (local), ``"auto"`` or ``"ray://HOST:PORT"``.
+        None: what the backend offers (:func:`available_cpus`; a Ray cluster's CPUs).
+    :param address: Ray only: ``None`` (local), ``"HOST:PORT"``, ``"ray://HOST:PORT"`` or ``"auto"``.
     :param progress: a tqdm bar on stderr; ``None``: only when stderr is a terminal.
     :param desc: the bar's label.
     :param start_method: process only: ``"fork"``, ``"spawn"`` or ``"forkserver"`` (default
@@ -151,8 +165,8 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, backend: str = "pr
     try:
         if backend == "ray":
             source = _ray_map(fn, items, workers, address, max_retries)
-        elif backend == "process" and (workers or os.cpu_count() or 1) > 1 and len(items) > 1:
-            source = _process_map(fn, items, workers or os.cpu_count() or 1, start_method)
+        elif backend == "process" and (workers or available_cpus()) > 1 and len(items) > 1:
+            source = _process_map(fn, items, workers or available_cpus(), start_method)
         else:
             source = ((i, _call(fn, item)) for i, item in enumerate(items))
         for index, result in source:
@@ -192,7 +206,9 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address:
         env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}} if env else {}
         if address is None:  # a private local instance
-            kwargs |= {"num_cpus": workers or os.cpu_count() or 1, "include_dashboard": False}
+            kwargs |= {"num_cpus": workers or available_cpus(), "include_dashboard": False}
+        elif address == "auto":
+            print(AUTO_ADDRESS_WARNING, file=sys.stderr, flush=True)
         ray.init(address=address or "local", logging_level="WARNING", **kwargs)
     try:
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))

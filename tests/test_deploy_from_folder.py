@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.onnx_export import LAW_OUTPUT, main as export_main
+from agents.onnx_export import LAW_OUTPUT
+from agents.onnx_export import main as export_main
 from agents.ppo import PPOController
 from ridegym import simulate
 
