@@ -87,6 +87,8 @@ def test_card_names_the_features_and_a_changed_wheelbase_is_refused(tmp_path: Pa
 
     card = read_policy_folder(DISTILLED).card
     recipe = card_feature_recipe(card)
+    assert recipe == card["features"]  # the shipped card names it itself
+    assert recipe["history"]["steps"] == card["settings"]["observation_history"]
     assert recipe["preview"]["wheelbase_m"] == pytest.approx(1.4)
     bad = dict(card, features=dict(recipe, preview=dict(recipe["preview"], wheelbase_m=-1.0)))
     with pytest.raises(ValueError, match="wheelbase_m"):
