@@ -70,16 +70,17 @@ def test_head_and_worker_nodes_run_the_benchmark_through_host_port(tmp_path_fact
     env.pop("RAY_ADDRESS", None)
     nodes = []
     try:
-        nodes.append(subprocess.Popen([str(NODE_SH), "head", str(port), "1"], env=env | {"RIDEGYM_RAY_TMP": f"{tmp}h"},
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
-        nodes.append(subprocess.Popen([str(NODE_SH), "worker", address, "1"], env=env | {"RIDEGYM_RAY_TMP": f"{tmp}w"},
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
-        wait = subprocess.run([str(NODE_SH), "wait", address, "2", "240"], env=env, capture_output=True, text=True,
-                              timeout=300)
-        assert wait.returncode == 0, wait.stderr[-2000:]
+        # as ray_cluster.sbatch does: the head, wait for it, a worker, wait for both
+        for role, where, n in (("head", str(port), 1), ("worker", address, 2)):
+            nodes.append(subprocess.Popen([str(NODE_SH), role, where, "1"], env=env | {"RIDEGYM_RAY_TMP": f"{tmp}{role}"},
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+            wait = subprocess.run([str(NODE_SH), "wait", address, str(n), "240"], env=env, capture_output=True,
+                                  text=True, timeout=300)
+            assert wait.returncode == 0, wait.stderr[-2000:]
         assert "2 nodes, 2 CPUs" in wait.stdout
-        done = subprocess.run([sys.executable, "-m", "ridegym", "benchmark", "--quick", "--controllers", "passive_base",
-                               "skyhook", "--backend", "ray", "--address", address, "--out-dir", str(out)],
+        assert _ours_running(tmp)  # (so that the check after the stop means something)
+        done = subprocess.run([sys.executable, "-m", "ridegym", "benchmark", "--quick", "--delays-ms", "0", "--controllers",
+                               "passive_base", "skyhook", "--backend", "ray", "--address", address, "--out-dir", str(out)],
                               env=env, cwd=out, capture_output=True, text=True, timeout=900)
         assert done.returncode == 0, done.stderr[-3000:]
         assert (out / "benchmark.csv").is_file()

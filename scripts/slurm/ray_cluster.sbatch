@@ -33,6 +33,7 @@ trap cleanup EXIT
 
 srun --nodes=1 --ntasks=1 -w "$head" "$node_sh" head "$port" $cpus &
 pids+=($!)
+"$node_sh" wait "$address" 1                  # the head first: a worker that finds no head gives up
 for node in "${nodes[@]:1}"; do
     srun --nodes=1 --ntasks=1 -w "$node" "$node_sh" worker "$address" $cpus &
     pids+=($!)

@@ -22,7 +22,8 @@ where=$2
 
 if [[ $role == wait ]]; then
     [[ $# -ge 3 ]] || usage
-    exec python - "$where" "$3" "${4:-300}" <<'PY'
+    # timeout: a Ray call can block when the head goes away under it
+    exec timeout "${4:-300}" python - "$where" "$3" "${4:-300}" <<'PY'
 import sys, time
 import ray
 address, nodes, limit = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
