@@ -44,7 +44,7 @@ import numpy as np
 from ridegym.actions import DampingRange
 from ridegym.files import atomic_write_bytes
 
-from .policy_format import actor_layers, read_policy_folder
+from .policy_format import actor_layers, card_feature_recipe, read_policy_folder
 
 __all__ = ["OPSET", "INPUT", "OUTPUTS", "LAW_OUTPUT", "build_onnx", "build_law_onnx", "check_onnx", "deployment_sheet",
            "feature_code", "export", "main"]
@@ -216,8 +216,6 @@ def _upstream(graph, name: str) -> set[str]:
 def deployment_sheet(card: Mapping[str, Any], onnx_name: str) -> dict[str, Any]:
     """What a deployer needs beside the graph: its input and outputs and what they mean, the
     settings it was trained at, and the feature recipe (None entries: not used)."""
-    from .policy_format import card_feature_recipe
-
     s = card["settings"]
     mode = s.get("action_mode", "damping")
     outputs = {OUTPUTS[0]: "float32 [batch, 4]: the env's actions in [-1, 1]"}
@@ -319,8 +317,6 @@ def export(policy_dir: str | Path, out_path: str | Path) -> Path:
 
     from ridegym.observation import observation_names
 
-    from .policy_format import card_feature_recipe
-
     folder = read_policy_folder(policy_dir)
     card = folder.card
     law = card["settings"].get("action_mode", "damping") != "damping"
@@ -344,7 +340,9 @@ def main(argv: list[str] | None = None) -> int:
         prog="ridegym export",
         description="Write a policy folder's ONNX graph (normalisation, actor, clip, action -> damping) to one file; "
                     f"input 'observation' float32 [batch, obs_dim], outputs 'action' and 'damping_n_s_per_m' (opset "
-                    f"{OPSET}).", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    f"{OPSET}); a law-driving policy's second output is '{LAW_OUTPUT}'. A policy with history / "
+                    "preview features also gets OUT.json (the deployment sheet) and OUT_features.py (numpy code "
+                    "that builds its input from raw sensor samples).", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("policy_dir", help="a policy folder (card.json, weights.safetensors, normalisation.json)")
     parser.add_argument("out_onnx", nargs="?", default="policy.onnx", help="the ONNX file to write")
     args = parser.parse_args(argv)

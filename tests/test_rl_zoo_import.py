@@ -92,6 +92,10 @@ def test_each_model_pairs_with_its_own_normalisation_or_is_refused(tmp_path: Pat
     assert _pair(run, zoo, "rl_model_4096_steps.zip")[1].name == "rl_model_vecnormalize_4096_steps.pkl"
     with pytest.raises(ValueError, match="rl_model_vecnormalize_8192_steps.pkl"):
         _pair(run, zoo, "rl_model_8192_steps.zip")
+    # a run trained without normalize: no statistics, whatever file lies about
+    run = _fake_run(tmp_path / "d", f"{ENV_DIR}.zip")
+    (run / ENV_DIR / "config.yml").write_text(CONFIG_YML.replace("- true", "- false"))
+    assert _pair(run, find_zoo_run(run), None) == (run / f"{ENV_DIR}.zip", None)
 
 
 def test_settings_flag_fills_what_the_run_did_not_record_and_refuses_contradictions(tmp_path: Path, capsys):
