@@ -40,6 +40,7 @@ from .policy_format import (
     EVAL,
     ONNX,
     PolicyFolder,
+    card_feature_recipe,
     check_normalisation,
     numpy_actor,
     parse_policy_kwargs,
@@ -55,7 +56,7 @@ __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_ou
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
-ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack")
+ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack", "env_kwargs")
 CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
@@ -328,6 +329,20 @@ def evaluation_entry(results: list[dict]) -> dict[str, Any]:
             "failures": score.n_failed}
 
 
+def _check_env_kwargs(env_kwargs: Any, settings: dict[str, Any], where: Path) -> None:
+    """A hyperparameter file's ``env_kwargs`` (RL Zoo's, written by ``ridegym tune``) must be the
+    run's settings: training elsewhere would not be the tuned run. Unset settings are the env's defaults."""
+    if not env_kwargs:
+        return
+    defaults = TrainConfig()
+    wanted = {k: getattr(defaults, k) for k in env_kwargs if hasattr(defaults, k)}
+    asked = wanted | settings
+    diff = [f"{k}: file {v!r}, run {asked.get(k, '<unset>')!r}" for k, v in dict(env_kwargs).items() if asked.get(k) != v]
+    if diff:
+        raise ValueError(f"{where}: env_kwargs differ from this run's settings ({'; '.join(diff)}): "
+                         "pass the matching flags")
+
+
 def train(config: TrainConfig, baselines: dict[str, float] | None = None,
           on_evaluation: Callable[[int, float], None] | None = None) -> dict[str, Any]:
     """Train (or resume) PPO; write the policy folder into the run folder; return the card.
@@ -346,7 +361,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from ridegym.evaluation import evaluate_batch
 
@@ -358,6 +373,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     n_envs = int(config.n_envs or hp.get("n_envs", 8))
     settings = config.env_settings()
     EnvSettings(**settings)  # bad settings fail before any file is written
+    _check_env_kwargs(hp.get("env_kwargs"), settings, Path(config.hyperparams_path))
     ppo_kwargs = _ppo_kwargs(hp)
     out = config.run_dir()
     identity = _run_identity(config, hp, n_envs)
@@ -366,8 +382,9 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     ckpt_dir = out / "checkpoints"
     resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha)
 
-    venv = VecNormalize(make_sb3_vec_env(n_envs, seed=config.seed, **settings), norm_obs=True, norm_reward=True,
-                        gamma=float(hp.get("gamma", 0.99)))
+    # VecMonitor: the episodes' raw returns and lengths, which SB3 logs as rollout/* (as RL Zoo's Monitor does)
+    venv = VecNormalize(VecMonitor(make_sb3_vec_env(n_envs, seed=config.seed, **settings)), norm_obs=True,
+                        norm_reward=True, gamma=float(hp.get("gamma", 0.99)))
     try:
         model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)
@@ -630,12 +647,12 @@ class PPOController:
         history)."""
         if self._features is None or self._features.n != base.shape[0]:
             from ridegym.features import ObservationFeatures
-            from ridegym.params import VehicleParams  # the bike it was trained on
 
             s = self.settings
+            recipe = card_feature_recipe(self.card)  # the card's wheelbase, else the thesis bike's
+            wheelbase_m = recipe["preview"]["wheelbase_m"] if "preview" in recipe else 0.0
             self._features = ObservationFeatures(base.shape[0], self.base_dim, int(s.get("observation_history", 0)),
-                                                 bool(s.get("wheelbase_preview", False)), self.control_hz,
-                                                 VehicleParams().wheelbase_m)
+                                                 bool(s.get("wheelbase_preview", False)), self.control_hz, wheelbase_m)
         return self._features.observe(base).copy()
 
     def reset(self) -> None:
