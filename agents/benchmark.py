@@ -35,7 +35,7 @@ import pandas as pd
 
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
-from ridegym.files import atomic_write_bytes, check_writable, output_set
+from ridegym.files import atomic_write_bytes, check_output_folder, check_writable, output_set
 from ridegym.parallel import BACKENDS
 from ridegym.provenance import provenance_line
 from ridegym.scenarios import Scenario
@@ -529,6 +529,7 @@ def main(argv: list[str] | None = None) -> int:
     out = output_dir("benchmark", quick=a.quick, out_dir=a.out_dir)
     try:
         check_writable(out.parent)  # before the work: the set is written beside, then moved in
+        check_output_folder(out)  # and a folder holding others' files is refused before it too
     except (OSError, ValueError) as exc:
         p.error(str(exc))
     config = BenchmarkConfig(out_dir=str(out), quick=a.quick, delays_ms=tuple(a.delays_ms),

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ridegym.actions import DampingRange
-from ridegym.files import atomic_write_bytes, output_set
+from ridegym.files import atomic_write_bytes, load_json_bounded, output_set
 from ridegym.features import MAX_HISTORY, feature_names
 from ridegym.observation import observation_names
 
@@ -339,10 +339,20 @@ def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mappin
     return card
 
 
+def _written_policy_files(folder: Path) -> set[str]:
+    """What ridegym wrote in an existing policy folder: its card and the files the card lists
+    (none when the card is absent or unreadable, so every file there counts as another's)."""
+    try:
+        return {CARD, *(str(name) for name in load_json_bounded(folder / CARD)["files"])}
+    except (ValueError, KeyError, TypeError):
+        return set()
+
+
 def write_policy_folder(folder: str | Path, card: dict[str, Any], weights: Mapping[str, np.ndarray],
                         normalisation: Mapping[str, Any], records: Mapping[str, bytes] | None = None) -> dict[str, Any]:
-    """:func:`write_policy_files` into a fresh folder moved into place as a whole."""
-    with output_set(folder) as tmp:
+    """:func:`write_policy_files` into a fresh folder moved into place as a whole; an existing
+    folder is replaced only when it holds nothing but a policy ridegym wrote (ValueError else)."""
+    with output_set(folder, index=_written_policy_files) as tmp:
         card = write_policy_files(tmp, card, weights, normalisation, records)
     return card
 
@@ -360,7 +370,7 @@ def ship_policy_folder(src: str | Path, dst: str | Path) -> Path:
     if dst.exists():
         raise ValueError(f"{dst} exists: remove it first to replace the policy")
     names = [CARD, *sorted(folder.card["files"])]
-    with output_set(dst) as tmp:
+    with output_set(dst, index=_written_policy_files) as tmp:
         for name in names:
             shutil.copyfile(Path(src) / name, Path(tmp) / name)
     read_policy_folder(dst)

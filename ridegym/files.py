@@ -2,21 +2,37 @@
 
 :func:`output_set` does the same for a folder of files: the set is written into a fresh hidden
 sibling folder and renamed into place as a whole, so a reader sees the old set or the new one.
+A set lists what it wrote (:data:`SET_MANIFEST`), and a folder holding anything else is refused:
+ridegym never removes a file it did not write. A target that is not a regular file (``/dev/null``,
+a FIFO) is written to in place, never replaced; a folder as a file's target is refused.
+:func:`load_json_bounded` reads a user's JSON file with its size and nesting capped.
 """
 
 from __future__ import annotations
 
 import errno
+import json
 import os
 import secrets
 import shutil
 import stat
-from collections.abc import Callable, Iterator
+import sys
+from collections.abc import Callable, Collection, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "check_writable", "output_set"]
+__all__ = ["SET_MANIFEST", "atomic_write", "atomic_write_bytes", "atomic_write_text", "check_output_folder",
+           "check_writable", "load_json_bounded", "output_set", "parse_json_bounded"]
+
+SET_MANIFEST = ".ridegym-files.json"
+"""The file :func:`output_set` writes into each set: every entry of the set, relative to it."""
+
+JSON_MAX_DEPTH = 32
+"""Default nesting cap of a user's JSON file (ridegym's own files nest 4 deep at most)."""
+
+JSON_MAX_BYTES = 64 << 20
+"""Default size cap of a user's JSON file [bytes]."""
 
 
 def _create_temp_beside(path: Path) -> tuple[int, str]:
@@ -31,13 +47,38 @@ def _create_temp_beside(path: Path) -> tuple[int, str]:
     raise FileExistsError(f"could not create a temp file beside {path}")
 
 
+def _stream_target(path: Path) -> bool:
+    """True when ``path`` is a character device or a FIFO (written in place, as a stream).
+
+    :raises ValueError: when ``path`` exists and is neither a regular file nor such a stream
+        (a folder, a socket, a block device): renaming over it would destroy it.
+    """
+    try:
+        mode = os.stat(path).st_mode  # follows a symlink: the file it names decides
+    except (FileNotFoundError, NotADirectoryError):
+        return False
+    if stat.S_ISREG(mode):
+        return False
+    if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):
+        return True
+    kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+    raise ValueError(f"cannot write {path}: it is {kind}")
+
+
 def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> None:
     """Call ``write(binary_file)`` on a temp file beside ``path``, then rename it over ``path``.
 
     A crash or an exception leaves the old file (or none) and no temp file; the new file gets
-    the usual permissions (``0o666`` less the umask).
+    the usual permissions (``0o666`` less the umask). A character device or FIFO at ``path``
+    (``/dev/null``, a pipe) is opened and written in place instead: it is never replaced.
+
+    :raises ValueError: when ``path`` is a folder or another kind of non-regular file.
     """
     path = Path(path)
+    if _stream_target(path):
+        with open(path, "wb", buffering=0) as stream:
+            write(stream)  # type: ignore[arg-type]  # an unbuffered binary file: still a BinaryIO
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _create_temp_beside(path)
     try:
@@ -78,45 +119,212 @@ def check_writable(folder: str | Path) -> Path:
     return folder
 
 
-def _replace_folder(new: Path, final: Path) -> None:
-    """Rename ``new`` to ``final``; an existing ``final`` is renamed aside first and removed after.
+# ----------------------------------------------------------------------------- bounded JSON
+
+def _depth(obj: Any) -> int:
+    """Nesting depth of parsed JSON (a scalar 0, ``[]`` 1), without recursion."""
+    deepest, stack = 0, [(obj, 0)]
+    while stack:
+        item, level = stack.pop()
+        if isinstance(item, (list, dict)):
+            level += 1
+            deepest = max(deepest, level)
+            stack.extend((child, level) for child in (item.values() if isinstance(item, dict) else item))
+    return deepest
+
+
+def parse_json_bounded(data: bytes | str, where: str | Path, *, max_depth: int = JSON_MAX_DEPTH) -> Any:
+    """``json.loads(data)``, refusing nesting deeper than ``max_depth``.
+
+    :raises ValueError: one line naming ``where``, for invalid JSON or too deep a nesting.
+    """
+    try:
+        obj = json.loads(data)
+    except RecursionError:
+        raise ValueError(f"{where}: JSON nested deeper than {max_depth} levels: refused") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{where} is not valid JSON: {exc}") from exc
+    if _depth(obj) > max_depth:
+        raise ValueError(f"{where}: JSON nested deeper than {max_depth} levels: refused")
+    return obj
+
+
+def load_json_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_depth: int = JSON_MAX_DEPTH) -> Any:
+    """Read a user's JSON file, refusing one over ``max_bytes`` or nested deeper than ``max_depth``.
+
+    :raises ValueError: one line naming the file (too big, too deep, invalid, unreadable).
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    if len(data) > max_bytes:
+        raise ValueError(f"{path} is larger than {max_bytes} bytes: refused")
+    return parse_json_bounded(data, path, max_depth=max_depth)
+
+
+# ----------------------------------------------------------------------------- output sets
+
+Index = Callable[[Path], Collection[str]]
+"""``index(folder)``: the entries (relative POSIX paths) ridegym wrote in an existing set."""
+
+
+def _manifest_index(folder: Path) -> set[str]:
+    """The entries :data:`SET_MANIFEST` lists, and itself; none when it is absent or unreadable."""
+    try:
+        data = load_json_bounded(folder / SET_MANIFEST, max_bytes=16 << 20, max_depth=4)
+        names = {str(name) for name in data["files"]}
+    except (ValueError, KeyError, TypeError):
+        return set()
+    return names | {SET_MANIFEST}
+
+
+def _is_nested_set(entry: Path) -> bool:
+    return entry.is_dir() and not entry.is_symlink() and (entry / SET_MANIFEST).is_file()
+
+
+def check_output_folder(final_dir: str | Path, index: Index | None = None) -> None:
+    """Refuse to replace ``final_dir`` when it holds an entry ridegym did not write there.
+
+    Allowed in it: the entries its set lists (``index``, by default :data:`SET_MANIFEST`), empty
+    folders, and other output sets directly inside it (``results/benchmark/quick``: moved over to
+    the new set). An absent folder is fine.
+
+    :raises ValueError: naming the folder and one foreign entry, or when ``final_dir`` is a file.
+    """
+    final = Path(final_dir)
+    try:  # one stat: a concurrent writer may move the folder aside between two checks
+        is_dir = stat.S_ISDIR(final.stat().st_mode)
+    except (FileNotFoundError, NotADirectoryError):  # absent, or under a file (check_writable says so)
+        return
+    if not is_dir:
+        raise ValueError(f"output folder {final} is a file")
+    listed = set((index or _manifest_index)(final))
+    stack = [""]
+    while stack:
+        rel = stack.pop()
+        try:
+            children = sorted(os.scandir(final / rel), key=lambda e: e.name)
+        except FileNotFoundError:
+            continue  # moved aside by a concurrent writer meanwhile
+        for child in children:
+            name = f"{rel}/{child.name}" if rel else child.name
+            folder = child.is_dir(follow_symlinks=False)
+            if name in listed:
+                if folder:
+                    stack.append(name)
+            elif folder and not rel and _is_nested_set(Path(child.path)):
+                continue  # another set, kept
+            elif folder:
+                stack.append(name)  # empty folders are fine (nothing to lose); name a file in it
+            else:
+                raise ValueError(f"output folder {final} holds {name}, which ridegym did not write: refused "
+                                 "(move it away or choose another folder)")
+
+
+def _write_manifest(folder: Path) -> None:
+    """List every entry of the finished set ``folder`` in its :data:`SET_MANIFEST`."""
+    names = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+    data = json.dumps({"written_by": "ridegym", "files": names}, indent=1).encode()
+    with open(folder / SET_MANIFEST, "xb") as f:  # the set's folder is fresh: no temp file needed
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _is_empty_dir(path: str | Path) -> bool:
+    with os.scandir(path) as it:
+        return next(it, None) is None
+
+
+def _dispose(aside: Path, final: Path, index: Index | None) -> None:
+    """Remove what the old set ``aside`` listed; move other sets in it back under ``final``.
+
+    Only entries found by walking ``aside`` (never through a symlink) and listed are removed, so a
+    listed name cannot reach outside it. Anything else (written into the old folder while it was
+    being replaced) stays, and so does ``aside`` then, with a note on stderr.
+    """
+    listed = set((index or _manifest_index)(aside))
+    doomed: list[Path] = []
+    nested: list[Path] = []
+    for root, dirs, names in os.walk(aside):  # top-down; symlinked folders are not entered
+        base = Path(root).relative_to(aside)
+        if root == str(aside):
+            nested = [Path(root, d) for d in dirs if f"{d}" not in listed and _is_nested_set(Path(root, d))]
+            dirs[:] = [d for d in dirs if Path(root, d) not in nested]
+        doomed += [Path(root, n) for n in [*names, *dirs] if (base / n).as_posix() in listed]
+    for entry in reversed(doomed):  # children before their folder
+        try:
+            if entry.is_dir() and not entry.is_symlink():
+                entry.rmdir()  # only if empty: an unlisted file inside keeps it
+            else:
+                entry.unlink()
+        except OSError:
+            pass
+    for child in nested:
+        try:
+            os.rename(child, final / child.name)  # fails (kept aside) if the new set has the name
+        except OSError:
+            pass
+    for root, dirs, _ in os.walk(aside, topdown=False):  # folders left empty: nothing to lose
+        for d in dirs:
+            if not Path(root, d).is_symlink() and _is_empty_dir(Path(root, d)):
+                Path(root, d).rmdir()
+    try:
+        aside.rmdir()
+    except FileNotFoundError:
+        pass
+    except OSError:
+        print(f"ridegym: what ridegym did not write in the old {final} is kept in {aside}", file=sys.stderr)
+
+
+def _replace_folder(new: Path, final: Path, index: Index | None = None) -> None:
+    """Rename ``new`` to ``final``; an existing ``final`` is checked, renamed aside first and its
+    listed entries removed after (:func:`_dispose`).
 
     Each rename is atomic, so ``final`` is at every moment absent, the old set or the new set; a
     concurrent writer's set is replaced whole (the last rename wins).
     """
-    while True:
-        try:
-            os.rename(new, final)  # succeeds when final is absent (or an empty folder)
-            return
-        except OSError as exc:
-            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                raise
-        aside = final.parent / f".{final.name}.old.{secrets.token_hex(6)}"
-        try:
-            os.rename(final, aside)
-        except FileNotFoundError:
-            continue  # another writer moved it aside first: try again
-        shutil.rmtree(aside, ignore_errors=True)
+    asides: list[Path] = []
+    try:
+        while True:
+            try:
+                os.rename(new, final)  # succeeds when final is absent (or an empty folder)
+                return
+            except OSError as exc:
+                if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                    raise
+            check_output_folder(final, index)  # refused before anything moves
+            aside = final.parent / f".{final.name}.old.{secrets.token_hex(6)}"
+            try:
+                os.rename(final, aside)
+            except FileNotFoundError:
+                continue  # another writer moved it aside first: try again
+            asides.append(aside)
+    finally:
+        for aside in asides:
+            _dispose(aside, final, index)
 
 
 @contextmanager
-def output_set(final_dir: str | Path) -> Iterator[Path]:
+def output_set(final_dir: str | Path, *, index: Index | None = None) -> Iterator[Path]:
     """Write a whole set of output files: ``with output_set(out) as tmp: ...write into tmp...``.
 
     The files go into a fresh hidden folder beside ``final_dir`` (created on entry, so an
-    unwritable parent fails before any file is made); on a normal exit it replaces ``final_dir``
-    as a whole; on an exception it is removed and ``final_dir`` keeps its old set. Anything else
-    in ``final_dir`` is replaced too: the folder belongs to the run that writes it.
+    unwritable parent fails before any file is made); on a normal exit it gets its
+    :data:`SET_MANIFEST` and replaces ``final_dir`` as a whole; on an exception it is removed and
+    ``final_dir`` keeps its old set. ``final_dir`` may hold only what an earlier set wrote there
+    (:func:`check_output_folder`, on entry and again before the replace).
 
-    :raises ValueError: when ``final_dir`` is a file or its parent is not writable.
+    :param index: for a set that lists its own files (a policy folder's card): returns the entries
+        ridegym wrote in an existing folder; no :data:`SET_MANIFEST` is written then.
+    :raises ValueError: when ``final_dir`` is a file, holds a file ridegym did not write, or its
+        parent is not writable.
     """
     final = Path(final_dir)
-    try:  # one stat: a concurrent writer may move the folder aside between two checks
-        is_file = not stat.S_ISDIR(final.stat().st_mode)
-    except (FileNotFoundError, NotADirectoryError):  # absent, or under a file (check_writable says so)
-        is_file = False
-    if is_file:
-        raise ValueError(f"output folder {final} is a file")
+    check_output_folder(final, index)
     check_writable(final.parent if str(final.parent) else Path("."))
     tmp = None
     for _ in range(100):
@@ -131,7 +339,9 @@ def output_set(final_dir: str | Path) -> Iterator[Path]:
         raise FileExistsError(f"could not create a temp folder beside {final}")
     try:
         yield tmp
-        _replace_folder(tmp, final)
+        if index is None:
+            _write_manifest(tmp)
+        _replace_folder(tmp, final, index)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -15,6 +15,7 @@ from __future__ import annotations
 import errno
 import os
 import signal
+import stat
 import subprocess
 import sys
 import threading
@@ -216,6 +217,45 @@ def test_written_file_has_the_permissions_of_a_plain_write(tmp_path):
         os.umask(umask)
 
 
+# ---------------------------------------------------------------------------------- non-regular targets
+def test_a_device_node_is_written_in_place_never_replaced(tmp_path):
+    """As root, a rename over ``/dev/null`` would make it a regular file: the node must stay."""
+    node = tmp_path / "null"
+    try:
+        os.mknod(node, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    except (PermissionError, OSError) as exc:
+        pytest.skip(f"cannot make a device node here: {exc}")
+    atomic_write_bytes(node, NEW)
+    assert stat.S_ISCHR(node.stat().st_mode) and node.stat().st_rdev == os.makedev(1, 3)
+    assert leftovers(tmp_path, {"null"}) == []
+
+
+def test_a_fifo_is_written_as_a_stream(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got: list[bytes] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
+    reader.start()
+    atomic_write_bytes(fifo, NEW)
+    reader.join(timeout=30)
+    assert got == [NEW] and stat.S_ISFIFO(fifo.stat().st_mode)
+    assert leftovers(tmp_path, {"pipe"}) == []
+
+
+def test_a_folder_as_target_is_refused_in_one_line(tmp_path, capsys):
+    folder = tmp_path / "trace.csv"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("keep")
+    with pytest.raises(ValueError, match="trace.csv: it is a folder"):
+        atomic_write_bytes(folder, NEW)
+    from ridegym.cli import main
+
+    code = main(["simulate", "step", "--physics-hz", "2000", "--trace-csv", str(folder)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "it is a folder" in err, err
+    assert (folder / "keep.txt").read_text() == "keep" and leftovers(tmp_path, {"trace.csv"}) == []
+
+
 def test_umask_probe_does_not_leak_to_other_threads(tmp_path, monkeypatch):
     real_umask = os.umask
     old = real_umask(0o022)
@@ -266,7 +306,7 @@ EXPECTED_OUTPUTS = {"benchmark.csv", "summary.md", "grip_vs_rise_time.png"} | {
 
 
 def check_outputs_whole(out: Path, df: pd.DataFrame | None = None) -> None:
-    names = {p.name for p in out.iterdir()}
+    names = {p.name for p in out.iterdir()} - {getattr(files, "SET_MANIFEST", "")}
     assert names == EXPECTED_OUTPUTS, names ^ EXPECTED_OUTPUTS
     csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
     if df is not None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from ridegym.files import check_writable, output_set
+from ridegym.files import SET_MANIFEST, check_writable, output_set
 
 REPO = Path(__file__).resolve().parent.parent
 NAMES = [f"part{i}.json" for i in range(6)]
@@ -28,12 +28,18 @@ def _write_set(final: Path, run_id: str) -> None:
             (tmp / name).write_text(json.dumps({"run": run_id, "pad": "x" * 20_000}))
 
 
+def _names(final: Path) -> list[str]:
+    """The set's files, less its manifest."""
+    return sorted(p.name for p in final.iterdir() if p.name != SET_MANIFEST)
+
+
 def test_new_set_replaces_the_old_as_a_whole(tmp_path: Path):
     final = tmp_path / "results"
     _write_set(final, "a")
-    (final / "stale.txt").write_text("from an older run")
+    with output_set(final) as tmp:
+        (tmp / "only_in_a.json").write_text("{}")
     _write_set(final, "b")
-    assert sorted(p.name for p in final.iterdir()) == NAMES  # the old set's extra file went with it
+    assert _names(final) == NAMES  # the old set's extra file (listed in its manifest) went with it
     assert {json.loads((final / n).read_text())["run"] for n in NAMES} == {"b"}
     assert [p.name for p in tmp_path.iterdir()] == ["results"]  # no temp or aside folder left
 
@@ -84,7 +90,7 @@ def _snapshot(final: Path) -> set[str] | None:
         return None
     try:
         ids = set()
-        names = os.listdir(fd)
+        names = [n for n in os.listdir(fd) if n != SET_MANIFEST]
         for name in names:
             with open(os.open(name, os.O_RDONLY, dir_fd=fd)) as f:
                 ids.add(json.loads(f.read())["run"])
@@ -124,7 +130,97 @@ def test_two_concurrent_runs_never_leave_a_mixed_set(tmp_path: Path):
                 p.kill()
     mixed = [ids for ids in seen if len(ids) != 1]
     assert seen and not mixed, mixed[:3]
-    assert sorted(p.name for p in final.iterdir()) == NAMES
+    assert _names(final) == NAMES
     final_ids = {json.loads((final / n).read_text())["run"] for n in NAMES}
     assert len(final_ids) == 1 and final_ids <= {"a39", "b39"}
     assert [p.name for p in tmp_path.iterdir()] == ["results"]
+
+
+# ----------------------------------------------------------------------------- others' files
+def test_a_folder_holding_another_file_is_refused_and_kept(tmp_path: Path):
+    final = tmp_path / "results"
+    final.mkdir()
+    (final / "thesis.tex").write_text("keep")
+    ran = []
+    with pytest.raises(ValueError, match=r"results holds thesis\.tex, which ridegym did not write"):
+        with output_set(final):
+            ran.append(True)
+    assert ran == []  # refused before the work
+    _write_set(tmp_path / "empty", "a")  # an empty folder (or none) is fine; a set is replaced
+    _write_set(tmp_path / "empty", "b")
+    (tmp_path / "empty" / "sub").mkdir()
+    (tmp_path / "empty" / "sub" / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match=r"holds sub/notes\.txt"):
+        _write_set(tmp_path / "empty", "c")
+    assert (final / "thesis.tex").read_text() == "keep" and (tmp_path / "empty" / "sub" / "notes.txt").is_file()
+    assert {json.loads((tmp_path / "empty" / n).read_text())["run"] for n in NAMES} == {"b"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "results"]  # no temp folder left
+
+
+def test_a_file_added_during_the_work_is_refused_at_the_replace(tmp_path: Path):
+    final = tmp_path / "results"
+    _write_set(final, "old")
+    with pytest.raises(ValueError, match="did not write"):
+        with output_set(final) as tmp:
+            (tmp / NAMES[0]).write_text(json.dumps({"run": "new"}))
+            (final / "draft.md").write_text("written by hand meanwhile")
+    assert (final / "draft.md").is_file()
+    assert {json.loads((final / n).read_text())["run"] for n in NAMES} == {"old"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_a_set_inside_a_set_is_kept(tmp_path: Path):
+    """``results/benchmark/quick`` inside ``results/benchmark``: writing the outer set keeps the inner."""
+    outer = tmp_path / "benchmark"
+    _write_set(outer / "quick", "q")
+    _write_set(outer, "full1")
+    _write_set(outer, "full2")
+    assert {json.loads((outer / "quick" / n).read_text())["run"] for n in NAMES} == {"q"}
+    assert {json.loads((outer / n).read_text())["run"] for n in NAMES} == {"full2"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["benchmark"]
+
+
+def test_a_listed_name_never_reaches_outside_the_old_set(tmp_path: Path):
+    """A forged manifest listing ``../victim.txt`` or a path through a symlink removes neither."""
+    victim, elsewhere = tmp_path / "victim.txt", tmp_path / "elsewhere"
+    victim.write_text("keep")
+    elsewhere.mkdir()
+    (elsewhere / "x.txt").write_text("keep")
+    final = tmp_path / "results"
+    _write_set(final, "a")
+    (final / "link").symlink_to(elsewhere)
+    manifest = json.loads((final / SET_MANIFEST).read_text())
+    manifest["files"] += ["../victim.txt", str(victim), "link", "link/x.txt"]
+    (final / SET_MANIFEST).write_text(json.dumps(manifest))
+    _write_set(final, "b")
+    assert victim.read_text() == "keep" and (elsewhere / "x.txt").read_text() == "keep"
+    assert not (final / "link").exists()  # the listed symlink itself went (its target stayed)
+
+
+def test_benchmark_refuses_an_out_dir_holding_another_file(tmp_path: Path, capsys):
+    from ridegym.cli import main
+
+    out = tmp_path / "x"
+    out.mkdir()
+    (out / "thesis.tex").write_text("keep")
+    code = main(["benchmark", "--quick", "--controllers", "passive_base", "--delays-ms", "0", "--workers", "1",
+                 "--backend", "serial", "--out-dir", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "thesis.tex" in err and str(out) in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"] and (out / "thesis.tex").read_text() == "keep"
+
+
+def test_write_policy_folder_keeps_another_file(tmp_path: Path):
+    from agents.policy_format import read_policy_folder, write_policy_folder
+
+    shipped = read_policy_folder(REPO / "agents" / "policies" / "ppo_delay3ms_command_seed0")
+    dst = tmp_path / "policy"
+    write_policy_folder(dst, shipped.card, shipped.weights, shipped.normalisation)
+    write_policy_folder(dst, shipped.card, shipped.weights, shipped.normalisation)  # a policy replaces a policy
+    assert SET_MANIFEST not in {p.name for p in dst.iterdir()}  # the card lists the files
+    read_policy_folder(dst)
+    (dst / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match=r"holds notes\.txt"):
+        write_policy_folder(dst, shipped.card, shipped.weights, shipped.normalisation)
+    assert (dst / "notes.txt").read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["policy"]
