@@ -27,7 +27,6 @@ is above 1. The headroom fraction on the bound scenarios is ``(learned - best cl
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
@@ -36,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ridegym.files import load_json_bounded
 from ridegym.params import VehicleParams
 from ridegym.scenarios import Scenario
 from ridegym.suites import BUILTIN_SUITE, load_suite
@@ -157,7 +157,7 @@ def ablation_jobs(variants: Sequence[Variant] = VARIANTS,
         for v in variants:
             pattern = _folders_at(v, ms, model)
             for folder in ([] if pattern is None else variant_folders(replace(v, folders=pattern), policy_dir)):
-                card = json.loads((folder / "card.json").read_text())
+                card = load_json_bounded(folder / "card.json")
                 controllers.append(dict(name="ppo_3ms_command", control_hz=int(card["settings"]["control_hz"]),
                                         policy=str(folder), key=v.key))
         label = evaluation_label(bike, ms, model)

@@ -35,7 +35,7 @@ import pandas as pd
 
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
-from ridegym.files import atomic_write_bytes, check_output_folder, check_writable, output_set
+from ridegym.files import atomic_write_bytes, check_output_folder, check_writable, load_json_bounded, output_set
 from ridegym.parallel import BACKENDS
 from ridegym.provenance import provenance_line
 from ridegym.scenarios import Scenario
@@ -132,7 +132,7 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
                 specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=r) for r in rates]
                 continue
             for folder in _policy_folders(policy_dir, entry.policies):
-                card = json.loads((folder / "card.json").read_text())
+                card = load_json_bounded(folder / "card.json")
                 specs.append(dict(name=name, delay_ms=delay, delay_model=model,
                                   control_hz=int(card["settings"]["control_hz"]),
                                   policy=str(folder)))

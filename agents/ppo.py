@@ -19,7 +19,7 @@ import json
 import re
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -295,10 +295,55 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
     return manifest, tensors, stats
 
 
-def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None, list[str]]:
+def _shape_mismatch(saved: Mapping[str, Any], current: Mapping[str, Any]) -> str | None:
+    """The first difference in tensor names or shapes between two state dicts (None: they fit)."""
+    if set(saved) != set(current):
+        return f"tensors {sorted(set(saved) ^ set(current))[:3]} are in one of the two only"
+    for name, tensor in current.items():
+        shape = tuple(getattr(saved[name], "shape", ()))
+        if shape != tuple(tensor.shape):
+            return f"{name} is {list(shape)} in the checkpoint, {list(tensor.shape)} in this run's network"
+    return None
+
+
+def _check_fits(folder: Path, tensors: dict[str, Any], stats: dict[str, Any], model, venv) -> None:
+    """Refuse a checkpoint whose tensors or statistics do not fit this run's network and env
+    (loading it would fail half-way, leaving the network partly overwritten).
+
+    :raises ValueError: naming the checkpoint and the first mismatch.
+    """
+    policy, optimizer = tensors.get("policy"), tensors.get("optimizer")
+    if not isinstance(policy, dict) or not isinstance(optimizer, dict):
+        raise ValueError(f"{folder}: the checkpoint has no policy and optimizer state")
+    problem = _shape_mismatch(policy, model.policy.state_dict())
+    params = [p for group in model.policy.optimizer.param_groups for p in group["params"]]
+    groups = optimizer.get("param_groups")
+    if problem is None and (not isinstance(groups, list)
+                            or [len(g.get("params", ())) for g in groups]
+                            != [len(g["params"]) for g in model.policy.optimizer.param_groups]):
+        problem = "the optimizer's parameter groups differ"
+    for index, state in (optimizer.get("state") or {}).items() if problem is None else ():
+        for key, value in state.items():
+            shape = tuple(getattr(value, "shape", ()))
+            if shape and not (isinstance(index, int) and 0 <= index < len(params)
+                              and shape == tuple(params[index].shape)):
+                problem = f"optimizer state {index}.{key} is {list(shape)}, not the shape of its parameter"
+                break
+        if problem:
+            break
+    obs_dim = int(np.prod(venv.observation_space.shape))
+    if problem is None and len(np.ravel(stats["obs_mean"])) != obs_dim:
+        problem = f"the observation statistics have {len(np.ravel(stats['obs_mean']))} entries, the env {obs_dim}"
+    if problem:
+        raise ValueError(f"{folder}: the checkpoint does not fit this run: {problem}")
+
+
+def _latest_checkpoint(ckpt_dir: Path, identity_sha: str, model=None, venv=None) -> tuple[tuple | None, list[str]]:
     """The newest whole, verified checkpoint (manifest, tensors, stats) and the bad ones skipped.
 
-    Only folders named ``step_<9 digits>`` are considered; any other name is ignored.
+    Only folders named ``step_<9 digits>`` are considered; any other name is ignored. With
+    ``model`` and ``venv``, a checkpoint whose tensor shapes or statistics do not fit them is
+    skipped too (hashes can match on a checkpoint of another network).
     """
     skipped: list[str] = []
     if not ckpt_dir.is_dir():
@@ -307,7 +352,10 @@ def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None,
                         if p.is_dir() and (m := CHECKPOINT_RE.fullmatch(p.name)))
     for _, folder in reversed(candidates):
         try:
-            return _read_checkpoint(folder, identity_sha), skipped
+            found = _read_checkpoint(folder, identity_sha)
+            if model is not None:
+                _check_fits(folder, found[1], found[2], model, venv)
+            return found, skipped
         except ValueError as exc:
             skipped.append(str(exc))
             print(f"ridegym train: skipped checkpoint {folder.name}: {exc}", file=sys.stderr)
@@ -355,13 +403,13 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     identity_sha = sha256(json.dumps(identity, sort_keys=True).encode())
     _claim_run_dir(out, identity)
     ckpt_dir = out / "checkpoints"
-    resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha)
 
     venv = VecNormalize(make_sb3_vec_env(n_envs, seed=config.seed, **settings), norm_obs=True, norm_reward=True,
                         gamma=float(hp.get("gamma", 0.99)))
     try:
         model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)
+        resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha, model, venv)
         history: list[dict[str, Any]] = []
         resumed_from = 0
         if resume is not None:

@@ -5,7 +5,8 @@ sibling folder and renamed into place as a whole, so a reader sees the old set o
 A set lists what it wrote (:data:`SET_MANIFEST`), and a folder holding anything else is refused:
 ridegym never removes a file it did not write. A target that is not a regular file (``/dev/null``,
 a FIFO) is written to in place, never replaced; a folder as a file's target is refused.
-:func:`load_json_bounded` reads a user's JSON file with its size and nesting capped.
+:func:`load_json_bounded` and :func:`load_yaml_bounded` read a user's file with its size and
+nesting capped (and YAML aliases refused: a few hundred bytes of nested aliases expand to gigabytes).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 __all__ = ["SET_MANIFEST", "atomic_write", "atomic_write_bytes", "atomic_write_text", "check_output_folder",
-           "check_writable", "load_json_bounded", "output_set", "parse_json_bounded"]
+           "check_writable", "load_json_bounded", "load_yaml_bounded", "output_set", "parse_json_bounded"]
 
 SET_MANIFEST = ".ridegym-files.json"
 """The file :func:`output_set` writes into each set: every entry of the set, relative to it."""
@@ -163,6 +164,51 @@ def load_json_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_
     if len(data) > max_bytes:
         raise ValueError(f"{path} is larger than {max_bytes} bytes: refused")
     return parse_json_bounded(data, path, max_depth=max_depth)
+
+
+def load_yaml_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_depth: int = JSON_MAX_DEPTH) -> Any:
+    """``yaml.safe_load`` of a user's file, refusing aliases and anchors, nesting deeper than
+    ``max_depth`` and files over ``max_bytes``.
+
+    Aliases are refused while the document is composed, before anything expands, so a "billion
+    laughs" file costs its own size; the depth cap also keeps the composer's recursion small.
+
+    :raises ValueError: one line naming the file (too big, an alias, too deep, not YAML).
+    """
+    import yaml
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    if len(data) > max_bytes:
+        raise ValueError(f"{path} is larger than {max_bytes} bytes: refused")
+
+    class BoundedLoader(yaml.SafeLoader):
+        depth = 0
+
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            event = self.peek_event()
+            if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+                mark = event.start_mark
+                raise ValueError(f"{path}: YAML anchors and aliases (&name, *name) are refused "
+                                 f"(line {mark.line + 1})")
+            self.depth += 1
+            if self.depth > max_depth:
+                raise ValueError(f"{path}: YAML nested deeper than {max_depth} levels: refused "
+                                 f"(line {event.start_mark.line + 1})")
+            try:
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
+
+    try:
+        text = data.decode("utf-8")
+        return yaml.load(text, Loader=BoundedLoader)  # noqa: S506  # a SafeLoader, with limits
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is not readable YAML: {' '.join(str(exc).split())}") from exc
 
 
 # ----------------------------------------------------------------------------- output sets

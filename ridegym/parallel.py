@@ -37,11 +37,13 @@ import multiprocessing
 import os
 import socket
 import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
-__all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "FORWARDED_ENV"]
+__all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "probe_ray_address", "FORWARDED_ENV"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -52,6 +54,8 @@ FORWARDED_ENV = ("OMP_NUM_THREADS", "NUMBA_CACHE_DIR", "NUMBA_NUM_THREADS", "RID
 KERNELS = ("advance", "control_step", "write_observations")  # ridegym.dynamics kernels every job runs
 
 _REPORTED_PID: int | None = None
+WORKER_WATCH_INTERVAL_S = 0.5  # how often a pool worker checks that its driver still runs [s]
+RAY_CONNECT_TIMEOUT_S = 5.0  # TCP probe of a Ray address before ray.init, which would wait forever [s]
 
 
 def numba_cache_status() -> str:
@@ -162,9 +166,43 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, backend: str = "pr
         bar.close()
 
 
+def _driver_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, counts as dead)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except (OSError, IndexError):
+        return True  # no /proc: the signal probe decides
+
+
+def _end_with_driver(driver_pid: int, interval_s: float = WORKER_WATCH_INTERVAL_S) -> None:
+    """Pool initializer: a daemon thread ends this worker once the driver process is gone.
+
+    A worker blocks on its job queue, which it holds both ends of, so the driver's death (a
+    SIGKILL) alone never wakes it; with the workers gone, the forkserver (which waits for its
+    clients) and the resource tracker (which waits for every holder of its pipe) exit too.
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval_s)
+            if os.getppid() != parent or not _driver_alive(driver_pid):
+                os._exit(1)  # no cleanup to run: the results had nowhere to go
+
+    threading.Thread(target=watch, name="ridegym-driver-watch", daemon=True).start()
+
+
 def _process_map(fn: Callable[[T], R], items: list[T], workers: int, start_method: str | None
                  ) -> Iterator[tuple[int, R]]:
-    with ProcessPoolExecutor(min(workers, len(items)), mp_context=pool_context(start_method)) as pool:
+    with ProcessPoolExecutor(min(workers, len(items)), mp_context=pool_context(start_method),
+                             initializer=_end_with_driver, initargs=(os.getpid(),)) as pool:
         pending: dict[Future, int] = {pool.submit(_call, fn, item): i for i, item in enumerate(items)}
         try:
             while pending:
@@ -181,6 +219,25 @@ def _process_map(fn: Callable[[T], R], items: list[T], workers: int, start_metho
                 future.cancel()
 
 
+def probe_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Refuse a ``HOST:PORT`` / ``ray://HOST:PORT`` address nothing answers on within ``timeout_s``.
+
+    ``ray.init`` waits for such an address for ever; a TCP connect with a timeout tells in
+    seconds. ``"auto"`` and ``"local"`` (and an address without a port) are left to Ray.
+
+    :raises ValueError: naming the address.
+    """
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ValueError(f"no Ray cluster answers at {address} (TCP connect within {timeout_s:g} s: "
+                         f"{exc.strerror or exc})") from None
+
+
 def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address: str | None,
              max_retries: int) -> Iterator[tuple[int, R]]:
     try:
@@ -193,7 +250,12 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address:
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}} if env else {}
         if address is None:  # a private local instance
             kwargs |= {"num_cpus": workers or os.cpu_count() or 1, "include_dashboard": False}
-        ray.init(address=address or "local", logging_level="WARNING", **kwargs)
+        else:
+            probe_ray_address(address)
+        try:
+            ray.init(address=address or "local", logging_level="WARNING", **kwargs)
+        except ConnectionError as exc:
+            raise ValueError(f"cannot join Ray at {address}: {' '.join(str(exc).split())}") from None
     try:
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)

@@ -1,9 +1,10 @@
 """Scenario suites: YAML files listing named, parameterised and logged-ride scenarios by family.
 
-A suite file is data (read with ``yaml.safe_load``; every key checked, an unknown one refused
-with its entry named). Top level: ``families`` (required), a mapping from family name to a list
-of entries, in report order, and an optional ``description``. Each entry is a mapping with
-exactly one of these keys, plus the keys its kind allows:
+A suite file is data (read with ``yaml.safe_load``'s rules, without anchors or aliases and at most
+:data:`MAX_SUITE_DEPTH` levels deep; every key checked, an unknown one refused with its entry
+named). Top level: ``families`` (required), a mapping from family name to a list of entries,
+in report order, and an optional ``description``. Each entry is a mapping with exactly one of
+these keys, plus the keys its kind allows:
 
 ============== ====================================== =========================================
 key            gives                                  other keys
@@ -45,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import load_yaml_bounded
 from .scenarios import SCENARIO_NAMES, STUDY_NAMES, Scenario, TrainingSampler, make_scenario, study
 
 __all__ = ["BUILTIN_SUITE", "ENTRY_KINDS", "load_suite", "quick_selection"]
@@ -52,6 +54,7 @@ __all__ = ["BUILTIN_SUITE", "ENTRY_KINDS", "load_suite", "quick_selection"]
 BUILTIN_SUITE = Path(__file__).resolve().parent / "suite_files" / "benchmark.yaml"
 ENTRY_KINDS = ("named", "scenario", "log", "study", "held_out")
 MAX_SUITE_BYTES = 4 * 1024 * 1024  # a suite file's size [bytes]
+MAX_SUITE_DEPTH = 16  # nesting of a suite file (the format needs 6: families, family, entries, entry, points, point)
 MAX_HELD_OUT_COUNT = 100_000  # draws of one held_out entry
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario) if f.init)
 SAMPLER_FIELDS = tuple(f.name for f in fields(TrainingSampler) if f.init and f.name != "split")
@@ -128,17 +131,15 @@ def load_suite(path: str | Path = BUILTIN_SUITE, held_out_count: int | None = No
     ``held_out_count``, when given, replaces the count of every ``held_out`` entry. Raises
     :class:`ValueError` naming the file, the family and the entry of the first fault.
     """
-    import yaml
-
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"suite {path} does not exist")
     if path.stat().st_size > MAX_SUITE_BYTES:
         raise ValueError(f"suite {path} is larger than {MAX_SUITE_BYTES} bytes")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ValueError(f"suite {path} is not readable YAML: {exc}") from exc
+        data = load_yaml_bounded(path, max_bytes=MAX_SUITE_BYTES, max_depth=MAX_SUITE_DEPTH)
+    except ValueError as exc:
+        raise ValueError(f"suite {exc}") from None
     if not isinstance(data, dict) or "families" not in data:
         raise ValueError(f"suite {path}: the top level must be a mapping with 'families'")
     unknown = sorted(set(map(str, data)) - {"families", "description"})

@@ -155,3 +155,30 @@ def test_bad_suites_are_refused_with_the_entry_named(tmp_path, case, text, messa
 def test_missing_suite(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         benchmark_suite(suite=tmp_path / "nope.yaml")
+
+
+def _laughs(levels: int) -> str:
+    """A "billion laughs" suite: each level's list holds the previous one 8 times (8**levels items)."""
+    lines = ['l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    lines += [f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * 8)}]" for k in range(1, levels + 1)]
+    return "\n".join(lines) + f"\nfamilies:\n  a:\n    - named: braking\n      name: *l{levels}\n"
+
+
+def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
+    big = _suite(tmp_path, _laughs(9), "laughs.yaml")  # 8**9 = 134 million strings once expanded
+    assert big.stat().st_size < 600
+    with pytest.raises(ValueError, match=r"laughs\.yaml: YAML anchors and aliases .* are refused \(line 1\)"):
+        load_suite(big)
+    small = _suite(tmp_path, "base: &b {named: braking}\nfamilies:\n  a:\n    - *b\n", "alias.yaml")
+    with pytest.raises(ValueError, match=r"alias\.yaml: YAML anchors and aliases"):  # even a harmless one
+        load_suite(small)
+
+
+def test_yaml_nesting_is_capped(tmp_path):
+    from ridegym.suites import MAX_SUITE_DEPTH
+
+    deep = _suite(tmp_path, "families:\n  a:\n    - named: braking\n      brake_points: "
+                  + "[" * 5000 + "]" * 5000 + "\n", "deep.yaml")
+    with pytest.raises(ValueError, match=rf"deep\.yaml: YAML nested deeper than {MAX_SUITE_DEPTH} levels") as info:
+        load_suite(deep)
+    assert "\n" not in str(info.value)

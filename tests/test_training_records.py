@@ -182,3 +182,25 @@ def test_train_command_reports_a_refusal(tmp_path: Path, capsys):
     assert main(["--out-dir", str(tmp_path / "run"), "--hyperparams-path", str(hp), "--no-progress-bar",
                  "--no-tensorboard"]) == 2
     assert "is not data" in capsys.readouterr().err
+
+
+def test_checkpoint_of_another_shape_falls_back(tmp_path: Path, interrupted: Path, capfd):
+    """Hashes that match on tensors of another shape (a checkpoint of another network, relisted):
+    skipped like any bad checkpoint, before any tensor is loaded."""
+    import torch
+
+    run = _copy(interrupted, tmp_path)
+    folder = run / "checkpoints" / "step_000000512"
+    tensors = torch.load(folder / "model.pt", weights_only=True)
+    name = next(k for k, v in tensors["policy"].items() if v.ndim == 2)
+    tensors["policy"][name] = torch.zeros(tensors["policy"][name].shape[0] + 1, tensors["policy"][name].shape[1])
+    buf = io.BytesIO()
+    torch.save(tensors, buf)
+    (folder / "model.pt").write_bytes(buf.getvalue())
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"]["model.pt"] = hashlib.sha256(buf.getvalue()).hexdigest()
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 256 and card["timesteps"] == 1024
+    assert len(card["skipped_checkpoints"]) == 1 and f"{name} is [" in card["skipped_checkpoints"][0]
+    assert "does not fit this run" in capfd.readouterr().err
