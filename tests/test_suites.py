@@ -158,18 +158,19 @@ def test_missing_suite(tmp_path):
 
 
 def _laughs(levels: int) -> str:
-    """A "billion laughs" suite: each level's list holds the previous one 8 times (8**levels items)."""
-    lines = ['l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
-    lines += [f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * 8)}]" for k in range(1, levels + 1)]
+    """A "billion laughs" suite: each level's list holds the previous one 8 times (8**levels items),
+    anchored under ``description`` and used as a scenario's name."""
+    lines = ["description:", '  l0: &l0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    lines += [f"  l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * 8)}]" for k in range(1, levels + 1)]
     return "\n".join(lines) + f"\nfamilies:\n  a:\n    - named: braking\n      name: *l{levels}\n"
 
 
 def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
-    big = _suite(tmp_path, _laughs(9), "laughs.yaml")  # 8**9 = 134 million strings once expanded
-    assert big.stat().st_size < 600
-    with pytest.raises(ValueError, match=r"laughs\.yaml: YAML anchors and aliases .* are refused \(line 1\)"):
+    big = _suite(tmp_path, _laughs(6), "laughs.yaml")  # the former loader took 6.6 s on it (x6-8 per level)
+    assert big.stat().st_size < 500
+    with pytest.raises(ValueError, match=r"laughs\.yaml: YAML anchors and aliases .* are refused \(line 2\)"):
         load_suite(big)
-    small = _suite(tmp_path, "base: &b {named: braking}\nfamilies:\n  a:\n    - *b\n", "alias.yaml")
+    small = _suite(tmp_path, "description: &b braking\nfamilies:\n  a:\n    - named: *b\n", "alias.yaml")
     with pytest.raises(ValueError, match=r"alias\.yaml: YAML anchors and aliases"):  # even a harmless one
         load_suite(small)
 
