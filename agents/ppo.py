@@ -247,6 +247,11 @@ def _restore_vecnormalize(venv, stats: dict[str, Any]) -> None:
     venv.ret_rms.count = float(stats["ret_count"])
 
 
+def _checkpoint_files(folder: Path) -> set[str]:
+    """What ridegym writes in a checkpoint folder (a folder holding anything else is not replaced)."""
+    return {CHECKPOINT_MODEL, CHECKPOINT_STATS, CHECKPOINT_MANIFEST}
+
+
 def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
     """``checkpoints/step_<n>/``: model + optimizer tensors, statistics, manifest; moved in whole."""
     import torch
@@ -258,7 +263,7 @@ def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
     manifest = {"timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates), "run": identity_sha,
                 "files": {name: sha256(blob) for name, blob in blobs.items()}}
     final = ckpt_dir / f"step_{int(model.num_timesteps):09d}"
-    with output_set(final) as tmp:
+    with output_set(final, index=_checkpoint_files) as tmp:  # the names below: ridegym's, in any version
         for name, blob in blobs.items():
             (tmp / name).write_bytes(blob)
         (tmp / CHECKPOINT_MANIFEST).write_bytes(json.dumps(manifest).encode())

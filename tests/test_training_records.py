@@ -204,3 +204,21 @@ def test_checkpoint_of_another_shape_falls_back(tmp_path: Path, interrupted: Pat
     assert card["resumed_from_timesteps"] == 256 and card["timesteps"] == 1024
     assert len(card["skipped_checkpoints"]) == 1 and f"{name} is [" in card["skipped_checkpoints"][0]
     assert "does not fit this run" in capfd.readouterr().err
+
+
+def test_a_bad_checkpoint_is_replaced_when_training_passes_its_step(tmp_path: Path, interrupted: Path):
+    """A corrupt checkpoint folder of ridegym's own names (as an earlier version wrote them, with no
+    list of its files) is replaced by the new checkpoint at that step; anything else there is refused."""
+    run = _copy(interrupted, tmp_path)
+    bad = run / "checkpoints" / "step_000000768"
+    bad.mkdir()
+    (bad / "model.pt").write_bytes(b"truncated")
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 512 and "step_000000768" in card["skipped_checkpoints"][0]
+    assert json.loads((bad / "manifest.json").read_text())["timesteps"] == 768
+    run2 = _copy(interrupted, tmp_path / "second")
+    (run2 / "checkpoints" / "step_000000768").mkdir()
+    (run2 / "checkpoints" / "step_000000768" / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match=r"step_000000768 holds notes\.txt"):
+        train(_config(run2))
+    assert (run2 / "checkpoints" / "step_000000768" / "notes.txt").read_text() == "keep"
