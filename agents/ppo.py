@@ -29,7 +29,7 @@ import numpy as np
 from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import LAW_FIELDS, EnvSettings
-from ridegym.files import atomic_write_bytes, output_set
+from ridegym.files import atomic_write_bytes, output_set, parse_json_bounded
 from ridegym.observation import observation_names
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import DEFAULT_DELAY_MODEL
@@ -276,7 +276,7 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
 
     manifest_path = folder / CHECKPOINT_MANIFEST
     try:
-        manifest = json.loads(manifest_path.read_bytes())
+        manifest = parse_json_bounded(manifest_path.read_bytes(), manifest_path)
         files, steps = manifest["files"], int(manifest["timesteps"])
     except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{manifest_path} is missing or corrupt ({exc})") from exc

@@ -222,3 +222,11 @@ def test_a_bad_checkpoint_is_replaced_when_training_passes_its_step(tmp_path: Pa
     with pytest.raises(ValueError, match=r"step_000000768 holds notes\.txt"):
         train(_config(run2))
     assert (run2 / "checkpoints" / "step_000000768" / "notes.txt").read_text() == "keep"
+
+
+def test_a_deeply_nested_checkpoint_manifest_falls_back(tmp_path: Path, interrupted: Path):
+    """A manifest nested 100,000 deep raised a RecursionError out of the resume."""
+    run = _copy(interrupted, tmp_path)
+    (run / "checkpoints" / "step_000000512" / "manifest.json").write_text("[" * 100_000 + "]" * 100_000)
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 256 and "nested deeper than" in card["skipped_checkpoints"][0]
