@@ -15,13 +15,16 @@ Backends:
     A :class:`concurrent.futures.ProcessPoolExecutor` of ``workers`` processes (default: the
     core count), started by ``fork`` where the platform has it (the workers inherit the loaded
     modules and compiled kernels), else ``spawn``. ``workers=1`` runs in the driver, as a pool
-    of one process would only add start-up and pickling.
+    of one process would only add start-up and pickling. A worker ends itself within
+    :data:`WORKER_WATCH_INTERVAL_S` of its driver's death (a SIGKILL included), so no worker,
+    forkserver or resource tracker outlives the run.
 ``"ray"``
     Ray tasks (``pip install ridegym[cluster]``). ``address=None`` starts a private local Ray
     instance with ``workers`` CPUs (default: the core count), even where a cluster runs, and
     shuts it down afterwards; ``"auto"``
     joins the cluster this machine belongs to (``ray start --head`` / ``ray start
-    --address=HEAD:6379``); ``"ray://HOST:PORT"`` connects through Ray Client. A driver that has
+    --address=HEAD:6379``); ``"ray://HOST:PORT"`` connects through Ray Client. A ``HOST:PORT``
+    address nothing answers on is refused within :data:`RAY_CONNECT_TIMEOUT_S`. A driver that has
     already called ``ray.init`` keeps its session. ``workers`` caps the tasks in flight
     (default: the cluster's CPUs). Each task takes one CPU; a task whose worker process dies is
     retried by Ray (``max_retries``).

@@ -54,7 +54,7 @@ __all__ = ["BUILTIN_SUITE", "ENTRY_KINDS", "load_suite", "quick_selection"]
 BUILTIN_SUITE = Path(__file__).resolve().parent / "suite_files" / "benchmark.yaml"
 ENTRY_KINDS = ("named", "scenario", "log", "study", "held_out")
 MAX_SUITE_BYTES = 4 * 1024 * 1024  # a suite file's size [bytes]
-MAX_SUITE_DEPTH = 16  # nesting of a suite file (the format needs 6: families, family, entries, entry, points, point)
+MAX_SUITE_DEPTH = 16  # nesting, leaves counted; a suite needs 7 (top, families, entries, entry, points, point, number)
 MAX_HELD_OUT_COUNT = 100_000  # draws of one held_out entry
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario) if f.init)
 SAMPLER_FIELDS = tuple(f.name for f in fields(TrainingSampler) if f.init and f.name != "split")
