@@ -34,7 +34,7 @@ import numpy as np
 
 from ridegym.actions import DampingRange
 from ridegym.features import MAX_HISTORY, feature_names
-from ridegym.files import atomic_write_bytes, output_set
+from ridegym.files import atomic_write_bytes, output_set, parse_json_bounded
 from ridegym.observation import observation_names
 
 __all__ = [
@@ -318,10 +318,7 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
                          "(a policy folder's files must be its own)")
     if not card_path.is_file():
         raise ValueError(f"policy folder {folder} has no {CARD}")
-    try:
-        card = json.loads(_read_file(card_path, MAX_FILE_BYTES[CARD]))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{card_path} is not valid JSON: {exc}") from exc
+    card = parse_json_bounded(_read_file(card_path, MAX_FILE_BYTES[CARD]), card_path)
     _check_card(card, card_path)
     _check_settings(card, card_path)
     listed = card["files"]
@@ -349,10 +346,7 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
         weights = load_safetensors(data[WEIGHTS])
     except (SafetensorError, ValueError, OSError) as exc:
         raise ValueError(f"{folder / WEIGHTS} is corrupt: {exc}") from exc
-    try:
-        norm = json.loads(data[NORMALISATION])
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{folder / NORMALISATION} is not valid JSON: {exc}") from exc
+    norm = parse_json_bounded(data[NORMALISATION], folder / NORMALISATION)
     obs_dim = len(card["observation"]["names"])
     norm = check_normalisation(norm, obs_dim, str(folder / NORMALISATION))
     layers = actor_layers(weights)
@@ -411,10 +405,20 @@ def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mappin
     return card
 
 
+def _written_policy_files(folder: Path) -> set[str]:
+    """What ridegym wrote in an existing policy folder: its card and the files the card lists
+    (none when the card is absent or unreadable, so every file there counts as another's)."""
+    try:
+        return {CARD, *(str(name) for name in load_json_bounded(folder / CARD)["files"])}
+    except (ValueError, KeyError, TypeError):
+        return set()
+
+
 def write_policy_folder(folder: str | Path, card: dict[str, Any], weights: Mapping[str, np.ndarray],
                         normalisation: Mapping[str, Any], records: Mapping[str, bytes] | None = None) -> dict[str, Any]:
-    """:func:`write_policy_files` into a fresh folder moved into place as a whole."""
-    with output_set(folder) as tmp:
+    """:func:`write_policy_files` into a fresh folder moved into place as a whole; an existing
+    folder is replaced only when it holds nothing but a policy ridegym wrote (ValueError else)."""
+    with output_set(folder, index=_written_policy_files) as tmp:
         card = write_policy_files(tmp, card, weights, normalisation, records)
     return card
 
@@ -432,7 +436,7 @@ def ship_policy_folder(src: str | Path, dst: str | Path) -> Path:
     if dst.exists():
         raise ValueError(f"{dst} exists: remove it first to replace the policy")
     names = [CARD, *sorted(folder.card["files"])]
-    with output_set(dst) as tmp:
+    with output_set(dst, index=_written_policy_files) as tmp:
         for name in names:
             shutil.copyfile(Path(src) / name, Path(tmp) / name)
     read_policy_folder(dst)

@@ -19,7 +19,7 @@ import json
 import re
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,7 @@ import numpy as np
 from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import LAW_FIELDS, EnvSettings
-from ridegym.files import atomic_write_bytes, output_set
+from ridegym.files import atomic_write_bytes, output_set, parse_json_bounded
 from ridegym.observation import observation_names
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import DEFAULT_DELAY_MODEL
@@ -248,6 +248,11 @@ def _restore_vecnormalize(venv, stats: dict[str, Any]) -> None:
     venv.ret_rms.count = float(stats["ret_count"])
 
 
+def _checkpoint_files(folder: Path) -> set[str]:
+    """What ridegym writes in a checkpoint folder (a folder holding anything else is not replaced)."""
+    return {CHECKPOINT_MODEL, CHECKPOINT_STATS, CHECKPOINT_MANIFEST}
+
+
 def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
     """``checkpoints/step_<n>/``: model + optimizer tensors, statistics, manifest; moved in whole."""
     import torch
@@ -259,7 +264,7 @@ def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
     manifest = {"timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates), "run": identity_sha,
                 "files": {name: sha256(blob) for name, blob in blobs.items()}}
     final = ckpt_dir / f"step_{int(model.num_timesteps):09d}"
-    with output_set(final) as tmp:
+    with output_set(final, index=_checkpoint_files) as tmp:  # the names below: ridegym's, in any version
         for name, blob in blobs.items():
             (tmp / name).write_bytes(blob)
         (tmp / CHECKPOINT_MANIFEST).write_bytes(json.dumps(manifest).encode())
@@ -272,7 +277,7 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
 
     manifest_path = folder / CHECKPOINT_MANIFEST
     try:
-        manifest = json.loads(manifest_path.read_bytes())
+        manifest = parse_json_bounded(manifest_path.read_bytes(), manifest_path)
         files, steps = manifest["files"], int(manifest["timesteps"])
     except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{manifest_path} is missing or corrupt ({exc})") from exc
@@ -296,10 +301,55 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
     return manifest, tensors, stats
 
 
-def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None, list[str]]:
+def _shape_mismatch(saved: Mapping[str, Any], current: Mapping[str, Any]) -> str | None:
+    """The first difference in tensor names or shapes between two state dicts (None: they fit)."""
+    if set(saved) != set(current):
+        return f"tensors {sorted(set(saved) ^ set(current))[:3]} are in one of the two only"
+    for name, tensor in current.items():
+        shape = tuple(getattr(saved[name], "shape", ()))
+        if shape != tuple(tensor.shape):
+            return f"{name} is {list(shape)} in the checkpoint, {list(tensor.shape)} in this run's network"
+    return None
+
+
+def _check_fits(folder: Path, tensors: dict[str, Any], stats: dict[str, Any], model, venv) -> None:
+    """Refuse a checkpoint whose tensors or statistics do not fit this run's network and env
+    (loading it would fail half-way, leaving the network partly overwritten).
+
+    :raises ValueError: naming the checkpoint and the first mismatch.
+    """
+    policy, optimizer = tensors.get("policy"), tensors.get("optimizer")
+    if not isinstance(policy, dict) or not isinstance(optimizer, dict):
+        raise ValueError(f"{folder}: the checkpoint has no policy and optimizer state")
+    problem = _shape_mismatch(policy, model.policy.state_dict())
+    params = [p for group in model.policy.optimizer.param_groups for p in group["params"]]
+    groups = optimizer.get("param_groups")
+    if problem is None and (not isinstance(groups, list)
+                            or [len(g.get("params", ())) for g in groups]
+                            != [len(g["params"]) for g in model.policy.optimizer.param_groups]):
+        problem = "the optimizer's parameter groups differ"
+    for index, state in (optimizer.get("state") or {}).items() if problem is None else ():
+        for key, value in state.items():
+            shape = tuple(getattr(value, "shape", ()))
+            if shape and not (isinstance(index, int) and 0 <= index < len(params)
+                              and shape == tuple(params[index].shape)):
+                problem = f"optimizer state {index}.{key} is {list(shape)}, not the shape of its parameter"
+                break
+        if problem:
+            break
+    obs_dim = int(np.prod(venv.observation_space.shape))
+    if problem is None and len(np.ravel(stats["obs_mean"])) != obs_dim:
+        problem = f"the observation statistics have {len(np.ravel(stats['obs_mean']))} entries, the env {obs_dim}"
+    if problem:
+        raise ValueError(f"{folder}: the checkpoint does not fit this run: {problem}")
+
+
+def _latest_checkpoint(ckpt_dir: Path, identity_sha: str, model=None, venv=None) -> tuple[tuple | None, list[str]]:
     """The newest whole, verified checkpoint (manifest, tensors, stats) and the bad ones skipped.
 
-    Only folders named ``step_<9 digits>`` are considered; any other name is ignored.
+    Only folders named ``step_<9 digits>`` are considered; any other name is ignored. With
+    ``model`` and ``venv``, a checkpoint whose tensor shapes or statistics do not fit them is
+    skipped too (hashes can match on a checkpoint of another network).
     """
     skipped: list[str] = []
     if not ckpt_dir.is_dir():
@@ -308,7 +358,10 @@ def _latest_checkpoint(ckpt_dir: Path, identity_sha: str) -> tuple[tuple | None,
                         if p.is_dir() and (m := CHECKPOINT_RE.fullmatch(p.name)))
     for _, folder in reversed(candidates):
         try:
-            return _read_checkpoint(folder, identity_sha), skipped
+            found = _read_checkpoint(folder, identity_sha)
+            if model is not None:
+                _check_fits(folder, found[1], found[2], model, venv)
+            return found, skipped
         except ValueError as exc:
             skipped.append(str(exc))
             print(f"ridegym train: skipped checkpoint {folder.name}: {exc}", file=sys.stderr)
@@ -380,7 +433,6 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     identity_sha = sha256(json.dumps(identity, sort_keys=True).encode())
     _claim_run_dir(out, identity)
     ckpt_dir = out / "checkpoints"
-    resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha)
 
     # VecMonitor: the episodes' raw returns and lengths, which SB3 logs as rollout/* (as RL Zoo's Monitor does)
     venv = VecNormalize(VecMonitor(make_sb3_vec_env(n_envs, seed=config.seed, **settings)), norm_obs=True,
@@ -388,6 +440,7 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     try:
         model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)
+        resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha, model, venv)
         history: list[dict[str, Any]] = []
         resumed_from = 0
         if resume is not None:

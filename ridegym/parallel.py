@@ -16,13 +16,16 @@ Backends:
     CPUs this process may run on, :func:`available_cpus`), started by ``fork`` where the
     platform has it (the workers inherit the loaded modules and compiled kernels), else ``spawn``.
     ``workers=1`` runs in the driver, as a pool of one process would only add start-up and pickling.
+    A worker ends itself within :data:`WORKER_WATCH_INTERVAL_S` of its driver's death (a SIGKILL
+    included), so no worker, forkserver or resource tracker outlives the run.
 ``"ray"``
     Ray tasks (``pip install ridegym[cluster]``). ``address=None`` starts a private local Ray
     instance with ``workers`` CPUs (default: :func:`available_cpus`), even where a cluster runs,
     and shuts it down afterwards; ``"HOST:PORT"`` joins the cluster whose head listens there
     (``ray start --head --port=PORT``); ``"ray://HOST:PORT"`` connects through Ray Client;
     ``"auto"`` joins whichever Ray instance this machine finds first, which on a shared node may
-    be another user's, so it prints a warning: name your head instead. A driver that has
+    be another user's, so it prints a warning: name your head instead. A ``HOST:PORT`` address
+    nothing answers on is refused within :data:`RAY_CONNECT_TIMEOUT_S`. A driver that has
     already called ``ray.init`` keeps its session. ``workers`` caps the tasks in flight
     (default: the cluster's CPUs). Each task takes one CPU; a task whose worker process dies is
     retried by Ray (``max_retries``).
@@ -38,12 +41,14 @@ import multiprocessing
 import os
 import socket
 import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
-__all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "available_cpus", "FORWARDED_ENV",
-           "AUTO_ADDRESS_WARNING"]
+__all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "available_cpus", "probe_ray_address",
+           "FORWARDED_ENV", "AUTO_ADDRESS_WARNING"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -54,6 +59,9 @@ FORWARDED_ENV = ("OMP_NUM_THREADS", "NUMBA_CACHE_DIR", "NUMBA_NUM_THREADS", "RID
 KERNELS = ("advance", "control_step", "write_observations")  # ridegym.dynamics kernels every job runs
 
 _REPORTED_PID: int | None = None
+WORKER_WATCH_INTERVAL_S = 0.5  # how often a pool worker checks that its driver still runs [s]
+RAY_CONNECT_TIMEOUT_S = 5.0  # TCP probe of a Ray address before ray.init, which would wait forever [s]
+
 AUTO_ADDRESS_WARNING = ("ridegym: Ray address 'auto' joins whichever Ray instance this machine finds first (on a "
                         "shared node possibly another user's): give your head's HOST:PORT instead")
 
@@ -176,9 +184,43 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, backend: str = "pr
         bar.close()
 
 
+def _driver_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, counts as dead)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except (OSError, IndexError):
+        return True  # no /proc: the signal probe decides
+
+
+def _end_with_driver(driver_pid: int, interval_s: float = WORKER_WATCH_INTERVAL_S) -> None:
+    """Pool initializer: a daemon thread ends this worker once the driver process is gone.
+
+    A worker blocks on its job queue, which it holds both ends of, so the driver's death (a
+    SIGKILL) alone never wakes it; with the workers gone, the forkserver (which waits for its
+    clients) and the resource tracker (which waits for every holder of its pipe) exit too.
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval_s)
+            if os.getppid() != parent or not _driver_alive(driver_pid):
+                os._exit(1)  # no cleanup to run: the results had nowhere to go
+
+    threading.Thread(target=watch, name="ridegym-driver-watch", daemon=True).start()
+
+
 def _process_map(fn: Callable[[T], R], items: list[T], workers: int, start_method: str | None
                  ) -> Iterator[tuple[int, R]]:
-    with ProcessPoolExecutor(min(workers, len(items)), mp_context=pool_context(start_method)) as pool:
+    with ProcessPoolExecutor(min(workers, len(items)), mp_context=pool_context(start_method),
+                             initializer=_end_with_driver, initargs=(os.getpid(),)) as pool:
         pending: dict[Future, int] = {pool.submit(_call, fn, item): i for i, item in enumerate(items)}
         try:
             while pending:
@@ -195,6 +237,25 @@ def _process_map(fn: Callable[[T], R], items: list[T], workers: int, start_metho
                 future.cancel()
 
 
+def probe_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Refuse a ``HOST:PORT`` / ``ray://HOST:PORT`` address nothing answers on within ``timeout_s``.
+
+    ``ray.init`` waits for such an address for ever; a TCP connect with a timeout tells in
+    seconds. ``"auto"`` and ``"local"`` (and an address without a port) are left to Ray.
+
+    :raises ValueError: naming the address.
+    """
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ValueError(f"no Ray cluster answers at {address} (TCP connect within {timeout_s:g} s: "
+                         f"{exc.strerror or exc})") from None
+
+
 def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address: str | None,
              max_retries: int) -> Iterator[tuple[int, R]]:
     try:
@@ -209,7 +270,12 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int | None, address:
             kwargs |= {"num_cpus": workers or available_cpus(), "include_dashboard": False}
         elif address == "auto":
             print(AUTO_ADDRESS_WARNING, file=sys.stderr, flush=True)
-        ray.init(address=address or "local", logging_level="WARNING", **kwargs)
+        else:
+            probe_ray_address(address)
+        try:
+            ray.init(address=address or "local", logging_level="WARNING", **kwargs)
+        except ConnectionError as exc:
+            raise ValueError(f"cannot join Ray at {address}: {' '.join(str(exc).split())}") from None
     try:
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)

@@ -182,3 +182,51 @@ def test_train_command_reports_a_refusal(tmp_path: Path, capsys):
     assert main(["--out-dir", str(tmp_path / "run"), "--hyperparams-path", str(hp), "--no-progress-bar",
                  "--no-tensorboard"]) == 2
     assert "is not data" in capsys.readouterr().err
+
+
+def test_checkpoint_of_another_shape_falls_back(tmp_path: Path, interrupted: Path, capfd):
+    """Hashes that match on tensors of another shape (a checkpoint of another network, relisted):
+    skipped like any bad checkpoint, before any tensor is loaded."""
+    import torch
+
+    run = _copy(interrupted, tmp_path)
+    folder = run / "checkpoints" / "step_000000512"
+    tensors = torch.load(folder / "model.pt", weights_only=True)
+    name = next(k for k, v in tensors["policy"].items() if v.ndim == 2)
+    tensors["policy"][name] = torch.zeros(tensors["policy"][name].shape[0] + 1, tensors["policy"][name].shape[1])
+    buf = io.BytesIO()
+    torch.save(tensors, buf)
+    (folder / "model.pt").write_bytes(buf.getvalue())
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"]["model.pt"] = hashlib.sha256(buf.getvalue()).hexdigest()
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 256 and card["timesteps"] == 1024
+    assert len(card["skipped_checkpoints"]) == 1 and f"{name} is [" in card["skipped_checkpoints"][0]
+    assert "does not fit this run" in capfd.readouterr().err
+
+
+def test_a_bad_checkpoint_is_replaced_when_training_passes_its_step(tmp_path: Path, interrupted: Path):
+    """A corrupt checkpoint folder of ridegym's own names (as an earlier version wrote them, with no
+    list of its files) is replaced by the new checkpoint at that step; anything else there is refused."""
+    run = _copy(interrupted, tmp_path)
+    bad = run / "checkpoints" / "step_000000768"
+    bad.mkdir()
+    (bad / "model.pt").write_bytes(b"truncated")
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 512 and "step_000000768" in card["skipped_checkpoints"][0]
+    assert json.loads((bad / "manifest.json").read_text())["timesteps"] == 768
+    run2 = _copy(interrupted, tmp_path / "second")
+    (run2 / "checkpoints" / "step_000000768").mkdir()
+    (run2 / "checkpoints" / "step_000000768" / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match=r"step_000000768 holds notes\.txt"):
+        train(_config(run2))
+    assert (run2 / "checkpoints" / "step_000000768" / "notes.txt").read_text() == "keep"
+
+
+def test_a_deeply_nested_checkpoint_manifest_falls_back(tmp_path: Path, interrupted: Path):
+    """A manifest nested 100,000 deep raised a RecursionError out of the resume."""
+    run = _copy(interrupted, tmp_path)
+    (run / "checkpoints" / "step_000000512" / "manifest.json").write_text("[" * 100_000 + "]" * 100_000)
+    card = train(_config(run))
+    assert card["resumed_from_timesteps"] == 256 and "nested deeper than" in card["skipped_checkpoints"][0]
