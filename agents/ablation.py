@@ -35,7 +35,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ridegym.files import load_json_bounded
 from ridegym.params import VehicleParams
 from ridegym.scenarios import Scenario
 from ridegym.suites import BUILTIN_SUITE, load_suite

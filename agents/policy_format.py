@@ -34,7 +34,7 @@ import numpy as np
 
 from ridegym.actions import DampingRange
 from ridegym.features import MAX_HISTORY, feature_names
-from ridegym.files import atomic_write_bytes, output_set, parse_json_bounded
+from ridegym.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
 from ridegym.observation import observation_names
 
 __all__ = [
