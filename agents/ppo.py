@@ -29,7 +29,7 @@ import numpy as np
 from ridegym import ENV_ID
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.episodes import LAW_FIELDS, EnvSettings
-from ridegym.files import atomic_write_bytes, output_set, parse_json_bounded
+from ridegym.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
 from ridegym.observation import observation_names
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import DEFAULT_DELAY_MODEL
@@ -66,11 +66,10 @@ CHECKPOINT_MANIFEST = "manifest.json"
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
     """The RL Zoo YAML entry for ``env_id`` (zoo keys kept; see :data:`ZOO_ONLY_KEYS`)."""
-    import yaml
+    from ridegym.files import load_yaml_bounded
 
-    with open(path) as f:
-        data = yaml.safe_load(f)
-    if env_id not in data:
+    data = load_yaml_bounded(path)
+    if not isinstance(data, dict) or env_id not in data:
         raise ValueError(f"{path} has no entry for {env_id!r}")
     return dict(data[env_id])
 
@@ -213,8 +212,8 @@ def _claim_run_dir(out: Path, identity: dict[str, Any]) -> None:
     run_file = out / RUN_FILE
     if run_file.exists():
         try:
-            saved = json.loads(run_file.read_text())["config"]
-        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+            saved = load_json_bounded(run_file)["config"]
+        except (ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{run_file} is corrupt ({exc}): cannot tell which run {out} holds") from exc
         diff = _differences(saved, identity)
         if diff:
@@ -452,8 +451,8 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
             model._n_updates = int(manifest["n_updates"])
             if (out / EVAL).is_file():
                 try:
-                    saved = json.loads((out / EVAL).read_text())["history"]
-                except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+                    saved = load_json_bounded(out / EVAL)["history"]
+                except (ValueError, KeyError, TypeError):
                     saved = []
                 # the abandoned branch's evaluations (after the checkpoint) are dropped
                 history = [h for h in saved if int(h["timesteps"]) <= resumed_from]

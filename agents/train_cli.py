@@ -18,6 +18,8 @@ import os
 import sys
 from dataclasses import fields
 
+from ridegym.files import load_json_bounded
+
 __all__ = ["build_parser", "parse_args", "main"]
 
 
@@ -70,8 +72,10 @@ def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
     baselines_path = args.pop("baselines_json")
     baselines = {}
     if baselines_path:
-        with open(baselines_path) as f:
-            baselines = json.load(f)
+        try:
+            baselines = load_json_bounded(baselines_path)
+        except (OSError, ValueError) as exc:
+            parser.error(f"--baselines-json: {' '.join(str(exc).split())}")
     return TrainConfig(**args, extra_hyperparams=extra), baselines
 
 

@@ -155,3 +155,22 @@ def test_a_killed_benchmark_leaves_no_process(tmp_path: Path):
         for line in _session_processes(main.pid):  # what this test started, by pid
             os.kill(int(line.split()[0]), signal.SIGKILL)
         main.stderr.close()  # only now: a closed pipe would end a worker that writes to it
+
+
+def test_training_inputs_are_read_with_the_caps(tmp_path, capsys):
+    """The hyperparameter YAML and the --baselines-json file go through the bounded readers: an
+    alias bomb or a deep nesting is refused naming the file, never expanded."""
+    from agents.ppo import load_hyperparams
+    from agents.train_cli import parse_args
+
+    bomb = tmp_path / "ppo.yml"
+    bomb.write_text("a: &a [1, 1]\nb: [*a, *a]\n")
+    with pytest.raises(ValueError, match="ppo.yml"):
+        load_hyperparams(bomb)
+    deep = tmp_path / "baselines.json"
+    deep.write_text("[" * 200 + "]" * 200)
+    with pytest.raises(SystemExit) as exc:
+        parse_args(["--baselines-json", str(deep)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--baselines-json" in err and "deeper than" in err
