@@ -93,7 +93,9 @@ class Motorcycle5DOFEnv(gym.Env):
     Truncated at the scenario's duration (5 s by default, 3.5 s for the thesis's braking).
     Terminated on a numerical failure (runaway travel, pitch or velocity, a wheel airborne too
     long, non-finite state) with the reason in ``info["failure"]``; the observation is then
-    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes
+    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes,
+    marked by the one failure rule (``failed``; ``score``: the average grip index, 0 for a failed
+    episode, whose grip indexes are NaN: :func:`ridegym.metrics.mark_failure`)
     (a :class:`~gymnasium.wrappers.TimeLimit` from ``gymnasium.make(..., max_episode_steps=N)``
     truncates from outside: wrap the made env in :class:`ridegym.wrappers.EpisodeMetricsOnTruncation`
     to get them then too, or call :meth:`episode_metrics`).

@@ -225,7 +225,10 @@ def test_failure_agrees_between_single_vector_and_simulate():
     assert terminated and not truncated
     assert info["failure"] == v_info["failure"][0] == info["episode_metrics"]["failure"] != ""
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
-    assert vector_metrics(v_info, 0) == metrics_only(info["episode_metrics"])
+    # a failed episode's grip indexes are NaN in both (the one failure rule); everything else equal
+    np.testing.assert_equal(vector_metrics(v_info, 0), metrics_only(info["episode_metrics"]))
+    assert info["episode_metrics"]["failed"] and info["episode_metrics"]["score"] == 0.0
+    assert np.isnan(info["episode_metrics"]["average_grip_index"])
     result = ridegym.simulate("random_road", damping=action_to_damping(a), damper_delay_s=0.012, delay_model="thesis",
                               record_trace=False)
     assert result.metrics["failure"] == info["failure"]
