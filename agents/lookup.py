@@ -32,6 +32,7 @@ import pandas as pd
 
 from lookup_tables import TABLE_DIR
 from ridegym.observation import OBS_BANK, OBS_BRAKE
+from ridegym.roads import csv_numbers, repeated_header_names
 
 from .base import DampingController, DampingRange
 from .passive import N_S_PER_M_PER_N_S_PER_MM, THESIS_DAMPING_COLUMNS
@@ -130,7 +131,8 @@ def bilinear(xs: np.ndarray, ys: np.ndarray, values: np.ndarray, x: float, y: fl
 def read_table_with_provenance(path: str | Path) -> tuple[pd.DataFrame, dict]:
     """A CSV whose leading ``#`` lines are comments; ``# key: <JSON>`` lines become provenance.
 
-    No validation beyond parsing (see :func:`load_lookup_csv`).
+    No validation beyond parsing (see :func:`load_lookup_csv`) and a header naming a column
+    twice, refused with :class:`ValueError`.
     """
     path = Path(path)
     try:
@@ -158,6 +160,9 @@ def read_table_with_provenance(path: str | Path) -> tuple[pd.DataFrame, dict]:
         frame = pd.read_csv(io.StringIO(rest))
     except pd.errors.ParserError as exc:
         raise ValueError(f"lookup table {path} is not a valid CSV: {exc}") from exc
+    repeated = repeated_header_names(io.StringIO(rest))
+    if repeated:
+        raise ValueError(f"lookup table {path}: column {repeated[0]!r} appears more than once in the header")
     return frame, provenance
 
 
@@ -182,7 +187,7 @@ def load_lookup_csv(path: str | Path) -> LookupGrid:
         raise ValueError(f"lookup table {path} has no data rows")
     numeric = {}
     for column in REQUIRED_COLUMNS:
-        values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=np.float64)
+        values = csv_numbers(frame[column])[0]  # NaN for text, booleans and blanks
         bad = ~np.isfinite(values)
         if bad.any():
             row = int(np.flatnonzero(bad)[0])

@@ -3,7 +3,9 @@
 An action is four numbers in [-1, 1] (front compression, front rebound, rear compression,
 rear rebound). The default ``"log"`` mapping spreads the 150:1 range of the thesis optimiser
 (0.2-30 N s/mm) evenly in ratio: ``c = c_min (c_max / c_min) ** ((a + 1) / 2)``; ``"linear"``
-maps ``c = c_min + (a + 1) / 2 (c_max - c_min)``. Out-of-range actions are clipped; NaN raises.
+maps ``c = c_min + (a + 1) / 2 (c_max - c_min)``. Out-of-range actions are clipped; NaN raises,
+and so does an action that is not real numbers (:func:`check_real_array`: a string, a bool, a complex
+number). A :class:`DampingRange` lies within :data:`DAMPING_LIMITS_N_S_PER_M`.
 
 The map is written once, as the numba scalar function :func:`action_to_damping_scalar`: the
 kernel inlines it and :func:`action_to_damping` loops it over an array, so the env's numba step
@@ -18,15 +20,26 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["DampingRange", "DAMPING_ORDER", "action_to_damping", "action_to_damping_scalar", "damping_to_action",
-           "check_damping"]
+from .checks import is_number, is_real
+
+__all__ = ["DampingRange", "DAMPING_ORDER", "DAMPING_LIMITS_N_S_PER_M", "action_to_damping", "action_to_damping_scalar",
+           "damping_to_action", "check_damping", "check_real_array"]
 
 DAMPING_ORDER = ("front_compression", "front_rebound", "rear_compression", "rear_rebound")
+# the bounds any damping range must lie within [N s/m]: 1 N s/m (0.001 N s/mm) is no damper at all,
+# 1e6 N s/m (1000 N s/mm, 33 times the thesis optimiser's 30 N s/mm top) a locked one; beyond them a
+# range is a unit mistake (N s/mm given as N s/m, or the reverse), not a damper
+DAMPING_LIMITS_N_S_PER_M = (1.0, 1e6)
 
 
 @dataclass(frozen=True)
 class DampingRange:
-    """Bounds [N s/m] and mapping of the damping command (default: the thesis's 0.2-30 N s/mm)."""
+    """Bounds [N s/m] and mapping of the damping command (default: the thesis's 0.2-30 N s/mm).
+
+    Both bounds are finite numbers (not bools) within :data:`DAMPING_LIMITS_N_S_PER_M`
+    (1 to 1e6 N s/m), the maximum above the minimum; anything else raises :class:`ValueError`
+    naming the bound.
+    """
 
     min_n_s_per_m: float = 200.0
     max_n_s_per_m: float = 30_000.0
@@ -34,10 +47,15 @@ class DampingRange:
 
     def __post_init__(self) -> None:
         lo, hi = self.min_n_s_per_m, self.max_n_s_per_m
-        if not (math.isfinite(lo) and lo > 0):
-            raise ValueError(f"min_n_s_per_m must be > 0, got {lo!r}")
-        if not (math.isfinite(hi) and hi > lo):
-            raise ValueError(f"max_n_s_per_m must be finite and > min_n_s_per_m, got {hi!r}")
+        low_limit, high_limit = DAMPING_LIMITS_N_S_PER_M
+        if not (is_number(lo) and lo > 0):
+            raise ValueError(f"min_n_s_per_m must be > 0 (a finite number of N s/m), got {lo!r}")
+        if not (is_number(hi) and hi > lo):
+            raise ValueError(f"max_n_s_per_m must be finite and > min_n_s_per_m (a number of N s/m), got {hi!r}")
+        if lo < low_limit:
+            raise ValueError(f"min_n_s_per_m must be >= {low_limit:g} N s/m (DAMPING_LIMITS_N_S_PER_M), got {lo!r}")
+        if hi > high_limit:
+            raise ValueError(f"max_n_s_per_m must be <= {high_limit:g} N s/m (DAMPING_LIMITS_N_S_PER_M), got {hi!r}")
         if self.mapping not in ("log", "linear"):
             raise ValueError(f"mapping must be 'log' or 'linear', got {self.mapping!r}")
 
@@ -63,6 +81,36 @@ def check_damping(value: object, shape: tuple[int, ...], subject: str = "damping
         where = tuple(int(k) for k in np.argwhere(bad)[0])
         raise ValueError(f"{subject}: got {float(c[where])!r} at index {where}; damping must be finite and >= 0 N s/m")
     return c
+
+
+def check_real_array(value: object, shape: tuple[int, ...], subject: str = "action") -> np.ndarray:
+    """``value`` (an action, or any array of numbers such as an initial damping) as a float64 array of
+    exactly ``shape``, refusing what is not real numbers.
+
+    Real numbers are float and integer arrays or sequences of Python / numpy ints and floats;
+    values are not clipped here and NaN is left to the caller (the kernel refuses a NaN action).
+
+    :raises ValueError: naming ``subject``, for a string, bool, complex or other non-real value
+        (``True`` is not the action 1) and for a shape other than ``shape``.
+    """
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # e.g. ragged nesting
+        raise ValueError(f"{subject} must be an array of real numbers of shape {shape}: {exc}") from None
+    if a.dtype.kind == "O" or isinstance(value, (list, tuple)):
+        # a sequence: each element itself a real number (numpy would turn True into 1.0)
+        bad = next((x for x in np.asarray(value, dtype=object).reshape(-1) if not is_real(x)), None)
+        if bad is not None:
+            raise ValueError(f"{subject} must be real numbers, got {type(bad).__name__} {bad!r}")
+        try:
+            a = a.astype(np.float64)
+        except OverflowError:  # an int beyond the float range
+            raise ValueError(f"{subject} holds an integer beyond the float range") from None
+    elif a.dtype.kind not in "iuf":
+        raise ValueError(f"{subject} must be real numbers, got an array of dtype {a.dtype}")
+    if a.shape != shape:
+        raise ValueError(f"{subject} must have shape {shape}, got shape {a.shape}")
+    return np.asarray(a, dtype=np.float64)
 
 
 @nb.njit(cache=True, inline="always")

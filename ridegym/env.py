@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
 
 __all__ = ["Motorcycle5DOFEnv"]
@@ -28,7 +29,10 @@ class Motorcycle5DOFEnv(gym.Env):
 
     ``Box(-1, 1, (4,), float32)``, mapped to damping over ``damping_range`` (default
     200-30 000 N s/m = the thesis optimiser's 0.2-30 N s/mm) by a log map (``ridegym.actions``);
-    clipped to the box; NaN raises ``ValueError``.
+    clipped to the box. Refused with ``ValueError`` (nothing advanced): NaN, a shape other than (4,),
+    and anything that is not real numbers: strings (``"0.5"`` is not converted), bools (``True`` is
+    not the action 1) and complex numbers (``ridegym.actions.check_real_array``). Float and integer
+    arrays of any precision, and lists of Python or numpy numbers, are accepted.
 
     | index | meaning                            | range   | unit  |
     |-------|------------------------------------|---------|-------|
@@ -139,10 +143,7 @@ class Motorcycle5DOFEnv(gym.Env):
         return self._batch.observe()[0].copy(), {"scenario": self._batch.scenarios[0].name}
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action)
-        if a.shape != (4,):
-            raise ValueError(f"action must have 4 values, got shape {a.shape}")
-        self._action[0] = a
+        self._action[0] = check_real_array(action, (4,))
         reward, terminated, truncated, q = self._batch.step(self._action)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
         q_f, q_r, q_c, q_fail = (float(part[0]) for part in q)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
+from .actions import check_real_array
 from .laws import LAW_SIZE
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .features import MAX_HISTORY, ObservationFeatures, feature_bounds, feature_names
@@ -40,6 +41,18 @@ ACTION_MODES = ("damping", "law_gains", "law_residual")
 LAW_FIELDS = ("action_mode", "inner_law", "inner_law_hz", "residual_ratio", "inner_law_settings")
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
 BUILT_CACHE_SIZE = 16  # fixed scenarios whose built road and inputs a batch keeps
+
+
+def _initial_damping(value: object) -> np.ndarray:
+    """``initial_damping_n_s_per_m`` as 4 float64 values; ValueError unless 4 finite real numbers > 0
+    (no strings, no bools)."""
+    try:
+        c = check_real_array(value, (4,), "initial_damping_n_s_per_m")
+    except ValueError:
+        c = None
+    if c is None or not np.all(np.isfinite(c)) or np.any(c <= 0):
+        raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {value!r}")
+    return c
 
 
 @dataclass(frozen=True)
@@ -100,9 +113,7 @@ class EnvSettings(RideSettings):
             raise ValueError(f"comfort_weight must be a finite number >= 0, got {self.comfort_weight!r}")
         if not is_number(self.failure_penalty_per_step) or self.failure_penalty_per_step < 0:
             raise ValueError(f"failure_penalty_per_step must be a finite number >= 0, got {self.failure_penalty_per_step!r}")
-        c = np.asarray(self.initial_damping_n_s_per_m, dtype=np.float64)
-        if c.shape != (4,) or not np.all(np.isfinite(c)) or np.any(c <= 0):
-            raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {self.initial_damping_n_s_per_m!r}")
+        c = _initial_damping(self.initial_damping_n_s_per_m)
         lo, hi = self.damping_range.min_n_s_per_m, self.damping_range.max_n_s_per_m
         object.__setattr__(self, "initial_damping_n_s_per_m", tuple(float(v) for v in np.clip(c, lo, hi)))
 
@@ -269,9 +280,7 @@ class EpisodeBatch:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; known: scenario, initial_damping_n_s_per_m")
         sampled = isinstance(spec, TrainingSampler)
         scenario = spec.sample(self.rngs[i]) if sampled else spec
-        initial = self.initial_damping if damping is None else np.asarray(damping, dtype=np.float64)
-        if initial.shape != (4,) or not np.all(np.isfinite(initial)) or np.any(initial <= 0):
-            raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {damping!r}")
+        initial = self.initial_damping if damping is None else _initial_damping(damping)
         rng = self.settings.damping_range
         keep = not sampled and scenario.road_csv is None and scenario.inputs_csv is None
         return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), keep

@@ -34,6 +34,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+from .checks import is_integer, is_number, is_real
+
 __all__ = ["VehicleParams", "PITCH_INERTIA_MODELS", "BANK_MODELS", "SPRING_MODELS", "TYRE_CONTACTS", "PRESETS"]
 
 PITCH_INERTIA_MODELS = ("thesis", "point_masses", "radius_of_gyration")
@@ -134,10 +136,10 @@ class VehicleParams:
         )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in positive or f.name in non_negative:
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if f.name in positive or f.name in non_negative or f.name == "caster_angle_deg":
+                if not is_real(value):
                     raise ValueError(f"{f.name} must be a number, got {value!r}")
-                if not math.isfinite(value):
+                if not is_number(value):
                     raise ValueError(f"{f.name} must be finite, got {value!r}")
                 if f.name in positive and value <= 0:
                     raise ValueError(f"{f.name} must be > 0, got {value!r}")
@@ -164,7 +166,7 @@ class VehicleParams:
             preload = getattr(self, f"{corner}_spring_preload_m")
             if preload is None:
                 continue
-            if isinstance(preload, bool) or not isinstance(preload, (int, float)) or not math.isfinite(preload):
+            if not is_number(preload):
                 raise ValueError(f"{corner}_spring_preload_m must be a finite number or None, got {preload!r}")
             limit = f"{corner}_rebound_limit_m"
             if getattr(self, limit) != defaults[limit]:
@@ -182,16 +184,15 @@ class VehicleParams:
             )
         if self.brake_effective_radius_m <= 0:
             raise ValueError("brake_pad_offset_m leaves no effective brake radius")
-        if not self.brake_piston_diameters_m or any(
-            not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0
-            for d in self.brake_piston_diameters_m
+        if not isinstance(self.brake_piston_diameters_m, (tuple, list)) or not self.brake_piston_diameters_m or any(
+            not is_number(d) or d <= 0 for d in self.brake_piston_diameters_m
         ):
             raise ValueError(
                 f"brake_piston_diameters_m must be positive numbers, got {self.brake_piston_diameters_m!r}"
             )
         for name in ("front_brake_discs", "pad_faces_per_disc"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         if self.brake_pad_friction > 1.5:
             raise ValueError(f"brake_pad_friction must be <= 1.5, got {self.brake_pad_friction!r}")

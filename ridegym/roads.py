@@ -32,6 +32,8 @@ __all__ = [
     "road_from_csv",
     "read_csv_columns",
     "CsvColumns",
+    "csv_numbers",
+    "repeated_header_names",
 ]
 
 ROAD_DX_M = 0.01  # grid spacing of every profile [m]
@@ -225,6 +227,47 @@ def _file_line(path: Path, row: int) -> int:
     return nonblank[row + 1] if row + 1 < len(nonblank) else row + 2
 
 
+def repeated_header_names(source: object, names: tuple[str, ...] | None = None) -> list[str]:
+    """The names of ``names`` (default: all) that the CSV header of ``source`` (a path or a text
+    buffer) holds more than once; pandas would silently rename the second ``x`` to ``x.1`` and
+    read the first, so which column is meant is ambiguous."""
+    import pandas as pd
+
+    header = pd.read_csv(source, header=None, nrows=1, dtype=str, keep_default_na=False).iloc[0].tolist()
+    return [n for n in dict.fromkeys(header) if header.count(n) > 1 and (names is None or n in names)]
+
+
+def _cell_float(cell: object) -> float:
+    """One cell as a float: an integer beyond the float range as +-inf, anything else unreadable as NaN."""
+    try:
+        return float(cell)  # type: ignore[arg-type]
+    except OverflowError:
+        return math.inf if cell > 0 else -math.inf  # type: ignore[operator]
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def csv_numbers(cells: object) -> tuple[np.ndarray, np.ndarray]:
+    """The float64 values of a CSV column (a pandas Series as read) and the mask of its cells that
+    are not numbers: text and booleans (``True`` is not 1); a blank cell is NaN, unflagged; an
+    integer beyond the float range (pandas keeps it as a Python int) is +-inf."""
+    import pandas as pd
+
+    n = len(cells)  # type: ignore[arg-type]
+    booleans = np.zeros(n, dtype=bool)
+    if pd.api.types.is_bool_dtype(cells) or pd.api.types.is_object_dtype(cells):
+        booleans = np.fromiter((isinstance(x, (bool, np.bool_)) for x in cells), dtype=bool, count=n)  # type: ignore[union-attr]
+    try:
+        numeric = pd.to_numeric(cells, errors="coerce")
+    except OverflowError:
+        numeric = pd.Series([_cell_float(x) for x in cells], dtype=np.float64)  # type: ignore[union-attr]
+    values = numeric.to_numpy(dtype=np.float64)
+    if booleans.any():
+        values = np.where(booleans, np.nan, values)
+    bad = (numeric.isna().to_numpy() & pd.notna(cells).to_numpy()) | booleans  # type: ignore[union-attr]
+    return values, bad
+
+
 def read_csv_columns(
     path: str | Path,
     columns: tuple[str, ...],
@@ -236,8 +279,8 @@ def read_csv_columns(
 
     The one CSV reader behind road profiles and logged inputs. Raises :class:`ValueError`
     starting ``"<what> <path>"`` for a missing, oversized, empty or unreadable file, a missing
-    column, fewer than ``min_rows`` data rows, and a non-numeric, NaN or infinite cell (naming
-    the data row, the file line and the column).
+    column or one named twice in the header, fewer than ``min_rows`` data rows, and a non-numeric
+    (text or boolean), NaN or infinite cell (naming the data row, the file line and the column).
     """
     import pandas as pd
 
@@ -255,21 +298,23 @@ def read_csv_columns(
     for column in columns:
         if column not in frame.columns:
             raise ValueError(f"{what} {path} has no column {column!r} (columns: {list(frame.columns)})")
+    repeated = repeated_header_names(path, columns)
+    if repeated:
+        raise ValueError(f"{what} {path}: column {repeated[0]!r} appears more than once in the header")
     if len(frame) < min_rows:
         raise ValueError(f"{what} {path} needs at least {min_rows} rows, has {len(frame)}")
     numbers = {c: int(k) + 1 for k, c in enumerate(frame.columns) if c in columns}
     out = CsvColumns(path, what, {}, numbers)
     for column in columns:
-        numeric = pd.to_numeric(frame[column], errors="coerce")
-        bad = numeric.isna() & frame[column].notna()
+        values, bad = csv_numbers(frame[column])
         if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
+            row = int(np.flatnonzero(bad)[0])
             raise ValueError(f"{what} {path}: non-numeric {column} at {out.locate(row, column)}: "
                              f"{frame[column].iloc[row]!r}")
-        if numeric.isna().any() or not np.all(np.isfinite(numeric.to_numpy())):
-            row = int(np.flatnonzero(~np.isfinite(numeric.to_numpy()))[0])
+        if not np.all(np.isfinite(values)):
+            row = int(np.flatnonzero(~np.isfinite(values))[0])
             raise out.error(row, column, "is NaN or infinite")
-        out.values[column] = numeric.to_numpy(dtype=np.float64)
+        out.values[column] = values
     return out
 
 

@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import is_integer, is_number, is_real
 from .inputs_log import InputsLog, read_inputs_log
 from .roads import ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
 
@@ -71,6 +72,10 @@ POINT_RANGES = {
     "bank_points": (-60.0, 60.0, "deg"),
     "speed_points": (1.0, 100.0, "m/s"),
 }
+# the Scenario fields that take a number (a real number, finite; not a string or a bool)
+NUMBER_FIELDS = ("duration_s", "speed_mps", "step_height_m", "step_rise_time_s", "step_time_s", "brake_peak_bar",
+                 "brake_start_s", "brake_ramp_s", "brake_hold_s", "brake_release_s", "bank_peak_deg", "bank_start_s",
+                 "bank_duration_s")
 SERIES_COLUMNS = 5  # brake [bar], bank [rad], speed [m/s], cos(bank), 1 / cos(bank)
 ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
 THESIS_ROAD_CLASS = "B"  # about 8 mm RMS over 0.011-10 cycle/m: the "about 10 mm" of the 2-DOF study
@@ -129,16 +134,20 @@ def _check_points(scenario: str, name: str, points: object, lo: float, hi: float
         return None
     where = f"scenario {scenario!r}: {name}"
     try:
-        pairs = tuple((float(t), float(v)) for t, v in points)  # type: ignore[union-attr]
+        given = tuple((t, v) for t, v in points)  # type: ignore[union-attr]
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{where} must be a sequence of (t_s, value) pairs, got {points!r}") from exc
-    if not pairs:
+    if not given:
         raise ValueError(f"{where} must hold at least one (t_s, value) pair")
-    if len(pairs) > MAX_POINTS:
-        raise ValueError(f"{where} holds {len(pairs)} points, more than {MAX_POINTS} (use inputs_csv)")
-    for k, (t, v) in enumerate(pairs):
-        if not (math.isfinite(t) and math.isfinite(v)):
+    if len(given) > MAX_POINTS:
+        raise ValueError(f"{where} holds {len(given)} points, more than {MAX_POINTS} (use inputs_csv)")
+    for k, (t, v) in enumerate(given):
+        if not (is_real(t) and is_real(v)):  # "2" or True is not a time nor a value
+            raise ValueError(f"{where} point {k} must be two real numbers (not strings or bools), got {(t, v)!r}")
+        if not (is_number(t) and is_number(v)):
             raise ValueError(f"{where} point {k} must be finite, got {(t, v)!r}")
+    pairs = tuple((float(t), float(v)) for t, v in given)
+    for k, (t, v) in enumerate(pairs):
         if t < 0.0:
             raise ValueError(f"{where} point {k}: time must be >= 0 s, got {t!r}")
         if not lo <= v <= hi:
@@ -232,16 +241,19 @@ class Scenario:
                                  f"{self.inputs_csv} ({span_s:g} s), got {self.duration_s!r}")
         elif self.duration_s is None:
             object.__setattr__(self, "duration_s", DEFAULT_DURATION_S)
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f"scenario {self.name!r}: {f.name} must be finite, got {value!r}")
+        for name in NUMBER_FIELDS:
+            value = getattr(self, name)
+            if not is_real(value):  # "20" or True is not 20 m/s
+                raise ValueError(f"scenario {self.name!r}: {name} must be a number (not a string or a bool), "
+                                 f"got {value!r}")
+            if not is_number(value):
+                raise ValueError(f"scenario {self.name!r}: {name} must be finite, got {value!r}")
         check("duration_s", 0.05 <= self.duration_s <= MAX_DURATION_S, f"must be in [0.05, {MAX_DURATION_S:g}] s")
         check("speed_mps", 1.0 <= self.speed_mps <= 100.0, "must be in [1, 100] m/s")
         if self.road_class is not None:
             check("road_class", isinstance(self.road_class, str) and self.road_class.upper() in "ABCDEFGH"
                   and len(self.road_class) == 1, "must be one of A-H or None")
-        check("road_seed", isinstance(self.road_seed, (int, np.integer)) and self.road_seed >= 0,
+        check("road_seed", is_integer(self.road_seed) and self.road_seed >= 0,
               "must be a non-negative integer")
         check("step_height_m", abs(self.step_height_m) <= 0.3, "must be within +-0.3 m")
         check("step_rise_time_s", 0.001 <= self.step_rise_time_s <= 5.0, "must be in [0.001, 5] s")
@@ -412,13 +424,15 @@ class TrainingSampler:
 
     def __post_init__(self) -> None:
         for name in ("p_brake", "p_bank", "p_step"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"TrainingSampler.{name} must be in [0, 1], got {getattr(self, name)!r}")
+            if not (is_number(getattr(self, name)) and 0.0 <= getattr(self, name) <= 1.0):
+                raise ValueError(f"TrainingSampler.{name} must be a number in [0, 1], got {getattr(self, name)!r}")
         for name in ("speed_range_mps", "brake_peak_range_bar", "bank_peak_range_deg",
                      "step_height_range_m", "step_rise_range_s", "brake_time_scale_range"):
-            lo, hi = getattr(self, name)
-            if not lo <= hi:
-                raise ValueError(f"TrainingSampler.{name} must be (low, high) with low <= high, got {(lo, hi)!r}")
+            pair = getattr(self, name)
+            if not (isinstance(pair, (tuple, list)) and len(pair) == 2 and all(is_number(x) for x in pair)
+                    and pair[0] <= pair[1]):
+                raise ValueError(f"TrainingSampler.{name} must be (low, high), finite numbers with low <= high, "
+                                 f"got {pair!r}")
         if self.split not in ("train", "held_out"):
             raise ValueError(f"TrainingSampler.split must be 'train' or 'held_out', got {self.split!r}")
         if not self.road_classes:

@@ -33,9 +33,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
-import numpy as np
-
 from .actions import DampingRange
+from .checks import is_number
 from .dynamics import DELAY_MODELS
 from .params import VehicleParams
 
@@ -43,11 +42,6 @@ __all__ = ["RideSettings", "DELAY_MODELS", "DEFAULT_DELAY_MODEL", "is_number"]
 
 DEFAULT_DELAY_MODEL = "command"
 OBSERVATIONS = ("sensors", "full")
-
-
-def is_number(x: object) -> bool:
-    """A finite real number (numpy scalars included, booleans not)."""
-    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 @dataclass(frozen=True)

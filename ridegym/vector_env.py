@@ -12,6 +12,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
 
 __all__ = ["Motorcycle5DOFVectorEnv"]
@@ -74,9 +75,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
         return self._batch.observe().copy(), {}
 
     def step(self, actions: np.ndarray):
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, 4):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 4), got {a.shape}")
+        a = check_real_array(actions, (self.num_envs, 4), "actions")
         if np.isnan(a).any():  # before any autoreset, so a rejected step changes nothing
             raise ValueError(f"actions hold NaN: {actions!r}")
         batch = self._batch

@@ -514,7 +514,7 @@ def test_action_of_the_wrong_shape_or_type(action):
 def test_action_of_shape_2x2_is_refused():
     env = make_env(scenario="step")
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="action must have 4 values"):
+    with pytest.raises(ValueError, match="action must have shape \\(4,\\)"):
         env.step(np.zeros((2, 2), np.float32))
 
 
