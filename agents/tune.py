@@ -99,15 +99,42 @@ def sample_ppo_params(trial, n_envs: int) -> dict[str, Any]:
 def open_storage(storage: str | None, study_name: str):
     """The study's storage: a journal file (default ``runs/tune/<study>.journal``, or the path
     given), or an RDB URL (``postgresql://...``, ``mysql://...``, ``sqlite:///...``) with a
-    heartbeat so that a dead worker's trial is failed after 3 min."""
+    heartbeat so that a dead worker's trial is failed after 3 min.
+
+    :raises ValueError: one line naming the storage (an RDB URL with its password masked) when it
+        cannot be opened: an unparsable URL, an unknown database, a missing driver, an unreachable
+        server, or a journal path that is a folder or lies under a file.
+    """
     optuna = _optuna()
     if storage is not None and "://" in storage:
-        return optuna.storages.RDBStorage(storage, heartbeat_interval=60, grace_period=180)
+        import sqlalchemy.exc
+
+        try:
+            return optuna.storages.RDBStorage(storage, heartbeat_interval=60, grace_period=180)
+        except (sqlalchemy.exc.SQLAlchemyError, ImportError, ValueError) as exc:
+            reason = " ".join(str(exc).split("(Background on this error")[0].split())
+            raise ValueError(f"--storage {_masked_url(storage)}: cannot open it ({type(exc).__name__}: {reason})") from None
     from optuna.storages.journal import JournalFileBackend
 
     path = Path(storage) if storage else DEFAULT_TUNE_DIR / f"{study_name}.journal"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return optuna.storages.JournalStorage(JournalFileBackend(str(path)))
+    if path.is_dir():
+        raise ValueError(f"--storage {path}: is a folder, not a journal file")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(JournalFileBackend(str(path)))
+    except OSError as exc:
+        reason = f"{exc.strerror}: {exc.filename}" if exc.strerror and exc.filename else str(exc)
+        raise ValueError(f"--storage {path}: cannot open the journal file ({reason})") from None
+
+
+def _masked_url(url: str) -> str:
+    """``url`` with its password replaced by ``***`` (the URL as given when it does not parse)."""
+    import sqlalchemy.engine
+
+    try:
+        return sqlalchemy.engine.make_url(url).render_as_string(hide_password=True)
+    except Exception:  # noqa: BLE001 - an unparsable URL holds no password we can find
+        return url
 
 
 def _owner() -> str:

@@ -3,8 +3,9 @@
 Each command is ``main(argv) -> int`` of a package module, imported only when the command runs
 (torch and stable-baselines3 load only for the commands that need them); nothing runs files of
 ``scripts/``, so the command line works from an installed wheel. A mistake on the command line
-(unknown command, bad flag or value, unknown controller or scenario, missing file) prints one
-line on stderr and exits with status 2, without a traceback.
+(unknown command, bad flag or value, unknown controller or scenario, missing file, a folder
+given as a file, an output folder under a file) prints one line on stderr and exits with status 2,
+without a traceback.
 """
 
 from __future__ import annotations
@@ -117,8 +118,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(exc.code, file=sys.stderr)
             return 2
         return int(exc.code or 0)
-    except (ValueError, FileNotFoundError) as exc:  # bad input found after parsing (a file, a field)
-        print(f"ridegym {name}: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:  # bad input found after parsing: a field, or a file or folder
+        # (a folder given as a file, an output folder under a file) that the system refused
+        print(f"ridegym {name}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"ridegym {name}: interrupted", file=sys.stderr)

@@ -1,7 +1,8 @@
 """Scenario suites: YAML files listing named, parameterised and logged-ride scenarios by family.
 
-A suite file is data (read with ``yaml.safe_load``; every key checked, an unknown one refused
-with its entry named). Top level: ``families`` (required), a mapping from family name to a list
+A suite file is data (read with a ``yaml.SafeLoader`` that refuses a key given twice in one
+mapping, which YAML would let the last one win; every key checked, an unknown one refused with
+its entry named). Top level: ``families`` (required), a mapping from family name to a list
 of entries, in report order, and an optional ``description``. Each entry is a mapping with
 exactly one of these keys, plus the keys its kind allows:
 
@@ -56,6 +57,37 @@ MAX_HELD_OUT_COUNT = 100_000  # draws of one held_out entry
 SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario) if f.init)
 SAMPLER_FIELDS = tuple(f.name for f in fields(TrainingSampler) if f.init and f.name != "split")
 PATH_FIELDS = ("inputs_csv", "road_csv")
+
+
+class DuplicateKeyError(ValueError):
+    """A mapping of a suite file gives one key twice."""
+
+
+def _suite_loader():
+    """A ``yaml.SafeLoader`` subclass whose mappings refuse a repeated key (:class:`DuplicateKeyError`)."""
+    import yaml
+
+    class SuiteLoader(yaml.SafeLoader):
+        pass
+
+    def construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+        seen: dict = {}
+        for key_node, _ in node.value:  # the keys written in this mapping (a merge key's are not)
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = loader.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue  # SafeLoader refuses an unhashable key itself
+            if key in seen:
+                raise DuplicateKeyError(f"key {key!r} appears twice in one mapping (line {seen[key]} and line "
+                                        f"{key_node.start_mark.line + 1})")
+            seen[key] = key_node.start_mark.line + 1
+        return loader.construct_mapping(node, deep=True)
+
+    SuiteLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, construct_mapping)
+    return SuiteLoader
 
 
 def _tuples(value: object) -> object:
@@ -136,9 +168,12 @@ def load_suite(path: str | Path = BUILTIN_SUITE, held_out_count: int | None = No
     if path.stat().st_size > MAX_SUITE_BYTES:
         raise ValueError(f"suite {path} is larger than {MAX_SUITE_BYTES} bytes")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_suite_loader())  # noqa: S506 (a SafeLoader)
+    except DuplicateKeyError as exc:
+        raise ValueError(f"suite {path}: {exc}") from None
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ValueError(f"suite {path} is not readable YAML: {exc}") from exc
+        message = " ".join(str(exc).split())  # yaml's message spans lines: one line
+        raise ValueError(f"suite {path} is not readable YAML: {message}") from exc
     if not isinstance(data, dict) or "families" not in data:
         raise ValueError(f"suite {path}: the top level must be a mapping with 'families'")
     unknown = sorted(set(map(str, data)) - {"families", "description"})
