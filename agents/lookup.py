@@ -178,7 +178,7 @@ def load_lookup_csv(path: str | Path) -> LookupGrid:
     """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"lookup table {path} does not exist")
+        raise ValueError(f"lookup table {path} " + ("is a folder, not a file" if path.is_dir() else "does not exist"))
     frame, provenance = read_table_with_provenance(path)
     missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
     if missing:

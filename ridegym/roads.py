@@ -286,7 +286,7 @@ def read_csv_columns(
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"{what} {path} does not exist")
+        raise ValueError(f"{what} {path} " + ("is a folder, not a file" if path.is_dir() else "does not exist"))
     if max_bytes is not None and path.stat().st_size > max_bytes:
         raise ValueError(f"{what} {path} is larger than {max_bytes} bytes ({path.stat().st_size})")
     try:

@@ -425,7 +425,7 @@ class TrainingSampler:
     def __post_init__(self) -> None:
         for name in ("p_brake", "p_bank", "p_step"):
             if not (is_number(getattr(self, name)) and 0.0 <= getattr(self, name) <= 1.0):
-                raise ValueError(f"TrainingSampler.{name} must be a number in [0, 1], got {getattr(self, name)!r}")
+                raise ValueError(f"TrainingSampler.{name} must be in [0, 1] (a number), got {getattr(self, name)!r}")
         for name in ("speed_range_mps", "brake_peak_range_bar", "bank_peak_range_deg",
                      "step_height_range_m", "step_rise_range_s", "brake_time_scale_range"):
             pair = getattr(self, name)

@@ -25,6 +25,7 @@ from ridegym.engine import RideEngine
 from ridegym.params import VehicleParams
 from ridegym.roads import road_from_csv
 from ridegym.scenarios import Scenario
+from ridegym.settings import RideSettings
 
 ENV_ID = ridegym.ENV_ID
 BASE = [2500.0, 3000.0, 2500.0, 3000.0]
@@ -603,3 +604,132 @@ def test_lookup_csv_binary_file_names_the_file(tmp_path):
     with pytest.raises(ValueError) as info:
         load(path)
     assert "bad_table.csv" in str(info.value)
+
+
+# ------------------------------------------------------------- no silent coercion, one-line errors
+# (each case was accepted, coerced or raised a TypeError / OverflowError before ridegym.checks)
+HUGE = 10**400  # an int no float can hold
+COERCION_CASES = [
+    ("params-bool", lambda: VehicleParams(caster_angle_deg=True), "caster_angle_deg must be a number"),
+    ("params-text", lambda: VehicleParams(caster_angle_deg="20"), "caster_angle_deg must be a number"),
+    ("params-overflow", lambda: VehicleParams(sprung_mass_kg=HUGE), "sprung_mass_kg must be finite"),
+    ("params-bool-piston", lambda: VehicleParams(brake_piston_diameters_m=(True, 0.027)),
+     "brake_piston_diameters_m must be positive numbers"),
+    ("params-scalar-piston", lambda: VehicleParams(brake_piston_diameters_m=0.027),
+     "brake_piston_diameters_m must be positive numbers"),
+    ("settings-overflow", lambda: RideSettings(damper_delay_s=HUGE), "damper_delay_s must be in"),
+    ("settings-text-damping", lambda: make_env(initial_damping_n_s_per_m=("2500", "3000", "2500", "3000")),
+     "initial_damping_n_s_per_m must be 4 positive numbers"),
+    ("settings-bool-damping", lambda: make_env(initial_damping_n_s_per_m=(True, 3000.0, 2500.0, 3000.0)),
+     "initial_damping_n_s_per_m must be 4 positive numbers"),
+    ("scenario-text", lambda: Scenario(speed_mps="20"), "scenario 'custom': speed_mps must be a number"),
+    ("scenario-bool", lambda: Scenario(speed_mps=True), "scenario 'custom': speed_mps must be a number"),
+    ("scenario-bool-duration", lambda: Scenario(duration_s=True), "duration_s must be a number"),
+    ("scenario-bool-seed", lambda: Scenario(road_seed=True), "road_seed must be a non-negative integer"),
+    ("scenario-overflow", lambda: Scenario(step_time_s=HUGE), "step_time_s must be finite"),
+    ("points-text", lambda: Scenario(brake_points=(("0", "1"), (1.0, 2.0))), "brake_points point 0 must be two real"),
+    ("points-bool", lambda: Scenario(bank_points=((0.0, True), (1.0, 2.0))), "bank_points point 0 must be two real"),
+    ("points-overflow", lambda: Scenario(speed_points=((0.0, 20.0), (HUGE, 20.0))), "speed_points point 1 must be finite"),
+    ("sampler-bool", lambda: ridegym.TrainingSampler(p_brake=True), "TrainingSampler.p_brake must be in"),
+    ("sampler-text", lambda: ridegym.TrainingSampler(brake_time_scale_range=("0.5", "1.5")),
+     "TrainingSampler.brake_time_scale_range must be"),
+    ("range-absurd", lambda: DampingRange(1e-300, 1e300), "min_n_s_per_m must be >= 1 N s/m"),
+    ("range-absurd-max", lambda: DampingRange(200.0, 1e300), "max_n_s_per_m must be <= 1e\\+06 N s/m"),
+    ("range-bool", lambda: DampingRange(True, 1000.0), "min_n_s_per_m must be > 0"),
+    ("range-text", lambda: DampingRange("200", 30_000.0), "min_n_s_per_m must be > 0"),
+    ("range-overflow", lambda: DampingRange(200.0, HUGE), "max_n_s_per_m must be finite"),
+]
+
+
+@pytest.mark.parametrize(("case", "build", "message"), COERCION_CASES, ids=[c for c, _, _ in COERCION_CASES])
+def test_no_silent_coercion_of_numbers(case, build, message):
+    with pytest.raises(ValueError, match=message) as info:
+        build()
+    assert "\n" not in str(info.value)
+
+
+def test_numpy_scalars_are_accepted_where_floats_are():
+    assert VehicleParams(sprung_mass_kg=np.float32(160.0), cog_height_m=np.float64(0.8),
+                         front_brake_discs=np.int64(2), caster_angle_deg=np.int32(24)) == VehicleParams()
+    assert Scenario(speed_mps=np.float32(20.0), road_seed=np.int64(0),
+                    brake_points=((np.float64(0.0), np.int64(1)), (1, 2.0))) == Scenario(
+                        speed_mps=20.0, brake_points=((0.0, 1.0), (1.0, 2.0)))
+    assert DampingRange(np.float32(200.0), np.int64(30_000)) == DampingRange()
+    assert RideSettings(control_hz=np.float32(100.0), physics_hz=np.int64(10_000)).substeps == 100
+
+
+NOT_REAL_ACTIONS = {
+    "text-array": np.array(["0.1"] * 4),
+    "text-list": ["0.1", 0.0, 0.0, 0.0],
+    "bool-array": np.ones(4, bool),
+    "bool-list": [True, 0.0, 0.0, 0.0],
+    "complex-array": np.full(4, 0.5j),
+    "overflow-list": [HUGE, 0, 0, 0],
+}
+
+
+@pytest.mark.parametrize("case", sorted(NOT_REAL_ACTIONS))
+def test_actions_that_are_not_real_numbers_are_refused(case):
+    a, b = make_env(scenario="braking"), make_env(scenario="braking")
+    a.reset(seed=0)
+    b.reset(seed=0)
+    with pytest.raises(ValueError, match="^action ") as info:
+        a.step(NOT_REAL_ACTIONS[case])
+    assert "\n" not in str(info.value)
+    zero = np.zeros(4, np.float32)
+    np.testing.assert_array_equal(a.step(zero)[0], b.step(zero)[0])  # the refused step advanced nothing
+    venv = make_vec(2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="^actions "):
+        venv.step(np.stack([np.asarray(NOT_REAL_ACTIONS[case], dtype=object)] * 2))
+
+
+def test_real_actions_of_any_precision_give_the_same_steps():
+    acts = np.random.default_rng(1).uniform(-1.2, 1.2, (15, 4))
+    ref = _rollout(make_env(scenario="braking"), acts.astype(np.float32))
+    for form in (lambda x: x.astype(np.float32).astype(np.float64), lambda x: x.astype(np.float32).tolist(),
+                 lambda x: [np.float32(v) for v in x]):
+        np.testing.assert_array_equal(_rollout(make_env(scenario="braking"), [form(x) for x in acts]), ref)
+    ints = [np.array([1, -1, 0, 1])] * 5
+    np.testing.assert_array_equal(_rollout(make_env(scenario="braking"), ints),
+                                  _rollout(make_env(scenario="braking"), [x.astype(np.float32) for x in ints]))
+
+
+CSV_COERCION_CASES = [
+    ("repeated-column", "distance_m,height_m,height_m\n0,0,0.1\n1,0,0.1\n2,0,0.1\n",
+     "column 'height_m' appears more than once in the header"),
+    ("boolean-column", "distance_m,height_m\n0,False\n1,True\n2,False\n", "non-numeric height_m at data row 0"),
+    ("overflowing-integer", f"distance_m,height_m\n0,0\n1,{'9' * 400}\n2,0\n", "height_m is NaN or infinite at data row 1"),
+]
+
+
+@pytest.mark.parametrize(("case", "text", "message"), CSV_COERCION_CASES, ids=[c for c, _, _ in CSV_COERCION_CASES])
+def test_road_csv_booleans_overflow_and_repeated_columns(tmp_path, case, text, message):
+    path = _write(tmp_path, text)
+    with pytest.raises(ValueError, match=message) as info:
+        road_from_csv(path)
+    assert "bad_road.csv" in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("case", "header", "rows", "message"), [
+    ("repeated-column", LOOKUP_HEADER + ",rear_rebound_nsmm", [r + ",9.0" for r in _grid_rows()],
+     "column 'rear_rebound_nsmm' appears more than once in the header"),
+    ("boolean-column", LOOKUP_HEADER, [r.rsplit(",", 1)[0] + ",True" for r in _grid_rows()],
+     "data row 0 .* has no valid rear_rebound_nsmm: .*True"),
+    ("overflowing-integer", LOOKUP_HEADER, [_grid_rows()[0].replace("0,0,", f"0,{'9' * 400},", 1)] + _grid_rows()[1:],
+     "data row 0 has no valid brake_pressure_bar"),
+])
+def test_lookup_csv_booleans_overflow_and_repeated_columns(tmp_path, case, header, rows, message):
+    load = _load_lookup_csv()
+    with pytest.raises(ValueError, match=message) as info:
+        load(_lookup_csv(tmp_path, rows, header))
+    assert "bad_table.csv" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_folder_given_as_an_input_file_is_named_so(tmp_path):
+    with pytest.raises(ValueError, match="road CSV .* is a folder, not a file"):
+        road_from_csv(tmp_path)
+    with pytest.raises(ValueError, match="inputs CSV .* is a folder, not a file"):
+        Scenario(inputs_csv=str(tmp_path))
+    with pytest.raises(ValueError, match="lookup table .* is a folder, not a file"):
+        _load_lookup_csv()(tmp_path)
