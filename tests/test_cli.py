@@ -119,3 +119,34 @@ def test_output_folders(tmp_path, monkeypatch):
     assert output_dir("benchmark", quick=True).as_posix() == "results/benchmark/quick"
     assert output_dir("validate", out_dir=tmp_path / "x") == tmp_path / "x"
     assert (tmp_path / "results" / "benchmark" / "quick").is_dir()
+
+
+@pytest.fixture
+def short_simulate(monkeypatch):
+    """``ridegym simulate NAME`` over the first 0.1 s of the scenario (the real run, shortened)."""
+    import ridegym
+
+    real = ridegym.simulate
+    monkeypatch.setattr(ridegym, "simulate", lambda name, **kw: real(ridegym.make_scenario(name, duration_s=0.1), **kw))
+
+
+def test_a_folder_given_as_an_output_file(capsys, tmp_path, short_simulate):
+    line = _one_line_error(capsys, ["simulate", "step", "--trace-csv", str(tmp_path)])
+    assert line.startswith("ridegym simulate:") and str(tmp_path) in line
+
+
+def test_an_output_under_a_file(capsys, tmp_path, short_simulate):
+    (tmp_path / "a_file").write_text("")
+    line = _one_line_error(capsys, ["simulate", "step", "--trace-csv", str(tmp_path / "a_file" / "trace.csv")])
+    assert "a_file" in line
+    if _available("benchmark"):
+        line = _one_line_error(capsys, ["benchmark", "--quick", "--out-dir", str(tmp_path / "a_file" / "sub")])
+        assert "a_file" in line
+
+
+@pytest.mark.filterwarnings("ignore:Argument ``heartbeat_interval`` is an experimental feature")
+def test_a_bad_tune_storage_url(capsys):
+    if not _available("tune") or importlib.util.find_spec("optuna") is None:
+        pytest.skip("ridegym tune needs optuna")
+    line = _one_line_error(capsys, ["tune", "--storage", "nosuchdb://x/y", "--n-trials", "0"])
+    assert line.startswith("ridegym tune: --storage nosuchdb://x/y: cannot open it")

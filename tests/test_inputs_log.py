@@ -169,6 +169,12 @@ BAD_LOGS = [
     ("too-long", _rows("0.0,0.0,0.0,20.0", "600.5,0.0,0.0,20.0"), "spans 600.5 s"),
     ("ragged", _rows(GOOD[0], "0.5,1.0,5.0,20.0,7,8", GOOD[2]), "not a readable CSV"),
     ("binary", b"\xff\xfe\x00\x01\x89PNG\x00", "inputs CSV"),
+    ("repeated-column", "time_s,brake_pressure_bar,bank_angle_deg,speed_mps,speed_mps\n0,0,0,20,30\n1,0,0,20,30\n",
+     "column 'speed_mps' appears more than once in the header"),
+    ("boolean-column", _rows("0.0,False,0.0,20.0", "0.5,True,5.0,20.0", "1.0,False,0.0,20.0"),
+     r"non-numeric brake_pressure_bar at data row 0 \(line 2, column 2\)"),
+    ("overflowing-integer", _rows(GOOD[0], f"0.5,1.0,{'9' * 400},20.0", GOOD[2]),
+     r"bank_angle_deg is NaN or infinite at data row 1 \(line 3, column 3\)"),
 ]
 
 

@@ -141,6 +141,12 @@ BAD_SUITES = [
     ("duplicate", "families:\n  a:\n    - named: braking\n    - named: braking\n      brake_peak_bar: 3\n",
      r"entry 1: scenario name 'braking' already used in this family \(entry 0\)"),
     ("python-tag", "families: !!python/object/apply:os.system ['echo hi']\n", "not readable YAML"),
+    ("repeated-key", "families:\n  a:\n    - named: braking\n      speed_mps: 20\n      speed_mps: 30\n",
+     r"key 'speed_mps' appears twice in one mapping \(line 4 and line 5\)"),
+    ("repeated-family", "families:\n  a:\n    - named: step\n  a:\n    - named: braking\n", "key 'a' appears twice"),
+    ("text-number", "families:\n  a:\n    - named: braking\n      speed_mps: '20'\n",
+     "speed_mps must be a number \\(not a string or a bool\\)"),
+    ("bool-number", "families:\n  a:\n    - named: braking\n      speed_mps: yes\n", "speed_mps must be a number"),
 ]
 
 
@@ -149,7 +155,7 @@ def test_bad_suites_are_refused_with_the_entry_named(tmp_path, case, text, messa
     path = _suite(tmp_path, text, "bad_suite.yaml")
     with pytest.raises(ValueError, match=message) as info:
         load_suite(path)
-    assert "bad_suite.yaml" in str(info.value)
+    assert "bad_suite.yaml" in str(info.value) and "\n" not in str(info.value)
 
 
 def test_missing_suite(tmp_path):

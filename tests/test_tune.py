@@ -9,6 +9,7 @@ with the keys of the shipped ``ppo.yml``.
 from __future__ import annotations
 
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -96,3 +97,23 @@ def test_sampled_settings_fit_the_rollout_and_round_trip_through_yaml():
         assert 1 < hp["batch_size"] <= hp["n_steps"] and hp["n_steps"] % hp["batch_size"] == 0
         text = hyperparams_yaml(base, hp, ["a header"])
         assert yaml.safe_load(text)["ridegym/Motorcycle5DOF-v0"] == base | hp
+
+
+@pytest.mark.parametrize(("storage", "shown"), [
+    ("nosuchdb://user:secret@host/db", "nosuchdb://user:***@host/db"),  # unknown database, password masked
+    ("://", "://"),  # not a URL
+    ("sqlite:////no/such/folder/study.db", "sqlite:////no/such/folder/study.db"),  # cannot be opened
+])
+@pytest.mark.filterwarnings("ignore:Argument ``heartbeat_interval`` is an experimental feature")
+def test_a_bad_storage_url_is_one_line_naming_it(storage, shown):
+    with pytest.raises(ValueError, match=f"^--storage {re.escape(shown)}: cannot open it") as info:
+        open_storage(storage, "s")
+    assert "\n" not in str(info.value) and "secret" not in str(info.value)
+
+
+def test_a_journal_storage_that_is_a_folder_or_under_a_file(tmp_path):
+    with pytest.raises(ValueError, match="is a folder, not a journal file"):
+        open_storage(str(tmp_path), "s")
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(ValueError, match="a_file/s.journal: cannot open the journal file"):
+        open_storage(str(tmp_path / "a_file" / "s.journal"), "s")
