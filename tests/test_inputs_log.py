@@ -173,7 +173,7 @@ BAD_LOGS = [
      "column 'speed_mps' appears more than once in the header"),
     ("boolean-column", _rows("0.0,False,0.0,20.0", "0.5,True,5.0,20.0", "1.0,False,0.0,20.0"),
      r"non-numeric brake_pressure_bar at data row 0 \(line 2, column 2\)"),
-    ("overflowing-integer", _rows(GOOD[0], f"0.5,1.0,{'9' * 400},20.0", GOOD[2]),
+    ("overflowing-integer", _rows("0.0,0.0,0,20.0", f"0.5,1.0,{'9' * 400},20.0", "1.0,0.0,0,20.0"),  # (an int column)
      r"bank_angle_deg is NaN or infinite at data row 1 \(line 3, column 3\)"),
 ]
 
