@@ -143,7 +143,8 @@ def _check_points(scenario: str, name: str, points: object, lo: float, hi: float
         raise ValueError(f"{where} holds {len(given)} points, more than {MAX_POINTS} (use inputs_csv)")
     for k, (t, v) in enumerate(given):
         if not (is_real(t) and is_real(v)):  # "2" or True is not a time nor a value
-            raise ValueError(f"{where} point {k} must be two real numbers (not strings or bools), got {(t, v)!r}")
+            raise ValueError(f"{where} must be a sequence of (t_s, value) pairs of numbers (not strings or bools), "
+                             f"got point {k} {(t, v)!r}")
         if not (is_number(t) and is_number(v)):
             raise ValueError(f"{where} point {k} must be finite, got {(t, v)!r}")
     pairs = tuple((float(t), float(v)) for t, v in given)
