@@ -41,6 +41,7 @@ family. Example::
 
 from __future__ import annotations
 
+import functools
 from dataclasses import fields
 from pathlib import Path
 
@@ -59,12 +60,13 @@ SAMPLER_FIELDS = tuple(f.name for f in fields(TrainingSampler) if f.init and f.n
 PATH_FIELDS = ("inputs_csv", "road_csv")
 
 
-class DuplicateKeyError(ValueError):
+class _DuplicateKeyError(ValueError):
     """A mapping of a suite file gives one key twice."""
 
 
+@functools.cache
 def _suite_loader():
-    """A ``yaml.SafeLoader`` subclass whose mappings refuse a repeated key (:class:`DuplicateKeyError`)."""
+    """A ``yaml.SafeLoader`` subclass whose mappings refuse a repeated key (:class:`_DuplicateKeyError`)."""
     import yaml
 
     class SuiteLoader(yaml.SafeLoader):
@@ -81,7 +83,7 @@ def _suite_loader():
             except TypeError:
                 continue  # SafeLoader refuses an unhashable key itself
             if key in seen:
-                raise DuplicateKeyError(f"key {key!r} appears twice in one mapping (line {seen[key]} and line "
+                raise _DuplicateKeyError(f"key {key!r} appears twice in one mapping (line {seen[key]} and line "
                                         f"{key_node.start_mark.line + 1})")
             seen[key] = key_node.start_mark.line + 1
         return loader.construct_mapping(node, deep=True)
@@ -169,7 +171,7 @@ def load_suite(path: str | Path = BUILTIN_SUITE, held_out_count: int | None = No
         raise ValueError(f"suite {path} is larger than {MAX_SUITE_BYTES} bytes")
     try:
         data = yaml.load(path.read_text(encoding="utf-8"), Loader=_suite_loader())  # noqa: S506 (a SafeLoader)
-    except DuplicateKeyError as exc:
+    except _DuplicateKeyError as exc:
         raise ValueError(f"suite {path}: {exc}") from None
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         message = " ".join(str(exc).split())  # yaml's message spans lines: one line
