@@ -66,13 +66,18 @@ def check_damping(value: object, shape: tuple[int, ...], subject: str = "damping
 
     :param subject: what ``value`` is, for the message (e.g. ``"damping"``, or a controller's
         name and method).
-    :raises ValueError: naming ``subject``, the shape found or the first bad value and its index.
+    :raises ValueError: naming ``subject``, the shape found, a value that is not a real number (a
+        string, a bool, a complex number) or the first bad value and its index.
     """
     try:
-        c = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        not_real = _not_real(value)
+        c = np.asarray(value, dtype=np.float64) if not_real is None else None
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{subject}: got {type(value).__name__} ({exc}); damping must have shape {shape} "
                          "[N s/m]") from None
+    if c is None:  # numpy would have read "2500" as 2500 and True as 1
+        raise ValueError(f"{subject}: got {type(value).__name__} holding {not_real}; damping must be real numbers "
+                         "[N s/m]")
     if c.shape != shape:
         raise ValueError(f"{subject}: got shape {c.shape}; damping must have shape {shape} exactly "
                          f"({', '.join(DAMPING_ORDER)}) [N s/m]")
@@ -81,6 +86,17 @@ def check_damping(value: object, shape: tuple[int, ...], subject: str = "damping
         where = tuple(int(k) for k in np.argwhere(bad)[0])
         raise ValueError(f"{subject}: got {float(c[where])!r} at index {where}; damping must be finite and >= 0 N s/m")
     return c
+
+
+def _not_real(value: object) -> str | None:
+    """What in ``value`` (an array or a nested sequence numpy can read) is not a real number, e.g.
+    ``"bool True"`` or ``"an array of dtype <U3"``; None when all of it is."""
+    a = np.asarray(value)
+    if a.dtype.kind == "O" or isinstance(value, (list, tuple)):
+        # a sequence: each element itself a real number (numpy would turn True into 1.0)
+        bad = next((x for x in np.asarray(value, dtype=object).reshape(-1) if not is_real(x)), None)
+        return None if bad is None else f"{type(bad).__name__} {bad!r}"
+    return None if a.dtype.kind in "iuf" else f"an array of dtype {a.dtype}"
 
 
 def check_real_array(value: object, shape: tuple[int, ...], subject: str = "action") -> np.ndarray:
@@ -94,23 +110,18 @@ def check_real_array(value: object, shape: tuple[int, ...], subject: str = "acti
         (``True`` is not the action 1) and for a shape other than ``shape``.
     """
     try:
-        a = np.asarray(value)
+        not_real = _not_real(value)
     except (TypeError, ValueError) as exc:  # e.g. ragged nesting
         raise ValueError(f"{subject} must be an array of real numbers of shape {shape}: {exc}") from None
-    if a.dtype.kind == "O" or isinstance(value, (list, tuple)):
-        # a sequence: each element itself a real number (numpy would turn True into 1.0)
-        bad = next((x for x in np.asarray(value, dtype=object).reshape(-1) if not is_real(x)), None)
-        if bad is not None:
-            raise ValueError(f"{subject} must be real numbers, got {type(bad).__name__} {bad!r}")
-        try:
-            a = a.astype(np.float64)
-        except OverflowError:  # an int beyond the float range
-            raise ValueError(f"{subject} holds an integer beyond the float range") from None
-    elif a.dtype.kind not in "iuf":
-        raise ValueError(f"{subject} must be real numbers, got an array of dtype {a.dtype}")
+    if not_real is not None:
+        raise ValueError(f"{subject} must be real numbers, got {not_real}")
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except OverflowError:  # an int beyond the float range
+        raise ValueError(f"{subject} holds an integer beyond the float range") from None
     if a.shape != shape:
         raise ValueError(f"{subject} must have shape {shape}, got shape {a.shape}")
-    return np.asarray(a, dtype=np.float64)
+    return a
 
 
 @nb.njit(cache=True, inline="always")

@@ -83,6 +83,8 @@ BAD_ACTS = {
     "inf": ([np.inf, 3000.0, 2500.0, 3000.0], r"inf at index \(0,\)"),
     "nan": ([2500.0, np.nan, 2500.0, 3000.0], r"nan at index \(1,\)"),
     "not numbers": (["soft", "firm", "soft", "firm"], "list"),
+    "numbers as text": (["2500", "3000", "2500", "3000"], "list holding str '2500'.*must be real numbers"),
+    "booleans": (np.ones(4, bool), "an array of dtype bool.*must be real numbers"),
 }
 SCENARIOS = [SHORT] * 5
 
