@@ -100,8 +100,9 @@ def _not_real(value: object) -> str | None:
 
 
 def check_real_array(value: object, shape: tuple[int, ...], subject: str = "action") -> np.ndarray:
-    """``value`` (an action, or any array of numbers such as an initial damping) as a float64 array of
-    exactly ``shape``, refusing what is not real numbers.
+    """``value`` (an action, or any array of numbers such as an initial damping) as an array of exactly
+    ``shape``, refusing what is not real numbers: a float or integer numpy array as given (no copy),
+    anything else as float64.
 
     Real numbers are float and integer arrays or sequences of Python / numpy ints and floats;
     values are not clipped here and NaN is left to the caller (the kernel refuses a NaN action).
@@ -109,6 +110,10 @@ def check_real_array(value: object, shape: tuple[int, ...], subject: str = "acti
     :raises ValueError: naming ``subject``, for a string, bool, complex or other non-real value
         (``True`` is not the action 1) and for a shape other than ``shape``.
     """
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":  # the common case, kept cheap (env.step)
+        if value.shape != shape:
+            raise ValueError(f"{subject} must have shape {shape}, got shape {value.shape}")
+        return value
     try:
         not_real = _not_real(value)
     except (TypeError, ValueError) as exc:  # e.g. ragged nesting

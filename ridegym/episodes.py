@@ -47,7 +47,7 @@ def _initial_damping(value: object) -> np.ndarray:
     """``initial_damping_n_s_per_m`` as 4 float64 values; ValueError unless 4 finite real numbers > 0
     (no strings, no bools)."""
     try:
-        c = check_real_array(value, (4,), "initial_damping_n_s_per_m")
+        c = np.asarray(check_real_array(value, (4,), "initial_damping_n_s_per_m"), dtype=np.float64)
     except ValueError:
         c = None
     if c is None or not np.all(np.isfinite(c)) or np.any(c <= 0):
