@@ -53,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ridegym.checks import is_number
 from ridegym.laws import law_row
 from ridegym.observation import OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
 
@@ -266,7 +267,7 @@ class HybridSkyhookGroundhook(SemiActiveController):
         super().__init__(gain_n_s_per_m, off_n_s_per_m, form, damping_range, gains_path)
         if alpha is None:
             alpha = self.defaults["alpha"] if self.defaults else load_gains(self.key, gains_path)["alpha"]
-        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+        if not (is_number(alpha) and 0.0 <= alpha <= 1.0):
             raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
         self.alpha = float(alpha)
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["REAL_TYPES", "is_real", "is_number", "is_integer"]
+__all__ = ["REAL_TYPES", "is_real", "is_number", "is_integer", "python_number"]
 
 REAL_TYPES = (int, float, np.integer, np.floating)
 
@@ -35,3 +35,9 @@ def is_number(x: object) -> bool:
 def is_integer(x: object) -> bool:
     """A Python or numpy integer, not a bool."""
     return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
+
+
+def python_number(x: object) -> object:
+    """A numpy scalar as the Python int or float of exactly its value (anything else as given), so
+    that arithmetic on it runs in float64 like that on any other number."""
+    return x.item() if isinstance(x, np.generic) else x

@@ -34,6 +34,7 @@ from math import factorial
 
 import numpy as np
 
+from .checks import is_number
 from .params import VehicleParams
 
 __all__ = [
@@ -70,10 +71,10 @@ class QuarterCar:
     def __post_init__(self) -> None:
         for name in ("sprung_mass_kg", "unsprung_mass_kg", "spring_n_per_m", "tyre_stiffness_n_per_m"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (is_number(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         c_t = self.tyre_damping_n_s_per_m
-        if not (isinstance(c_t, (int, float)) and math.isfinite(c_t) and c_t >= 0):
+        if not (is_number(c_t) and c_t >= 0):
             raise ValueError(f"tyre_damping_n_s_per_m must be a finite number >= 0, got {c_t!r}")
 
 
@@ -109,7 +110,7 @@ def quarter_car(params: VehicleParams | None = None, corner: str = "front", spru
 
 
 def _check_delay(delay_s: float) -> float:
-    if not (isinstance(delay_s, (int, float)) and math.isfinite(delay_s) and delay_s >= 0):
+    if not (is_number(delay_s) and delay_s >= 0):
         raise ValueError(f"delay_s must be a finite number >= 0 s, got {delay_s!r}")
     return float(delay_s)
 

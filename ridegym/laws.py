@@ -35,9 +35,9 @@ How the env's actions drive a law (``EnvSettings.action_mode``, :mod:`ridegym.ep
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from .checks import is_number
 
 __all__ = [
     "LAW_SIZE",
@@ -66,9 +66,9 @@ def law_row(law: str, form: str, gain_n_s_per_m: tuple[float, float], off_n_s_pe
         raise ValueError(f"form of law {law!r} must be one of {('on_off',) if law == 'add' else tuple(FORM_CODES)}, "
                          f"got {form!r}")
     values = [*gain_n_s_per_m, *off_n_s_per_m, lo_n_s_per_m, hi_n_s_per_m]
-    if len(values) != 6 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in values):
+    if len(values) != 6 or not all(is_number(v) and v > 0 for v in values):
         raise ValueError("gain_n_s_per_m, off_n_s_per_m (front, rear) and the range must be finite numbers > 0 N s/m")
-    if not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+    if not (is_number(alpha) and 0.0 <= alpha <= 1.0):
         raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
     row = np.zeros(LAW_SIZE)
     row[L_CODE], row[L_FORM] = LAW_CODES[law], FORM_CODES[form]

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from .checks import is_integer, is_number, is_real
+from .checks import is_integer, is_number, is_real, python_number
 
 __all__ = ["VehicleParams", "PITCH_INERTIA_MODELS", "BANK_MODELS", "SPRING_MODELS", "TYRE_CONTACTS", "PRESETS"]
 
@@ -198,6 +198,13 @@ class VehicleParams:
             raise ValueError(f"brake_pad_friction must be <= 1.5, got {self.brake_pad_friction!r}")
         if self.sprung_mass_kg < self.front_unsprung_mass_kg + self.rear_unsprung_mass_kg:
             raise ValueError("sprung_mass_kg must exceed the sum of the unsprung masses")
+        # numpy scalars kept as Python numbers: a bike given in float32 then computes (sag, loads, the
+        # kernel's parameters) in float64 like the same bike given in Python floats
+        for f in fields(self):
+            if is_real(getattr(self, f.name)):
+                object.__setattr__(self, f.name, python_number(getattr(self, f.name)))
+        pistons = self.brake_piston_diameters_m
+        object.__setattr__(self, "brake_piston_diameters_m", type(pistons)(python_number(d) for d in pistons))
 
     def replace(self, **changes: object) -> VehicleParams:
         """Return a copy with ``changes`` applied (validated)."""

@@ -739,3 +739,26 @@ def test_a_folder_given_as_an_input_file_is_named_so(tmp_path):
         Scenario(inputs_csv=str(tmp_path))
     with pytest.raises(ValueError, match="lookup table .* is a folder, not a file"):
         _load_lookup_csv()(tmp_path)
+
+
+def test_law_settings_and_bikes_refuse_bools_and_accept_numpy_scalars():
+    from agents.semi_active import HybridSkyhookGroundhook
+    from ridegym.delay_stability import QuarterCar
+    from ridegym.laws import law_row
+
+    with pytest.raises(ValueError, match="gain_n_s_per_m, off_n_s_per_m"):
+        law_row("skyhook", "on_off", (True, 2000.0), (500.0, 500.0), 0.5, 200.0, 30_000.0)
+    with pytest.raises(ValueError, match="alpha must be in"):
+        law_row("skyhook", "on_off", (2000.0, 2000.0), (500.0, 500.0), "0.5", 200.0, 30_000.0)
+    with pytest.raises(ValueError, match="sprung_mass_kg must be a finite number"):
+        QuarterCar(True, 18.0, 20_000.0, 400_000.0, 300.0)
+    with pytest.raises(ValueError, match="alpha must be in"):
+        HybridSkyhookGroundhook(alpha=True)
+    # a bike given in numpy float32 runs like the same bike in Python floats
+    bike32 = VehicleParams(sprung_mass_kg=np.float32(160.0), rear_spring_n_per_m=np.float32(100_000.0))
+    assert bike32 == VehicleParams()
+    short = ridegym.make_scenario("step", duration_s=0.2)
+    assert ridegym.simulate(short, damping=BASE, params=bike32).metrics == ridegym.simulate(short, damping=BASE).metrics
+    assert law_row("skyhook", "on_off", (np.float32(2000.0), 2000), (500.0, 500.0), np.float64(0.5), 200.0,
+                   30_000.0)[1:].tolist() == law_row("skyhook", "on_off", (2000.0, 2000.0), (500.0, 500.0), 0.5, 200.0,
+                                                    30_000.0)[1:].tolist()
