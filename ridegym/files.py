@@ -168,7 +168,8 @@ def load_json_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_
 
 def load_yaml_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_depth: int = JSON_MAX_DEPTH) -> Any:
     """``yaml.safe_load`` of a user's file, refusing aliases and anchors, nesting deeper than
-    ``max_depth`` and files over ``max_bytes``.
+    ``max_depth``, files over ``max_bytes`` and a key given twice in one mapping (where YAML
+    would let the last one win silently).
 
     Aliases are refused while the document is composed, before anything expands, so a "billion
     laughs" file costs its own size; the depth cap also keeps the composer's recursion small.
@@ -203,6 +204,20 @@ def load_yaml_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_
                 return super().compose_node(parent, index)
             finally:
                 self.depth -= 1
+
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    hash(key)
+                except TypeError:
+                    continue  # SafeLoader refuses an unhashable key itself
+                if key in seen:
+                    raise ValueError(f"{path}: key {key!r} appears twice in one mapping (line {seen[key]} and "
+                                     f"line {key_node.start_mark.line + 1}): refused")
+                seen[key] = key_node.start_mark.line + 1
+            return super().construct_mapping(node, deep=deep)
 
     try:
         text = data.decode("utf-8")

@@ -1,10 +1,11 @@
 """Scenario suites: YAML files listing named, parameterised and logged-ride scenarios by family.
 
-A suite file is data (read with ``yaml.safe_load``'s rules, without anchors or aliases and at most
-:data:`MAX_SUITE_DEPTH` levels deep; every key checked, an unknown one refused with its entry
-named). Top level: ``families`` (required), a mapping from family name to a list of entries,
-in report order, and an optional ``description``. Each entry is a mapping with exactly one of
-these keys, plus the keys its kind allows:
+A suite file is data (read with ``yaml.safe_load``'s rules, without anchors or aliases, at most
+:data:`MAX_SUITE_DEPTH` levels deep, and no key given twice in one mapping, where YAML would let
+the last one win: :func:`ridegym.files.load_yaml_bounded`; every key checked, an unknown one
+refused with its entry named). Top level: ``families`` (required), a mapping from family name to
+a list of entries, in report order, and an optional ``description``. Each entry is a mapping with
+exactly one of these keys, plus the keys its kind allows:
 
 ============== ====================================== =========================================
 key            gives                                  other keys
@@ -133,7 +134,7 @@ def load_suite(path: str | Path = BUILTIN_SUITE, held_out_count: int | None = No
     """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"suite {path} does not exist")
+        raise ValueError(f"suite {path} " + ("is a folder, not a file" if path.is_dir() else "does not exist"))
     if path.stat().st_size > MAX_SUITE_BYTES:
         raise ValueError(f"suite {path} is larger than {MAX_SUITE_BYTES} bytes")
     try:
