@@ -19,12 +19,22 @@ thesis's indexes. ``quick=True`` keeps two scenarios per family (the CI variant)
 
 The families are the built-in suite file ``ridegym/suite_files/benchmark.yaml``; a user's own
 suite (named, parameterised and logged-ride scenarios by family, :mod:`ridegym.suites`) runs with
-``BenchmarkConfig(suite=PATH)`` or ``scripts/benchmark.py --suite PATH``.
+``BenchmarkConfig(suite=PATH)`` or ``scripts/benchmark.py --suite PATH``; its families keep their
+names and order in the summary and the figures.
+
+Any policy folder runs too (``BenchmarkConfig(policies=(PATH, ...))``, ``ridegym benchmark --policy
+PATH``): a shipped one, an imported one or the run folder ``ridegym train`` writes (its
+``checkpoints/`` and ``tb/`` are never read). It loads through the registry's verified loader
+(:meth:`agents.ppo.PPOController.load`) and is named from its card (:func:`policy_name`): folders of
+one kind and delay configuration are the seeds of one controller, and replace the shipped folders
+of that name. The report (headline, summary, figures) is :mod:`agents.benchmark_report`.
 """
 
 from __future__ import annotations
 
 import json
+import re
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -45,7 +55,7 @@ from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
 from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored",
-           "ratios_to_passive", "FAILURE_RULE",
+           "ratios_to_passive", "FAILURE_RULE", "policy_name", "SUMMARY_CAPTION",
            "POLICY_DIR"]
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
@@ -68,6 +78,7 @@ class BenchmarkConfig:
     policy_dir: str = str(POLICY_DIR)
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
     suite: str | None = None  # suite file (ridegym.suites); None: the built-in families
+    policies: tuple[str, ...] = field(default_factory=tuple)  # policy folders run besides (named from their cards)
 
 
 def delay_label(delay_ms: float, delay_model: str) -> str:
@@ -90,10 +101,6 @@ def delay_configs(config: BenchmarkConfig) -> list[tuple[int, str]]:
     return out
 
 
-def _slug(delay: str) -> str:
-    return delay.replace(" ", "").replace("ms", "ms_").rstrip("_")
-
-
 def benchmark_suite(quick: bool = False, held_out_count: int | None = None,
                     suite: str | Path | None = None) -> list[tuple[str, Scenario]]:
     """(family, scenario) pairs of the benchmark: the suite file ``suite`` (see
@@ -110,6 +117,32 @@ def _policy_folders(policy_dir: Path, pattern: str) -> list[Path]:
     return sorted(p for p in policy_dir.glob(pattern) if (p / "card.json").is_file())
 
 
+def policy_name(card: dict) -> str:
+    """The controller name of a policy from its card: its kind (``ppo``, ``ppo_residual``,
+    ``ppo_gains``, ``mpc_distilled`` for a distilled one) and the delay configuration it was
+    trained at, as the registry names them (``ppo_3ms_command``, :func:`learned_name`)."""
+    settings = card.get("settings", {})
+    mode = settings.get("action_mode", "damping")
+    if str(card.get("algo", "")).startswith("BC"):  # behaviour cloning (agents/distill.py)
+        kind = "mpc_distilled"
+    else:
+        kind = {"damping": "ppo", "law_residual": "ppo_residual", "law_gains": "ppo_gains"}.get(mode, f"ppo_{mode}")
+    delay_ms = 1000.0 * float(settings.get("damper_delay_s", 0.0))
+    return learned_name(kind, delay_ms, settings.get("delay_model", "thesis"))  # as PPOController.delay_model
+
+
+def _policy_specs(paths: tuple[str, ...]) -> list[tuple[str, str, int]]:
+    """(name, folder, control rate) of each policy folder, loaded and verified as the registry
+    loads them (ValueError naming the folder's bad file)."""
+    from .ppo import PPOController
+
+    out = []
+    for path in paths:
+        policy = PPOController.load(path)
+        out.append((policy_name(policy.card), str(Path(path)), int(policy.control_hz)))
+    return out
+
+
 def controller_specs(config: BenchmarkConfig) -> list[dict]:
     """Jobs: one per (controller, delay, control rate), for the registry's ``"benchmark"``
     controllers (:mod:`agents.registry`); a trained policy runs once per policy folder, at its
@@ -123,6 +156,8 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
         names = [n for n in runnable if n in config.controllers]
     specs = []
     policy_dir = Path(config.policy_dir)
+    given = _policy_specs(config.policies)
+    replaced = {name for name, _, _ in given}  # a name given by --policy runs those folders only
     for delay, model in delay_configs(config):
         for name in names:
             entry = CONTROLLERS[name]
@@ -131,11 +166,13 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
                 rates = config.control_rates_hz if entry.feedback and "bounds" not in entry.groups else (100,)
                 specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=r) for r in rates]
                 continue
-            for folder in _policy_folders(policy_dir, entry.policies):
+            for folder in [] if name in replaced else _policy_folders(policy_dir, entry.policies):
                 card = json.loads((folder / "card.json").read_text())
                 specs.append(dict(name=name, delay_ms=delay, delay_model=model,
                                   control_hz=int(card["settings"]["control_hz"]),
                                   policy=str(folder)))
+        specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=hz, policy=folder)
+                  for name, folder, hz in given]
     return specs
 
 
@@ -144,6 +181,12 @@ def _factory(spec: dict) -> Callable[[], object]:
     name = spec["name"]
     run = RunSettings(damper_delay_ms=spec["delay_ms"], control_hz=spec["control_hz"], policy=spec.get("policy"),
                       delay_model=spec.get("delay_model", DEFAULT_DELAY_MODEL))
+    if name not in CONTROLLERS and spec.get("policy"):  # a policy folder of a kind the registry has no entry for
+        from .ppo import PPOController  # the registry's loader for every policy entry
+
+        policy = PPOController.load(spec["policy"])
+        policy.registry_name = name
+        return lambda: policy
     if name in CONTROLLERS and CONTROLLERS[name].stateless:
         instance = make_controller(name, run)  # one instance serves all slots through its act_batch
         return lambda: instance
@@ -202,6 +245,14 @@ def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFram
     return df.sort_values(["controller", "policy", "delay", "control_hz", "family", "scenario"]).reset_index(drop=True)
 
 
+SUMMARY_CAPTION = (
+    "Average grip index relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper "
+    "delay and delay model, by scenario family (1.000 = passive base; a failed episode scores 0; `all` = mean "
+    "of the families). Rows of learned policies average their seeds (`seeds`); `held-out spread` = their "
+    "max - min on the held-out family (`-`: no seeds or no held-out family)."
+)
+"""The caption above the summary table (summary.md, docs/RESULTS.md)."""
+
 FAILURE_RULE = (
     "A failed episode (the bike left the road or the model ran away) scores a grip index of 0 in every "
     "average, so a failure never raises a controller's score; a cell's \"(n failed)\" counts the failed "
@@ -250,39 +301,56 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     return table.reset_index()
 
 
-def _cell(value: float, n_failed: int) -> str:
-    """A table cell: the figure, and how many episodes behind it failed (when any did)."""
-    return f"{value:.3f}" + (f" ({int(n_failed)} failed)" if n_failed else "")
+def suite_families(config: BenchmarkConfig) -> list[str]:
+    """The families of the run's suite, in the suite's order."""
+    return list(dict.fromkeys(f for f, _ in benchmark_suite(config.quick, config.held_out_count, config.suite)))
+
+
+def report_parts(df: pd.DataFrame, config: BenchmarkConfig) -> tuple[list[str], pd.DataFrame, list[str], str]:
+    """(families in report order, the summary table, the five headline lines, the table as Markdown)."""
+    from .benchmark_report import family_order, headline, seed_ratios, stats_frame, table_markdown
+
+    try:
+        families = family_order(df, suite_families(config))
+    except (OSError, ValueError):  # the suite file is gone: the rows' own order
+        families = family_order(df)
+    table = summarise(df)
+    seeds = seed_ratios(df, families)
+    delays = sorted(set(df.delay), key=parse_delay_label)
+    lines = headline(stats_frame(seeds[seeds.family == "all"]), delays)
+    return families, table, lines, table_markdown(table, families)
 
 
 def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> pd.DataFrame:
-    """CSV, Markdown summary and plots into ``config.out_dir``, written as a whole set: into a fresh
-    sibling folder, then moved into place (:func:`ridegym.files.output_set`)."""
-    table = summarise(df)
-    families = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if c in table]
-    md = ["| controller | delay ms | control Hz | " + " | ".join(families) + " | all | seeds | held-out spread |",
-          "|" + "---|" * (len(families) + 6)]
-    for _, r in table.iterrows():
-        cells = [_cell(r[f], r[f"failed_{f}"]) for f in families]
-        md.append(f"| {r.controller} | {r.delay} | {r.control_hz} | " + " | ".join(cells)
-                  + f" | {_cell(r['all'], r['failed_all'])} | {int(r.seeds) if r.seeds else '-'} "
-                  f"| {r.spread_held_out:.3f} |")
-    text = "\n".join(md) + "\n\n" + FAILURE_RULE + "\n"
+    """CSV, Markdown summary (caption, headline, table, figure captions) and figures into
+    ``config.out_dir``, written as a whole set: into a fresh sibling folder, then moved into place
+    (:func:`ridegym.files.output_set`)."""
+    from .benchmark_report import write_figures
+
+    families, table, lines, table_md = report_parts(df, config)
     meta = {"config": asdict(config), "wall_time_s": round(wall_s, 1), "episodes": len(df),
             "failed_episodes": int(scored(df)["failed"].sum())}
     with output_set(config.out_dir) as out:
         atomic_write_bytes(out / "benchmark.csv", df.to_csv(index=False).encode())
-        atomic_write_bytes(out / "summary.md", (text + f"\n<!-- {json.dumps(meta)} -->\n").encode())
-        _plots(df, out)
+        captions = write_figures(df, out, families)
+        text = "\n".join([
+            "# Benchmark summary", "", SUMMARY_CAPTION, "",
+            "Headline (on `all`; `[low, high]`: the 95 % bootstrap interval of the IQM over seeds):", "",
+            *[f"- {line}" for line in lines], "",
+            table_md, "", FAILURE_RULE, "",
+            "## Figures", "",
+            *[f"- `{name}`: {caption}" for name, caption in captions], "",
+            f"<!-- {json.dumps(meta)} -->", ""])
+        atomic_write_bytes(out / "summary.md", text.encode())
     return table
 
 
 LEARNED_KINDS = ("ppo", "ppo_residual", "mpc_distilled")  # registry prefixes of the learned policies (one entry per delay config)
 
 
-def learned_name(kind: str, delay_ms: int, delay_model: str) -> str:
+def learned_name(kind: str, delay_ms: float, delay_model: str) -> str:
     """The registry name of the ``kind`` policies trained at that delay configuration."""
-    return f"{kind}_0ms" if delay_ms == 0 else f"{kind}_{delay_ms}ms_{delay_model}"
+    return f"{kind}_0ms" if delay_ms == 0 else f"{kind}_{delay_ms:g}ms_{delay_model}"
 
 
 def target_report(df: pd.DataFrame, delay: str) -> str:
@@ -291,6 +359,7 @@ def target_report(df: pd.DataFrame, delay: str) -> str:
     regenerated table made for it, the thesis's table for that delay and the best classic law at
     its best rate (per family), seed-level IQM with its 95 % bootstrap interval
     (:mod:`agents.stats`); **beats** where the interval is above 1."""
+    from .benchmark_report import family_order
     from .stats import iqm_interval
 
     per = ratios_to_passive(df[df.delay == delay], ["controller", "policy", "control_hz", "family"], context=())
@@ -299,7 +368,7 @@ def target_report(df: pd.DataFrame, delay: str) -> str:
     ref = per[per.policy == ""].set_index(["controller", "family"])["ratio"]
     laws = per[per.controller.isin(FEEDBACK)]
     best = laws.loc[laws.groupby("family")["ratio"].idxmax()].set_index("family")
-    families = [f for f in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out") if f in set(per.family)]
+    families = family_order(per)
     lines = []
     for kind in LEARNED_KINDS:
         name = learned_name(kind, ms, model)
@@ -340,18 +409,22 @@ def ablation_headline(path: Path) -> str:
 
 
 def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_episodes: int,
-                      doc_path: Path, figure_dir: Path, notes: str = "") -> None:
-    """docs/RESULTS.md: the summary table, the plots (copied beside it) and the command."""
+                      doc_path: Path, figure_dir: Path, notes: str = "", headline: list[str] | None = None) -> None:
+    """docs/RESULTS.md: the headline, the summary table, the figures (copied beside it, each with
+    its caption from summary.md) and the command. A ``results_*.png`` of an earlier run that this
+    run did not draw is removed, so no figure is left that no doc shows."""
     figure_dir.mkdir(parents=True, exist_ok=True)
     out = Path(config.out_dir)
     # every copy written whole (a temp file renamed into place)
     atomic_write_bytes(doc_path.parent / "benchmark_results.csv", (out / "benchmark.csv").read_bytes())
+    captions = dict(re.findall(r"^- `([^`]+\.png)`: (.*)$", (out / "summary.md").read_text(encoding="utf-8"), re.M))
     figures = []
-    for png in sorted(out.glob("*.png")):
+    for png in sorted(out.glob("*.png"), key=lambda p: (p.name.startswith("appendix"), p.name)):
         target = figure_dir / f"results_{png.name}"
         atomic_write_bytes(target, png.read_bytes())
-        figures.append(target)
-    rel = [f.relative_to(doc_path.parent) for f in figures]
+        figures.append((target, captions.get(png.name, "")))
+    for stale in set(figure_dir.glob("results_*.png")) - {f for f, _ in figures}:
+        stale.unlink()
     lines = [
         "# Benchmark results",
         "",
@@ -372,6 +445,13 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "",
         f"Failures: {FAILURE_RULE}",
         "",
+        *(["## Headline", "", "On `all` (the mean of the families), per delay configuration; `[low, high]`: the "
+           "95 % bootstrap interval of the IQM over seeds.", "", *[f"- {line}" for line in headline], ""]
+          if headline else []),
+        "## All controllers",
+        "",
+        SUMMARY_CAPTION,
+        "",
         table_md,
         notes,
         "## Learned controllers against the baselines",
@@ -380,104 +460,25 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
           for d in sorted(rows.delay.unique())),
         ablation_headline(doc_path.parent / "ABLATION.md"),
         "",
-        "## Plots",
+        "## Figures",
+        "",
+        "The curated set at each delay configuration: the passive base, the thesis's table and the regenerated",
+        "table for that delay, the best classic law at its best rate and every learned controller trained at that",
+        "delay configuration; the appendix figure shows every controller at every rate.",
         "",
     ]
-    lines += [f"![{r.stem}]({r.as_posix()})" for r in rel]
+    for target, caption in figures:
+        lines += [f"![{target.stem}]({target.relative_to(doc_path.parent).as_posix()})", "", caption, ""]
     atomic_write_bytes(doc_path, ("\n".join(lines) + "\n").encode())
 
 
-def _save(fig, path: Path) -> None:
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    atomic_write_bytes(path, buf.getvalue())
-
-
-def _plots(df: pd.DataFrame, out: Path) -> None:
-    """Every controller at every control rate it ran at: one colour each (tab20), a solid line for
-    100 Hz and a dashed one otherwise, bars from 0 and the legend outside the axes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    keys = sorted({(c, int(hz)) for c, hz in zip(df.controller, df.control_hz)})
-    cmap = plt.get_cmap("tab20")
-    colour = {k: cmap(i % cmap.N) for i, k in enumerate(keys)}
-
-    def label(key: tuple[str, int]) -> str:
-        return f"{key[0]} @{key[1]} Hz"
-
-    def lines(ax, part: pd.DataFrame, x: str) -> None:
-        for key in keys:
-            sel = part[(part.controller == key[0]) & (part.control_hz == key[1])].groupby(x).average_grip_index.mean()
-            if len(sel):
-                ax.plot(sel.index, sel.values, marker=".", color=colour[key], ls="-" if key[1] <= 100 else "--",
-                        lw=1.0, label=label(key))
-
-    # grip against brake pressure for each bank angle (thesis Figures 4-72 to 4-78)
-    grid = df[df.family == "bank_brake"].copy()
-    if not grid.empty:
-        grid["bank_deg"] = grid.scenario.str.extract(r"bank_(\d+)deg").astype(float)
-        grid["brake_bar"] = grid.scenario.str.extract(r"brake_(\d+)bar").astype(float)
-        for delay in sorted(grid.delay.unique()):
-            banks = sorted(grid.bank_deg.unique())
-            fig, axes = plt.subplots(1, len(banks), figsize=(3.2 * len(banks), 3.4), sharey=True, squeeze=False)
-            for ax, bank in zip(axes[0], banks):
-                lines(ax, grid[(grid.delay == delay) & (grid.bank_deg == bank)], "brake_bar")
-                ax.set_title(f"bank {bank:g} deg")
-                ax.set_xlabel("peak brake pressure [bar]")
-            axes[0][0].set_ylabel("average grip index")
-            axes[0][-1].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-            fig.suptitle(f"grip against brake pressure, damper delay {delay} (dashed: 1 kHz control)", y=1.04)
-            _save(fig, out / f"grip_vs_brake_delay{_slug(delay)}.png")
-            plt.close(fig)
-    step = df[(df.family == "step") & (df.delay_ms == 0)].copy()
-    if not step.empty:
-        step["rise_s"] = step.scenario.str.extract(r"step_([\d.]+)s").astype(float)
-        fig, ax = plt.subplots(figsize=(6, 3.8))
-        lines(ax, step, "rise_s")
-        ax.set_xlabel("step rise time [s]")
-        ax.set_ylabel("average grip index")
-        ax.invert_xaxis()
-        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-        ax.set_title("grip against step rise time (0 ms delay; dashed: 1 kHz control)")
-        _save(fig, out / "grip_vs_rise_time.png")
-        plt.close(fig)
-    table = summarise(df)
-    fams = [c for c in ("step", "random_roads", "braking", "banking", "bank_brake", "held_out", "all") if c in table]
-    for delay in sorted(table.delay.unique()):
-        part = table[table.delay == delay]
-        fig, ax = plt.subplots(figsize=(11, 4.2))
-        width = 0.85 / max(1, len(part))
-        for j, (_, r) in enumerate(part.iterrows()):
-            key = (r.controller, int(r.control_hz))
-            ax.bar(np.arange(len(fams)) + j * width, [r[f] for f in fams], width, color=colour.get(key, "grey"),
-                   hatch="//" if key[1] > 100 else None, edgecolor="white", lw=0.3, label=label(key))
-        ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_xticks(np.arange(len(fams)) + 0.425 - width / 2, fams)
-        ax.set_ylabel("average grip / passive base")
-        ax.set_ylim(0.0, None)  # from 0: every controller's bar is shown whole
-        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
-        ax.set_title(f"controllers by scenario family, damper delay {delay} (hatched: 1 kHz control)")
-        _save(fig, out / f"bars_delay{_slug(delay)}.png")
-        plt.close(fig)
-
-
-SUMMARY_CAPTION = (
-    "Average grip index relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper "
-    "delay, by scenario family (1.000 = base; `all` = mean of the families; PPO rows average the shipped seeds, "
-    "`held-out spread` = their max - min)."
-)
-"""The caption printed above the summary table."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """``ridegym benchmark``: run the benchmark, write ``results/benchmark/`` (``.../quick/`` with
-    ``--quick``, or ``--out-dir``), print the captioned summary; ``--docs`` also rewrites
-    docs/RESULTS.md and docs/figures/results_*.png."""
+    ``--quick``, or ``--out-dir``); print the five-line headline and the summary's path on stdout
+    (the progress bar and the numba-cache line go to stderr; workers stay quiet); ``--docs`` also
+    rewrites docs/RESULTS.md and docs/figures/results_*.png."""
     import argparse
     import os
 
@@ -502,6 +503,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", default=d.backend, choices=BACKENDS, help="ridegym.parallel backend")
     p.add_argument("--address", default=d.address, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
     p.add_argument("--policy-dir", default=d.policy_dir, help="folder of the policies (ppo_delay*_seed*/)")
+    p.add_argument("--policy", action="append", default=[], metavar="PATH",
+                   help="also run this policy folder (repeatable; a shipped, imported or `ridegym train` run "
+                        "folder), named from its card (e.g. ppo_3ms_command); it replaces the shipped folders "
+                        "of that name")
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (default: all)")
     p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
     a = p.parse_args(argv)
@@ -523,6 +528,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.suite is not None and not Path(a.suite).is_file():
         p.error(f"--suite {a.suite}: no such file")
     try:
+        _policy_specs(tuple(a.policy))  # every folder verified before any job runs
+    except (ValueError, OSError) as exc:
+        p.error(f"--policy: {exc}")
+    try:
         docs = docs_dir() if a.docs else None
     except ValueError as exc:
         p.error(str(exc))
@@ -535,15 +544,22 @@ def main(argv: list[str] | None = None) -> int:
                              delay_models=tuple(a.delay_models), control_rates_hz=tuple(a.control_rates_hz),
                              held_out_count=a.held_out_count, workers=a.workers, backend=a.backend,
                              address=a.address, policy_dir=str(policy_dir),
-                             controllers=tuple(a.controllers), suite=a.suite)
+                             controllers=tuple(a.controllers), suite=a.suite, policies=tuple(a.policy))
+    from ridegym.parallel import numba_cache_status
+
+    # one line on stderr from here, none from each worker: the progress bar alone shares stderr
+    print(f"ridegym benchmark: {numba_cache_status()}", file=sys.stderr, flush=True)
+    os.environ.setdefault("RIDEGYM_QUIET_WORKERS", "1")
     t0 = time.perf_counter()
-    df = run_benchmark(config)
+    df = run_benchmark(config, progress=None)
     wall = time.perf_counter() - t0
     write_outputs(df, config, wall)
-    summary = (out / "summary.md").read_text().split("<!--")[0]
-    print(f"\n{SUMMARY_CAPTION}\n")
-    print(summary)
+    _, _, headline, table_md = report_parts(df, config)
+    print(f"{len(df)} episodes in {wall:.1f} s. Average grip / passive base on all families "
+          "(1.000 = passive base; [low, high]: 95 % interval over seeds):")
+    print("\n".join(headline))
+    print(f"summary: {out / 'summary.md'}")
     if docs is not None:
-        write_results_doc(summary, config, wall, len(df), docs / "RESULTS.md", docs / "figures")
-    print(f"{len(df)} episodes in {wall:.1f} s -> {out}/")
+        write_results_doc(table_md, config, wall, len(df), docs / "RESULTS.md", docs / "figures", headline=headline)
+        print(f"docs: {docs / 'RESULTS.md'}")
     return 0

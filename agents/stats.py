@@ -25,5 +25,9 @@ def iqm_interval(values: Sequence[float] | np.ndarray, n_boot: int = 2000, seed:
     if x.size == 0 or not np.all(np.isfinite(x)):
         raise ValueError(f"iqm_interval needs finite values, got {values!r}")
     rng = np.random.default_rng(seed)
-    boots = [iqm(rng.choice(x, x.size, replace=True)) for _ in range(n_boot)]
+    # all resamples in one draw (the same stream as one draw per resample), each row's IQM at once
+    resamples = np.sort(rng.choice(x, (n_boot, x.size), replace=True), axis=1)
+    n = x.size
+    lo, hi = int(np.floor(0.25 * n)), int(np.ceil(0.75 * n))
+    boots = resamples[:, lo:hi].mean(axis=1) if hi > lo else resamples.mean(axis=1)
     return iqm(x), float(np.percentile(boots, 2.5)), float(np.percentile(boots, 97.5))
