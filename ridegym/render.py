@@ -6,9 +6,18 @@ by travel (green free, red at the stops), a travel gauge beside each wheel (rebo
 top, static ride height at the tick, compression limit at the bottom), tyre-force bars (grey
 tick: static load; full bar: twice it) and a readout.
 Vertical motion is exaggerated by ``vertical_gain`` so millimetres show.
+
+:func:`record_episode` keeps one frame every :func:`frame_skip` control steps, so a video plays in
+real time at a rate players show (about :data:`VIDEO_FPS`) at any control rate: at 1 kHz control
+it draws one frame in 40 steps, not one per step (the env's ``metadata["render_fps"]`` is the
+control rate: one frame per step, as Gymnasium's recorders take them). :func:`write_gif` writes the
+frames whole (a temporary file, then ``os.replace``).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -16,7 +25,61 @@ from . import dynamics as dyn
 from .params import VehicleParams
 from .roads import ROAD_DX_M
 
-__all__ = ["SideViewRenderer"]
+__all__ = ["SideViewRenderer", "VIDEO_FPS", "frame_skip", "record_episode", "write_gif"]
+
+#: the frame rate a video aims at [frames/s]: a whole number of GIF centiseconds (4) per frame
+VIDEO_FPS = 25.0
+
+
+def frame_skip(control_hz: float, fps: float = VIDEO_FPS) -> tuple[int, float]:
+    """``(steps, frame_rate)``: keep one frame every ``steps`` control steps (at least 1), which
+    plays in real time at ``frame_rate = control_hz / steps`` frames per second, the rate nearest
+    ``fps`` a whole number of steps allows (``fps`` itself where ``control_hz`` is a multiple)."""
+    if not (np.isfinite(control_hz) and control_hz > 0):
+        raise ValueError(f"control_hz must be a positive number, got {control_hz!r}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a positive number, got {fps!r}")
+    steps = max(1, int(round(control_hz / fps)))
+    return steps, control_hz / steps
+
+
+def record_episode(env, act: Callable[[int], np.ndarray], seconds: float | None = None, fps: float = VIDEO_FPS,
+                   width: int = 640, height: int = 360) -> tuple[list[np.ndarray], list[float], float, dict]:
+    """Run ``env`` (reset already) with ``act(step)`` as the action of each control step for
+    ``seconds`` of simulated time (None: to the episode's end) and draw a ``width`` x ``height``
+    frame at t = 0, after every :func:`frame_skip` steps and at the end.
+
+    :returns: ``(frames, frame_times_s, frame_rate, last_info)``; the frames play in real time at
+        ``frame_rate`` (the last one may follow a shorter interval).
+    """
+    base = env.unwrapped
+    control_hz = float(base.settings.control_hz)
+    steps, rate = frame_skip(control_hz, fps)
+    renderer = SideViewRenderer(base.settings.params, width=width, height=height)
+    limit = base.scenario.duration_s if seconds is None else seconds
+    frames, times = [renderer.frame(base)], [0.0]
+    k, done, info = 0, False, {}
+    while not done and k / control_hz < limit - 1e-9:
+        _, _, terminated, truncated, info = env.step(act(k))
+        k += 1
+        done = terminated or truncated
+        if k % steps == 0 or done or k / control_hz >= limit - 1e-9:
+            frames.append(renderer.frame(base))
+            times.append(k / control_hz)
+    return frames, times, rate, info
+
+
+def write_gif(path: str | Path, frames: list[np.ndarray], fps: float) -> Path:
+    """Write ``frames`` as a looping GIF playing at ``fps`` (GIF keeps whole centiseconds per frame)."""
+    from PIL import Image
+
+    from .files import atomic_write
+
+    images = [Image.fromarray(f) for f in frames]
+    duration_ms = 10 * max(1, int(round(100.0 / fps)))
+    atomic_write(Path(path), lambda fh: images[0].save(fh, format="GIF", save_all=True, append_images=images[1:],
+                                                         duration=duration_ms, loop=0))
+    return Path(path)
 
 
 class SideViewRenderer:
