@@ -156,19 +156,20 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--scenario", action="append", choices=SCENARIO_NAMES,
                         help="scenario to optimise (repeatable; default: all named scenarios)")
-    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES))
+    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES),
+                        help="grip the optimum maximises: average | front | rear")
     parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0], help="damper delay(s) [ms]")
     parser.add_argument("--delay-model", default=DEFAULT_DELAY_MODEL, choices=list(DELAY_MODELS),
                         help="delay model of a non-zero delay (docs/MODEL.md section 4)")
-    parser.add_argument("--physics-hz", type=float, default=10_000)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the optimiser (differential evolution)")
     parser.add_argument("--write", action="store_true", help="also store the results in agents/gains/ (tracked)")
     parser.add_argument("--out-dir", default=None, help="output folder (default: results/optimise/)")
     parser.add_argument("--semi-active", action="store_true", help="tune the semi-active laws instead")
     parser.add_argument("--control-hz", type=float, default=1_000, help="control rate for --semi-active [Hz]")
-    parser.add_argument("--popsize", type=int, default=5)
-    parser.add_argument("--maxiter", type=int, default=12)
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--popsize", type=int, default=5, help="differential evolution: population per parameter")
+    parser.add_argument("--maxiter", type=int, default=12, help="differential evolution: generations")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes")
     args = parser.parse_args(argv)
     if args.workers < 1 or args.popsize < 1 or args.maxiter < 1 or args.physics_hz <= 0 or args.control_hz <= 0:
         parser.error("--workers, --popsize, --maxiter must be >= 1 and the rates > 0")

@@ -462,8 +462,8 @@ def import_main(argv: list[str] | None = None) -> int:
         description="Convert a stable-baselines3 / RL Zoo policy folder (*.zip + vecnormalize.pkl) into ridegym's "
                     "safe policy folder. This executes pickle from SRC_DIR: use it only on files you trust.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("src_dir")
-    parser.add_argument("out_dir")
+    parser.add_argument("src_dir", help="the stable-baselines3 / RL Zoo folder (*.zip + vecnormalize.pkl)")
+    parser.add_argument("out_dir", help="the policy folder to write (the shipped format: agents/policy_format.py)")
     parser.add_argument("--trust-pickle", action="store_true",
                         help="confirm that SRC_DIR is trusted: its files are unpickled (they can run code)")
     args = parser.parse_args(argv)

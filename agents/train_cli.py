@@ -8,6 +8,10 @@ eval.json) into --out-dir (default ``runs/ppo/<name from the settings>``), with 
 checkpoints and tensorboard logs beside them. A finished run is never overwritten; a run of
 another configuration in the folder is refused. Needs the ``train`` extra.
 Hyperparameters: agents/hyperparams/ppo.yml (the RL Zoo file).
+
+The run folder is a policy folder: ``ridegym benchmark --policy <run folder>`` benchmarks it
+(named from its card, e.g. ppo_3ms_command) and ``ridegym simulate SCENARIO --policy <run folder>``
+rides one scenario with it.
 """
 
 from __future__ import annotations
@@ -18,7 +22,34 @@ import os
 import sys
 from dataclasses import fields
 
-__all__ = ["build_parser", "parse_args", "main"]
+__all__ = ["build_parser", "parse_args", "main", "FIELD_HELP"]
+
+#: help of each TrainConfig field's flag (every field has one: tests/test_cli.py)
+FIELD_HELP = {
+    "out_dir": "run folder (None: runs/ppo/<name from the settings>, e.g. runs/ppo/delay3ms_command_100hz_seed0)",
+    "seed": "seed of the training (PPO, the env's scenario draws)",
+    "total_timesteps": "environment steps to train for (None: the YAML's n_timesteps)",
+    "n_envs": "parallel envs of the native vector env (None: the YAML's n_envs)",
+    "damper_delay_s": "damper delay trained at [s]",
+    "delay_model": "how the delay acts: command | thesis | hydraulic (docs/MODEL.md section 10)",
+    "control_hz": "control rate of the policy [Hz]",
+    "physics_hz": "integration rate [Hz]",
+    "objective": "grip the reward weighs: average | front | rear",
+    "observation": "what the policy sees: sensors | full (the whole state)",
+    "scenario": "training scenarios: 'training' (the randomised sampler) or a named scenario",
+    "action_mode": "what an action sets: damping | law_gains | law_residual (the inner law's settings)",
+    "inner_law": "the law the law modes drive (a key of agents/gains/semi_active.json)",
+    "inner_law_hz": "rate of the inner law in the kernel [Hz] (law modes)",
+    "residual_ratio": "law_residual: the factor range [1/ratio, ratio] on each law coefficient",
+    "observation_history": "past observations appended to each observation (ridegym.features)",
+    "wheelbase_preview": "append the road the rear wheel meets next, as the front read it (ridegym.features)",
+    "eval_freq_steps": "steps between held-out evaluations",
+    "n_eval_episodes": "held-out scenarios of each evaluation",
+    "checkpoint_freq_steps": "steps between checkpoints (resume points)",
+    "progress_bar": "show SB3's progress bar (stderr)",
+    "tensorboard": "write tensorboard logs into <run folder>/tb",
+    "hyperparams_path": "RL Zoo YAML of the hyperparameters",
+}
 
 
 def build_parser():
@@ -34,11 +65,12 @@ def build_parser():
             continue
         value = getattr(defaults, f.name)
         flag = "--" + f.name.replace("_", "-")
+        text = FIELD_HELP[f.name]  # a new field needs its help here
         if isinstance(value, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=" ")
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=text)
         else:
             kind = int if f.name in ("total_timesteps", "n_envs") else type(value) if value is not None else str
-            parser.add_argument(flag, type=kind, default=value, help=" ")
+            parser.add_argument(flag, type=kind, default=value, help=text)
     parser.add_argument("--hyperparam", action="append", default=[], metavar="KEY=JSON",
                         help="override one YAML hyperparameter, e.g. --hyperparam gamma=0.99")
     parser.add_argument("--baselines-json", default=None,
@@ -46,7 +78,7 @@ def build_parser():
     parser.add_argument("--seeds", default=None, help="a seed sweep, e.g. 0-9 or 0,2,5: one run folder per seed")
     parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
                         help="seed sweep: ridegym.parallel backend")
-    parser.add_argument("--workers", type=int, default=None, help="seed sweep: trainings at once")
+    parser.add_argument("--workers", type=int, default=None, help="seed sweep: trainings at once (None: one per core)")
     parser.add_argument("--address", default=None, help="seed sweep on Ray: auto | ray://HOST:PORT")
     return parser
 
@@ -102,5 +134,6 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     last = card["evaluations"][-1] if card["evaluations"] else {}
     print(f"trained {card['timesteps']} steps in {card['wall_time_s']} s into {config.run_dir()}; "
-          f"held-out average grip index {last.get('average_grip_index', float('nan')):.4f}")
+          f"held-out average grip index {last.get('average_grip_index', float('nan')):.4f}\n"
+          f"benchmark it: ridegym benchmark --policy {config.run_dir()}")
     return 0

@@ -315,18 +315,18 @@ def _objective(args: argparse.Namespace, out_dir: Path):
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ridegym tune", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--study-name", default="ppo")
+    parser.add_argument("--study-name", default="ppo", help="the Optuna study's name (workers sharing it share the study)")
     parser.add_argument("--storage", default=None,
                         help="a journal file (default runs/tune/<study>.journal) or an RDB URL such as postgresql://...")
     parser.add_argument("--n-trials", type=int, default=20, help="finished trials the study should reach (all workers)")
     parser.add_argument("--total-timesteps", type=int, default=100_000, help="per trial")
-    parser.add_argument("--n-envs", type=int, default=8)
+    parser.add_argument("--n-envs", type=int, default=8, help="parallel envs of each trial's training")
     parser.add_argument("--eval-freq-steps", type=int, default=None, help="default: a quarter of --total-timesteps")
     parser.add_argument("--n-eval-episodes", type=int, default=16, help="held-out scenarios per evaluation")
     parser.add_argument("--out-dir", type=Path, default=None, help="default runs/tune/<study>")
-    parser.add_argument("--damper-delay-s", type=float, default=0.0)
+    parser.add_argument("--damper-delay-s", type=float, default=0.0, help="damper delay trained at [s]")
     parser.add_argument("--delay-model", default="command", help="the env's delay model (TrainConfig.delay_model)")
-    parser.add_argument("--control-hz", type=float, default=100)
+    parser.add_argument("--control-hz", type=float, default=100, help="control rate of the policies [Hz]")
     parser.add_argument("--action-mode", default="damping", help="TrainConfig.action_mode: damping | law_gains | law_residual")
     parser.add_argument("--inner-law", default="skyhook_on_off", help="the law of the law modes")
     parser.add_argument("--inner-law-hz", type=float, default=1000, help="its rate [Hz]")
@@ -334,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--hyperparams-path", type=Path, default=HYPERPARAMS_PATH,
                         help="base settings (keys not tuned come from here)")
     parser.add_argument("--seed", type=int, default=0, help="trial k trains with seed + k; seeds the sampler")
-    parser.add_argument("--pruner", choices=("median", "none"), default="median")
+    parser.add_argument("--pruner", choices=("median", "none"), default="median",
+                        help="stop a trial whose evaluation falls below the median of the others at that step")
     parser.add_argument("--pruner-startup-trials", type=int, default=5, help="no pruning before this many trials")
     parser.add_argument("--pruner-warmup-steps", type=int, default=0, help="no pruning before this many timesteps")
     parser.add_argument("--stale-after-s", type=float, default=None,

@@ -31,7 +31,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "tune": ("agents.tune", "main", "hyperparameter search for PPO"),
     "import-sb3": ("agents.policy_format", "import_main", "convert a stable-baselines3 policy to the shipped format"),
     "export": ("agents.onnx_export", "main", "export a policy to ONNX"),
-    "simulate": ("ridegym.cli", "simulate_main", "one scenario with fixed damping; metrics as JSON"),
+    "simulate": ("ridegym.cli", "simulate_main", "one scenario with fixed damping or a policy folder; metrics as JSON"),
 }
 
 
@@ -41,29 +41,50 @@ def _one_line_error(self: argparse.ArgumentParser, message: str) -> NoReturn:
 
 
 def simulate_main(argv: Sequence[str] | None = None) -> int:
-    """``ridegym simulate SCENARIO``: fixed damping over one named scenario; metrics as JSON."""
+    """``ridegym simulate SCENARIO``: fixed damping, or a policy folder (``--policy PATH``, run at
+    the settings it was trained at unless a flag says otherwise), over one named scenario; metrics
+    as JSON."""
     from . import SCENARIO_NAMES, simulate
     from .params import VehicleParams
 
-    parser = argparse.ArgumentParser(prog="ridegym simulate", description="one scenario with fixed damping",
+    parser = argparse.ArgumentParser(prog="ridegym simulate",
+                                     description="one scenario with fixed damping or a policy folder",
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("scenario", help=f"scenario name, one of: {', '.join(SCENARIO_NAMES)}")
-    parser.add_argument("--damping-nsmm", type=float, nargs=4, default=[2.5, 3.0, 2.5, 3.0],
-                        metavar=("FC", "FR", "RC", "RR"), help="front comp/reb, rear comp/reb [N s/mm]")
-    parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
-    parser.add_argument("--damper-delay-s", type=float, default=0.0, help="damper delay [s]")
-    parser.add_argument("--delay-model", default="command", choices=("command", "thesis", "hydraulic"),
-                        help="how the delay acts (docs/MODEL.md section 4)")
+    parser.add_argument("--damping-nsmm", type=float, nargs=4, default=None,
+                        metavar=("FC", "FR", "RC", "RR"),
+                        help="fixed damping: front comp/reb, rear comp/reb [N s/mm]; None: the thesis base "
+                             "2.5 3.0 2.5 3.0 (not with --policy)")
+    parser.add_argument("--policy", default=None, metavar="PATH",
+                        help="run this policy folder (shipped, imported or a `ridegym train` run folder), "
+                             "verified as the benchmark loads it")
+    parser.add_argument("--physics-hz", type=float, default=None,
+                        help="integration rate [Hz]; None: the policy's, else 10000")
+    parser.add_argument("--damper-delay-s", type=float, default=None,
+                        help="damper delay [s]; None: the policy's, else 0")
+    parser.add_argument("--delay-model", default=None, choices=("command", "thesis", "hydraulic"),
+                        help="how the delay acts (docs/MODEL.md section 4); None: the policy's, else command")
     parser.add_argument("--preset", default="thesis", choices=("thesis", "knock_hill_2013"),
                         help="vehicle parameter preset (docs/MODEL.md section 11)")
     parser.add_argument("--trace-csv", default=None, help="write the trace to this CSV file")
     args = parser.parse_args(argv)
     if args.scenario not in SCENARIO_NAMES:
         parser.error(f"unknown scenario {args.scenario!r}; choose from {', '.join(SCENARIO_NAMES)}")
+    if args.policy is not None and args.damping_nsmm is not None:
+        parser.error("give --damping-nsmm or --policy, not both")
+    controller, damping = None, None
     try:
-        result = simulate(args.scenario, damping=[1000.0 * c for c in args.damping_nsmm], physics_hz=args.physics_hz,
-                          damper_delay_s=args.damper_delay_s, delay_model=args.delay_model,
-                          params=VehicleParams.preset(args.preset), record_trace=args.trace_csv is not None)
+        if args.policy is not None:
+            from agents.ppo import PPOController  # the registry's verified loader (agents/policy_format.py)
+
+            controller = PPOController.load(args.policy)
+        else:
+            damping = [1000.0 * c for c in (args.damping_nsmm or (2.5, 3.0, 2.5, 3.0))]
+        overrides = {k: v for k, v in (("physics_hz", args.physics_hz), ("damper_delay_s", args.damper_delay_s),
+                                       ("delay_model", args.delay_model)) if v is not None}
+        result = simulate(args.scenario, damping=damping, controller=controller,
+                          params=VehicleParams.preset(args.preset), record_trace=args.trace_csv is not None,
+                          **overrides)
     except ValueError as exc:
         parser.error(str(exc))
     print(json.dumps(result.metrics, indent=2))

@@ -216,16 +216,19 @@ def make_tables(delays_ms: list[float], banks_deg: list[float], brakes_bar: list
 
 def main(argv: list[str] | None = None) -> int:
     """``ridegym lookup``: regenerate the bank x brake tables; 0 on success."""
-    parser = argparse.ArgumentParser(prog="ridegym lookup", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0, 3.0], choices=[0.0, 3.0])
-    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES))
-    parser.add_argument("--physics-hz", type=float, default=10_000)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(prog="ridegym lookup", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0, 3.0], choices=[0.0, 3.0],
+                        help="damper delays to make a table for [ms] (under the thesis's delay model)")
+    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES),
+                        help="grip the optimum maximises: average | front | rear")
+    parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the optimiser")
     parser.add_argument("--bank-angles-deg", type=float, nargs="+", default=list(BANK_PEAKS_DEG),
-                        help="a reduced grid (default: the thesis's 0-50 deg)")
+                        help="bank angles of the grid [deg] (a reduced grid for a quick look; the thesis's 0-50 deg)")
     parser.add_argument("--brake-pressures-bar", type=float, nargs="+", default=list(BRAKE_PEAKS_BAR),
-                        help="a reduced grid (default: the thesis's 0-14 bar)")
-    parser.add_argument("--backend", default="process", choices=BACKENDS)
+                        help="brake pressures of the grid [bar] (a reduced grid; the thesis's 0-14 bar)")
+    parser.add_argument("--backend", default="process", choices=BACKENDS, help="ridegym.parallel backend")
     parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                         help="processes (process backend) or Ray tasks in flight")

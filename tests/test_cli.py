@@ -119,3 +119,32 @@ def test_output_folders(tmp_path, monkeypatch):
     assert output_dir("benchmark", quick=True).as_posix() == "results/benchmark/quick"
     assert output_dir("validate", out_dir=tmp_path / "x") == tmp_path / "x"
     assert (tmp_path / "results" / "benchmark" / "quick").is_dir()
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_flag_has_help_text(capsys, monkeypatch, command):
+    """Every flag of every command (each add_argument of its parser, sub-commands included) says
+    what it does: no missing, empty or blank help."""
+    import argparse
+
+    if not _available(command):
+        pytest.skip(f"{COMMANDS[command][0]} is not in this build")
+    seen: list[tuple[str, object]] = []
+    parsers: list[argparse.ArgumentParser] = []
+    real = argparse._ActionsContainer.add_argument
+
+    def recording(self, *args, **kwargs):
+        action = real(self, *args, **kwargs)
+        if isinstance(self, argparse.ArgumentParser):
+            parsers.append(self)
+        if not isinstance(action, argparse._HelpAction):
+            seen.append(("/".join(action.option_strings) or action.dest, action.help))
+        return action
+
+    monkeypatch.setattr(argparse._ActionsContainer, "add_argument", recording)
+    assert main([command, "--help"]) == 0
+    assert "(default:" in capsys.readouterr().out
+    assert seen, "no flag recorded"
+    bare = [flag for flag, text in seen if not isinstance(text, str) or not text.strip()]
+    assert not bare, f"flags without help: {bare}"
+    assert all(issubclass(p.formatter_class, argparse.ArgumentDefaultsHelpFormatter) for p in parsers)

@@ -58,6 +58,7 @@ def test_video_frame_count_and_rate(tmp_path, control_hz):
     assert set(durations) == {40}  # 1000 / 40 ms = 25 frames per second: 0.4 s plays in 0.44 s with the first
 
 
+@pytest.mark.slow  # a fresh interpreter: imports and the kernels loaded again
 def test_render_script_writes_a_playable_gif_at_1_khz(tmp_path):
     out = tmp_path / "e.gif"
     run = subprocess.run([sys.executable, str(ROOT / "scripts" / "render_episode.py"), "--control-hz", "1000",
