@@ -549,9 +549,16 @@ def main(argv: list[str] | None = None) -> int:
 
     # one line on stderr from here, none from each worker: the progress bar alone shares stderr
     print(f"ridegym benchmark: {numba_cache_status()}", file=sys.stderr, flush=True)
-    os.environ.setdefault("RIDEGYM_QUIET_WORKERS", "1")
+    quiet = os.environ.get("RIDEGYM_QUIET_WORKERS")
+    os.environ["RIDEGYM_QUIET_WORKERS"] = quiet or "1"  # read by the workers (forwarded to Ray's too)
     t0 = time.perf_counter()
-    df = run_benchmark(config, progress=None)
+    try:
+        df = run_benchmark(config, progress=None)
+    finally:
+        if quiet is None:
+            del os.environ["RIDEGYM_QUIET_WORKERS"]
+        else:
+            os.environ["RIDEGYM_QUIET_WORKERS"] = quiet
     wall = time.perf_counter() - t0
     write_outputs(df, config, wall)
     _, _, headline, table_md = report_parts(df, config)

@@ -261,7 +261,7 @@ def benchmark_frame(seed: int = 0) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-EXPECTED_OUTPUTS = {"benchmark.csv", "summary.md", "grip_vs_rise_time.png"} | {
+EXPECTED_OUTPUTS = {"benchmark.csv", "summary.md", "grip_vs_rise_time.png", "appendix_all_controllers.png"} | {
     f"{kind}_delay{d}.png" for kind in ("bars", "grip_vs_brake") for d in ("0ms", "3ms_thesis", "3ms_command")}
 
 
@@ -273,7 +273,7 @@ def check_outputs_whole(out: Path, df: pd.DataFrame | None = None) -> None:
         assert len(csv) == len(df)
         np.testing.assert_allclose(csv["average_grip_index"], df["average_grip_index"])
     summary = (out / "summary.md").read_text()
-    assert summary.startswith("| controller |") and summary.rstrip().endswith("-->")
+    assert summary.startswith("# Benchmark summary") and "| controller |" in summary and summary.rstrip().endswith("-->")
     for png in out.glob("*.png"):
         data = png.read_bytes()
         assert data.startswith(PNG_MAGIC) and data.endswith(PNG_END), png.name

@@ -78,8 +78,18 @@ def test_cells_show_failures_and_the_rule_is_in_results(tmp_path, frame: pd.Data
     assert FAILURE_RULE in summary
     doc = tmp_path / "docs" / "RESULTS.md"
     doc.parent.mkdir()
-    table_md = summary.split("\n\n")[0] + "\n"
-    write_results_doc(table_md, config, 1.0, len(frame), doc, tmp_path / "docs" / "figures")
+    figures = tmp_path / "docs" / "figures"
+    figures.mkdir()
+    (figures / "results_bars_delay3ms.png").write_bytes(b"an orphan of an earlier plan")
+    (figures / "step_response.png").write_bytes(b"another doc's figure")
+    _, _, headline, table_md = benchmark.report_parts(frame, config)
+    write_results_doc(table_md, config, 1.0, len(frame), doc, figures, headline=headline)
     text = doc.read_text()
     assert "(2 failed)" in text and FAILURE_RULE in text
+    assert all(line in text for line in headline)
+    # every figure copied is shown with its caption; a results figure this run did not draw is gone
+    assert not (figures / "results_bars_delay3ms.png").exists() and (figures / "step_response.png").exists()
+    drawn = sorted(p.name for p in figures.glob("results_*.png"))
+    assert drawn and all(f"](figures/{name})" in text for name in drawn)
+    assert "delay model" in text.split("## Figures")[1]
     assert (tmp_path / "docs" / "benchmark_results.csv").read_bytes() == (tmp_path / "results" / "benchmark.csv").read_bytes()

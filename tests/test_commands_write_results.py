@@ -32,11 +32,15 @@ def test_reproduction_jobs_and_bad_input():
 
 def test_benchmark_main_writes_the_quick_folder(tmp_path, monkeypatch, capsys):
     from agents.benchmark import SUMMARY_CAPTION, main
+    from agents.benchmark_report import HEADLINE_LABELS
 
     monkeypatch.chdir(tmp_path)
     assert main(["--quick", "--workers", "1", "--delays-ms", "0", "--control-rates-hz", "100",
                  "--controllers", "passive_base", "skyhook"]) == 0
     out = tmp_path / "results" / "benchmark" / "quick"
     assert {"benchmark.csv", "summary.md", "bars_delay0ms.png"} <= {p.name for p in out.iterdir()}
-    printed = capsys.readouterr().out
-    assert SUMMARY_CAPTION in printed and printed.index(SUMMARY_CAPTION) < printed.index("| controller |")
+    printed = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in printed[1:6]] == list(HEADLINE_LABELS)
+    assert printed[-1] == "summary: results/benchmark/quick/summary.md"
+    summary = (out / "summary.md").read_text()
+    assert SUMMARY_CAPTION in summary and summary.index(SUMMARY_CAPTION) < summary.index("| controller |")
