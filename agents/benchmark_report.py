@@ -213,7 +213,8 @@ def figure_captions(delays: list[str], families: list[str], has_grid: bool, has_
             out.append((f"grip_vs_brake_delay{_slug(delay)}.png",
                         f"{_delay_title(delay)}: average grip index (0 for a failed episode) against peak brake "
                         "pressure, one panel per bank angle (thesis Figures 4-72 to 4-78), curated controllers; "
-                        "band: the range over seeds."))
+                        "band: the range over seeds; a series far below the passive base is named in the legend "
+                        "with its highest value instead of drawn."))
     if has_step:
         out.append(("grip_vs_rise_time.png",
                     "No damper delay: average grip index against the 0.1 m step's rise time (thesis 4.6.4 / "
@@ -262,10 +263,10 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
     seeds = seed_ratios(df, families)
     stats = stats_frame(seeds)
     picks = {d: curated(stats, d, learned) for d in delays}
-    everyone = list(dict.fromkeys(k for d in delays for k in picks[d]))
     cmap = plt.get_cmap("tab10")
-    colour = {k: cmap(i % 10) for i, k in enumerate(everyone)}
-    marker = {k: "os^DvP*Xh<>"[i // 10 % 11] for i, k in enumerate(everyone)}
+    # a colour and a marker per place in a delay's curated list: the same role looks the same at
+    # every delay (passive base, the two tables, the best law, the learned kinds in name order)
+    style = {d: {k: (cmap(i % 10), "os^DvP*Xh<>"[i % 11]) for i, k in enumerate(picks[d])} for d in delays}
 
     # one grouped frame for the per-scenario figures: absolute score per (delay, series, scenario) over seeds
     s = scored(df.assign(policy=df["policy"].fillna("").astype(str)))
@@ -285,6 +286,8 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
     for delay in delays:
         here = stats.xs(delay, level="delay")
         keys = picks[delay]
+        colour = {k: c for k, (c, _) in style[delay].items()}
+        marker = {k: m for k, (_, m) in style[delay].items()}
         fig, ax = plt.subplots(figsize=(max(6.0, 1.25 * len(fams) + 3), 4.0))
         width = 0.8 / max(1, len(keys))
         values = []
@@ -315,14 +318,23 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
         _save(fig, out / f"bars_delay{_slug(delay)}.png")
         plt.close(fig)
 
-    def lines(ax, part: pd.DataFrame, x: str, keys: list[tuple[str, int]]) -> None:
-        for key in keys:
+    def lines(ax, part: pd.DataFrame, x: str, delay: str) -> None:
+        """The curated series against ``x``; one far below the passive base (mostly failed
+        episodes, scored 0) is named in the legend with its highest value instead of drawn, so
+        the axis fits the rest."""
+        base = part[part.controller == _BASE]["mean"]
+        floor = _LOW * float(base.min()) if len(base) else -np.inf
+        for key, (colour, mark) in style[delay].items():
             sel = part[(part.controller == key[0]) & (part.control_hz == key[1])].sort_values(x)
             if sel.empty:
                 continue
-            ax.plot(sel[x], sel["mean"], marker=".", color=colour[key], lw=1.0, label=_label(key))
+            if sel["max"].max() < floor:
+                ax.plot([], [], marker=mark, ms=3, color=colour, lw=1.0,
+                        label=f"{_label(key)} (below the axis: at most {sel['max'].max():.2f})")
+                continue
+            ax.plot(sel[x], sel["mean"], marker=mark, ms=3, color=colour, lw=1.0, label=_label(key))
             if (sel["max"] > sel["min"]).any():
-                ax.fill_between(sel[x], sel["min"], sel["max"], color=colour[key], alpha=0.2, lw=0)
+                ax.fill_between(sel[x], sel["min"], sel["max"], color=colour, alpha=0.2, lw=0)
 
     if not grid.empty:
         banks = sorted(grid.bank_deg.unique())
@@ -330,7 +342,7 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
             part = grid[grid.delay == delay]
             fig, axes = plt.subplots(1, len(banks), figsize=(3.0 * len(banks), 3.2), sharey=True, squeeze=False)
             for ax, bank in zip(axes[0], banks):
-                lines(ax, part[part.bank_deg == bank], "brake_bar", picks[delay])
+                lines(ax, part[part.bank_deg == bank], "brake_bar", delay)
                 ax.set_title(f"bank {bank:g} deg", fontsize=9)
                 ax.set_xlabel("peak brake pressure [bar]")
             axes[0][0].set_ylabel("average grip index")
@@ -340,7 +352,7 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
             plt.close(fig)
     if not step.empty:
         fig, ax = plt.subplots(figsize=(6, 3.6))
-        lines(ax, step, "rise_s", picks[delays[0]])
+        lines(ax, step, "rise_s", delays[0])
         ax.set_xlabel("step rise time [s]")
         ax.set_ylabel("average grip index")
         ax.invert_xaxis()
@@ -355,7 +367,8 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
         here = stats.xs(delay, level="delay").xs("all", level="family").sort_values("value")
         panels.append((delay, here))
     n_rows = max(len(h) for _, h in panels)
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 0.16 * n_rows + 1.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.8 * len(panels), 0.17 * n_rows + 1.2), squeeze=False,
+                             gridspec_kw={"wspace": 0.85})
     for ax, (delay, here) in zip(axes[0], panels):
         y = np.arange(len(here))
         lo, hi = here.lo.to_numpy(), here.hi.to_numpy()
@@ -372,7 +385,6 @@ def write_figures(df: pd.DataFrame, out: Path, families: list[str]) -> list[tupl
         ax.set_ylim(-0.8, n_rows - 0.2)
         ax.set_xlabel("average grip / passive base (all)")
         ax.set_title(_delay_title(delay), fontsize=9)
-    fig.tight_layout()
     _save(fig, out / "appendix_all_controllers.png")
     plt.close(fig)
     return figure_captions(delays, families, not grid.empty, not step.empty)
