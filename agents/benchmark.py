@@ -413,6 +413,8 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
     """docs/RESULTS.md: the headline, the summary table, the figures (copied beside it, each with
     its caption from summary.md) and the command. A ``results_*.png`` of an earlier run that this
     run did not draw is removed, so no figure is left that no doc shows."""
+    from .benchmark_report import CONTROLLER_NOTES
+
     figure_dir.mkdir(parents=True, exist_ok=True)
     out = Path(config.out_dir)
     # every copy written whole (a temp file renamed into place)
@@ -444,6 +446,16 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         provenance_line(),
         "",
         f"Failures: {FAILURE_RULE}",
+        "",
+        "## Controllers",
+        "",
+        "| controller | what |",
+        "|---|---|",
+        *[f"| `{name}` | {text} |" for name, text in CONTROLLER_NOTES.items()],
+        "| `ppo_*`, `ppo_residual_*`, `mpc_distilled_*` | the shipped learned policies (README.md), named by the "
+        "delay configuration they were trained at; a policy given with `--policy` is named from its card |",
+        "",
+        "The semi-active laws run at each control rate (`@100 Hz`, `@1000 Hz`, `@10000 Hz`), the rest at 100 Hz.",
         "",
         *(["## Headline", "", "On `all` (the mean of the families), per delay configuration; `[low, high]`: the "
            "95 % bootstrap interval of the IQM over seeds.", "", *[f"- {line}" for line in headline], ""]

@@ -23,12 +23,31 @@ import pandas as pd
 
 from .benchmark import FEEDBACK, SUMMARY_CAPTION, learned_name, parse_delay_label, ratios_to_passive, scored
 
-__all__ = ["BUILTIN_FAMILIES", "family_order", "seed_ratios", "stats_frame", "curated", "headline",
+__all__ = ["BUILTIN_FAMILIES", "CONTROLLER_NOTES", "family_order", "seed_ratios", "stats_frame", "curated", "headline",
            "table_markdown", "figure_captions", "write_figures", "HEADLINE_LABELS", "SUMMARY_CAPTION"]
 
 #: the built-in suite's families, in its order (a user's suite keeps its own order)
 BUILTIN_FAMILIES = ("step", "random_roads", "braking", "banking", "bank_brake", "held_out")
 HEADLINE_LABELS = ("best controller", "best classic law", "PPO", "thesis table", "regenerated table")
+#: what each of the benchmark's non-learned controllers is (docs/RESULTS.md and README.md describe them)
+CONTROLLER_NOTES = {
+    "passive_base": "the thesis's base passive setting, 2.5 / 3.0 N s/mm (compression / rebound) at both ends, "
+                    "held fixed: the 1.000 of every ratio",
+    "passive_thesis_road2": "the thesis's passive optimum for random road 2 (Table 4-7, \"Road 2 Optimised "
+                            "Damping\": 6.4665 / 6.8240 / 4.9250 / 5.3329 N s/mm), held fixed on every scenario",
+    "thesis_lookup_0ms": "the thesis's bank x brake lookup table made without delay (App. B / D), run at every delay",
+    "thesis_lookup_3ms": "the thesis's table made for a 3 ms delay, run at every delay",
+    "regenerated_lookup_0ms": "the bank x brake table regenerated on this model without delay (`ridegym lookup`); "
+                              "the table for the 3 ms command delay too (a constant damping's optimum is the "
+                              "no-delay one under that model)",
+    "regenerated_lookup_3ms": "the table regenerated on this model for 3 ms under the thesis's delay model",
+    "skyhook": "two-state skyhook (on when v_b (v_b - v_w) > 0), gains of agents/gains/semi_active.json",
+    "groundhook": "two-state groundhook (on when v_w (v_w - v_b) > 0), tuned gains",
+    "hybrid": "two-state hybrid skyhook-groundhook: alpha c_sky_state + (1 - alpha) c_gnd_state, tuned gains",
+    "hybrid_continuous": "continuous hybrid: c = G (alpha s_sky (-v_b) + (1 - alpha) s_gnd v_w) / r, floored at "
+                         "c_off, tuned gains",
+    "add": "acceleration-driven damper (Savaresi et al. 2005): c_on when a_b (v_b - v_w) > 0, else c_off",
+}
 _BASE = "passive_base"
 _LOW = 0.5  # ratios below this are drawn at the axis's floor, with their value, so the axis fits the rest
 

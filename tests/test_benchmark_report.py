@@ -164,3 +164,17 @@ def test_train_then_benchmark_and_simulate_the_run_folder(tmp_path, monkeypatch,
     rows = run_job(dict(name="ppo_0ms", delay_ms=0, delay_model="command", control_hz=100, policy=str(run)),
                    [("x", make_scenario("braking"))])
     assert rows[0]["average_grip_index"] == pytest.approx(metrics["average_grip_index"], rel=1e-9)
+
+
+@pytest.mark.slow  # a fresh interpreter
+def test_the_benchmark_imports_no_matplotlib_until_it_draws():
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    code = "import sys, agents.benchmark, agents.benchmark_report, ridegym.cli; print('matplotlib' in sys.modules)"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=root,
+                         env=os.environ | {"PYTHONPATH": str(root)})
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "False"
