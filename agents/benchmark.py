@@ -292,8 +292,9 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     failed = per.groupby(keys)["failed"].sum().unstack("family").fillna(0).astype(int)
     table["all"] = table.mean(axis=1)
     spread["all"] = spread.mean(axis=1)
-    n_policies = per.groupby(["controller", "delay", "control_hz"])["policy"].nunique()
-    table["seeds"] = n_policies
+    # seeds: the policy folders behind a row (0 for a controller without any)
+    n_policies = per[per.policy != ""].groupby(["controller", "delay", "control_hz"])["policy"].nunique()
+    table["seeds"] = n_policies.reindex(table.index, fill_value=0)
     table["spread_held_out"] = spread.get("held_out", np.nan)
     for family in failed.columns:
         table[f"failed_{family}"] = failed[family]

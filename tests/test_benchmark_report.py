@@ -83,6 +83,10 @@ def test_user_suite_families_in_suite_order(user_run):
     assert table[1] == "|" + "---|" * len(header)
     assert all(line.count("|") == len(header) + 1 for line in table), "a row of another width"
     assert "nan" not in text
+    base = next(line for line in table if line.startswith("| passive_base |"))
+    assert base.endswith("| - | - |")  # no seeds, no spread
+    ppo = next(line for line in table if line.startswith("| ppo_0ms |"))
+    assert ppo.endswith("| 5 | - |")  # five seeds; no held-out family in this suite
     assert "1.000 = passive base" in text.split("|")[0]  # the caption, above the table
     csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
     assert family_order(csv, ["zeta", "braking", "alpha"]) == ["zeta", "braking", "alpha"]
