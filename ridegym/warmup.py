@@ -78,7 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m ridegym.warmup [--no-threads]", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    print("compiling the numba kernels (about a minute the first time; cached after)", flush=True)
+    # measured with an empty cache: 69 s of CPU on the project's 2-core machine, 300 s of wall time at load 10-12
+    print("compiling the numba kernels (the first time: about 70 s of CPU time, more wall time on a busy "
+          "machine; loaded from the cache after)", flush=True)
     for name, seconds in warm_up(threads=not args):
         print(f"  {name}: {seconds:.1f} s", flush=True)
     print(f"kernels ready in {time.perf_counter() - t0:.1f} s")
