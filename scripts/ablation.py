@@ -47,10 +47,24 @@ class Args:
     winner: str = "residual"  # the variant whose families are tabulated
 
 
+HELP = {
+    "out_dir": "folder of the per-episode CSV and the figures",
+    "markdown": "also write the report to this Markdown file (e.g. docs/ABLATION.md)",
+    "workers": "worker processes",
+    "ship_from": "first copy the variants' run folders <ship_from>/<variant>/seed*/ into agents/policies/ablation/",
+    "winner": "the variant whose families are tabulated",
+}
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    pass
+
+
 def parse_args() -> Args:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=_Formatter)
     for name, value in vars(Args()).items():
-        p.add_argument("--" + name.replace("_", "-"), type=type(value) if value is not None else str, default=value)
+        p.add_argument("--" + name.replace("_", "-"), type=type(value) if value is not None else str, default=value,
+                       help=HELP[name])
     return Args(**vars(p.parse_args()))
 
 

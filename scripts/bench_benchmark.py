@@ -65,9 +65,12 @@ class PythonLaw:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--workers", type=int, default=Args.workers)
-    p.add_argument("--quick", action="store_true")
+    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
+    p.add_argument("--workers", type=int, default=Args.workers, help="worker processes of the benchmark")
+    p.add_argument("--quick", action="store_true", help="the benchmark's quick suite (two scenarios per family)")
     args = Args(**vars(p.parse_args()))
     config = BenchmarkConfig(out_dir="results/bench_benchmark", quick=args.quick, workers=args.workers)
     suite = benchmark_suite(config.quick)

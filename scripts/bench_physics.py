@@ -50,10 +50,14 @@ class Args:
 
 
 def parse_args() -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    from _field_help import field_docs
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    docs = field_docs(Args)
     for f in fields(Args):
         kind = {"int": int, "float": float, "str": str}[f.type if isinstance(f.type, str) else f.type.__name__]
-        parser.add_argument("--" + f.name.replace("_", "-"), type=kind, default=f.default)
+        parser.add_argument("--" + f.name.replace("_", "-"), type=kind, default=f.default, help=docs[f.name])
     return Args(**vars(parser.parse_args()))
 
 

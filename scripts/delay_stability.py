@@ -194,7 +194,8 @@ def rate_sensitivity(tau_ms: int = 3, model: str | None = None) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--measured", action="store_true", help="also run the kernel's runaway sweep on random_road")
     ap.add_argument("--delay-model", nargs="+", default=None,
                     help="delay models for the sweep (passed as simulate(delay_model=...)); default: omit it")

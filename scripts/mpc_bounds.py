@@ -50,17 +50,22 @@ def _honesty(rows: list[dict]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--duration", type=float, default=3.0, help="episode length [s]")
     ap.add_argument("--held-out", type=int, default=3, help="held-out sampler draws")
     ap.add_argument("--seed", type=int, default=13, help="seed of the held-out draws")
-    ap.add_argument("--horizon", type=int, default=MPCSettings.horizon_steps)
-    ap.add_argument("--samples", type=int, default=MPCSettings.samples)
-    ap.add_argument("--iterations", type=int, default=MPCSettings.iterations)
-    ap.add_argument("--method", default=MPCSettings.method, choices=("cem", "mppi"))
-    ap.add_argument("--convergence-scenario", default="random_road")
-    ap.add_argument("--no-convergence", action="store_true")
-    ap.add_argument("--no-table", action="store_true")
+    ap.add_argument("--horizon", type=int, default=MPCSettings.horizon_steps, help="MPC: control steps per rollout")
+    ap.add_argument("--samples", type=int, default=MPCSettings.samples,
+                    help="MPC: candidate sequences per iteration")
+    ap.add_argument("--iterations", type=int, default=MPCSettings.iterations,
+                    help="MPC: optimiser iterations per decision")
+    ap.add_argument("--method", default=MPCSettings.method, choices=("cem", "mppi"),
+                    help="MPC optimiser: cross-entropy or MPPI (exponentially weighted mean)")
+    ap.add_argument("--convergence-scenario", default="random_road",
+                    help="the bound scenario of the convergence sweep")
+    ap.add_argument("--no-convergence", action="store_true", help="leave out the convergence sweep")
+    ap.add_argument("--no-table", action="store_true", help="leave out the bound table")
     ap.add_argument("--write", action="store_true", help=f"write {DOC.relative_to(ROOT)}")
     args = ap.parse_args(argv)
 

@@ -36,8 +36,11 @@ class Args:
 
 
 def parse_args() -> Args:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy-dir", default=Args.policy_dir)
+    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
+    p.add_argument("--policy-dir", default=Args.policy_dir, help="folder of the policies to report on")
     p.add_argument("--markdown", default=None, help="also write the tables to this Markdown file")
     return Args(**vars(p.parse_args()))
 

@@ -211,15 +211,18 @@ def run_soak(steps: int = 1_000_000, num_envs: int = 64, damper_delay_s: float =
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
     p.add_argument("--steps", type=int, default=1_000_000, help="env steps (vector steps x sub-envs)")
-    p.add_argument("--num-envs", type=int, default=64)
-    p.add_argument("--damper-delay-s", type=float, default=0.003)
-    p.add_argument("--control-hz", type=float, default=100)
+    p.add_argument("--num-envs", type=int, default=64, help="sub-envs of the native vector env")
+    p.add_argument("--damper-delay-s", type=float, default=0.003, help="damper delay [s]")
+    p.add_argument("--control-hz", type=float, default=100, help="control rate [Hz]")
     p.add_argument("--sample-every", type=int, default=50_000, help="env steps between RSS samples")
     p.add_argument("--warmup", type=int, default=100_000, help="env steps before the memory baseline")
     p.add_argument("--max-growth", type=float, default=0.05, help="allowed RSS growth after warm-up (fraction)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the resets and the random actions")
     p.add_argument("--json", type=Path, default=None, help="write the report here")
     a = p.parse_args(argv)
     report = run_soak(a.steps, a.num_envs, a.damper_delay_s, a.control_hz, a.sample_every, a.warmup,

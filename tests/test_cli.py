@@ -148,3 +148,28 @@ def test_every_flag_has_help_text(capsys, monkeypatch, command):
     bare = [flag for flag, text in seen if not isinstance(text, str) or not text.strip()]
     assert not bare, f"flags without help: {bare}"
     assert all(issubclass(p.formatter_class, argparse.ArgumentDefaultsHelpFormatter) for p in parsers)
+
+
+def test_every_parser_in_the_tree_documents_its_flags():
+    """Every ``add_argument`` of the package and of scripts/ passes ``help=``, and every parser
+    shows defaults (an ``ArgumentDefaultsHelpFormatter``, or a class built on it)."""
+    import ast
+
+    bare, plain = [], []
+    for path in sorted([*ROOT.glob("ridegym/*.py"), *ROOT.glob("agents/*.py"), *ROOT.glob("scripts/*.py")]):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        showing = {"argparse.ArgumentDefaultsHelpFormatter"} | {
+            c.name for c in ast.walk(tree) if isinstance(c, ast.ClassDef)
+            and any("ArgumentDefaultsHelpFormatter" in ast.unparse(b) for b in c.bases)}
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Call) or not isinstance(node.func, ast.Attribute):
+                continue
+            keywords = {k.arg: k.value for k in node.keywords}
+            where = f"{path.relative_to(ROOT)}:{node.lineno}"
+            if node.func.attr == "add_argument" and "help" not in keywords:
+                bare.append(where)
+            if node.func.attr == "ArgumentParser" and (
+                    "formatter_class" not in keywords or ast.unparse(keywords["formatter_class"]) not in showing):
+                plain.append(where)
+    assert not bare, f"add_argument without help: {bare}"
+    assert not plain, f"ArgumentParser without a defaults formatter: {plain}"
