@@ -173,3 +173,29 @@ def test_every_parser_in_the_tree_documents_its_flags():
                 plain.append(where)
     assert not bare, f"add_argument without help: {bare}"
     assert not plain, f"ArgumentParser without a defaults formatter: {plain}"
+
+
+@pytest.mark.slow  # loads a policy (onnxruntime) and rides a whole scenario twice
+def test_simulate_runs_a_policy_folder_as_trained(capsys):
+    """``simulate --policy``: the verified loader, the policy's own control rate, delay and delay
+    model; the same metrics as ridegym.simulate with the loaded policy."""
+    import ridegym
+    from agents.benchmark import POLICY_DIR
+    from agents.ppo import PPOController
+
+    folder = POLICY_DIR / "ppo_delay3ms_command_seed0"
+    assert main(["simulate", "braking", "--policy", str(folder)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    expected = ridegym.simulate("braking", controller=PPOController.load(folder), record_trace=False).metrics
+    assert printed["average_grip_index"] == pytest.approx(expected["average_grip_index"], rel=1e-12)
+    fixed = ridegym.simulate("braking", damping=[2500.0, 3000.0, 2500.0, 3000.0], record_trace=False).metrics
+    assert printed["average_grip_index"] != pytest.approx(fixed["average_grip_index"], rel=1e-6)
+
+
+def test_simulate_refuses_damping_with_a_policy_and_a_bad_folder(capsys, tmp_path):
+    from agents.benchmark import POLICY_DIR
+
+    line = _one_line_error(capsys, ["simulate", "braking", "--policy", str(POLICY_DIR / "ppo_delay0ms_seed0"),
+                                    "--damping-nsmm", "1", "1", "1", "1"])
+    assert "not both" in line
+    assert "has no card.json" in _one_line_error(capsys, ["simulate", "braking", "--policy", str(tmp_path)])
