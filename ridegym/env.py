@@ -102,7 +102,9 @@ class Motorcycle5DOFEnv(gym.Env):
 
     ``render_mode="rgb_array"``: one side-view frame per control step, so
     ``metadata["render_fps"]`` is the control rate (set per instance) and a recorded video plays
-    in real time.
+    in real time. Above about 50 Hz that is a frame rate players do not show (1000 fps at 1 kHz):
+    :func:`ridegym.render.record_episode` keeps one frame every ``round(control_hz / 25)`` steps
+    instead, a real-time video at 25 frames/s (``scripts/render_episode.py``).
 
     ## Arguments
 
