@@ -501,7 +501,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="ridegym benchmark", description=(__doc__ or "").split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     d = BenchmarkConfig()
-    p.add_argument("--out-dir", default=None, help="output folder (default: results/benchmark/, or .../quick/)")
+    p.add_argument("--out-dir", default=None,
+                   help="output folder; None: results/benchmark/ (results/benchmark/quick/ with --quick)")
     p.add_argument("--quick", action="store_true", help="two scenarios per family")
     p.add_argument("--delays-ms", type=int, nargs="+", default=list(d.delays_ms), help="damper delays [ms]")
     p.add_argument("--delay-models", nargs="+", default=list(d.delay_models), choices=list(DELAY_MODELS),
@@ -509,18 +510,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--control-rates-hz", type=int, nargs="+", default=list(d.control_rates_hz),
                    help="rates for the feedback (semi-active) laws [Hz]")
     p.add_argument("--held-out-count", type=int, default=d.held_out_count,
-                   help="held-out draws of each held_out entry (default: as the suite says; built-in 32)")
+                   help="held-out draws of each held_out entry; None: as the suite says (built-in: 32)")
     p.add_argument("--suite", default=d.suite, metavar="FILE",
-                   help="YAML suite of scenarios by family (format: ridegym/suites.py); default: the built-in families")
+                   help="YAML suite of scenarios by family (format: ridegym/suites.py); None: the built-in families")
     p.add_argument("--workers", type=int, default=d.workers, help="worker processes")
     p.add_argument("--backend", default=d.backend, choices=BACKENDS, help="ridegym.parallel backend")
-    p.add_argument("--address", default=d.address, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
+    p.add_argument("--address", default=d.address, help="Ray only: auto | ray://HOST:PORT; None: a local Ray")
     p.add_argument("--policy-dir", default=d.policy_dir, help="folder of the policies (ppo_delay*_seed*/)")
     p.add_argument("--policy", action="append", default=[], metavar="PATH",
                    help="also run this policy folder (repeatable; a shipped, imported or `ridegym train` run "
                         "folder), named from its card (e.g. ppo_3ms_command); it replaces the shipped folders "
                         "of that name")
-    p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (default: all)")
+    p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (none given: all of the benchmark's)")
     p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
     a = p.parse_args(argv)
     if (a.workers < 1 or (a.held_out_count is not None and a.held_out_count < 1)

@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ridegym optimise", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--scenario", action="append", choices=SCENARIO_NAMES,
-                        help="scenario to optimise (repeatable; default: all named scenarios)")
+                        help="scenario to optimise (repeatable); None: all named scenarios")
     parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES),
                         help="grip the optimum maximises: average | front | rear")
     parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0], help="damper delay(s) [ms]")
@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
     parser.add_argument("--seed", type=int, default=0, help="seed of the optimiser (differential evolution)")
     parser.add_argument("--write", action="store_true", help="also store the results in agents/gains/ (tracked)")
-    parser.add_argument("--out-dir", default=None, help="output folder (default: results/optimise/)")
+    parser.add_argument("--out-dir", default=None, help="output folder; None: results/optimise/")
     parser.add_argument("--semi-active", action="store_true", help="tune the semi-active laws instead")
     parser.add_argument("--control-hz", type=float, default=1_000, help="control rate for --semi-active [Hz]")
     parser.add_argument("--popsize", type=int, default=5, help="differential evolution: population per parameter")

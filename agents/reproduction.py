@@ -622,9 +622,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
     parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
                         help="ridegym.parallel backend of the optimisations")
-    parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
+    parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT; None: a local Ray")
     parser.add_argument("--no-baselines", action="store_true", help="skip the baselines' grip table")
-    parser.add_argument("--out-dir", default=None, help="output folder (default: results/reproduce/)")
+    parser.add_argument("--out-dir", default=None, help="output folder; None: results/reproduce/")
     parser.add_argument("--docs", action="store_true",
                         help="rewrite docs/REPRODUCTION.md and docs/figures/repro_*.png instead")
     args = parser.parse_args(argv)

@@ -229,11 +229,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--brake-pressures-bar", type=float, nargs="+", default=list(BRAKE_PEAKS_BAR),
                         help="brake pressures of the grid [bar] (a reduced grid; the thesis's 0-14 bar)")
     parser.add_argument("--backend", default="process", choices=BACKENDS, help="ridegym.parallel backend")
-    parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT (default: a local Ray)")
+    parser.add_argument("--address", default=None, help="Ray only: auto | ray://HOST:PORT; None: a local Ray")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                         help="processes (process backend) or Ray tasks in flight")
     out = parser.add_mutually_exclusive_group()
-    out.add_argument("--out-dir", type=Path, default=DEFAULT_OUT_DIR, help=f"default {DEFAULT_OUT_DIR}/")
+    out.add_argument("--out-dir", type=Path, default=DEFAULT_OUT_DIR, help="output folder of the tables")
     out.add_argument("--write", action="store_true", help=f"write into {TABLE_DIR} (the tracked tables)")
     args = parser.parse_args(argv)
     out_dir = TABLE_DIR if args.write else args.out_dir

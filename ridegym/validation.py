@@ -1147,7 +1147,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--freq-points", type=int, default=d.freq_points, help="frequencies of check 2")
     parser.add_argument("--show-progress", action=argparse.BooleanOptionalAction, default=d.show_progress,
                         help="one line per finished check")
-    parser.add_argument("--out-dir", default=None, help="output folder (default: results/validate/)")
+    parser.add_argument("--out-dir", default=None, help="output folder; None: results/validate/")
     parser.add_argument("--docs", action="store_true",
                         help="write docs/validation_table.md, docs/figures/ and the copy in docs/MODEL.md instead")
     args = parser.parse_args(argv)

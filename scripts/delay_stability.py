@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> None:
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--measured", action="store_true", help="also run the kernel's runaway sweep on random_road")
     ap.add_argument("--delay-model", nargs="+", default=None,
-                    help="delay models for the sweep (passed as simulate(delay_model=...)); default: omit it")
+                    help="delay models for the sweep (passed as simulate(delay_model=...)); None: not passed")
     args = ap.parse_args(argv)
     table = analytic_table()
     integration_table(table)
