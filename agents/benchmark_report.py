@@ -170,11 +170,11 @@ def headline(stats: pd.DataFrame, delays: list[str]) -> list[str]:
         ms, model = parse_delay_label(delay)
         thesis, regen = _tables(delay)
 
-        def first(name: str) -> tuple[str, int] | None:
-            return next((k for k in keys if k[0] == name), None)
-
+        first = {}
+        for k in keys:  # the first rate of each controller (tables and policies run at one)
+            first.setdefault(k[0], k)
         picks = (_best(here, [k for k in keys if k[0] not in bounds]), _best(here, [k for k in keys if k[0] in FEEDBACK]),
-                 first(learned_name("ppo", ms, model)), first(thesis), first(regen))
+                 first.get(learned_name("ppo", ms, model)), first.get(thesis), first.get(regen))
         for label, key in zip(HEADLINE_LABELS, picks):
             lines[label].append(f"{delay}: {_figure(here, key)}")
     width = max(len(label) for label in HEADLINE_LABELS) + 1

@@ -14,7 +14,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from agents.distill import DistillConfig, distill  # noqa: E402
 
-
 HELP = {
     "out_dir": "run folder (its config.json must match; another run's folder is refused)",
     "damper_delay_s": "damper delay [s]",
