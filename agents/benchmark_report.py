@@ -151,9 +151,10 @@ def _figure(here: pd.DataFrame, key: tuple[str, int] | None, family: str = "all"
     if key is None or (key[0], key[1], family) not in here.index:
         return "-"
     r = here.loc[(key[0], key[1], family)]
-    text = f"{key[0]} @{key[1]} Hz {r.value:.3f}"
+    rate = f" @{key[1]} Hz" if key[0] in FEEDBACK else ""  # the laws run at several rates; the rest at one
+    text = f"{key[0]}{rate} {r.value:.3f}"
     if np.isfinite(r.lo):
-        text += f" [{r.lo:.3f}, {r.hi:.3f}] ({int(r.n_seeds)} seeds)"
+        text += f" [{r.lo:.3f}, {r.hi:.3f}]"
     return text
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -64,9 +65,9 @@ def test_headline_on_stdout(user_run):
     assert "1.000 = passive base" in lines[0]
     for label, line in zip(HEADLINE_LABELS, lines[1:6]):
         assert line.startswith(f"{label}:"), line
-        assert "0 ms: " in line and " @" in line and " - " not in line
+        assert "0 ms: " in line and " - " not in line
     assert "skyhook @" in lines[2] or "hybrid @" in lines[2]  # the best classic law at its best rate
-    assert "ppo_0ms @100 Hz" in lines[3] and "(5 seeds)" in lines[3]  # an interval over the shipped seeds
+    assert re.search(r"ppo_0ms \d\.\d{3} \[\d\.\d{3}, \d\.\d{3}\]", lines[3])  # an interval over the 5 seeds
     assert "thesis_lookup_0ms" in lines[4] and "regenerated_lookup_0ms" in lines[5]
     assert lines[6] == f"summary: {out / 'summary.md'}" and (out / "summary.md").is_file()
     assert "[worker" not in stderr and "[worker" not in stdout  # workers quiet; the progress bar is on stderr
@@ -152,7 +153,7 @@ def test_train_then_benchmark_and_simulate_the_run_folder(tmp_path, monkeypatch,
     assert cli(["benchmark", "--policy", str(run), "--suite", "suite.yaml", "--delays-ms", "0",
                 "--controllers", "passive_base", "--workers", "1", "--out-dir", "bench"]) == 0
     printed = capsys.readouterr().out
-    assert "PPO:" in printed and "ppo_0ms @100 Hz" in printed
+    assert re.search(r"^PPO: +0 ms: ppo_0ms \d\.\d{3}$", printed, re.M)  # one seed: no interval
     csv = pd.read_csv("bench/benchmark.csv", keep_default_na=False)
     assert set(zip(csv.controller, csv.policy)) == {("passive_base", ""), ("ppo_0ms", run.name)}
     assert (csv.failure == "").all() and np.all(np.isfinite(csv.average_grip_index))
