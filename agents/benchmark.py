@@ -336,7 +336,8 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float) -> p
         captions = write_figures(df, out, families)
         text = "\n".join([
             "# Benchmark summary", "", SUMMARY_CAPTION, "",
-            "Headline (on `all`; `[low, high]`: the 95 % bootstrap interval of the IQM over seeds):", "",
+            "Headline (on `all`; a learned controller's value is the mean over its seeds, as in the table, and "
+            "`[low, high]` the 95 % bootstrap interval of the IQM over them):", "",
             *[f"- {line}" for line in lines], "",
             table_md, "", FAILURE_RULE, "",
             "## Figures", "",
@@ -459,8 +460,8 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
         "The semi-active laws run at each control rate (`@100 Hz`, `@1000 Hz`, `@10000 Hz`), the rest at 100 Hz.",
         "",
         *(["## Headline", "", "On `all` (the mean of the families), per delay configuration; `[low, high]`: the "
-           "95 % bootstrap interval of the IQM over seeds.", "", *[f"- {line}" for line in headline], ""]
-          if headline else []),
+           "95 % bootstrap interval of the IQM over seeds (the value: the mean over seeds, as in the table).", "",
+           *[f"- {line}" for line in headline], ""] if headline else []),
         "## All controllers",
         "",
         SUMMARY_CAPTION,
@@ -577,7 +578,7 @@ def main(argv: list[str] | None = None) -> int:
     write_outputs(df, config, wall)
     _, _, headline, table_md = report_parts(df, config)
     print(f"{len(df)} episodes in {wall:.1f} s. Average grip / passive base on all families "
-          "(1.000 = passive base; [low, high]: 95 % interval over seeds):")
+          "(1.000 = passive base; learned: mean over seeds [95 % interval of the IQM]):")
     print("\n".join(headline))
     print(f"summary: {out / 'summary.md'}")
     if docs is not None:
