@@ -625,7 +625,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--address", default=None,
                         help="Ray only: your head's HOST:PORT (or ray://HOST:PORT); default: a private local Ray")
     parser.add_argument("--no-baselines", action="store_true", help="skip the baselines' grip table")
-    parser.add_argument("--out-dir", default=None, help="output folder (default: results/reproduce/)")
+    parser.add_argument("--out-dir", default=None, help="output folder; None: results/reproduce/")
     parser.add_argument("--docs", action="store_true",
                         help="rewrite docs/REPRODUCTION.md and docs/figures/repro_*.png instead")
     args = parser.parse_args(argv)

@@ -150,3 +150,83 @@ def test_a_bad_tune_storage_url(capsys):
         pytest.skip("ridegym tune needs optuna")
     line = _one_line_error(capsys, ["tune", "--storage", "nosuchdb://x/y", "--n-trials", "0"])
     assert line.startswith("ridegym tune: --storage nosuchdb://x/y: cannot open it")
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_flag_has_help_text(capsys, monkeypatch, command):
+    """Every flag of every command (each add_argument of its parser, sub-commands included) says
+    what it does: no missing, empty or blank help."""
+    import argparse
+
+    if not _available(command):
+        pytest.skip(f"{COMMANDS[command][0]} is not in this build")
+    seen: list[tuple[str, object]] = []
+    parsers: list[argparse.ArgumentParser] = []
+    real = argparse._ActionsContainer.add_argument
+
+    def recording(self, *args, **kwargs):
+        action = real(self, *args, **kwargs)
+        if isinstance(self, argparse.ArgumentParser):
+            parsers.append(self)
+        if not isinstance(action, argparse._HelpAction):
+            seen.append(("/".join(action.option_strings) or action.dest, action.help))
+        return action
+
+    monkeypatch.setattr(argparse._ActionsContainer, "add_argument", recording)
+    assert main([command, "--help"]) == 0
+    assert "(default:" in capsys.readouterr().out
+    assert seen, "no flag recorded"
+    bare = [flag for flag, text in seen if not isinstance(text, str) or not text.strip()]
+    assert not bare, f"flags without help: {bare}"
+    assert all(issubclass(p.formatter_class, argparse.ArgumentDefaultsHelpFormatter) for p in parsers)
+
+
+def test_every_parser_in_the_tree_documents_its_flags():
+    """Every ``add_argument`` of the package and of scripts/ passes ``help=``, and every parser
+    shows defaults (an ``ArgumentDefaultsHelpFormatter``, or a class built on it)."""
+    import ast
+
+    bare, plain = [], []
+    for path in sorted([*ROOT.glob("ridegym/*.py"), *ROOT.glob("agents/*.py"), *ROOT.glob("scripts/*.py")]):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        showing = {"argparse.ArgumentDefaultsHelpFormatter"} | {
+            c.name for c in ast.walk(tree) if isinstance(c, ast.ClassDef)
+            and any("ArgumentDefaultsHelpFormatter" in ast.unparse(b) for b in c.bases)}
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Call) or not isinstance(node.func, ast.Attribute):
+                continue
+            keywords = {k.arg: k.value for k in node.keywords}
+            where = f"{path.relative_to(ROOT)}:{node.lineno}"
+            if node.func.attr == "add_argument" and "help" not in keywords:
+                bare.append(where)
+            if node.func.attr == "ArgumentParser" and (
+                    "formatter_class" not in keywords or ast.unparse(keywords["formatter_class"]) not in showing):
+                plain.append(where)
+    assert not bare, f"add_argument without help: {bare}"
+    assert not plain, f"ArgumentParser without a defaults formatter: {plain}"
+
+
+@pytest.mark.slow  # loads a policy (onnxruntime) and rides a whole scenario twice
+def test_simulate_runs_a_policy_folder_as_trained(capsys):
+    """``simulate --policy``: the verified loader, the policy's own control rate, delay and delay
+    model; the same metrics as ridegym.simulate with the loaded policy."""
+    import ridegym
+    from agents.benchmark import POLICY_DIR
+    from agents.ppo import PPOController
+
+    folder = POLICY_DIR / "ppo_delay3ms_command_seed0"
+    assert main(["simulate", "braking", "--policy", str(folder)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    expected = ridegym.simulate("braking", controller=PPOController.load(folder), record_trace=False).metrics
+    assert printed["average_grip_index"] == pytest.approx(expected["average_grip_index"], rel=1e-12)
+    fixed = ridegym.simulate("braking", damping=[2500.0, 3000.0, 2500.0, 3000.0], record_trace=False).metrics
+    assert printed["average_grip_index"] != pytest.approx(fixed["average_grip_index"], rel=1e-6)
+
+
+def test_simulate_refuses_damping_with_a_policy_and_a_bad_folder(capsys, tmp_path):
+    from agents.benchmark import POLICY_DIR
+
+    line = _one_line_error(capsys, ["simulate", "braking", "--policy", str(POLICY_DIR / "ppo_delay0ms_seed0"),
+                                    "--damping-nsmm", "1", "1", "1", "1"])
+    assert "not both" in line
+    assert "has no card.json" in _one_line_error(capsys, ["simulate", "braking", "--policy", str(tmp_path)])
