@@ -339,7 +339,7 @@ def import_main(argv: list[str] | None = None) -> int:
                     "pickle from SRC_DIR: use it only on files you trust.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("src_dir", help="an RL Zoo run folder (logs/ppo/<env>_<n>) or a folder of one SB3 model")
-    parser.add_argument("out_dir")
+    parser.add_argument("out_dir", help="the policy folder to write (the shipped format: agents/policy_format.py)")
     parser.add_argument("--trust-pickle", action="store_true",
                         help="confirm that SRC_DIR is trusted: its files are unpickled (they can run code)")
     parser.add_argument("--model", default=None,

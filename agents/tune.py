@@ -60,11 +60,8 @@ NET_DEPTHS = (1, 2, 3)
 # the TrainConfig fields that set the env (one flag each, as ``ridegym train`` has)
 ENV_FIELDS = ("damper_delay_s", "delay_model", "control_hz", "physics_hz", "objective", "observation", "scenario",
               "action_mode", "inner_law", "inner_law_hz", "residual_ratio", "observation_history", "wheelbase_preview")
-ENV_HELP = {"delay_model": "the env's delay model", "action_mode": "damping | law_gains | law_residual",
-            "inner_law": "the law of the law modes", "inner_law_hz": "its rate [Hz]",
-            "scenario": "training | training_wide | a scenario name",
-            "observation_history": "past observations appended (ridegym.features)",
-            "wheelbase_preview": "append the wheelbase preview (ridegym.features)"}
+# help of each env flag: the train command's, so both commands describe a setting the same way
+from .train_cli import FIELD_HELP as ENV_HELP  # noqa: E402
 
 
 def _optuna():
@@ -378,10 +375,10 @@ def build_parser() -> argparse.ArgumentParser:
     for name in ENV_FIELDS:  # every env setting of a training run: the trials train on the winner's features
         value, flag = getattr(defaults, name), "--" + name.replace("_", "-")
         if isinstance(value, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=ENV_HELP.get(name, " "))
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=ENV_HELP[name])
         else:
             kind = int if name == "observation_history" else float if isinstance(value, (int, float)) else str
-            parser.add_argument(flag, type=kind, default=value, help=ENV_HELP.get(name, " "))
+            parser.add_argument(flag, type=kind, default=value, help=ENV_HELP[name])
     parser.add_argument("--hyperparams-path", type=Path, default=HYPERPARAMS_PATH,
                         help="base settings (keys not tuned come from here)")
     parser.add_argument("--seed", type=int, default=0, help="trial k trains with seed + k; seeds the sampler")

@@ -10,6 +10,7 @@ from gymnasium import spaces
 
 from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
+from .metrics import mark_failure
 
 __all__ = ["Motorcycle5DOFEnv"]
 
@@ -153,15 +154,15 @@ class Motorcycle5DOFEnv(gym.Env):
         q_f, q_r, q_c, q_fail = (float(part[0]) for part in q)
         info = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         if terminated or truncated:
-            info["episode_metrics"] = self._batch.episode_info(0)
+            info["episode_metrics"] = self.episode_metrics()
             info["failure"] = self._batch.failure(0)
             info["reward_failure"] = -q_fail * self.settings.failure_penalty_per_step
         return self._batch.obs[0].copy(), float(reward[0]), terminated, truncated, info
 
     def episode_metrics(self) -> dict:
         """The thesis's indexes and ride metrics of the episode so far (what ``info["episode_metrics"]``
-        holds at the end)."""
-        return self._batch.episode_info(0)
+        holds at the end), marked by the one failure rule (:func:`ridegym.metrics.mark_failure`)."""
+        return mark_failure(self._batch.episode_info(0))
 
     def episode_failure(self) -> str:
         """The failure reason of the episode so far (``""`` when none)."""

@@ -26,10 +26,9 @@ import numpy as np
 
 from . import dynamics as dyn
 from .actions import check_real_array
-from .laws import LAW_SIZE
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .features import MAX_HISTORY, ObservationFeatures, feature_bounds, feature_names
-from .metrics import mark_failure
+from .laws import LAW_SIZE
 from .observation import observation_bounds, observation_names
 from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
 from .settings import RideSettings, is_number
@@ -319,10 +318,10 @@ class EpisodeBatch:
         return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2], self._q[:, 3])
 
     def episode_info(self, i: int) -> dict:
-        """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario, marked
-        by the one failure rule (:func:`ridegym.metrics.mark_failure`: ``failed``, ``score`` 0 and
-        NaN grip indexes for a failed episode), as ``simulate()`` marks its metrics."""
-        m = mark_failure(self.engine.metrics(i))
+        """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario (the
+        raw metrics the evaluator scores; the env and the vector env hand them to the user marked
+        by the one failure rule, :func:`ridegym.metrics.mark_failure`)."""
+        m = self.engine.metrics(i)
         m["scenario"] = self.scenarios[i].name if self.scenarios[i] is not None else ""
         return m
 

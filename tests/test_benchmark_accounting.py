@@ -114,9 +114,9 @@ def test_ratios_to_a_failed_base_are_na_and_the_command_fails(tmp_path, monkeypa
     out = tmp_path / "results"
     code = benchmark.main(["--out-dir", str(out), "--controllers", "passive_base", "skyhook"])
     assert code == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "passive base failed" in err[0] and "n/a" in err[0]
-    summary = (out / "summary.md").read_text().split("\n\n")[0]
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if "passive base failed" in line]
+    assert len(err) == 1 and "n/a" in err[0]
+    summary = (out / "summary.md").read_text().split("<!--")[0]
     sky = next(line for line in summary.splitlines() if line.startswith("| skyhook |"))
     assert f"n/a (passive base: {n_step} failed)" in sky
     assert not {"inf", "nan"} & set(summary.replace("|", " ").split())
@@ -131,4 +131,6 @@ def test_ratios_are_unchanged_when_nothing_failed(frame: pd.DataFrame):
         sky, ref = (base[(base.controller == c) & (base.family == family)].average_grip_index.mean()
                     for c in ("skyhook", "passive_base"))
         assert table.loc["skyhook", family] == sky / ref
-    assert "n/a" not in benchmark._cell(table.loc["skyhook", "all"], 0, 0)
+    from agents.benchmark_report import _cell
+
+    assert "n/a" not in _cell(table.loc["skyhook", "all"], 0, 0)

@@ -92,7 +92,7 @@ def test_one_loop_for_simulate_run_controllers_and_evaluate_controllers():
         assert simulate(SHORT, controller=c, control_hz=100, record_trace=False).metrics == mark_failure(m)
         one = evaluate_controllers(lambda c=c: c, [SHORT, SHORT], EnvSettings())
         for r in one:
-            assert {k: v for k, v in r.items() if k not in ("return", "scenario")} == mark_failure(m)
+            assert {k: v for k, v in r.items() if k not in ("return", "scenario")} == m
 
 
 def test_controller_damping_equals_its_actions_through_the_map():

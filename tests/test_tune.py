@@ -68,7 +68,7 @@ def test_a_resumed_study_continues_its_trial_count(shared):
     trials = _study(journal).trials
     assert len(trials) == 6 and sorted(t.number for t in trials) == list(range(6))
     best = load_hyperparams(out / "best_hyperparams.yml")
-    assert set(best) == set(load_hyperparams(HYPERPARAMS_PATH))
+    assert set(best) == set(load_hyperparams(HYPERPARAMS_PATH)) | {"env_kwargs"}  # the settings the trials trained at
     assert best["n_envs"] == 2 and best["batch_size"] <= best["n_steps"] * 2
     summary = (out / "summary.md").read_text()
     assert summary.count("| complete |") + summary.count("| pruned |") == 6
