@@ -41,6 +41,7 @@ from ridegym.optimise import (
     tune_gains,
 )
 from ridegym.outputs import output_dir
+from ridegym.parallel import available_cpus
 from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
 
 from .passive import PASSIVE_GAINS_PATH
@@ -169,8 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--control-hz", type=float, default=1_000, help="control rate for --semi-active [Hz]")
     parser.add_argument("--popsize", type=int, default=5, help="differential evolution: population per parameter")
     parser.add_argument("--maxiter", type=int, default=12, help="differential evolution: generations")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (None: this process's CPUs)")
     args = parser.parse_args(argv)
+    if args.workers is None:
+        args.workers = available_cpus()
     if args.workers < 1 or args.popsize < 1 or args.maxiter < 1 or args.physics_hz <= 0 or args.control_hz <= 0:
         parser.error("--workers, --popsize, --maxiter must be >= 1 and the rates > 0")
     out = output_dir("optimise", out_dir=args.out_dir)

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import time
 from pathlib import Path
 
@@ -47,6 +46,7 @@ from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine  # noqa: E402
 from ridegym.files import atomic_write_text  # noqa: E402
 from ridegym.optimise import PASSIVE_BOUNDS_N_S_PER_M, optimise_passive, passive_batch_width, run_provenance  # noqa: E402,E501
 from ridegym.outputs import docs_dir, output_dir  # noqa: E402
+from ridegym.parallel import available_cpus  # noqa: E402
 from ridegym.provenance import provenance_line  # noqa: E402
 
 from . import baseline_grip_table, format_baseline_table  # noqa: E402
@@ -138,14 +138,15 @@ def _progress(k: int, n: int, result: dict, t0: float) -> dict:
     return result
 
 
-def run_jobs(jobs: list[dict], workers: int, backend: str = "process", address: str | None = None) -> dict[str, dict]:
+def run_jobs(jobs: list[dict], workers: int | None, backend: str = "process", address: str | None = None) -> dict[str, dict]:
     """Every optimisation through :func:`ridegym.parallel.parallel_map` (results stream back)."""
     from ridegym.parallel import parallel_map
 
     t0 = time.perf_counter()
     out = [_progress(k, len(jobs), r, t0) for k, (_, r) in
            enumerate(parallel_map(run_job, jobs, backend=backend, workers=workers, address=address, desc="optimisations"))]
-    print(f"{len(jobs)} optimisations in {time.perf_counter() - t0:.1f} s on {workers} worker(s)", flush=True)
+    on = workers or "the Ray cluster's"
+    print(f"{len(jobs)} optimisations in {time.perf_counter() - t0:.1f} s on {on} worker(s)", flush=True)
     return {r["id"]: r for r in out}
 
 
@@ -619,7 +620,9 @@ def trend_table(trends: list) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ridegym reproduce", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes / Ray tasks in flight (None: what the backend offers: this "
+                             "process's CPUs; on a Ray cluster, the cluster's)")
     parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
                         help="ridegym.parallel backend of the optimisations")
     parser.add_argument("--address", default=None,
@@ -629,15 +632,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--docs", action="store_true",
                         help="rewrite docs/REPRODUCTION.md and docs/figures/repro_*.png instead")
     args = parser.parse_args(argv)
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         parser.error("--workers must be >= 1")
+    if args.workers is None and args.backend != "ray":
+        args.workers = available_cpus()
     try:
         out_dir = docs_dir() if args.docs else output_dir("reproduce", out_dir=args.out_dir)
     except ValueError as exc:
         parser.error(str(exc))
     _FIG["dir"] = out_dir / "figures"
     out_path = out_dir / DOC_NAME
-    print(f"reproduce: {len(study_jobs())} optimisations on {args.workers} worker(s), then the delay, grid and "
+    on = args.workers or "the Ray cluster's"
+    print(f"reproduce: {len(study_jobs())} optimisations on {on} worker(s), then the delay, grid and "
           "baseline sections (a few minutes)", flush=True)
     t0 = time.perf_counter()
     res = run_jobs(study_jobs(), args.workers, args.backend, args.address)
