@@ -10,7 +10,6 @@ from gymnasium import spaces
 
 from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
-from .metrics import mark_failure
 
 __all__ = ["Motorcycle5DOFEnv"]
 
@@ -98,9 +97,10 @@ class Motorcycle5DOFEnv(gym.Env):
     Truncated at the scenario's duration (5 s by default, 3.5 s for the thesis's braking).
     Terminated on a numerical failure (runaway travel, pitch or velocity, a wheel airborne too
     long, non-finite state) with the reason in ``info["failure"]``; the observation is then
-    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes,
-    marked by the one failure rule (``failed``; ``score``: the average grip index, 0 for a failed
-    episode, whose grip indexes are NaN: :func:`ridegym.metrics.mark_failure`)
+    the last sound state. At the end ``info["episode_metrics"]`` holds the thesis's indexes
+    (of a failed episode: over the steps before the failure, with its ``failure`` reason; score
+    an episode with :func:`ridegym.metrics.episode_score`, which gives a failed one 0, as every
+    evaluation of the product does)
     (a :class:`~gymnasium.wrappers.TimeLimit` from ``gymnasium.make(..., max_episode_steps=N)``
     truncates from outside: wrap the made env in :class:`ridegym.wrappers.EpisodeMetricsOnTruncation`
     to get them then too, or call :meth:`episode_metrics`).
@@ -161,8 +161,8 @@ class Motorcycle5DOFEnv(gym.Env):
 
     def episode_metrics(self) -> dict:
         """The thesis's indexes and ride metrics of the episode so far (what ``info["episode_metrics"]``
-        holds at the end), marked by the one failure rule (:func:`ridegym.metrics.mark_failure`)."""
-        return mark_failure(self._batch.episode_info(0))
+        holds at the end)."""
+        return self._batch.episode_info(0)
 
     def episode_failure(self) -> str:
         """The failure reason of the episode so far (``""`` when none)."""

@@ -318,9 +318,9 @@ class EpisodeBatch:
         return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2], self._q[:, 3])
 
     def episode_info(self, i: int) -> dict:
-        """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario (the
-        raw metrics the evaluator scores; the env and the vector env hand them to the user marked
-        by the one failure rule, :func:`ridegym.metrics.mark_failure`)."""
+        """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario (raw:
+        a failed episode's indexes are over the steps before its failure; the evaluators score it
+        0 through :func:`ridegym.metrics.episode_score`)."""
         m = self.engine.metrics(i)
         m["scenario"] = self.scenarios[i].name if self.scenarios[i] is not None else ""
         return m

@@ -14,7 +14,6 @@ from gymnasium.vector.utils import batch_space
 
 from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
-from .metrics import mark_failure
 
 __all__ = ["Motorcycle5DOFVectorEnv"]
 
@@ -98,7 +97,7 @@ class Motorcycle5DOFVectorEnv(VectorEnv):
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
                 final_obs = batch.obs.copy()
             for i in np.flatnonzero(done):
-                end_info = {"episode_metrics": mark_failure(batch.episode_info(int(i))), "failure": batch.failure(int(i)),
+                end_info = {"episode_metrics": batch.episode_info(int(i)), "failure": batch.failure(int(i)),
                             "reward_failure": -float(q_fail[i]) * self.settings.failure_penalty_per_step}
                 if self.autoreset_mode == AutoresetMode.SAME_STEP:
                     infos = self._add_info(infos, {"final_obs": final_obs[i], "final_info": end_info}, int(i))

@@ -55,8 +55,9 @@ def test_benchmark_refuses_a_deep_card_in_one_line(tmp_path: Path, capsys):
     (policy / "card.json").write_text(_nested(100_000))
     code = main(["benchmark", "--quick", "--controllers", "ppo_0ms", "--delays-ms", "0", "--workers", "1",
                  "--backend", "serial", "--policy-dir", str(policy.parent), "--out-dir", str(tmp_path / "out")])
-    err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and "card.json: JSON nested deeper" in err, err
+    # the run's one progress line (the numba cache's state) aside, the refusal is one line
+    err = [line for line in capsys.readouterr().err.splitlines() if "numba kernels" not in line]
+    assert code == 2 and len(err) == 1 and "card.json: JSON nested deeper" in err[0], err
 
 
 def _closed_port() -> int:

@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode
 import ridegym
 from agents.sb3_adapter import SB3VecEnvAdapter, make_sb3_vec_env
 from ridegym.actions import action_to_damping
-from ridegym.metrics import METRIC_NAMES
+from ridegym.metrics import METRIC_NAMES, episode_score
 from ridegym.vector_env import Motorcycle5DOFVectorEnv
 
 ENV_ID = ridegym.ENV_ID
@@ -225,10 +225,8 @@ def test_failure_agrees_between_single_vector_and_simulate():
     assert terminated and not truncated
     assert info["failure"] == v_info["failure"][0] == info["episode_metrics"]["failure"] != ""
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
-    # a failed episode's grip indexes are NaN in both (the one failure rule); everything else equal
-    np.testing.assert_equal(vector_metrics(v_info, 0), metrics_only(info["episode_metrics"]))
-    assert info["episode_metrics"]["failed"] and info["episode_metrics"]["score"] == 0.0
-    assert np.isnan(info["episode_metrics"]["average_grip_index"])
+    assert vector_metrics(v_info, 0) == metrics_only(info["episode_metrics"])
+    assert episode_score(info["episode_metrics"]) == 0.0  # the one failure rule scores it 0
     result = ridegym.simulate("random_road", damping=action_to_damping(a), damper_delay_s=0.012, delay_model="thesis",
                               record_trace=False)
     assert result.metrics["failure"] == info["failure"]
