@@ -30,6 +30,7 @@ gravity (the kernel's ``heave_accel_mps2``), which is the closest it offers.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -93,17 +94,25 @@ def wk_sos(fs_hz: float) -> np.ndarray:
     """Second-order sections (scipy.signal ``sos``) of the digital Wk at ``fs_hz``.
 
     Matched z-transform with one zero at Nyquist, gain matched at 6.3 Hz (module docstring);
-    within 0.1 % of :func:`wk_magnitude` below ``fs_hz / 10`` at 1 kHz and 10 kHz.
+    within 0.1 % of :func:`wk_magnitude` below ``fs_hz / 10`` at 1 kHz and 10 kHz. Designed
+    once per rate in a process (every engine asks for it); each call returns its own copy.
     """
+    return _wk_sos(_check_rate(fs_hz)).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _wk_sos(fs: float) -> np.ndarray:
+    """The design of :func:`wk_sos` at a checked rate (read-only: shared by the copies)."""
     from scipy import signal
 
-    fs = _check_rate(fs_hz)
     zeros, poles, _ = signal.tf2zpk(*_polynomials())
     z_d = np.concatenate([np.exp(zeros / fs), [-1.0]])
     p_d = np.exp(poles / fs)
     _, h = signal.freqz_zpk(z_d, p_d, 1.0, worN=[_GAIN_REFERENCE_HZ], fs=fs)
     gain = float(wk_magnitude(_GAIN_REFERENCE_HZ)) / abs(h[0])
-    return signal.zpk2sos(z_d, p_d, gain)
+    sos = signal.zpk2sos(z_d, p_d, gain)
+    sos.flags.writeable = False
+    return sos
 
 
 def wk_weighted_rms(accel_mps2: np.ndarray, fs_hz: float) -> float:

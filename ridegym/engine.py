@@ -212,18 +212,7 @@ class RideEngine:
     def _fit(self, i: int, heights: np.ndarray, inputs: ScenarioInputs) -> None:
         """Copy a road and the input series into slot ``i``, growing the shared arrays if needed."""
         n_series = inputs.series.shape[0]
-        if heights.size > self.road.shape[1]:
-            grown = np.empty((self.n_envs, heights.size))
-            grown[:, : self.road.shape[1]] = self.road
-            grown[:, self.road.shape[1]:] = self.road[:, -1:]
-            self.road = grown
-            self._kernel_args = None
-        if n_series > self.series.shape[1]:
-            grown = np.empty((self.n_envs, n_series, SERIES_COLUMNS))
-            grown[:, : self.series.shape[1]] = self.series
-            grown[:, self.series.shape[1]:] = self.series[:, -1:]
-            self.series = grown
-            self._kernel_args = None
+        self.reserve(heights.size, n_series)
         self.road[i, : heights.size] = heights
         self.road[i, heights.size:] = heights[-1]
         inputs.kernel_series(out=self.series[i, :n_series])
@@ -257,7 +246,7 @@ class RideEngine:
                 raise ValueError(f"snapshot field {name!r} has shape {given}, this engine's slots {have}: "
                                  "restore only into an engine of the same settings")
         if inputs:
-            self._grow(snap.road.size, snap.series.shape[0])
+            self.reserve(snap.road.size, snap.series.shape[0])
             self.road[idx, : snap.road.size] = snap.road
             self.road[idx, snap.road.size:] = snap.road[-1]
             self.series[idx, : snap.series.shape[0]] = snap.series
@@ -279,17 +268,28 @@ class RideEngine:
         """Clone slot ``src`` into ``dst_slots`` of this engine (:meth:`snapshot`, :meth:`restore`)."""
         self.restore(dst_slots, self.snapshot(src))
 
-    def _grow(self, road_width: int, series_length: int) -> None:
+    def reserve(self, road_width: int, series_length: int) -> None:
         """Widen the road and series arrays to at least ``road_width`` / ``series_length``
-        samples, each row padded with its last value (which the kernel reads as the row held)."""
+        samples, each row padded with its last value (which the kernel reads as the row held).
+        A caller that loads many slots reserves the longest first, so the arrays are widened
+        once, not at every longer road (:meth:`ridegym.episodes.EpisodeBatch.reset_slots`)."""
         if road_width > self.road.shape[1]:
-            self.road = np.concatenate(
-                [self.road, np.repeat(self.road[:, -1:], road_width - self.road.shape[1], axis=1)], axis=1)
+            grown = np.empty((self.n_envs, road_width))
+            grown[:, : self.road.shape[1]] = self.road
+            grown[:, self.road.shape[1]:] = self.road[:, -1:]
+            self.road = grown
             self._kernel_args = None
         if series_length > self.series.shape[1]:
-            self.series = np.concatenate(
-                [self.series, np.repeat(self.series[:, -1:], series_length - self.series.shape[1], axis=1)], axis=1)
+            grown = np.empty((self.n_envs, series_length, SERIES_COLUMNS))
+            grown[:, : self.series.shape[1]] = self.series
+            grown[:, self.series.shape[1]:] = self.series[:, -1:]
+            self.series = grown
             self._kernel_args = None
+
+    def reserve_for(self, inputs: list[ScenarioInputs]) -> None:
+        """:meth:`reserve` for the longest road and series among ``inputs``."""
+        if inputs:
+            self.reserve(max(x.road.heights_m.size for x in inputs), max(x.series.shape[0] for x in inputs))
 
     # ------------------------------------------------------------------ stepping
     def advance(self, command_n_s_per_m: np.ndarray | None = None, substeps: int | None = None) -> None:

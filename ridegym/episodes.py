@@ -29,7 +29,7 @@ from .laws import LAW_SIZE
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .features import MAX_HISTORY, ObservationFeatures, feature_bounds, feature_names
 from .observation import observation_bounds, observation_names
-from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario
+from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario, shared_inputs
 from .settings import RideSettings, is_number
 
 __all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "ACTION_MODES", "LAW_FIELDS"]
@@ -39,7 +39,6 @@ ACTION_MODES = ("damping", "law_gains", "law_residual")
 #: the settings that say what an action means (a policy's card keeps them)
 LAW_FIELDS = ("action_mode", "inner_law", "inner_law_hz", "residual_ratio", "inner_law_settings")
 OBJECTIVES = {"average": (0.5, 0.5), "front": (1.0, 0.0), "rear": (0.0, 1.0)}
-BUILT_CACHE_SIZE = 16  # fixed scenarios whose built road and inputs a batch keeps
 
 
 @dataclass(frozen=True)
@@ -210,7 +209,6 @@ class EpisodeBatch:
         self._q = np.zeros((n, 4))
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
-        self._built: dict[Scenario, ScenarioInputs] = {}
         self.features = settings.make_features(n)
         self._obs = self.engine.obs
         rng = settings.damping_range
@@ -226,16 +224,22 @@ class EpisodeBatch:
         """Start a new episode in slot ``i`` (``seed`` re-seeds its scenario draws)."""
         self.reset_slots([i], [seed], options)
 
-    def reset_slots(self, slots, seeds=None, options: dict | None = None) -> None:
+    def reset_slots(self, slots, seeds=None, options: dict | list[dict | None] | None = None) -> None:
         """Start new episodes in ``slots`` (one seed per slot, or None), the same as
-        :meth:`reset_slot` on each in turn. The scenarios are drawn slot by slot; their roads are
-        then built shortest first, so that equal FFT lengths follow one another and reuse the
-        FFT library's cached plans (the realisations do not depend on the order)."""
+        :meth:`reset_slot` on each in turn; ``options`` is one dict for every slot or one per
+        slot. The scenarios are drawn slot by slot; their roads are then built shortest first,
+        so that equal FFT lengths follow one another and reuse the FFT library's cached plans
+        (the realisations do not depend on the order), and the engine's rows are widened once,
+        to the longest of them, before any is loaded."""
         slots = [int(i) for i in slots]
         seeds = [None] * len(slots) if seeds is None else list(seeds)
-        drawn = [self._draw(i, seed, options) for i, seed in zip(slots, seeds)]
+        per_slot = options if isinstance(options, (list, tuple)) else [options] * len(slots)
+        if len(per_slot) != len(slots):
+            raise ValueError(f"options must be one dict or one per slot ({len(slots)}), got {len(per_slot)}")
+        drawn = [self._draw(i, seed, o) for i, seed, o in zip(slots, seeds, per_slot)]
         order = sorted(range(len(slots)), key=lambda k: drawn[k][0].speed_mps * drawn[k][0].duration_s)
-        built = {k: self._build(drawn[k][0], cache=drawn[k][2]) for k in order}
+        built = {k: self._build(drawn[k][0], shared=drawn[k][2]) for k in order}
+        self.engine.reserve_for(list(built.values()))
         for k, i in enumerate(slots):
             scenario, initial, _ = drawn[k]
             self.engine.load(i, built[k], initial)
@@ -258,8 +262,8 @@ class EpisodeBatch:
         return self._obs
 
     def _draw(self, i: int, seed: int | None, options: dict | None) -> tuple[Scenario, np.ndarray, bool]:
-        """Slot ``i``'s next scenario and initial damping, and whether its build may be kept: a
-        fixed scenario (not drawn by a sampler) whose road and inputs are not read from files."""
+        """Slot ``i``'s next scenario and initial damping, and whether its build is shared: a
+        fixed scenario (not drawn by a sampler; :func:`ridegym.scenarios.shared_inputs`)."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
         options = dict(options or {})
@@ -273,21 +277,13 @@ class EpisodeBatch:
         if initial.shape != (4,) or not np.all(np.isfinite(initial)) or np.any(initial <= 0):
             raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {damping!r}")
         rng = self.settings.damping_range
-        keep = not sampled and scenario.road_csv is None and scenario.inputs_csv is None
-        return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), keep
+        return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), not sampled
 
-    def _build(self, scenario: Scenario, cache: bool) -> ScenarioInputs:
-        """The scenario's road and inputs; with ``cache``, built once and kept (the engine copies
-        them, so one build serves every reset of that scenario)."""
-        if not cache:
-            return scenario.build(self.settings.params.wheelbase_m)
-        inputs = self._built.get(scenario)
-        if inputs is None:
-            inputs = scenario.build(self.settings.params.wheelbase_m)
-            if len(self._built) >= BUILT_CACHE_SIZE:
-                self._built.pop(next(iter(self._built)))  # the oldest
-            self._built[scenario] = inputs
-        return inputs
+    def _build(self, scenario: Scenario, shared: bool) -> ScenarioInputs:
+        """The scenario's road and inputs: a fixed scenario's built once per process and shared
+        (the engine copies them), a drawn one's built for this episode alone."""
+        wheelbase_m = self.settings.params.wheelbase_m
+        return shared_inputs(scenario, wheelbase_m) if shared else scenario.build(wheelbase_m)
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, active: np.ndarray | None = None):

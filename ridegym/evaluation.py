@@ -248,8 +248,7 @@ def _run_scenarios(plan: Plan, scenarios: Sequence[Scenario], settings: EnvSetti
         return []
     settings, action_map, decide, reward_scale = plan(n, settings)
     batch = EpisodeBatch(n, settings)
-    for i, scenario in enumerate(scenarios):
-        batch.reset_slot(i, options={"scenario": scenario})
+    batch.reset_slots(range(n), options=[{"scenario": scenario} for scenario in scenarios])
     attach_plant(controllers, batch.engine)
     returns = reward_scale * drive(batch.engine, decide, settings.damping_range, batch.weights, batch.max_steps,
                                    action_map)

@@ -39,7 +39,7 @@ from .actions import DampingRange
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .evaluation import attach_plant, controller_decider, drive
 from .params import VehicleParams
-from .scenarios import Scenario, TrainingSampler, resolve_scenario
+from .scenarios import Scenario, TrainingSampler, resolve_scenario, shared_inputs
 from .simulate import Controller, simulate_batch
 
 __all__ = [
@@ -343,7 +343,7 @@ def run_controllers(
     n = len(controllers)
     engine = RideEngine(n, p, physics_hz, control_hz, damper_delay_s, valve_lag_s, observation=observation,
                         delay_model=delay_model)
-    inputs = scen.build(p.wheelbase_m)
+    inputs = shared_inputs(scen, p.wheelbase_m)
     for i, controller in enumerate(controllers):
         controller.reset()
         engine.load(i, inputs)

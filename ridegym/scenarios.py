@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
@@ -53,6 +55,8 @@ __all__ = [
     "Scenario",
     "distance_travelled_m",
     "ScenarioInputs",
+    "shared_inputs",
+    "SHARED_INPUTS_MAX_BYTES",
     "SCENARIO_NAMES",
     "STUDY_NAMES",
     "TrainingSampler",
@@ -74,6 +78,7 @@ POINT_RANGES = {
 SERIES_COLUMNS = 5  # brake [bar], bank [rad], speed [m/s], cos(bank), 1 / cos(bank)
 ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
 THESIS_ROAD_CLASS = "B"  # about 8 mm RMS over 0.011-10 cycle/m: the "about 10 mm" of the 2-DOF study
+SHARED_INPUTS_MAX_BYTES = 256 * 2**20  # built inputs :func:`shared_inputs` keeps per process [bytes]
 
 
 @dataclass(frozen=True)
@@ -84,11 +89,19 @@ class ScenarioInputs:
     series: np.ndarray  # (K, 3): brake [bar], bank [rad], speed [m/s] every INPUT_DT_S
     duration_s: float
     scenario: Scenario
+    #: the checked (K, 5) :meth:`kernel_series` of shared (read-only) inputs, derived once
+    #: (:func:`shared_inputs`); None: derived from ``series`` at every call
+    derived_series: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def kernel_series(self, out: np.ndarray | None = None) -> np.ndarray:
         """(K, 5): the series with cos(bank) and 1/cos(bank) appended, sampled with the bank
-        angle so the kernel needs no cos() per substep (derived here, never stored); written
-        into ``out`` (a (K, 5) view) when given."""
+        angle so the kernel needs no cos() per substep (derived here, never stored, except
+        once for shared inputs); written into ``out`` (a (K, 5) view) when given."""
+        if self.derived_series is not None:
+            if out is None:
+                return self.derived_series.copy()
+            out[...] = self.derived_series
+            return out
         s = np.asarray(self.series, dtype=np.float64)
         if s.ndim != 2 or s.shape[1] != 3 or s.shape[0] < 2:
             raise ValueError(f"series must have shape (K >= 2, 3), got {s.shape}")
@@ -331,6 +344,73 @@ class Scenario:
             road = RoadProfile(road.start_m, ROAD_DX_M, road.heights_m + step.heights_m[: road.heights_m.size],
                                f"{road.description} + {step.description}")
         return ScenarioInputs(road=road, series=series, duration_s=self.duration_s, scenario=self)
+
+
+class _SharedInputs:
+    """The per-process store behind :func:`shared_inputs`: least recently used first, bounded by
+    the bytes of the arrays it holds."""
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = max_bytes
+        self.bytes = 0
+        self._items: OrderedDict[tuple[Scenario, float], tuple[ScenarioInputs, int]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, scenario: Scenario, wheelbase_m: float) -> ScenarioInputs:
+        key = (scenario, float(wheelbase_m))
+        with self._lock:
+            hit = self._items.get(key)
+            if hit is not None:
+                self._items.move_to_end(key)
+        if hit is None:
+            hit = self._build(scenario, float(wheelbase_m))
+            with self._lock:
+                if key not in self._items:
+                    self._items[key] = hit
+                    self.bytes += hit[1]
+                while self.bytes > self.max_bytes and len(self._items) > 1:
+                    self.bytes -= self._items.popitem(last=False)[1][1]
+        inputs = hit[0]
+        # the caller's own scenario object (an equal one may carry other tags)
+        return inputs if inputs.scenario is scenario else replace(inputs, scenario=scenario)
+
+    @staticmethod
+    def _build(scenario: Scenario, wheelbase_m: float) -> tuple[ScenarioInputs, int]:
+        built = scenario.build(wheelbase_m)
+        derived = built.kernel_series()
+        road = built.road
+        arrays = (road.heights_m, built.series, derived)
+        for a in arrays:
+            a.flags.writeable = False  # shared by every batch of the process: by value only
+        inputs = ScenarioInputs(road=road, series=built.series, duration_s=built.duration_s, scenario=scenario,
+                                derived_series=derived)
+        return inputs, sum(a.nbytes for a in arrays)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+            self.bytes = 0
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._items
+
+
+_SHARED = _SharedInputs(SHARED_INPUTS_MAX_BYTES)
+
+
+def shared_inputs(scenario: Scenario, wheelbase_m: float) -> ScenarioInputs:
+    """``scenario.build(wheelbase_m)``, built once per process and shared by every caller (the
+    env's and the vector env's resets, every batch and job of the benchmark): its arrays are
+    read-only (``flags.writeable`` False; an engine copies them into its own rows). Keyed on the
+    whole frozen scenario and the wheelbase; the least recently used are dropped beyond
+    ``SHARED_INPUTS_MAX_BYTES``. A scenario that reads files (``road_csv``, ``inputs_csv``) is
+    built anew at every call, as the files may change."""
+    if scenario.road_csv is not None or scenario.inputs_csv is not None:
+        return scenario.build(wheelbase_m)
+    return _SHARED.get(scenario, wheelbase_m)
 
 
 def _thesis_road(**overrides: object) -> dict:

@@ -18,7 +18,7 @@ from .actions import DampingRange, check_damping
 from .engine import RideEngine
 from .evaluation import attach_plant, drive, kernel_plan
 from .params import VehicleParams
-from .scenarios import Scenario, TrainingSampler, resolve_scenario
+from .scenarios import Scenario, TrainingSampler, resolve_scenario, shared_inputs
 from .settings import RideSettings
 
 __all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch"]
@@ -100,7 +100,7 @@ def simulate(
         s, action_map, decide, _ = kernel_plan([controller], s)
     n_total = int(round(scen.duration_s * s.physics_hz))
     engine = RideEngine(1, settings=s, trace_steps=n_total if record_trace else 0)
-    inputs = scen.build(s.params.wheelbase_m)
+    inputs = shared_inputs(scen, s.params.wheelbase_m)
     if controller is None:
         fixed = check_damping(damping, (4,))
         engine.load(0, inputs, fixed)
@@ -151,7 +151,7 @@ def simulate_batch(
         s = RideSettings.resolve(settings, **overrides)
         engine = RideEngine(n, settings=s.replace(control_hz=s.physics_hz))
     p = engine.params
-    inputs = scen.build(p.wheelbase_m)
+    inputs = shared_inputs(scen, p.wheelbase_m)
     command = np.tile(c[-1], (engine.n_envs, 1))
     command[:n] = c
     for i in range(engine.n_envs):

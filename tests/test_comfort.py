@@ -83,3 +83,14 @@ def test_bad_input():
         decimated_rms_inputs(np.zeros(10), 1500.0)
     with pytest.raises(ValueError, match="f_hz"):
         wk_magnitude(-1.0)
+
+
+def test_filter_is_designed_once_per_rate_and_handed_out_as_copies():
+    from ridegym import comfort
+
+    comfort._wk_sos.cache_clear()
+    a, b = wk_sos(1000.0), wk_sos(1000)
+    assert comfort._wk_sos.cache_info().misses == 1 and comfort._wk_sos.cache_info().hits == 1
+    np.testing.assert_array_equal(a, b)
+    a[0, 0] = 0.0  # a caller's copy: the design is untouched
+    assert wk_sos(1000.0)[0, 0] == b[0, 0] and a.flags.writeable

@@ -236,3 +236,60 @@ def test_training_sampler_rejects_bad_settings(field, value):
 def test_training_sampler_rejects_ranges_partly_outside_scenario_rules():
     with pytest.raises(ValueError, match="speed"):
         TrainingSampler(speed_range_mps=(0.0, 10.0))
+
+
+# ----------------------------------------------------------------------------- shared inputs
+def test_shared_inputs_are_built_once_read_only_and_equal_to_build():
+    from ridegym.scenarios import shared_inputs
+
+    scen = make_scenario("trail_braking", road_seed=7, name="shared_once")
+    first, again = shared_inputs(scen, 1.4), shared_inputs(make_scenario("trail_braking", road_seed=7,
+                                                                        name="shared_once"), 1.4)
+    assert again.road.heights_m is first.road.heights_m and again.series is first.series
+    built = scen.build(1.4)
+    np.testing.assert_array_equal(first.road.heights_m, built.road.heights_m)
+    np.testing.assert_array_equal(first.series, built.series)
+    np.testing.assert_array_equal(first.kernel_series(), built.kernel_series())
+    for a in (first.road.heights_m, first.series, first.derived_series):
+        assert not a.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0
+    assert first.kernel_series().flags.writeable  # a copy for the caller
+
+
+def test_shared_inputs_are_keyed_on_the_whole_scenario_and_the_wheelbase():
+    from ridegym.scenarios import shared_inputs
+
+    base = shared_inputs(make_scenario("random_road", name="keyed"), 1.4)
+    for other in (shared_inputs(make_scenario("random_road", name="keyed", road_seed=3), 1.4),
+                  shared_inputs(make_scenario("random_road", name="keyed", brake_peak_bar=1.0), 1.4),
+                  shared_inputs(make_scenario("random_road", name="keyed"), 1.5)):
+        assert other.series is not base.series
+    assert shared_inputs(make_scenario("random_road", name="keyed"), 1.5).road.start_m == pytest.approx(-1.5 - 2.0)
+    # equal scenarios with other tags share the arrays; each caller gets its own scenario back
+    tagged = make_scenario("random_road", name="keyed", tags=("x",))
+    got = shared_inputs(tagged, 1.4)
+    assert got.series is base.series and got.scenario is tagged
+
+
+def test_shared_inputs_are_bounded_by_bytes(monkeypatch):
+    from ridegym import scenarios
+
+    store = scenarios._SharedInputs(max_bytes=1)
+    monkeypatch.setattr(scenarios, "_SHARED", store)
+    a = scenarios.shared_inputs(make_scenario("random_road", name="bounded_a"), 1.4)
+    b = scenarios.shared_inputs(make_scenario("random_road", name="bounded_b"), 1.4)
+    assert len(store) == 1 and (make_scenario("random_road", name="bounded_b"), 1.4) in store
+    assert scenarios.shared_inputs(make_scenario("random_road", name="bounded_a"), 1.4).series is not a.series
+    assert b.series.flags.writeable is False
+
+
+def test_shared_inputs_rebuild_a_scenario_read_from_a_file(tmp_path):
+    from ridegym.scenarios import shared_inputs
+
+    path = tmp_path / "road.csv"
+    path.write_text("distance_m,height_m\n-10,0\n200,0.01\n")
+    scen = Scenario(road_csv=str(path), duration_s=1.0, speed_mps=20.0)
+    first = shared_inputs(scen, 1.4)
+    path.write_text("distance_m,height_m\n-10,0\n200,0.02\n")
+    assert shared_inputs(scen, 1.4).road.heights_m[-1] == pytest.approx(2 * first.road.heights_m[-1])

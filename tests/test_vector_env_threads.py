@@ -93,22 +93,30 @@ def test_reset_slots_equals_slot_by_slot(scenario):
         assert a.scenarios == b.scenarios
     if scenario == "training":  # sampled roads differ from slot to slot
         assert len({s.road_seed for s in a.scenarios}) == n
-    else:  # one fixed scenario: built once, the same inputs object reused
-        assert len(a._built) == 1
+    else:  # one fixed scenario: built once, the same inputs object in every slot of both batches
+        assert len({id(x) for x in a.engine.inputs + b.engine.inputs}) == 1
 
 
-def test_fixed_scenario_cache_is_bounded_and_keyed_by_scenario():
-    batch = EpisodeBatch(1, EnvSettings(scenario="random_road"))
-    seen = []
-    for k in range(20):
-        sc = ridegym.make_scenario("random_road", road_seed=k)
-        batch.reset_slot(0, options={"scenario": sc})
-        seen.append(sc)
-    assert len(batch._built) == 16
-    assert seen[-1] in batch._built and seen[0] not in batch._built
-    fresh = EpisodeBatch(1, EnvSettings(scenario=seen[-1]))
-    fresh.reset_slot(0)
-    np.testing.assert_array_equal(fresh.engine.road[0], batch.engine.road[0])
+def test_reset_slots_with_one_scenario_per_slot_widens_the_rows_once():
+    """Scenarios of rising length, one per slot: the engine's rows are sized to the longest before
+    any slot is loaded (one widening, not one per longer road), with the same result as loading
+    slot by slot."""
+    scenarios = [ridegym.make_scenario("random_road", duration_s=d, speed_mps=v, name=f"s{k}")
+                 for k, (d, v) in enumerate([(0.5, 10.0), (1.0, 20.0), (2.0, 30.0), (3.0, 40.0)])]
+    settings = EnvSettings(scenario="random_road")
+    a, b = EpisodeBatch(len(scenarios), settings), EpisodeBatch(len(scenarios), settings)
+    roads = []
+    load = a.engine.load
+    a.engine.load = lambda i, inputs, damping=None: (roads.append(a.engine.road), load(i, inputs, damping))
+    a.reset_slots(range(len(scenarios)), options=[{"scenario": s} for s in scenarios])
+    assert len({id(r) for r in roads}) == 1 and roads[0].shape[1] == a.engine.inputs[3].road.heights_m.size
+    for i, s in enumerate(scenarios):
+        b.reset_slot(i, options={"scenario": s})
+    for name in ("state", "road", "road_start", "series", "total_substeps"):
+        np.testing.assert_array_equal(getattr(a.engine, name), getattr(b.engine, name), err_msg=name)
+    assert a.scenarios == scenarios
+    with pytest.raises(ValueError, match="options"):
+        a.reset_slots(range(2), options=[{"scenario": scenarios[0]}])
 
 
 def _child_steps(queue):
