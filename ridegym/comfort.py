@@ -40,6 +40,7 @@ __all__ = [
     "MIN_SAMPLE_RATE_HZ",
     "wk_magnitude",
     "wk_sos",
+    "design_wk_sos",
     "wk_weighted_rms",
     "box_average_gain",
     "decimated_rms_inputs",
@@ -100,9 +101,33 @@ def wk_sos(fs_hz: float) -> np.ndarray:
     return _wk_sos(_check_rate(fs_hz)).copy()
 
 
+#: :func:`wk_sos` at 1 kHz, the comfort rate of every engine at a physics rate that is a multiple of
+#: 1 kHz (``engine.COMFORT_RATE_HZ``), as scipy.signal designs it, bit for bit (float.hex; tested
+#: against the design): an engine then needs no scipy.signal, whose import takes longer than a
+#: whole first episode
+_WK_SOS_1KHZ = (
+    ("0x1.3cb3a4e65d238p-7", "0x1.3cb3a4e65d238p-7", "0x0.0p+0", "0x1.0p+0", "-0x1.2875b2330a777p+0",
+     "0x1.a51c484dec5b0p-2"),
+    ("0x1.0p+0", "-0x1.d95382614f16dp-1", "0x0.0p+0", "0x1.0p+0", "-0x1.e082bc39eef53p+0", "0x1.c3fd3b264138ap-1"),
+    ("0x1.0p+0", "-0x1.fbc9e3718398ap+0", "0x1.f7b09ac654851p-1", "0x1.0p+0", "-0x1.fa08d247fb127p+0",
+     "0x1.f44b0b951d5a4p-1"),
+    ("0x1.0p+0", "-0x1.0p+1", "0x1.0p+0", "0x1.0p+0", "-0x1.ff1710b285714p+0", "0x1.fe2ef4f76d142p-1"),
+)
+
+
 @functools.lru_cache(maxsize=16)
 def _wk_sos(fs: float) -> np.ndarray:
     """The design of :func:`wk_sos` at a checked rate (read-only: shared by the copies)."""
+    if fs == 1000.0:
+        sos = np.array([[float.fromhex(x) for x in row] for row in _WK_SOS_1KHZ])
+    else:
+        sos = design_wk_sos(fs)
+    sos.flags.writeable = False
+    return sos
+
+
+def design_wk_sos(fs: float) -> np.ndarray:
+    """The matched-z design of :func:`wk_sos` at ``fs`` [Hz], computed by scipy.signal."""
     from scipy import signal
 
     zeros, poles, _ = signal.tf2zpk(*_polynomials())
@@ -110,9 +135,7 @@ def _wk_sos(fs: float) -> np.ndarray:
     p_d = np.exp(poles / fs)
     _, h = signal.freqz_zpk(z_d, p_d, 1.0, worN=[_GAIN_REFERENCE_HZ], fs=fs)
     gain = float(wk_magnitude(_GAIN_REFERENCE_HZ)) / abs(h[0])
-    sos = signal.zpk2sos(z_d, p_d, gain)
-    sos.flags.writeable = False
-    return sos
+    return signal.zpk2sos(z_d, p_d, gain)
 
 
 def wk_weighted_rms(accel_mps2: np.ndarray, fs_hz: float) -> float:

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import fft as scipy_fft
 
 __all__ = [
     "envelope_road",
@@ -168,7 +167,7 @@ def iso8608_road(
     # at least one period of the lowest frequency, so the band is represented
     length = max(end_m - start_m, 1.0 / n_min_cycles_per_m)
     n_samples = int(math.ceil(length / dx_m)) + 1
-    n_fft = scipy_fft.next_fast_len(n_samples, real=True)
+    n_fft = next_fast_real_len(n_samples)
     n_fft += n_fft % 2  # even, so the Nyquist bin is its own
     dn = 1.0 / (n_fft * dx_m)
     # only the harmonics inside the band carry amplitude: draw phases for those alone
@@ -177,12 +176,42 @@ def iso8608_road(
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, k1 + 1 - k0)
     spectrum = np.zeros(n_fft // 2 + 1, dtype=np.complex128)
     spectrum[k0:k1 + 1] = _band_amplitude(road_class, n_fft, dx_m, k0, k1) * np.exp(1j * phase)
-    heights = scipy_fft.irfft(spectrum, n_fft)[:n_samples]
+    heights = _irfft()(spectrum, n_fft)[:n_samples]
     # level and flat up to distance 0 (both wheels at rest at t = 0), faded in over 1 m after it
     heights -= _interp_uniform(heights, start_m, dx_m, 0.0)
     k = min(n_samples, int(math.ceil((1.0 - start_m) / dx_m)) + 1)  # samples up to 1 m
     heights[:k] *= np.clip((start_m + dx_m * np.arange(k)) / 1.0, 0.0, 1.0)
     return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")
+
+
+def next_fast_real_len(n: int) -> int:
+    """The smallest ``2^a 3^b 5^c >= n``: the lengths pocketfft transforms real data fastest at
+    (``scipy.fft.next_fast_len(n, real=True)``, tested equal), without importing scipy."""
+    best = 1
+    while best < n:
+        best *= 2
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+@functools.cache
+def _irfft():
+    """The inverse real FFT the roads are made with: numpy's from numpy 2 on, the pocketfft of
+    scipy.fft, bit for bit (tested), which saves importing scipy; before it, scipy.fft's."""
+    if int(np.__version__.split(".")[0]) >= 2:
+        return np.fft.irfft
+    from scipy import fft
+
+    return fft.irfft
 
 
 @functools.lru_cache(maxsize=256)

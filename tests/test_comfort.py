@@ -94,3 +94,12 @@ def test_filter_is_designed_once_per_rate_and_handed_out_as_copies():
     np.testing.assert_array_equal(a, b)
     a[0, 0] = 0.0  # a caller's copy: the design is untouched
     assert wk_sos(1000.0)[0, 0] == b[0, 0] and a.flags.writeable
+
+
+@pytest.mark.parametrize("fs_hz", [1000.0, 2000.0])
+def test_filter_held_for_1khz_is_the_design_bit_for_bit(fs_hz):
+    """The 1 kHz coefficients kept as numbers are exactly what scipy.signal designs."""
+    from ridegym.comfort import design_wk_sos
+
+    np.testing.assert_array_equal(wk_sos(fs_hz).view(np.uint64), design_wk_sos(fs_hz).view(np.uint64))  # zeros' signs too
+    assert wk_sos(fs_hz).dtype == np.float64 and wk_sos(fs_hz).shape == design_wk_sos(fs_hz).shape

@@ -186,3 +186,24 @@ def test_seeded_road_realisations_are_pinned(road_class, seed, end_m, n, heights
         h = iso8608_road(road_class, seed, -3.4, end_m).heights_m
         assert h.size == n
         np.testing.assert_allclose([h[i] for i in heights], list(heights.values()), rtol=1e-12, atol=1e-16)
+
+
+def test_fast_lengths_are_scipys():
+    from scipy import fft
+
+    from ridegym.roads import next_fast_real_len
+
+    for n in [*range(1, 5000), 9091, 12_300, 15_541, 65_537, 1_000_001]:
+        assert next_fast_real_len(n) == fft.next_fast_len(n, real=True), n
+
+
+@pytest.mark.parametrize("road_class, seed, end_m, n, heights", PINNED_ROADS)
+def test_roads_made_without_scipy_equal_scipy_fft_bit_for_bit(road_class, seed, end_m, n, heights, monkeypatch):
+    """The road generator's inverse FFT (numpy's from numpy 2 on) gives exactly scipy.fft's roads."""
+    from scipy import fft
+
+    from ridegym import roads
+
+    ours = iso8608_road(road_class, seed, -3.4, end_m).heights_m
+    monkeypatch.setattr(roads, "_irfft", lambda: fft.irfft)
+    np.testing.assert_array_equal(ours, iso8608_road(road_class, seed, -3.4, end_m).heights_m)
