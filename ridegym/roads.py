@@ -184,6 +184,7 @@ def iso8608_road(
     return RoadProfile(start_m, dx_m, heights, f"ISO 8608 class {road_class}, seed {seed}")
 
 
+@functools.lru_cache(maxsize=1024)
 def next_fast_real_len(n: int) -> int:
     """The smallest ``2^a 3^b 5^c >= n``: the lengths pocketfft transforms real data fastest at
     (``scipy.fft.next_fast_len(n, real=True)``, tested equal), without importing scipy."""
