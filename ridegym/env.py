@@ -143,9 +143,9 @@ class Motorcycle5DOFEnv(gym.Env):
         if a.shape != (4,):
             raise ValueError(f"action must have 4 values, got shape {a.shape}")
         self._action[0] = a
-        reward, terminated, truncated, q = self._batch.step(self._action)
+        reward, terminated, truncated, _ = self._batch.step(self._action)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
-        q_f, q_r, q_c, q_fail = (float(part[0]) for part in q)
+        q_f, q_r, q_c, q_fail = self._batch.parts[0].tolist()  # one conversion for the four
         info = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         if terminated or truncated:
             info["episode_metrics"] = self._batch.episode_info(0)

@@ -207,6 +207,9 @@ class EpisodeBatch:
         self._all_active = np.ones(n, dtype=np.bool_)
         self._reward = np.zeros(n)
         self._q = np.zeros((n, 4))
+        #: (n, 4) ``(q_front, q_rear, q_comfort, q_failure)`` of the last step (overwritten by the next)
+        self.parts = self._q
+        self._q_parts = tuple(self._q[:, k] for k in range(4))  # views, made once (the step returns them)
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self.features = settings.make_features(n)
@@ -302,7 +305,7 @@ class EpisodeBatch:
             raise ValueError(f"action holds NaN: {actions!r}")
         if self.features.active:  # a paused slot repeats its observation
             self._obs = self.features.push(self.engine.obs)
-        return self._reward, self._terminated, self._truncated, (self._q[:, 0], self._q[:, 1], self._q[:, 2], self._q[:, 3])
+        return self._reward, self._terminated, self._truncated, self._q_parts
 
     def episode_info(self, i: int) -> dict:
         """Thesis indexes and ride metrics of slot ``i``'s episode so far, with its scenario."""
