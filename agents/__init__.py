@@ -10,13 +10,11 @@ lives in :mod:`agents.ppo`, behind the training extra).
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Sequence
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from .base import DampingController, DampingRange, action_to_damping, damping_to_action
-from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
-from .passive import PassiveController
 from .semi_active import (
     AccelerationDrivenDamper,
     Groundhook,
@@ -43,6 +41,23 @@ __all__ = [
 ]
 
 BASE = "passive_base"
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
+    from .passive import PassiveController
+
+# the tables and passive settings read their CSV files with pandas: imported when first named, so
+# that the laws (an env's inner law, a kernel law) come without pandas
+_LAZY = {"RegeneratedLookupTable": ".lookup", "ThesisLookupTable": ".lookup", "load_lookup_csv": ".lookup",
+         "PassiveController": ".passive"}
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def baseline_controllers(delay_ms: int = 0, control_hz: float = 1_000) -> dict[str, Callable[[], DampingController]]:
@@ -79,6 +94,8 @@ def baseline_grip_table(
     :returns: long table: baseline, control_hz, scenario, damper_delay_ms, the grip indexes,
         ``relative_to_base``, ``failure``.
     """
+    import pandas as pd
+
     from ridegym.optimise import run_controllers
     from ridegym.scenarios import SCENARIO_NAMES
 
