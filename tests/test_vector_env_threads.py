@@ -93,8 +93,9 @@ def test_reset_slots_equals_slot_by_slot(scenario):
         assert a.scenarios == b.scenarios
     if scenario == "training":  # sampled roads differ from slot to slot
         assert len({s.road_seed for s in a.scenarios}) == n
-    else:  # one fixed scenario: built once, the same inputs object in every slot of both batches
-        assert len({id(x) for x in a.engine.inputs + b.engine.inputs}) == 1
+    else:  # one fixed scenario: built once, the same arrays behind every slot of both batches
+        assert len({id(x.series) for x in a.engine.inputs + b.engine.inputs}) == 1
+        assert len({id(x.road.heights_m) for x in a.engine.inputs + b.engine.inputs}) == 1
 
 
 def test_reset_slots_with_one_scenario_per_slot_widens_the_rows_once():
