@@ -149,9 +149,9 @@ class Motorcycle5DOFEnv(gym.Env):
 
     def step(self, action: np.ndarray):
         self._action[0] = check_real_array(action, (4,))
-        reward, terminated, truncated, q = self._batch.step(self._action)
+        reward, terminated, truncated, _ = self._batch.step(self._action)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
-        q_f, q_r, q_c, q_fail = (float(part[0]) for part in q)
+        q_f, q_r, q_c, q_fail = self._batch.parts[0].tolist()  # one conversion for the four
         info = {"reward_front": -q_f, "reward_rear": -q_r, "reward_comfort": -q_c}
         if terminated or truncated:
             info["episode_metrics"] = self.episode_metrics()
