@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -129,7 +129,7 @@ def variant_folders(variant: Variant, policy_dir: Path = POLICY_DIR) -> list[Pat
     return sorted(p for p in policy_dir.glob(variant.folders) if (p / "card.json").is_file())
 
 
-@lru_cache(maxsize=None)
+@cache
 def _suite(name: str) -> tuple[tuple[str, Scenario], ...]:
     if name == "benchmark":
         return tuple(load_suite(BUILTIN_SUITE))
@@ -303,7 +303,8 @@ def markdown(per: pd.DataFrame, figures: dict, variants: Sequence[Variant] = VAR
         cells = []
         for s, b in evaluations:
             c = entry.get(f"{s}/{b}")
-            cells.append("-" if c is None else f"{c['worst_family_vs_passive']:.3f}" + (f" ({c['failed']} failed)" if c["failed"] else ""))
+            failed = f" ({c['failed']} failed)" if c is not None and c["failed"] else ""
+            cells.append("-" if c is None else f"{c['worst_family_vs_passive']:.3f}" + failed)
         md.append(f"| {v.key} | " + " | ".join(cells) + " |")
     return "\n".join(md) + "\n"
 

@@ -399,14 +399,16 @@ def target_report(df: pd.DataFrame, delay: str) -> str:
         for f in families:
             seeds = mine[mine.family == f].ratio.to_numpy()
             cells = []
-            for denom in (ref.get((f"regenerated_lookup_{regen_ms}ms", f)), ref.get((f"thesis_lookup_{3 if ms == 3 else 0}ms", f)),
+            for denom in (ref.get((f"regenerated_lookup_{regen_ms}ms", f)),
+                          ref.get((f"thesis_lookup_{3 if ms == 3 else 0}ms", f)),
                           best.loc[f, "ratio"]):
                 if denom is None or not denom > 0:
                     cells.append("- (every episode failed)")
                     continue
                 mid, lo, hi = iqm_interval(seeds / denom)
                 cells.append(f"{mid:.3f} [{lo:.3f}, {hi:.3f}]" + (" **beats**" if lo > 1 else (" *loses*" if hi < 1 else "")))
-            lines.append(f"| {f} | " + " | ".join(cells) + f" | {best.loc[f, 'controller']} at {int(best.loc[f, 'control_hz'])} Hz |")
+            winner = f"{best.loc[f, 'controller']} at {int(best.loc[f, 'control_hz'])} Hz"
+            lines.append(f"| {f} | " + " | ".join(cells) + f" | {winner} |")
         lines.append("")
     return "\n".join(lines)
 

@@ -368,7 +368,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-trials", type=int, default=20, help="finished trials the study should reach (all workers)")
     parser.add_argument("--total-timesteps", type=int, default=100_000, help="per trial")
     parser.add_argument("--n-envs", type=int, default=8, help="parallel envs of each trial's training")
-    parser.add_argument("--eval-freq-steps", type=int, default=None, help="steps between held-out evaluations; None: a quarter of --total-timesteps")
+    parser.add_argument("--eval-freq-steps", type=int, default=None,
+                        help="steps between held-out evaluations; None: a quarter of --total-timesteps")
     parser.add_argument("--n-eval-episodes", type=int, default=16, help="held-out scenarios per evaluation")
     parser.add_argument("--out-dir", type=Path, default=None, help="default runs/tune/<study>")
     defaults = TrainConfig()

@@ -167,6 +167,7 @@ class Motorcycle5DOFEnv(gym.Env):
     def episode_failure(self) -> str:
         """The failure reason of the episode so far (``""`` when none)."""
         return self._batch.failure(0)
+
     def render(self):
         if self.render_mode != "rgb_array":
             return None

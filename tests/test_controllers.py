@@ -10,8 +10,8 @@ from agents.lookup import ThesisLookupTable
 from agents.passive import PASSIVE_GAINS_PATH, PassiveController, load_passive_optimum
 from agents.semi_active import SEMI_ACTIVE_LAWS, make_law, passive_like_vector, settings_from_vector
 from ridegym import DampingRange, action_to_damping, make_scenario, simulate
-from ridegym.observation import N_SENSORS
 from ridegym.metrics import mark_failure
+from ridegym.observation import N_SENSORS
 from ridegym.optimise import run_controllers
 from ridegym.simulate import Controller
 

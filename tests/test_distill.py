@@ -37,7 +37,8 @@ def test_policies_are_policy_folders_that_reproduce_their_card(run):
         assert card["settings"]["observation_history"] == 3 and card["settings"]["wheelbase_preview"] is True
         assert card["distillation"]["rounds"] == 2 and card["distillation"]["episodes"] == 4
         policy = PPOController.load(folder)
-        results = evaluate_controllers(lambda: policy, held_out_scenarios(2), EnvSettings(**policy.trained_settings))
+        settings = EnvSettings(**policy.trained_settings)
+        results = evaluate_controllers(lambda policy=policy: policy, held_out_scenarios(2), settings)
         grip = mean_score(results).mean
         assert grip == pytest.approx(card["evaluations"][0]["average_grip_index"], rel=1e-9)
     a = PPOController.load(folders[0]).folder.weights["action_net.weight"]

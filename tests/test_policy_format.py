@@ -219,8 +219,8 @@ def test_import_of_an_sb3_folder_converts_it(tmp_path: Path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.sb3_import import import_main
     from agents.sb3_adapter import make_sb3_vec_env
+    from agents.sb3_import import import_main
 
     torch.set_num_threads(1)
     src = tmp_path / "sb3"
