@@ -379,6 +379,7 @@ def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeyp
     np.testing.assert_allclose(csv["average_grip_index"], old_df["average_grip_index"])
 
 
+@pytest.mark.slow
 def test_benchmark_script_quick_run_writes_whole_files(tmp_path):
     out = tmp_path / "results"
     env = dict(os.environ, PYTHONPATH=str(REPO), OMP_NUM_THREADS="1")

@@ -132,6 +132,7 @@ def test_export_writes_the_graph(tmp_path: Path, controller: PPOController):
     assert main([str(tmp_path / "nowhere"), str(tmp_path / "x.onnx")]) == 2
 
 
+@pytest.mark.slow
 def test_inference_needs_no_torch_and_unpickles_nothing(tmp_path: Path):
     """Importing agents.ppo / agents.benchmark and benchmarking a PPO policy loads neither torch nor
     stable-baselines3, and loading and running the policy unpickles nothing (audit hook; the second

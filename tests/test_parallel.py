@@ -44,6 +44,7 @@ def test_serial_and_process_give_identical_results():
     assert len({m["average_grip_index"] for m in serial.values()}) == len(DAMPINGS)  # the jobs differ
 
 
+@pytest.mark.slow
 def test_process_and_ray_give_identical_results(tmp_path):
     ray = pytest.importorskip("ray")
     pooled = dict(parallel_map(simulate_job, DAMPINGS, backend="process", workers=2))

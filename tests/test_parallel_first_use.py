@@ -25,6 +25,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # end-to-end: run by .ci/run in the slow layer (pytest -m slow)
+
 REPO = Path(__file__).resolve().parent.parent
 N_PROCESSES = 3
 KERNELS = ("advance", "control_step", "write_observations")

@@ -80,6 +80,7 @@ def test_resume_continues_to_the_same_step_count(tmp_path: Path):
     assert [h["timesteps"] for h in history] == [256, 512, 768, 1024]  # the first run's evaluations up to 512 kept
 
 
+@pytest.mark.slow
 def test_training_killed_mid_run_resumes(tmp_path: Path):
     """A training process killed after its first checkpoint resumes and ends at the asked step count."""
     code = (
@@ -130,6 +131,7 @@ def test_hyperparams_file_is_the_zoo_entry():
     assert hp["policy"] == "MlpPolicy" and hp["normalize"] is True and int(hp["n_envs"]) >= 1
 
 
+@pytest.mark.slow
 def test_rl_zoo_trains_a_few_hundred_steps(tmp_path: Path):
     pytest.importorskip("rl_zoo3")
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "ridegym/Motorcycle5DOF-v0",

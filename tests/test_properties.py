@@ -189,6 +189,7 @@ def run_episode(env, scenario, programme, seed):
 @FUZZ
 @given(params=vehicle_params(), scenario=scenarios(), programme=action_programmes(), kw=env_settings,
        seed=st.integers(0, 2**31 - 1))
+@pytest.mark.slow
 def test_env_episode_properties(params, scenario, programme, kw, seed):
     env = gymnasium.make(ENV_ID, params=params, scenario=scenario, **kw)
     try:
@@ -272,6 +273,7 @@ damping_values = st.lists(st.floats(0.0, 50_000.0), min_size=4, max_size=4)
 @given(params=vehicle_params(), scenario=scenarios(max_duration_s=5.0), damping=damping_values,
        delay=st.sampled_from([0.0, 0.0001, 0.003, 0.012]), valve_lag=st.sampled_from([0.0, 0.002]),
        physics_hz=st.sampled_from([10_000, 20_000]), delay_model=st.sampled_from(DELAY_MODELS))
+@pytest.mark.slow
 def test_kernel_fixed_damping_properties(params, scenario, damping, delay, valve_lag, physics_hz, delay_model):
     result = ridegym.simulate(scenario, damping=damping, params=params, physics_hz=physics_hz,
                               damper_delay_s=delay, valve_lag_s=valve_lag, record_trace=False, delay_model=delay_model)

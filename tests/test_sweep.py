@@ -22,6 +22,7 @@ def test_bad_seed_ranges_are_refused(text):
         parse_seeds(text)
 
 
+@pytest.mark.slow
 def test_each_seed_trains_in_its_own_folder(tmp_path):
     config = TrainConfig(out_dir=str(tmp_path), total_timesteps=256, n_envs=2, eval_freq_steps=256, n_eval_episodes=2,
                          checkpoint_freq_steps=10**6, progress_bar=False, tensorboard=False,

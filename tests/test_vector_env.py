@@ -401,6 +401,7 @@ def test_sb3_adapter_seeding():
     assert a.get_attr("num_envs") == [2, 2]
 
 
+@pytest.mark.slow
 def test_subproc_vec_env_steps():
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
