@@ -44,7 +44,7 @@ class Args:
     markdown: str | None = None  # e.g. docs/ABLATION.md
     workers: int = 2
     ship_from: str | None = None
-    winner: str = "residual"  # the variant whose families are tabulated
+    winner: str = "distilled_bikes"  # the variant whose families are tabulated: the shipped winner (mpc_distilled_*)
 
 
 HELP = {
