@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from ridegym.files import atomic_write_bytes, atomic_write_text
+from ridegym.parallel import process_alive
 
 from .ppo import HYPERPARAMS_PATH, TrainConfig, load_hyperparams
 
@@ -149,16 +150,6 @@ def _owner() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def mark_dead_trials(study, stale_after_s: float | None = None) -> list[int]:
     """Mark failed the running trials whose worker is gone; return their numbers.
 
@@ -173,7 +164,7 @@ def mark_dead_trials(study, stale_after_s: float | None = None) -> list[int]:
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         owner = str(trial.user_attrs.get("worker", ""))
         owner_host, _, pid = owner.rpartition(":")
-        gone = owner_host == host and pid.isdigit() and not _alive(int(pid))
+        gone = owner_host == host and pid.isdigit() and not process_alive(int(pid))
         old = (stale_after_s is not None and trial.datetime_start is not None
                and (now - trial.datetime_start).total_seconds() >= stale_after_s)
         if gone or old:

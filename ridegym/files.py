@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 __all__ = ["SET_MANIFEST", "atomic_write", "atomic_write_bytes", "atomic_write_text", "check_output_folder",
-           "check_writable", "load_json_bounded", "load_yaml_bounded", "output_set", "parse_json_bounded"]
+           "check_writable", "load_json_bounded", "load_yaml_bounded", "output_set", "parse_json_bounded",
+           "read_capped"]
 
 SET_MANIFEST = ".ridegym-files.json"
 """The file :func:`output_set` writes into each set: every entry of the set, relative to it."""
@@ -150,12 +151,11 @@ def parse_json_bounded(data: bytes | str, where: str | Path, *, max_depth: int =
     return obj
 
 
-def load_json_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_depth: int = JSON_MAX_DEPTH) -> Any:
-    """Read a user's JSON file, refusing one over ``max_bytes`` or nested deeper than ``max_depth``.
+def read_capped(path: Path, max_bytes: int) -> bytes:
+    """The bytes of a user's file, read once and at most ``max_bytes`` of them.
 
-    :raises ValueError: one line naming the file (too big, too deep, invalid, unreadable).
+    :raises ValueError: one line naming the file (unreadable, or larger than ``max_bytes``).
     """
-    path = Path(path)
     try:
         with open(path, "rb") as f:
             data = f.read(max_bytes + 1)
@@ -163,6 +163,16 @@ def load_json_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_
         raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from exc
     if len(data) > max_bytes:
         raise ValueError(f"{path} is larger than {max_bytes} bytes: refused")
+    return data
+
+
+def load_json_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_depth: int = JSON_MAX_DEPTH) -> Any:
+    """Read a user's JSON file, refusing one over ``max_bytes`` or nested deeper than ``max_depth``.
+
+    :raises ValueError: one line naming the file (too big, too deep, invalid, unreadable).
+    """
+    path = Path(path)
+    data = read_capped(path, max_bytes)
     return parse_json_bounded(data, path, max_depth=max_depth)
 
 
@@ -179,13 +189,7 @@ def load_yaml_bounded(path: str | Path, *, max_bytes: int = JSON_MAX_BYTES, max_
     import yaml
 
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            data = f.read(max_bytes + 1)
-    except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    if len(data) > max_bytes:
-        raise ValueError(f"{path} is larger than {max_bytes} bytes: refused")
+    data = read_capped(path, max_bytes)
 
     class BoundedLoader(yaml.SafeLoader):
         depth = 0

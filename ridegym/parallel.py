@@ -48,7 +48,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from typing import Any, TypeVar
 
 __all__ = ["BACKENDS", "parallel_map", "numba_cache_status", "pool_context", "available_cpus", "probe_ray_address",
-           "FORWARDED_ENV", "AUTO_ADDRESS_WARNING"]
+           "FORWARDED_ENV", "AUTO_ADDRESS_WARNING", "process_alive"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -184,7 +184,7 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, backend: str = "pr
         bar.close()
 
 
-def _driver_alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
     """Whether process ``pid`` runs (a zombie, dead but not yet reaped, counts as dead)."""
     try:
         os.kill(pid, 0)
@@ -211,7 +211,7 @@ def _end_with_driver(driver_pid: int, interval_s: float = WORKER_WATCH_INTERVAL_
     def watch() -> None:
         while True:
             time.sleep(interval_s)
-            if os.getppid() != parent or not _driver_alive(driver_pid):
+            if os.getppid() != parent or not process_alive(driver_pid):
                 os._exit(1)  # no cleanup to run: the results had nowhere to go
 
     threading.Thread(target=watch, name="ridegym-driver-watch", daemon=True).start()

@@ -56,7 +56,7 @@ def test_benchmark_refuses_a_deep_card_in_one_line(tmp_path: Path, capsys):
     code = main(["benchmark", "--quick", "--controllers", "ppo_0ms", "--delays-ms", "0", "--workers", "1",
                  "--backend", "serial", "--policy-dir", str(policy.parent), "--out-dir", str(tmp_path / "out")])
     # the run's one progress line (the numba cache's state) aside, the refusal is one line
-    err = [line for line in capsys.readouterr().err.splitlines() if "numba kernels" not in line]
+    err = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("ridegym benchmark: numba")]
     assert code == 2 and len(err) == 1 and "card.json: JSON nested deeper" in err[0], err
 
 
@@ -136,13 +136,13 @@ def test_a_killed_benchmark_leaves_no_process(tmp_path: Path):
                              "--out-dir", str(tmp_path / "out")], cwd=tmp_path, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        started = 0
-        for line in main.stderr:  # each worker says so at its first job
-            started += "[worker " in line
-            if started == 2:
-                break
-        assert started == 2 and main.poll() is None, "the benchmark ended before its workers started"
-        assert len(_session_processes(main.pid)) >= 4  # driver, forkserver, resource tracker, workers
+        # the workers are quiet during a run: wait until the pool stands (driver, forkserver,
+        # resource tracker and both workers in the run's session)
+        deadline = time.monotonic() + 120
+        while len(_session_processes(main.pid)) < 5 and main.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert main.poll() is None, "the benchmark ended before its workers started"
+        assert len(_session_processes(main.pid)) >= 5  # driver, forkserver, resource tracker, 2 workers
         main.send_signal(signal.SIGKILL)
         main.wait()
         deadline = time.monotonic() + 15
