@@ -57,8 +57,9 @@ def run(what: str) -> dict:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeats", type=int, default=5)
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--repeats", type=int, default=5, help="fresh processes per figure (the best is reported)")
     args = p.parse_args()
     from ridegym.parallel import numba_cache_status
 
