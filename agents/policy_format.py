@@ -318,7 +318,8 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
                          "(a policy folder's files must be its own)")
     if not card_path.is_file():
         raise ValueError(f"policy folder {folder} has no {CARD}")
-    card = parse_json_bounded(_read_file(card_path, MAX_FILE_BYTES[CARD]), card_path)
+    card_bytes = _read_file(card_path, MAX_FILE_BYTES[CARD])
+    card = parse_json_bounded(card_bytes, card_path)
     _check_card(card, card_path)
     _check_settings(card, card_path)
     listed = card["files"]
@@ -353,8 +354,20 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
     if layers[0][0].shape[1] != obs_dim:
         raise ValueError(f"{folder / WEIGHTS}: the actor takes {layers[0][0].shape[1]} inputs, the card's "
                          f"observation has {obs_dim}")
-    graph = verified_graph(weights, norm, card, data[ONNX], str(folder / ONNX))
+    # the rebuild is the costly step (about 50 ms): a folder whose card and files this process has
+    # verified already (the same SHA-256 of each, so the same bytes) is not rebuilt again
+    key = sha256(card_bytes) + "".join(sorted(listed.values()))
+    if key in _VERIFIED:
+        graph = data[ONNX]
+    else:
+        graph = verified_graph(weights, norm, card, data[ONNX], str(folder / ONNX))
+        _VERIFIED.add(key)
     return PolicyFolder(folder, card, weights, norm, graph)
+
+
+_VERIFIED: set[str] = set()
+"""Keys (card SHA-256 and its files' SHA-256) of the folders whose graph this process rebuilt and
+found equal to the stored one."""
 
 
 # ----------------------------------------------------------------------------- writing

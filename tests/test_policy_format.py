@@ -399,3 +399,31 @@ def test_a_memory_bomb_graph_is_refused_without_being_run(folder: Path):
     _relist(folder)
     with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds"):
         _load(folder)
+
+
+def test_a_folder_verified_once_is_not_rebuilt_but_an_altered_one_is_refused(tmp_path):
+    """The in-process record of verified folders is keyed on the SHA-256 of the card and of each
+    file: loading the same bytes again skips the rebuild, and a graph altered after a verified load
+    (re-hashed in the card, so it passes the hash check) is rebuilt and refused."""
+    import agents.onnx_export as onnx_export
+
+    folder = tmp_path / "p"
+    shutil.copytree(SHIPPED, folder, ignore=shutil.ignore_patterns("checkpoints", "tb"))
+    read_policy_folder(folder)
+    calls = []
+    real = onnx_export.verified_graph
+    onnx_export.verified_graph = lambda *a, **k: calls.append(1) or real(*a, **k)
+    try:
+        read_policy_folder(folder)
+        assert calls == []  # the same bytes: not rebuilt
+        graph = bytearray((folder / "policy.onnx").read_bytes())
+        graph[-1] ^= 0x01
+        (folder / "policy.onnx").write_bytes(bytes(graph))
+        card = json.loads((folder / "card.json").read_text())
+        card["files"]["policy.onnx"] = sha256(bytes(graph))
+        (folder / "card.json").write_text(json.dumps(card))
+        with pytest.raises(ValueError, match="is not the graph ridegym builds"):
+            read_policy_folder(folder)
+        assert calls == [1]
+    finally:
+        onnx_export.verified_graph = real
