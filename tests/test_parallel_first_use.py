@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.slow  # end-to-end: run by .ci/run in the slow layer (pytest -m slow)
+pytestmark = pytest.mark.heavy  # minutes each (numba compiles on an empty cache): pytest -m heavy
 
 REPO = Path(__file__).resolve().parent.parent
 N_PROCESSES = 3

@@ -33,7 +33,7 @@ from hypothesis import strategies as st
 import ridegym
 from ridegym.actions import DampingRange, action_to_damping
 from ridegym.dynamics import DELAY_MODELS, FAILURE_REASONS
-from ridegym.metrics import METRIC_NAMES
+from ridegym.metrics import GRIP_FIELDS, METRIC_NAMES
 from ridegym.params import BANK_MODELS, PITCH_INERTIA_MODELS, VehicleParams
 
 ENV_ID = ridegym.ENV_ID
@@ -155,7 +155,12 @@ env_settings = st.fixed_dictionaries({
 
 # ---------------------------------------------------------------------------------- helpers
 def assert_finite_metrics(m: dict) -> None:
-    bad = {k: m[k] for k in METRIC_NAMES if not np.isfinite(m[k])}
+    """Every metric finite; a failed episode as ``simulate()`` marks it (the one failure rule:
+    ``failed``, ``score`` 0, NaN grip indexes) is finite everywhere else."""
+    marked = m.get("failed") is True
+    if marked:
+        assert m["score"] == 0.0 and all(np.isnan(m[k]) for k in GRIP_FIELDS), m
+    bad = {k: m[k] for k in METRIC_NAMES if not (marked and k in GRIP_FIELDS) and not np.isfinite(m[k])}
     assert not bad, f"non-finite metrics {bad}"
 
 

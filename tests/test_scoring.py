@@ -63,6 +63,11 @@ def test_tune_objective_and_card_see_the_failures(tmp_path, monkeypatch):
     args = argparse.Namespace(n_envs=2, seed=0, total_timesteps=128, control_hz=100, eval_freq_steps=128,
                               n_eval_episodes=16, hyperparams_path=HYPERPARAMS_PATH, action_mode="damping",
                               inner_law="skyhook_on_off", inner_law_hz=1000, scenario="training", **THESIS_3MS)
+    from agents.ppo import TrainConfig
+
+    for name in tune.ENV_FIELDS:  # every env flag of `ridegym tune` not set above: its default
+        if not hasattr(args, name):
+            setattr(args, name, getattr(TrainConfig(), name))
     reported = []
 
     class Trial(optuna.trial.FixedTrial):

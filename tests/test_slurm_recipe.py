@@ -59,7 +59,7 @@ def test_scripts_are_valid_bash():
         assert done.returncode == 0, (script.name, done.stderr)
 
 
-@pytest.mark.slow
+@pytest.mark.heavy  # minutes: two Ray nodes and a benchmark through them (pytest -m heavy)
 def test_head_and_worker_nodes_run_the_benchmark_through_host_port(tmp_path_factory):
     tmp = Path(f"/tmp/rgslurm{os.getpid()}")  # short: Ray's unix sockets live in the temp folders
     out = tmp_path_factory.mktemp("bench")

@@ -112,8 +112,10 @@ def test_every_command_help_from_the_wheel(wheel_venv):
 def test_quick_benchmark_from_the_wheel(wheel_venv):
     venv, _, env, work = wheel_venv
     out = work.parent / "bench"
-    proc = _run([str(venv / "bin" / "ridegym"), "benchmark", "--quick", "--out-dir", str(out)], cwd=work, env=env,
-                timeout=600)
-    assert "episodes in" in proc.stdout and "relative to the thesis's base passive setting" in proc.stdout
+    # the passive base and a shipped policy (the package data: its folder and graph) at one delay
+    proc = _run([str(venv / "bin" / "ridegym"), "benchmark", "--quick", "--controllers", "passive_base",
+                 "mpc_distilled_3ms_command", "--delays-ms", "3", "--delay-models", "command", "--out-dir", str(out)],
+                cwd=work, env=env, timeout=600)
+    assert "episodes in" in proc.stdout and "1.000 = passive base" in proc.stdout
     assert {"benchmark.csv", "summary.md", "bars_delay3ms_command.png"} <= {p.name for p in out.iterdir()}
     assert not list(work.iterdir())
