@@ -18,7 +18,7 @@ case "${1:-}" in
     *) echo "usage: bash scripts/setup_env.sh [--dev]" >&2; exit 2 ;;
 esac
 [ -x .venv/bin/python ] || python3 -m venv .venv
-.venv/bin/python -m pip install --quiet --require-hashes --no-deps -r "$lock"
+.venv/bin/python -m pip install --quiet --no-compile --require-hashes --no-deps -r "$lock"  # bytecode as imported
 # the project itself, editable, with the locked setuptools (no build environment to resolve)
 .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
 .venv/bin/python -m pip check

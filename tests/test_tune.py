@@ -23,7 +23,6 @@ optuna = pytest.importorskip("optuna")
 from agents.ppo import HYPERPARAMS_PATH, load_hyperparams  # noqa: E402
 from agents.tune import hyperparams_yaml, mark_dead_trials, open_storage, sample_ppo_params  # noqa: E402
 
-pytestmark = pytest.mark.slow  # end-to-end: run by .ci/run in the slow layer (pytest -m slow)
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--total-timesteps", "512", "--n-envs", "2", "--n-eval-episodes", "2", "--eval-freq-steps", "256"]
@@ -51,6 +50,7 @@ def shared(tmp_path_factory):
     return journal, out, [w.returncode for w in workers], logs
 
 
+@pytest.mark.heavy  # tuning workers training on one journal: pytest -m heavy
 def test_two_workers_on_one_journal_complete_their_trials(shared):
     journal, out, codes, logs = shared
     assert codes == [0, 0], logs
@@ -62,6 +62,7 @@ def test_two_workers_on_one_journal_complete_their_trials(shared):
     assert all(t.user_attrs["worker"].startswith(socket.gethostname() + ":") for t in trials)
 
 
+@pytest.mark.heavy  # tuning workers training on one journal: pytest -m heavy
 def test_a_resumed_study_continues_its_trial_count(shared):
     journal, out, _, _ = shared
     worker = _tune(journal, out, 6)
