@@ -40,7 +40,7 @@ def quick_run(tmp_path_factory):
     return config, df, table, out
 
 
-@pytest.mark.slow
+@pytest.mark.heavy  # the whole quick suite over every controller: pytest -m heavy
 def test_quick_benchmark_runs_every_controller(quick_run):
     config, df, table, out = quick_run
     names = set(df.controller)
@@ -58,7 +58,7 @@ def test_quick_benchmark_runs_every_controller(quick_run):
     assert "| passive_base | 0 ms | 100 |" in (out / "summary.md").read_text()
 
 
-@pytest.mark.slow
+@pytest.mark.heavy  # the whole quick suite over every controller: pytest -m heavy
 def test_benchmark_is_deterministic(quick_run):
     config, df, _, _ = quick_run
     again = run_benchmark(BenchmarkConfig(quick=True, control_rates_hz=(100,), workers=1,
