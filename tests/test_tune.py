@@ -23,7 +23,6 @@ optuna = pytest.importorskip("optuna")
 from agents.ppo import HYPERPARAMS_PATH, load_hyperparams  # noqa: E402
 from agents.tune import hyperparams_yaml, mark_dead_trials, open_storage, sample_ppo_params  # noqa: E402
 
-
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--total-timesteps", "512", "--n-envs", "2", "--n-eval-episodes", "2", "--eval-freq-steps", "256"]
 
