@@ -6,6 +6,7 @@
 #   requirements/dev.lock   every extra (train, render, dev, cluster): what the tests and CI install
 #   requirements/main.lock  the package alone (no torch): what the main job installs; resolved
 #                           inside dev.lock, so both venvs hold the same version of every package
+#   requirements/tools.lock the installer (uv) that scripts/setup_env.sh installs the locks with
 #
 # Both carry exact versions and sha256 hashes; scripts/setup_env.sh installs them with
 # --require-hashes. The resolver (uv's pip-compatible compile, much faster than pip-tools here)
@@ -14,7 +15,7 @@
 # RIDEGYM_WHEELS); its hash is that file's. Commit the two files after a run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-UV_VERSION=0.13.15
+UV_VERSION=0.13.15  # the installer too: requirements/tools.lock
 wheels="${RIDEGYM_WHEELS:-/opt/wheels}"
 tools="$(mktemp -d)"
 trap 'rm -rf "$tools"' EXIT
@@ -27,4 +28,6 @@ compile=("$tools/venv/bin/uv" pip compile --quiet --generate-hashes --python-ver
 # the main job's lock: the package's own dependencies and the build back-end, at dev.lock's versions
 grep -E '^(setuptools|wheel)' requirements/pins.in > "$tools/build.in"
 "${compile[@]}" --constraint requirements/dev.lock -o requirements/main.lock pyproject.toml "$tools/build.in"
-echo "wrote requirements/dev.lock ($(grep -c '==' requirements/dev.lock) packages) and requirements/main.lock ($(grep -c '==' requirements/main.lock) packages)"
+echo "uv==$UV_VERSION" > "$tools/tools.in"
+"${compile[@]}" -o requirements/tools.lock "$tools/tools.in"
+echo "wrote requirements/tools.lock, requirements/dev.lock ($(grep -c '==' requirements/dev.lock) packages) and requirements/main.lock ($(grep -c '==' requirements/main.lock) packages)"
