@@ -595,6 +595,10 @@ def main(argv: list[str] | None = None) -> int:
         else:
             os.environ["RIDEGYM_QUIET_WORKERS"] = quiet
     wall = time.perf_counter() - t0
+    if docs is not None:  # before any provenance line is written
+        from .behaviour_probe import refresh_for
+
+        refresh_for(docs / "RESULTS.md")
     parts = report_parts(df, config)
     _, table, headline, table_md = parts
     write_outputs(df, config, wall, parts)

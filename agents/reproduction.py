@@ -642,6 +642,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(exc))
     _FIG["dir"] = out_dir / "figures"
     out_path = out_dir / DOC_NAME
+    from .behaviour_probe import refresh_for
+
+    refresh_for(out_path)  # a --docs run: the probe its provenance line records
     on = args.workers or "the Ray cluster's"
     print(f"reproduce: {len(study_jobs())} optimisations on {on} worker(s), then the delay, grid and "
           "baseline sections (a few minutes)", flush=True)

@@ -1,14 +1,20 @@
-"""Where a generated document came from: the commit and a digest of the inputs it depends on.
+"""Where a generated document came from: the commit and a digest of what it reports from.
 
 A generated doc (``docs/RESULTS.md``, ``docs/REPRODUCTION.md``, ``docs/validation_table.md``,
-``docs/ppo_training.md``) carries one line written by :func:`provenance_line`; the test
-``tests/test_docs_fresh.py`` recomputes :func:`inputs_digest` and fails when they differ, i.e. when
-the physics, the controllers or the tables changed after the doc was made.
+``docs/ppo_training.md``, ``docs/ABLATION.md``) carries one line written by
+:func:`provenance_line`. Its digest covers what the numbers of the doc depend on, not the bytes of
+the code: the data files (tables, gains, suites, policy folders), the default settings and
+parameter presets, and the stored behaviour probe (``docs/behaviour_probe.json``, the metrics of
+every controller on a few short scenarios: :mod:`agents.behaviour_probe`). A comment or a
+refactoring changes none of them; a change of the physics, a controller or the scoring moves the
+probe. ``tests/test_docs_fresh.py`` checks both: each doc's digest against :func:`inputs_digest`,
+and the stored probe against a new run of it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 import subprocess
 from pathlib import Path
@@ -19,31 +25,15 @@ SOURCE_ROOT = Path(__file__).resolve().parent.parent
 """The folder holding ``ridegym/``, ``agents/`` and ``lookup_tables/`` (a checkout or site-packages)."""
 
 DIGEST_INPUTS: tuple[str, ...] = (
-    "ridegym/dynamics.py",
-    "ridegym/laws.py",
-    "ridegym/features.py",
-    "ridegym/params.py",
-    "ridegym/roads.py",
-    "ridegym/scenarios.py",
-    "ridegym/episodes.py",
-    "ridegym/engine.py",
-    "ridegym/metrics.py",
-    "ridegym/settings.py",
-    "ridegym/actions.py",
-    "ridegym/comfort.py",
-    "ridegym/evaluation.py",
+    "docs/behaviour_probe.json",
     "ridegym/suite_files/*.yaml",
-    "agents/passive.py",
-    "agents/lookup.py",
-    "agents/semi_active.py",
-    "agents/registry.py",
-    "agents/ppo.py",
     "agents/policies/*/*",
     "agents/policies/ablation/*/*/*",
     "agents/gains/*.json",
     "lookup_tables/*.csv",
 )
-"""Glob patterns (relative to :data:`SOURCE_ROOT`) of every input a generated result depends on."""
+"""Glob patterns (relative to :data:`SOURCE_ROOT`) of the data files a generated result depends
+on, and the stored behaviour probe (the code's part, measured)."""
 
 _LINE_RE = re.compile(r"<!-- provenance: commit (\S+), inputs sha256 ([0-9a-f]{64}) -->")
 
@@ -55,10 +45,24 @@ def _input_files(root: Path) -> list[Path]:
     return sorted(files, key=lambda p: p.relative_to(root).as_posix())
 
 
+def default_settings_text() -> str:
+    """The default run settings and every parameter preset, as canonical JSON (a changed default
+    changes what every doc reports)."""
+    from dataclasses import asdict
+
+    from .episodes import EnvSettings
+    from .params import PRESETS, VehicleParams
+
+    data = {"env_settings": asdict(EnvSettings()),
+            "presets": {name: asdict(VehicleParams.preset(name)) for name in PRESETS}}
+    return json.dumps(data, sort_keys=True, default=repr)
+
+
 def inputs_digest(root: str | Path = SOURCE_ROOT) -> str:
-    """SHA-256 over the relative path and bytes of every file matching :data:`DIGEST_INPUTS`."""
+    """SHA-256 over the default settings (:func:`default_settings_text`) and the relative path and
+    bytes of every file matching :data:`DIGEST_INPUTS`."""
     root = Path(root)
-    h = hashlib.sha256()
+    h = hashlib.sha256(default_settings_text().encode() + b"\0")
     for path in _input_files(root):
         h.update(path.relative_to(root).as_posix().encode() + b"\0")
         h.update(hashlib.sha256(path.read_bytes()).digest())
@@ -78,7 +82,8 @@ def git_commit(root: str | Path = SOURCE_ROOT) -> str:
 
 
 def provenance_line(root: str | Path = SOURCE_ROOT) -> str:
-    """The Markdown comment a generated doc carries: commit and inputs digest."""
+    """The Markdown comment a generated doc carries: commit and inputs digest (a ``--docs``
+    command refreshes the behaviour probe first: :func:`agents.behaviour_probe.refresh_for`)."""
     return f"<!-- provenance: commit {git_commit(root)}, inputs sha256 {inputs_digest(root)} -->"
 
 

@@ -1160,6 +1160,10 @@ def main(argv: list[str] | None = None) -> int:
     config = ValidationConfig(physics_hz=args.physics_hz, grid_points=args.grid_points,
                               freq_points=args.freq_points, show_progress=args.show_progress)
     run = run_validation(config, figdir=out / "figures")
+    if args.docs:
+        from agents.behaviour_probe import refresh_for
+
+        refresh_for(out)
     text = validation_markdown(run)
     atomic_write_text(out / "validation_table.md", text)
     if args.docs:

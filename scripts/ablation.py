@@ -120,6 +120,9 @@ def main() -> int:
     print(body)
     print(f"{len(jobs)} jobs, {len(df)} episodes in {wall:.0f} s")
     if args.markdown:
+        from agents.behaviour_probe import refresh_for
+
+        refresh_for(args.markdown)
         text = (HEADER + "\n" + provenance_line() + "\n\n"
                 + f"{len(jobs)} jobs, {len(df)} episodes, {wall:.0f} s of wall time on 2 cores.\n\n" + body)
         atomic_write_text(Path(args.markdown), text)

@@ -114,6 +114,8 @@ if __name__ == "__main__":
     text = "\n".join(lines) + "\n"
     print(text)
     if args.markdown:
+        from agents.behaviour_probe import refresh_for
         from ridegym.provenance import provenance_line
 
+        refresh_for(args.markdown)
         atomic_write_text(args.markdown, text + "\n" + provenance_line() + "\n")
