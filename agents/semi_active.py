@@ -50,8 +50,10 @@ import json
 import math
 from abc import abstractmethod
 from pathlib import Path
+from typing import TypeAlias
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ridegym.checks import is_number
 from ridegym.laws import law_row
@@ -80,6 +82,12 @@ SEMI_ACTIVE_GAINS_PATH = Path(__file__).resolve().parent / "gains" / "semi_activ
 FORMS = ("on_off", "continuous")
 _FRONT = (OBS_RATE_F, OBS_WHEEL_VEL_F, OBS_ACCEL_F)
 _REAR = (OBS_RATE_R, OBS_WHEEL_VEL_R, OBS_ACCEL_R)
+
+#: a corner signal: one float (one observation, :meth:`SemiActiveController.act`) or an array
+#: (many observations, :meth:`SemiActiveController.act_batch`)
+Signal: TypeAlias = float | NDArray[np.float64]
+#: a law's on-condition: a bool for float signals, a bool array for array signals
+Condition: TypeAlias = bool | NDArray[np.bool_]
 
 
 def corner_signals(observation: np.ndarray, corner: int) -> tuple[float, float, float, float]:
@@ -119,14 +127,14 @@ def _pair(value: object, name: str) -> tuple[float, float]:
     return float(values[0]), float(values[1])
 
 
-def _where(condition: object, if_true: object, if_false: object) -> object:
+def _where(condition: Condition, if_true: Signal, if_false: Signal) -> Signal:
     """``if_true if condition else if_false`` for floats, elementwise for arrays."""
     if isinstance(condition, np.ndarray):
         return np.where(condition, if_true, if_false)
     return if_true if condition else if_false
 
 
-def _floored_ratio(numerator: object, r: object, floor: float, ceiling: float) -> object:
+def _floored_ratio(numerator: Signal, r: Signal, floor: float, ceiling: float) -> Signal:
     """``max(floor, numerator / r)``, with ``ceiling`` where ``r == 0`` (floats or arrays)."""
     if isinstance(r, np.ndarray):
         out = np.full_like(r, ceiling)
@@ -180,10 +188,10 @@ class SemiActiveController(DampingController):
         return self.key
 
     @abstractmethod
-    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def is_on(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Condition:
         """The law's on-condition (bool, or a bool array for array signals)."""
 
-    def corner_damping(self, r: object, v_w: object, v_b: object, a_b: object, corner: int) -> object:
+    def corner_damping(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal, corner: int) -> Signal:
         """The law's coefficient [N s/m] for one corner (before saturation): two-state
         ``c_on`` / ``c_off``; continuous ``max(c_off, gain * ideal_force_per_gain / r)`` when on."""
         on = self.is_on(r, v_w, v_b, a_b)
@@ -194,7 +202,7 @@ class SemiActiveController(DampingController):
                                r, off, self._hi)
         return _where(on, ratio, off)
 
-    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def ideal_force_per_gain(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Signal:
         """Continuous form: the ideal damper force divided by the gain (sign of ``r`` when on)."""
         raise ValueError(f"{type(self).__name__} has no continuous form")
 
@@ -233,10 +241,10 @@ class Skyhook(SemiActiveController):
 
     law = "skyhook"
 
-    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def is_on(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Condition:
         return v_b * (v_b - v_w) > 0.0
 
-    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def ideal_force_per_gain(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Signal:
         return -v_b  # c_sky v_b / (v_b - v_w) = c_sky (-v_b) / r
 
 
@@ -245,10 +253,10 @@ class Groundhook(SemiActiveController):
 
     law = "groundhook"
 
-    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def is_on(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Condition:
         return v_w * (v_w - v_b) > 0.0
 
-    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def ideal_force_per_gain(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Signal:
         return v_w  # c_gnd v_w / (v_w - v_b) = c_gnd v_w / r
 
 
@@ -272,25 +280,25 @@ class HybridSkyhookGroundhook(SemiActiveController):
         self.alpha = float(alpha)
 
     @staticmethod
-    def sky_on(v_w: object, v_b: object) -> object:
+    def sky_on(v_w: Signal, v_b: Signal) -> Condition:
         return v_b * (v_b - v_w) > 0.0
 
     @staticmethod
-    def ground_on(v_w: object, v_b: object) -> object:
+    def ground_on(v_w: Signal, v_b: Signal) -> Condition:
         return v_w * (v_w - v_b) > 0.0
 
-    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def is_on(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Condition:
         """On when a half with non-zero weight is on."""
         sky = self.sky_on(v_w, v_b) & (self.alpha > 0.0)
         ground = self.ground_on(v_w, v_b) & (self.alpha < 1.0)
         return sky | ground
 
-    def ideal_force_per_gain(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def ideal_force_per_gain(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Signal:
         a = self.alpha
         return (a * _where(self.sky_on(v_w, v_b), -v_b, 0.0)
                 + (1.0 - a) * _where(self.ground_on(v_w, v_b), v_w, 0.0))
 
-    def corner_damping(self, r: object, v_w: object, v_b: object, a_b: object, corner: int) -> object:
+    def corner_damping(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal, corner: int) -> Signal:
         if self.form == "continuous":
             return super().corner_damping(r, v_w, v_b, a_b, corner)
         on, off = self.gain_n_s_per_m[corner], self.off_n_s_per_m[corner]
@@ -312,7 +320,7 @@ class AccelerationDrivenDamper(SemiActiveController):
     law = "add"
     forms = ("on_off",)
 
-    def is_on(self, r: object, v_w: object, v_b: object, a_b: object) -> object:
+    def is_on(self, r: Signal, v_w: Signal, v_b: Signal, a_b: Signal) -> Condition:
         return a_b * (v_b - v_w) > 0.0
 
 
@@ -358,7 +366,8 @@ def settings_from_vector(key: str, x: np.ndarray, damping_range: DampingRange | 
     gain = np.exp(x[0:2])
     off = gain * np.exp(x[2:4]) if key.endswith("on_off") else np.exp(x[2:4])
     off = np.maximum(off, rng.min_n_s_per_m)
-    settings = {"gain_n_s_per_m": [float(v) for v in gain], "off_n_s_per_m": [float(v) for v in off]}
+    settings: dict[str, list[float] | float] = {"gain_n_s_per_m": [float(v) for v in gain],
+                                                "off_n_s_per_m": [float(v) for v in off]}
     if key.startswith("hybrid"):
         settings["alpha"] = float(np.clip(x[4], 0.0, 1.0))
     return settings

@@ -9,12 +9,15 @@ for a float (``10**400``); :func:`is_number` also asks for a finite value.
 from __future__ import annotations
 
 import math
+from typing import Any, TypeVar, overload
 
 import numpy as np
 
 __all__ = ["REAL_TYPES", "is_real", "is_number", "is_integer", "python_number"]
 
 REAL_TYPES = (int, float, np.integer, np.floating)
+
+_T = TypeVar("_T")
 
 
 def is_real(x: object) -> bool:
@@ -37,6 +40,12 @@ def is_integer(x: object) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
 
 
+@overload
+def python_number(x: np.integer[Any]) -> int: ...
+@overload
+def python_number(x: np.floating[Any]) -> float: ...
+@overload
+def python_number(x: _T) -> _T: ...
 def python_number(x: object) -> object:
     """A numpy scalar as the Python int or float of exactly its value (anything else as given), so
     that arithmetic on it runs in float64 like that on any other number."""

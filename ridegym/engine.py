@@ -8,6 +8,7 @@ observations, reward sums, metrics and traces. The kernel is :func:`ridegym.dyna
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -148,7 +149,7 @@ class RideEngine:
         self._kernel_args: tuple | None = None
         # never slower than one thread: with threads, the faster of the two calls (bit-identical),
         # re-timed now and then (ridegym.threads.FasterOfTwo)
-        self._control_step = self._step_one_thread
+        self._control_step: Callable[[np.ndarray, np.ndarray, tuple], bool] = self._step_one_thread
         if min(self.num_threads, n) > 1:
             quiet_openmp_wait()  # before numba starts its threads
             self._control_step = FasterOfTwo(self._step_one_thread, self._step_threaded)
@@ -280,10 +281,10 @@ class RideEngine:
             self.road = grown
             self._kernel_args = None
         if series_length > self.series.shape[1]:
-            grown = np.empty((self.n_envs, series_length, SERIES_COLUMNS))
-            grown[:, : self.series.shape[1]] = self.series
-            grown[:, self.series.shape[1]:] = self.series[:, -1:]
-            self.series = grown
+            grown_series = np.empty((self.n_envs, series_length, SERIES_COLUMNS))
+            grown_series[:, : self.series.shape[1]] = self.series
+            grown_series[:, self.series.shape[1]:] = self.series[:, -1:]
+            self.series = grown_series
             self._kernel_args = None
 
     def reserve_for(self, inputs: list[ScenarioInputs]) -> None:
@@ -321,8 +322,7 @@ class RideEngine:
     def metrics(self, i: int) -> dict[str, float | str]:
         """Thesis indexes and ride metrics of slot ``i`` over the episode so far."""
         m = metrics_from_sums(self.acc[i], self.params, self.dt_s)
-        m["failure"] = dyn.FAILURE_REASONS[int(self.status[i])]
-        return m
+        return m | {"failure": dyn.FAILURE_REASONS[int(self.status[i])]}
 
     def trace_frame(self, i: int):
         """The recorded trace of slot ``i`` as a pandas DataFrame (physics-rate rows)."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ class EnvSettings(RideSettings):
         None: the tuned defaults of ``agents/gains/semi_active.json``.
     """
 
-    scenario: object = "training"
+    scenario: str | Scenario | TrainingSampler = "training"  # a name is resolved at construction
     objective: str = "average"
     comfort_weight: float = 0.0
     failure_penalty_per_step: float = 1.0
@@ -169,15 +170,18 @@ class EnvSettings(RideSettings):
             law = cls(form=form, damping_range=rng)  # the tuned defaults
         else:
             g_f, g_r, o_f, o_r, alpha = self.inner_law_settings
-            settings = {"gain_n_s_per_m": (g_f, g_r), "off_n_s_per_m": (o_f, o_r)}
+            settings: dict[str, tuple[float, float] | float] = {"gain_n_s_per_m": (g_f, g_r),
+                                                                "off_n_s_per_m": (o_f, o_r)}
             if self.inner_law.startswith("hybrid"):
                 settings["alpha"] = alpha
             law = make_law(self.inner_law, settings, rng)
         mode = dyn.MAP_LAW_GAINS if self.action_mode == "law_gains" else dyn.MAP_LAW_RESIDUAL
-        return mode, np.tile(law.kernel_law(), (n, 1)), self.inner_law_every, math.log(self.residual_ratio)
+        row = law.kernel_law()
+        assert row is not None  # every law of SEMI_ACTIVE_LAWS has its kernel row
+        return mode, np.tile(row, (n, 1)), self.inner_law_every, math.log(self.residual_ratio)
 
     @classmethod
-    def from_kwargs(cls, **kwargs: object) -> EnvSettings:
+    def from_kwargs(cls, **kwargs: Any) -> EnvSettings:
         known = set(cls.__dataclass_fields__)
         unknown = set(kwargs) - known
         if unknown:
@@ -251,7 +255,12 @@ class EpisodeBatch:
         if len(per_slot) != len(slots):
             raise ValueError(f"options must be one dict or one per slot ({len(slots)}), got {len(per_slot)}")
         drawn = [self._draw(i, seed, o) for i, seed, o in zip(slots, seeds, per_slot)]
-        order = sorted(range(len(slots)), key=lambda k: drawn[k][0].speed_mps * drawn[k][0].duration_s)
+        def length_m(k: int) -> float:
+            scenario = drawn[k][0]
+            assert scenario.duration_s is not None  # resolved at construction
+            return scenario.speed_mps * scenario.duration_s
+
+        order = sorted(range(len(slots)), key=length_m)
         built = {k: self._build(drawn[k][0], shared=drawn[k][2]) for k in order}
         self.engine.reserve_for(list(built.values()))
         for k, i in enumerate(slots):
@@ -281,12 +290,12 @@ class EpisodeBatch:
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
         options = dict(options or {})
-        spec = resolve_scenario(options.pop("scenario")) if "scenario" in options else self.settings.scenario
+        spec = resolve_scenario(options.pop("scenario") if "scenario" in options else self.settings.scenario)
         damping = options.pop("initial_damping_n_s_per_m", None)
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; known: scenario, initial_damping_n_s_per_m")
         sampled = isinstance(spec, TrainingSampler)
-        scenario = spec.sample(self.rngs[i]) if sampled else spec
+        scenario = spec.sample(self.rngs[i]) if isinstance(spec, TrainingSampler) else spec
         initial = self.initial_damping if damping is None else _initial_damping(damping)
         rng = self.settings.damping_range
         return scenario, np.clip(initial, rng.min_n_s_per_m, rng.max_n_s_per_m), not sampled
@@ -321,7 +330,8 @@ class EpisodeBatch:
         a failed episode's indexes are over the steps before its failure; the evaluators score it
         0 through :func:`ridegym.metrics.episode_score`)."""
         m = self.engine.metrics(i)
-        m["scenario"] = self.scenarios[i].name if self.scenarios[i] is not None else ""
+        scenario = self.scenarios[i]
+        m["scenario"] = scenario.name if scenario is not None else ""
         return m
 
     def failure(self, i: int) -> str:

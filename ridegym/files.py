@@ -79,7 +79,7 @@ def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> None:
     path = Path(path)
     if _stream_target(path):
         with open(path, "wb", buffering=0) as stream:
-            write(stream)  # type: ignore[arg-type]  # an unbuffered binary file: still a BinaryIO
+            write(stream)  # an unbuffered binary file: still a BinaryIO
         return
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _create_temp_beside(path)

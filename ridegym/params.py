@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 from .checks import is_integer, is_number, is_real, python_number
 
@@ -206,7 +207,7 @@ class VehicleParams:
         pistons = self.brake_piston_diameters_m
         object.__setattr__(self, "brake_piston_diameters_m", type(pistons)(python_number(d) for d in pistons))
 
-    def replace(self, **changes: object) -> VehicleParams:
+    def replace(self, **changes: Any) -> VehicleParams:
         """Return a copy with ``changes`` applied (validated)."""
         return replace(self, **changes)
 
@@ -276,7 +277,7 @@ class VehicleParams:
         return math.tan(math.radians(self.caster_angle_deg)) if self.brake_pro_dive else 0.0
 
     @classmethod
-    def preset(cls, name: str, **overrides: object) -> VehicleParams:
+    def preset(cls, name: str, **overrides: Any) -> VehicleParams:
         """A named parameter set (:data:`PRESETS`) with keyword overrides."""
         if name not in PRESETS:
             raise ValueError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
@@ -360,7 +361,7 @@ class VehicleParams:
         return self.brake_force_per_bar_n * self.cog_height_m / self.wheelbase_m
 
 
-PRESETS: dict[str, dict] = {
+PRESETS: dict[str, dict[str, Any]] = {
     "thesis": {},
     # thesis parameters except: the fork rates read as rates along the fork axis (projected onto
     # the wheel by cos^2 of the 24 deg caster), the brake force's pro-dive component on, and the two

@@ -14,8 +14,12 @@ import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "envelope_road",
@@ -277,24 +281,24 @@ def _cell_float(cell: object) -> float:
         return math.nan
 
 
-def csv_numbers(cells: object) -> tuple[np.ndarray, np.ndarray]:
+def csv_numbers(cells: pd.Series) -> tuple[np.ndarray, np.ndarray]:
     """The float64 values of a CSV column (a pandas Series as read) and the mask of its cells that
     are not numbers: text and booleans (``True`` is not 1); a blank cell is NaN, unflagged; an
     integer beyond the float range (pandas keeps it as a Python int) is +-inf."""
     import pandas as pd
 
-    n = len(cells)  # type: ignore[arg-type]
+    n = len(cells)
     booleans = np.zeros(n, dtype=bool)
     if pd.api.types.is_bool_dtype(cells) or pd.api.types.is_object_dtype(cells):
-        booleans = np.fromiter((isinstance(x, (bool, np.bool_)) for x in cells), dtype=bool, count=n)  # type: ignore[union-attr]
+        booleans = np.fromiter((isinstance(x, (bool, np.bool_)) for x in cells), dtype=bool, count=n)
     try:
         numeric = pd.to_numeric(cells, errors="coerce")
     except OverflowError:
-        numeric = pd.Series([_cell_float(x) for x in cells], dtype=np.float64)  # type: ignore[union-attr]
+        numeric = pd.Series([_cell_float(x) for x in cells], dtype=np.float64)
     values = numeric.to_numpy(dtype=np.float64)
     if booleans.any():
         values = np.where(booleans, np.nan, values)
-    bad = (numeric.isna().to_numpy() & pd.notna(cells).to_numpy()) | booleans  # type: ignore[union-attr]
+    bad = (numeric.isna().to_numpy() & pd.notna(cells).to_numpy()) | booleans
     return values, bad
 
 

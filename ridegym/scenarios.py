@@ -44,6 +44,7 @@ import threading
 from collections import OrderedDict
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -141,13 +142,14 @@ def distance_travelled_m(speed_mps: np.ndarray, dt_s: float, t_s: float) -> floa
     return covered + v_k * rest_s
 
 
-def _check_points(scenario: str, name: str, points: object, lo: float, hi: float, unit: str):
+def _check_points(scenario: str, name: str, points: object, lo: float, hi: float,
+                  unit: str) -> tuple[tuple[float, float], ...] | None:
     """``points`` as a tuple of (t_s, value) float pairs; ValueError naming the field otherwise."""
     if points is None:
         return None
     where = f"scenario {scenario!r}: {name}"
     try:
-        given = tuple((t, v) for t, v in points)  # type: ignore[union-attr]
+        given = tuple((t, v) for t, v in points)  # type: ignore[attr-defined]  # any object: TypeError caught below
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{where} must be a sequence of (t_s, value) pairs, got {points!r}") from exc
     if not given:
@@ -262,6 +264,7 @@ class Scenario:
                                  f"got {value!r}")
             if not is_number(value):
                 raise ValueError(f"scenario {self.name!r}: {name} must be finite, got {value!r}")
+        assert self.duration_s is not None  # resolved above
         check("duration_s", 0.05 <= self.duration_s <= MAX_DURATION_S, f"must be in [0.05, {MAX_DURATION_S:g}] s")
         check("speed_mps", 1.0 <= self.speed_mps <= 100.0, "must be in [1, 100] m/s")
         if self.road_class is not None:
@@ -278,7 +281,7 @@ class Scenario:
         check("bank_peak_deg", abs(self.bank_peak_deg) <= 60.0, "must be within +-60 deg")
         check("bank_duration_s", self.bank_duration_s > 0.0, "must be > 0")
 
-    def replace(self, **changes: object) -> Scenario:
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with ``changes`` (validated)."""
         return replace(self, **changes)
 
@@ -316,6 +319,7 @@ class Scenario:
     def input_series(self) -> np.ndarray:
         """(K, 3) brake [bar], bank [rad], speed [m/s] every ``INPUT_DT_S`` from t = 0, covering
         ``duration_s`` (the log resampled linearly with ``inputs_csv``, else the programmes)."""
+        assert self.duration_s is not None  # resolved by __post_init__
         n = int(math.ceil(self.duration_s / INPUT_DT_S)) + 2
         if self.inputs_csv is not None:
             return _log(self.inputs_csv).resample(INPUT_DT_S, n)
@@ -338,6 +342,7 @@ class Scenario:
         series) plus ``ROAD_MARGIN_M``; the step lies where the front wheel is at
         ``step_time_s`` and spans the distance covered in ``step_rise_time_s``.
         """
+        assert self.duration_s is not None  # resolved by __post_init__
         series = self.input_series()
         distance = functools.partial(distance_travelled_m, series[:, 2], INPUT_DT_S)
         start = -wheelbase_m - ROAD_MARGIN_M
@@ -426,11 +431,11 @@ def shared_inputs(scenario: Scenario, wheelbase_m: float) -> ScenarioInputs:
     return _SHARED.get(scenario, wheelbase_m)
 
 
-def _thesis_road(**overrides: object) -> dict:
+def _thesis_road(**overrides: Any) -> dict[str, Any]:
     return dict(road_class=THESIS_ROAD_CLASS, road_seed=2) | overrides
 
 
-_NAMED: dict[str, dict] = {
+_NAMED: dict[str, dict[str, Any]] = {
     "step": dict(step_height_m=0.1, step_rise_time_s=0.2),
     "random_road": _thesis_road(),
     "road_step": _thesis_road(step_height_m=0.1, step_rise_time_s=0.2),
@@ -441,11 +446,12 @@ _NAMED: dict[str, dict] = {
 SCENARIO_NAMES = tuple(_NAMED)
 
 
-def make_scenario(scenario_name: str, /, **overrides: object) -> Scenario:
+def make_scenario(scenario_name: str, /, **overrides: Any) -> Scenario:
     """A named scenario (see the module table), with field overrides (``name=`` relabels it)."""
     if scenario_name not in _NAMED:
         raise ValueError(f"unknown scenario {scenario_name!r}; known: {', '.join(SCENARIO_NAMES)}")
-    return Scenario(**({"name": scenario_name} | _NAMED[scenario_name] | overrides))
+    name: dict[str, Any] = {"name": scenario_name}
+    return Scenario(**(name | _NAMED[scenario_name] | overrides))
 
 
 # thesis sweeps: step rise 0.2 s to 0.04 s by 0.01 s (labelled 0-100 % "speed increase"), brake

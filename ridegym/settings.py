@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from typing import Any, Self
 
 from .actions import DampingRange
 from .checks import is_number
@@ -125,12 +126,12 @@ class RideSettings:
         """The simulation part alone (a subclass drops its own fields)."""
         return RideSettings(**{f.name: getattr(self, f.name) for f in fields(RideSettings)})
 
-    def replace(self, **changes: object) -> RideSettings:
+    def replace(self, **changes: Any) -> Self:
         """A copy with ``changes`` (validated)."""
         return replace(self, **changes)
 
     @classmethod
-    def resolve(cls, settings: RideSettings | None = None, **overrides: object) -> RideSettings:
+    def resolve(cls, settings: RideSettings | None = None, **overrides: Any) -> RideSettings:
         """``settings`` (default: the defaults) with keyword overrides; None values are ignored."""
         known = {f.name for f in fields(RideSettings)}
         unknown = set(overrides) - known

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ def _entry(entry: object, folder: Path, where: str, held_out_count: int | None) 
     kind = kinds[0]
     value = entry[kind]
     where = f"{where} ({kind}: {value!r})"
-    rest = {str(k): _tuples(v) for k, v in entry.items() if k != kind}
+    rest: dict[str, Any] = {str(k): _tuples(v) for k, v in entry.items() if k != kind}  # YAML values, checked below
     allowed = {"study": (), "held_out": ("seed", "name", *SAMPLER_FIELDS)}.get(
         kind, tuple(f for f in SCENARIO_FIELDS if not (kind == "log" and f == "inputs_csv")
                     and not (kind == "scenario" and f == "name")))
@@ -106,7 +107,7 @@ def _entry(entry: object, folder: Path, where: str, held_out_count: int | None) 
             if not isinstance(value, str):
                 raise ValueError("the log's path must be a string")
             path = folder / value
-            return [Scenario(**({"name": path.stem} | rest | {"inputs_csv": str(path)}))]
+            return [Scenario(**{"name": path.stem, **rest, "inputs_csv": str(path)})]
         if kind == "study":
             if value not in STUDY_NAMES:
                 raise ValueError(f"unknown study; known: {', '.join(STUDY_NAMES)}")
