@@ -34,6 +34,7 @@ def hold_fork_travel_m(params: VehicleParams, brake_bar: float) -> float:
     programme (0.75-2.0 s of the ``braking`` scenario at ``brake_bar``), base damping."""
     scenario = make_scenario("braking", brake_peak_bar=float(brake_bar))
     trace = simulate(scenario, damping=BASE_DAMPING_N_S_PER_M, params=params).trace
+    assert trace is not None  # recorded (record_trace=True)
     hold = (trace["time_s"] >= scenario.brake_ramp_s) & (trace["time_s"] <= scenario.brake_ramp_s + scenario.brake_hold_s)
     return float(trace.loc[hold, "front_fork_travel_m"].mean())
 

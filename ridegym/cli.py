@@ -92,6 +92,7 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     if args.trace_csv is not None:
         from .files import atomic_write_bytes
 
+        assert result.trace is not None  # recorded (record_trace=True)
         atomic_write_bytes(args.trace_csv, result.trace.to_csv(index=False).encode())
     return 0
 

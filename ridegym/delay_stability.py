@@ -321,9 +321,8 @@ def damper_energy_j(damper_force_n: np.ndarray, travel_rate_mps: np.ndarray, dt_
 def _fails(scenario: str, damping: np.ndarray, delay_s: float, delay_model: str | None, physics_hz: float) -> bool:
     from .simulate import simulate
 
-    kwargs = {} if delay_model is None else {"delay_model": delay_model}
     result = simulate(scenario, damping=damping, damper_delay_s=delay_s, physics_hz=physics_hz,
-                      record_trace=False, **kwargs)
+                      record_trace=False, delay_model=delay_model)
     return result.metrics["failure"] != ""
 
 
@@ -373,11 +372,12 @@ def _grows(corner: str, damping: np.ndarray, delay_s: float, delay_model: str | 
     from .simulate import simulate
 
     scen = Scenario(name="free_decay", duration_s=1.2, step_height_m=0.0002, step_rise_time_s=0.005, step_time_s=0.1)
-    kwargs = {} if delay_model is None else {"delay_model": delay_model}
-    result = simulate(scen, damping=damping, damper_delay_s=delay_s, physics_hz=physics_hz, **kwargs)
+    result = simulate(scen, damping=damping, damper_delay_s=delay_s, physics_hz=physics_hz, delay_model=delay_model)
     if result.metrics["failure"] != "":
         return True
-    return _late_growth(result.trace["time_s"].to_numpy(), result.trace[f"{corner}_travel_rate_mps"].to_numpy(), band_hz)
+    trace = result.trace
+    assert trace is not None  # recorded (record_trace=True)
+    return _late_growth(trace["time_s"].to_numpy(), trace[f"{corner}_travel_rate_mps"].to_numpy(), band_hz)
 
 
 def _late_growth(t_s: np.ndarray, rate: np.ndarray, band_hz: tuple[float, float], window_s: float = 0.25) -> bool:

@@ -123,7 +123,7 @@ class Motorcycle5DOFEnv(gym.Env):
     ``reset(options={"scenario": ..., "initial_damping_n_s_per_m": ...})``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # per instance: the control rate
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 100}  # per instance: the control rate
 
     def __init__(self, render_mode: str | None = None, **settings: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -145,7 +145,9 @@ class Motorcycle5DOFEnv(gym.Env):
         # the slot's generator follows the env's np_random so seeding is reproducible
         self._batch.rngs[0] = self.np_random
         self._batch.reset_slot(0, None, options)
-        return self._batch.observe()[0].copy(), {"scenario": self._batch.scenarios[0].name}
+        scenario = self._batch.scenarios[0]
+        assert scenario is not None  # drawn by reset_slot
+        return self._batch.observe()[0].copy(), {"scenario": scenario.name}
 
     def step(self, action: np.ndarray):
         self._action[0] = check_real_array(action, (4,))

@@ -29,7 +29,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import fields as dc_fields
 from dataclasses import replace
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Generic, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from .episodes import EnvSettings, EpisodeBatch
 from .laws import LAW_SIZE
 from .scenarios import Scenario
 from .settings import RideSettings
+
+if TYPE_CHECKING:
+    from .simulate import Controller
 
 __all__ = [
     "Decide",
@@ -80,7 +83,7 @@ def check_damping_output(value: object, shape: tuple[int, ...], label: str, meth
     return check_damping(value, shape, f"{label}, {method}")
 
 
-def controller_decider(controllers: Sequence[object], names: Sequence[str | None] | None = None) -> Decide:
+def controller_decider(controllers: Sequence[Controller], names: Sequence[str | None] | None = None) -> Decide:
     """The :data:`Decide` of one controller per slot (``controllers[i]`` drives slot ``i``).
 
     When every slot holds the same instance and it has ``act_batch``, that is called once per
@@ -104,7 +107,7 @@ def controller_decider(controllers: Sequence[object], names: Sequence[str | None
     command = np.zeros((n, 4))
 
     def decide_each(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
-        for i in np.flatnonzero(running):
+        for i in np.flatnonzero(running).tolist():
             command[i] = check_damping_output(controllers[i].act(observations[i]), (4,), labels[i], "act")
         return command
 
@@ -126,17 +129,20 @@ def attach_plant(controllers: Sequence[object], engine: RideEngine) -> None:
 KERNEL_LAW_STEP_HZ = 10.0
 
 
-class KernelPlan(NamedTuple):
+_Settings = TypeVar("_Settings", bound=RideSettings)
+
+
+class KernelPlan(NamedTuple, Generic[_Settings]):
     """How the engine runs a set of controllers (:func:`kernel_plan`)."""
 
-    settings: RideSettings  # to build the engine with
-    action_map: tuple | None  # drive's action_map (None: damping)
+    settings: _Settings  # to build the engine with (of the class of the settings planned for)
+    action_map: tuple[int, np.ndarray, int, float] | None  # drive's action_map (None: damping)
     decide: Decide
     reward_scale: float = 1.0  # engine steps per control step of the run: the return as the run's rate sums it
 
 
-def kernel_plan(controllers: Sequence[object], settings: RideSettings,
-                names: Sequence[str | None] | None = None) -> KernelPlan:
+def kernel_plan(controllers: Sequence[Controller], settings: _Settings,
+                names: Sequence[str | None] | None = None) -> KernelPlan[_Settings]:
     """How the engine runs ``controllers`` (one per slot) at ``settings``: the settings to build
     the engine with, the ``action_map`` of :func:`drive`, its ``decide``, and the factor that
     makes the return the one summed at ``settings.control_hz``.
@@ -152,7 +158,8 @@ def kernel_plan(controllers: Sequence[object], settings: RideSettings,
     n = len(controllers)
     first = controllers[0] if n else None
     shared = n > 0 and all(c is first for c in controllers)
-    row = first.kernel_law() if shared and callable(getattr(first, "kernel_law", None)) else None
+    kernel_law = getattr(first, "kernel_law", None) if shared else None
+    row = kernel_law() if callable(kernel_law) else None
     if row is not None:
         law_hz = float(settings.control_hz)
         per_step = max(1, int(law_hz // KERNEL_LAW_STEP_HZ))
@@ -175,7 +182,8 @@ def kernel_plan(controllers: Sequence[object], settings: RideSettings,
         label = controller_label(first, names[0] if names else None)
 
         def decide_actions(observations: np.ndarray, running: np.ndarray) -> np.ndarray:
-            actions = np.asarray(first.action(observations), dtype=np.float64)
+            # a controller with law_fields is a policy (agents.ppo): it has the env's action()
+            actions = np.asarray(first.action(observations), dtype=np.float64)  # type: ignore[union-attr]
             if actions.shape != (n, 4) or np.isnan(actions).any():
                 raise ValueError(f"{label} returned actions of shape {actions.shape} (or NaN), expected ({n}, 4)")
             return actions
@@ -234,7 +242,7 @@ def drive(
     return returns
 
 
-Plan = Callable[[int, EnvSettings], KernelPlan]
+Plan = Callable[[int, EnvSettings], KernelPlan[EnvSettings]]
 
 
 def _run_scenarios(plan: Plan, scenarios: Sequence[Scenario], settings: EnvSettings | None,
@@ -261,7 +269,7 @@ def _run_scenarios(plan: Plan, scenarios: Sequence[Scenario], settings: EnvSetti
 
 
 def evaluate_controllers(
-    make_controller: Callable[[], object],
+    make_controller: Callable[[], Controller],
     scenarios: Sequence[Scenario],
     settings: EnvSettings | None = None,
     name: str | None = None,
@@ -295,7 +303,7 @@ def evaluate_batch(
     :returns: each episode's metrics (thesis indexes, ride metrics, ``failure``, ``return``).
     """
 
-    def plan(n: int, settings: EnvSettings) -> KernelPlan:
+    def plan(n: int, settings: EnvSettings) -> KernelPlan[EnvSettings]:
         features = settings.make_features(n)  # the env's appended features, built as the env builds them
 
         def decide(observations: np.ndarray, running: np.ndarray) -> np.ndarray:

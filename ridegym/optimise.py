@@ -159,15 +159,17 @@ def maximise_batched(
     upper = np.asarray(upper, dtype=np.float64)
     n = lower.size
     counters = {"evaluations": 0, "calls": 0}
-    best = {"x": None, "f": -math.inf}
+    best_x: np.ndarray | None = None
+    best_f = -math.inf
 
     def run(points: np.ndarray) -> np.ndarray:
+        nonlocal best_x, best_f
         values = np.asarray(evaluate(points), dtype=np.float64)
         counters["evaluations"] += points.shape[0]
         counters["calls"] += 1
         k = int(np.argmax(values))
-        if values[k] > best["f"]:
-            best["x"], best["f"] = points[k].copy(), float(values[k])
+        if values[k] > best_f:
+            best_x, best_f = points[k].copy(), float(values[k])
         return values
 
     screen = [] if starts is None else [np.clip(np.atleast_2d(starts), lower, upper)]
@@ -198,7 +200,9 @@ def maximise_batched(
                      "gtol": 1e-5},
         )
         messages.append(str(result.message))
-    return best["x"], best["f"], counters | {"message": "; ".join(messages)}
+    if best_x is None:
+        raise ValueError("evaluate returned no value above -inf (every value -inf or NaN)")
+    return best_x, best_f, counters | {"message": "; ".join(messages)}
 
 
 def optimise_passive(
@@ -241,6 +245,8 @@ def optimise_passive(
     if not (0 < lo < hi and math.isfinite(hi)):
         raise ValueError(f"bounds_n_s_per_m must be 0 < low < high, got {bounds_n_s_per_m!r}")
     scen = _as_scenario(scenario, scenario_seed)
+    duration_s = scen.duration_s
+    assert duration_s is not None  # resolved at construction
     width = passive_batch_width()
     if engine is None:
         engine = RideEngine(width, params, 10_000 if physics_hz is None else physics_hz,
@@ -274,7 +280,7 @@ def optimise_passive(
         scores = np.empty(damping.shape[0])
         for s in range(0, damping.shape[0], chunk):
             for k, m in enumerate(simulate_batch(scen, damping[s:s + chunk], engine=engine)):
-                scores[s + k] = objective_score(m, objective, scen.duration_s)
+                scores[s + k] = objective_score(m, objective, duration_s)
                 metrics_of[log_free[s + k].tobytes()] = m
         return scores
 
@@ -399,13 +405,15 @@ def tune_gains(
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
     scen = _as_scenario(scenario, scenario_seed)
+    duration_s = scen.duration_s
+    assert duration_s is not None  # resolved at construction
     evaluated: list[tuple[float, np.ndarray, dict]] = []
 
     def batch(x_columns: np.ndarray) -> np.ndarray:
         xs = np.atleast_2d(np.asarray(x_columns, dtype=np.float64).T)
         metrics = run_controllers(scen, [make_controller(x) for x in xs], params, physics_hz, control_hz,
                                        damper_delay_s, valve_lag_s, damping_range, delay_model=delay_model)
-        scores = np.array([objective_score(m, objective, scen.duration_s) for m in metrics])
+        scores = np.array([objective_score(m, objective, duration_s) for m in metrics])
         evaluated.extend((float(s), x.copy(), m) for s, x, m in zip(scores, xs, metrics, strict=True))
         return -scores
 

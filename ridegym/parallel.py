@@ -226,12 +226,12 @@ def _process_map(fn: Callable[[T], R], items: list[T], workers: int, start_metho
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 # finished results first, so an error (or a dead worker) loses none of them
-                failed = [f for f in done if f.exception() is not None]
+                failed = [error for f in done if (error := f.exception()) is not None]
                 for future in done:
                     if future.exception() is None:
                         yield pending.pop(future), future.result()
                 if failed:
-                    raise failed[0].exception()
+                    raise failed[0]
         finally:
             for future in pending:
                 future.cancel()

@@ -75,6 +75,7 @@ def _with_programme(brake_points: list[tuple[float, float]], name: str, base: Sc
     scen = (base if base is not None else make_scenario("random_road")).replace(
         name=name, brake_points=tuple(brake_points), **overrides)
     if deceleration_mps2_per_bar is not None:
+        assert scen.brake_points is not None and scen.duration_s is not None  # just given; resolved at construction
         speeds = speed_under_braking(scen.brake_points, scen.speed_mps, deceleration_mps2_per_bar, scen.duration_s)
         scen = scen.replace(speed_points=speeds)
     return scen

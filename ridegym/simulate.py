@@ -10,7 +10,7 @@ inner loop).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from .metrics import mark_failure
 from .params import VehicleParams
 from .scenarios import Scenario, TrainingSampler, resolve_scenario, shared_inputs
 from .settings import RideSettings
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["Controller", "SimulationResult", "simulate", "simulate_batch"]
 
@@ -40,7 +43,7 @@ class SimulationResult:
 
     scenario: Scenario
     metrics: dict
-    trace: object | None
+    trace: pd.DataFrame | None
 
 
 def _scenario(scenario: object, seed: int | None) -> Scenario:
@@ -101,21 +104,23 @@ def simulate(
         params=params, physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
         valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model))
     scen = _scenario(scenario, seed)
-    action_map = decide = None
+    assert scen.duration_s is not None  # resolved at construction
+    plan = None
     if controller is not None:
         controller.reset()
-        s, action_map, decide, _ = kernel_plan([controller], s)
+        plan = kernel_plan([controller], s)
+        s = plan.settings
     n_total = int(round(scen.duration_s * s.physics_hz))
     engine = RideEngine(1, settings=s, trace_steps=n_total if record_trace else 0)
     inputs = shared_inputs(scen, s.params.wheelbase_m)
-    if controller is None:
+    if plan is None:
         fixed = check_damping(damping, (4,))
         engine.load(0, inputs, fixed)
         engine.advance(fixed[None, :], substeps=n_total)
     else:
         engine.load(0, inputs)
         attach_plant([controller], engine)
-        drive(engine, decide, s.damping_range, action_map=action_map)
+        drive(engine, plan.decide, s.damping_range, action_map=plan.action_map)
     metrics = mark_failure(engine.metrics(0))
     trace = engine.trace_frame(0) if record_trace else None
     return SimulationResult(scen, metrics, trace)
@@ -140,6 +145,7 @@ def simulate_batch(
     then rule, and a setting passed here that contradicts them is an error.
     """
     scen = _scenario(scenario, seed)
+    assert scen.duration_s is not None  # resolved at construction
     d = np.atleast_2d(np.asarray(dampings, dtype=np.float64))
     c = check_damping(d, (d.shape[0], 4))
     n = c.shape[0]

@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -278,7 +279,8 @@ def check_natural_frequencies(run: _Run) -> list[dict]:
         X = np.c_[np.sin(w * t_force[keep]), np.cos(w * t_force[keep]), np.ones(keep.sum())]
         coef = np.linalg.lstsq(X, force[keep, i], rcond=None)[0]
         mag_sim[i] = math.hypot(coef[0], coef[1]) / road_amp
-    lift_frf = max(eng.metrics(i)["front_liftoff_time_s"] + eng.metrics(i)["rear_liftoff_time_s"] for i in range(len(freqs)))
+    lift_frf = max(float(eng.metrics(i)["front_liftoff_time_s"]) + float(eng.metrics(i)["rear_liftoff_time_s"])
+                   for i in range(len(freqs)))
     f_dense = np.geomspace(0.3, 60.0, 600)
     mag_an_dense = np.zeros(f_dense.size)
 
@@ -421,7 +423,7 @@ def check_energy(run: _Run) -> list[dict]:
         "reproduced" if np.abs(e_dev).max() < 1e-3 and abs(e_drift) < 1e-4 else "not reproduced",
         f"all four modes excited (E0 = {e0:.3f} J above static), {t_energy:g} s at {hz:g} Hz, semi-implicit Euler, "
         f"velocities by central differences; no lift-off or stop contact "
-        f"({stops_or_lift['front_liftoff_time_s'] + stops_or_lift['front_bump_stop_time_s']:g} s)",
+        f"({float(stops_or_lift['front_liftoff_time_s']) + float(stops_or_lift['front_bump_stop_time_s']):g} s)",
     )
     progress("4 energy")
     run.data.update(e0=e0, e_dev=e_dev, g=g, tr=tr)
@@ -445,6 +447,7 @@ def check_brake_dive(run: _Run) -> list[dict]:
         sc = Scenario(name=f"dive_{pb:g}", duration_s=3.5, brake_peak_bar=float(pb))  # smooth road, thesis trapezoid
         res = simulate(sc, damping=BASE, params=P, physics_hz=hz)
         trd = res.trace
+        assert trd is not None  # recorded (record_trace=True)
         hold = (trd["time_s"] >= 1.0) & (trd["time_s"] <= 2.0)
         travel_hold = float(trd["front_travel_m"][hold].mean()) if hold.any() else float("nan")
         dive.append(dict(
@@ -536,7 +539,7 @@ def check_table_4_1(run: _Run) -> list[dict]:
     progress = run.progress
     first = len(run.rows)
     t41 = pd.read_csv(TABLE_DIR / "thesis_table_4_1.csv")
-    two_dof = dict(
+    two_dof: dict[str, Any] = dict(
         sprung_mass_kg=165.0, cog_to_front_axle_m=0.7, cog_to_rear_axle_m=0.7, pitch_inertia_model="point_masses",
         fork_spring_left_n_per_m=19_320.0, fork_spring_right_n_per_m=19_320.0,
         front_tyre_stiffness_n_per_m=400_000.0, front_tyre_damping_n_s_per_m=400.0, front_unsprung_mass_kg=18.0,
@@ -550,7 +553,7 @@ def check_table_4_1(run: _Run) -> list[dict]:
         "lift-off": VehicleParams(**two_dof),
     }
     grid = np.geomspace(200.0, 30_000.0, args.grid_points)
-    opt = {name: [] for name in variants}
+    opt: dict[str, list[dict]] = {name: [] for name in variants}
     brent_worse = 0
     for name, pv in variants.items():
         eng = RideEngine(grid.size, pv, hz, hz)
@@ -918,6 +921,7 @@ def write_figures(run: _Run) -> list[dict]:
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
     for row, rt in enumerate((0.2, 0.04)):
         res = simulate(make_scenario("step", step_rise_time_s=rt), damping=BASE, params=P, physics_hz=hz)
+        assert res.trace is not None  # recorded (record_trace=True)
         trs = res.trace[res.trace.time_s <= 1.5]
         ax = axes[row, 0]
         ax.plot(trs.time_s, trs.road_front_m * 1000, "k:", lw=1, label="road under front wheel")
