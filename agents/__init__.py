@@ -45,8 +45,11 @@ BASE = "passive_base"
 if TYPE_CHECKING:
     import pandas as pd
 
+    from ridegym.scenarios import Scenario
+
     from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
     from .passive import PassiveController
+    from .registry import RegisteredController
 
 # the tables and passive settings read their CSV files with pandas: imported when first named, so
 # that the laws (an env's inner law, a kernel law) come without pandas
@@ -60,7 +63,8 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def baseline_controllers(delay_ms: int = 0, control_hz: float = 1_000) -> dict[str, Callable[[], DampingController]]:
+def baseline_controllers(delay_ms: int = 0,
+                         control_hz: float = 1_000) -> dict[str, Callable[[], RegisteredController]]:
     """Factories of the baselines (:mod:`agents.registry`, group ``"baselines"``) for a run at
     ``delay_ms`` damper delay and ``control_hz``.
 
@@ -75,7 +79,7 @@ def baseline_controllers(delay_ms: int = 0, control_hz: float = 1_000) -> dict[s
 
 
 def baseline_grip_table(
-    scenarios: Sequence[object] | None = None,
+    scenarios: Sequence[str | Scenario] | None = None,
     delays_ms: Sequence[int] = (0, 3),
     control_hz: float = 1_000,
     semi_active_rates_hz: Sequence[float] = (1_000, 100),

@@ -54,7 +54,7 @@ from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
 from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
 
 from .policy_format import read_policy_folder
-from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
+from .registry import CONTROLLERS, RegisteredController, RunSettings, controller_names, make_controller
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored",
            "ratios_to_passive", "FAILURE_RULE", "policy_name", "SUMMARY_CAPTION",
@@ -178,7 +178,7 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
     return specs
 
 
-def _factory(spec: dict) -> Callable[[], object]:
+def _factory(spec: dict) -> Callable[[], RegisteredController]:
     """The controller factory of a job: the registry's, for the job's delay, rate and policy."""
     name = spec["name"]
     run = RunSettings(damper_delay_ms=spec["delay_ms"], control_hz=spec["control_hz"], policy=spec.get("policy"),
@@ -208,7 +208,7 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     t0 = time.perf_counter()
     # scenarios of unequal duration run in separate batches so each batch ends together
     rows = []
-    by_duration: dict[float, list[int]] = {}
+    by_duration: dict[float | None, list[int]] = {}
     for k, (_, s) in enumerate(suite):
         by_duration.setdefault(s.duration_s, []).append(k)
     factory = _factory(spec)
@@ -218,18 +218,19 @@ def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
         for k, m in zip(idx, evaluate_controllers(factory, scenarios, settings, name=spec["name"])):
             results[k] = m
     elapsed = time.perf_counter() - t0
-    for (family, scenario), m in zip(suite, results):
+    for (family, scenario), metrics in zip(suite, results):
+        assert metrics is not None  # every scenario is in one batch
         row = {"controller": spec["name"], "policy": Path(spec.get("policy", "")).name,
                "delay": delay_label(spec["delay_ms"], model), "delay_ms": spec["delay_ms"], "delay_model": model,
                "control_hz": spec["control_hz"], "family": family, "scenario": scenario.name}
-        row |= {k: v for k, v in m.items() if k != "scenario"}
+        row |= {k: v for k, v in metrics.items() if k != "scenario"}
         rows.append(row)
     for row in rows:
         row["job_time_s"] = elapsed
     return rows
 
 
-def run_benchmark(config: BenchmarkConfig, progress: bool = True) -> pd.DataFrame:
+def run_benchmark(config: BenchmarkConfig, progress: bool | None = True) -> pd.DataFrame:
     """Run every job through :func:`ridegym.parallel.parallel_map` (``config.backend``,
     ``config.workers``, ``config.address``) and return one row per episode."""
     from functools import partial
@@ -555,10 +556,11 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         p.error(f"unknown controller(s) {', '.join(unknown)}; choose from {', '.join(known)}")
     wanted = a.controllers or controller_names("benchmark")
-    missing = [c for c in wanted if CONTROLLERS[c].policies and not _policy_folders(policy_dir, CONTROLLERS[c].policies)]
+    missing = {c: pattern for c in wanted
+               if (pattern := CONTROLLERS[c].policies) and not _policy_folders(policy_dir, pattern)}
     if missing and (a.controllers or a.policy_dir != d.policy_dir):
         p.error(f"--policy-dir {policy_dir} holds no policy for {', '.join(missing)} "
-                f"({', '.join(CONTROLLERS[c].policies for c in missing)} with a card.json)")
+                f"({', '.join(missing.values())} with a card.json)")
     if a.suite is not None and not Path(a.suite).is_file():
         p.error(f"--suite {a.suite}: no such file")
     try:

@@ -19,6 +19,7 @@ from ridegym.engine import BASE_DAMPING_N_S_PER_M
 from ridegym.metrics import episode_score
 from ridegym.scenarios import Scenario, TrainingSampler
 from ridegym.settings import RideSettings
+from ridegym.simulate import Controller
 
 from .mpc import MPCPreview, MPCSettings, MPCState, SamplingMPC, passive_floor
 from .semi_active import Groundhook, Skyhook
@@ -54,7 +55,7 @@ def bound_scenarios(duration_s: float = 3.0, held_out: int = 3, seed: int = 13) 
     return named + drawn
 
 
-def _episode(scenario: Scenario, settings: RideSettings, controller: object | None = None,
+def _episode(scenario: Scenario, settings: RideSettings, controller: Controller | None = None,
              control_hz: float | None = None, damping: np.ndarray | None = None) -> tuple[dict, float]:
     """One episode's metrics and wall time [s]; the plant runs at ``control_hz`` (default: an
     MPC's own decision rate, else 100 Hz)."""

@@ -26,7 +26,7 @@ import json
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +36,12 @@ from ridegym.features import ObservationFeatures
 from ridegym.files import atomic_write_bytes
 from ridegym.params import VehicleParams
 from ridegym.scenarios import TrainingSampler
+
+if TYPE_CHECKING:
+    from ridegym.engine import RideEngine
+
+    from .mpc import SamplingMPC
+    from .ppo import PPOController
 
 __all__ = ["DistillConfig", "collect_round", "fit_policy", "distill"]
 
@@ -78,7 +84,7 @@ class _Recorder:
     """Rides one episode: ``driver`` (the MPC, or a policy) acts; the MPC's decision at every
     step is the label; both see the same plant."""
 
-    def __init__(self, mpc: object, policy: object | None) -> None:
+    def __init__(self, mpc: SamplingMPC, policy: PPOController | None) -> None:
         self.mpc, self.policy = mpc, policy
         self.observations: list[np.ndarray] = []
         self.labels: list[np.ndarray] = []
@@ -88,7 +94,7 @@ class _Recorder:
         if self.policy is not None:
             self.policy.reset()
 
-    def attach_plant(self, engine: object, slot: int) -> None:
+    def attach_plant(self, engine: RideEngine, slot: int) -> None:
         self.mpc.attach_plant(engine, slot)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
@@ -117,7 +123,7 @@ def _bike(config: DistillConfig, rng: np.random.Generator) -> VehicleParams:
                    rear_tyre_stiffness_n_per_m=base.rear_tyre_stiffness_n_per_m * f())
 
 
-def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.ndarray, float, float]:
+def _episode(job: tuple[dict[str, Any], int, int, str | None]) -> tuple[np.ndarray, np.ndarray, float, float]:
     """One recorded episode: (observations (T, 16), labels (T, 4), the driver's average grip
     index, the bike's sprung mass [kg])."""
     import os
@@ -129,7 +135,7 @@ def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.nda
     from .ppo import PPOController
 
     config_dict, round_index, k, policy_folder = job
-    config = DistillConfig(**(config_dict | {"hidden": tuple(config_dict["hidden"]), "seeds": tuple(config_dict["seeds"])}))
+    config = DistillConfig(**{**config_dict, "hidden": tuple(config_dict["hidden"]), "seeds": tuple(config_dict["seeds"])})
     rng = np.random.default_rng([config.sampler_seed, round_index, k])
     scenario = TrainingSampler(duration_s=config.duration_s).sample(rng)
     bike = _bike(config, rng)
@@ -254,7 +260,7 @@ def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict
 
 def _save_round(path: Path, data: dict[str, np.ndarray]) -> None:
     buf = io.BytesIO()
-    np.savez(buf, **data)
+    np.savez(buf, **data)  # type: ignore[arg-type]  # array names: the checker matches them against allow_pickle too
     atomic_write_bytes(path, buf.getvalue())
 
 

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -172,7 +173,7 @@ class MPCSettings:
     def n_elite(self) -> int:
         return max(1, int(round(self.elite_fraction * self.samples)))
 
-    def replace(self, **changes: object) -> MPCSettings:
+    def replace(self, **changes: Any) -> MPCSettings:
         return replace(self, **changes)
 
 
@@ -198,7 +199,7 @@ def rollout_scores(engine: RideEngine, objective: str = "average") -> np.ndarray
 
 
 def passive_floor(scenario: Scenario | str, settings: RideSettings | None = None, objective: str = "average",
-                  **options: object) -> PassiveOptimum:
+                  **options: Any) -> PassiveOptimum:
     """The per-episode optimal passive damping of ``scenario`` at ``settings`` (physics rate,
     delay model, damper delay, valve lag): a floor for any schedule. ``options`` go to
     :func:`ridegym.optimise.optimise_passive` (``n_screen``, ``max_iterations``, ...)."""
@@ -325,10 +326,15 @@ class SamplingMPC(DampingController):
             self._start_plan()
 
     # ------------------------------------------------------------------ deciding
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        if self._plant is None:
+    def _engines(self) -> tuple[RideEngine, RideEngine]:
+        """The plant's engine and the rollouts' (:meth:`attach_plant` sets both)."""
+        if self._plant is None or self._rollout is None:
             raise ValueError(f"{self.name} needs the plant's engine: run it through ridegym.evaluation.drive "
                              "(the benchmark, ridegym.simulate), which attaches it")
+        return self._plant, self._rollout
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        self._engines()  # attached
         if self._decisions % self._every == 0:
             self._command = self._decide()
         self._decisions += 1
@@ -336,14 +342,15 @@ class SamplingMPC(DampingController):
 
     def _model_snapshot(self) -> tuple[SlotState, bool]:
         """The rollouts' start and whether its road and input rows must be written."""
-        snap = self._plant.snapshot(self._slot)
+        plant, _ = self._engines()
+        snap = plant.snapshot(self._slot)
         if self.variant == "preview":
             return snap, False
-        return state_model_snapshot(snap, self._plant.params.wheelbase_m), True
+        return state_model_snapshot(snap, plant.params.wheelbase_m), True
 
     def evaluate(self, plans: np.ndarray, snap: SlotState, write_inputs: bool = False) -> np.ndarray:
         """Scores of ``plans`` (samples, horizon, 4) [action units] rolled out from ``snap``."""
-        engine = self._rollout
+        _, engine = self._engines()
         slots = np.arange(engine.n_envs)
         engine.restore(slots, snap, inputs=write_inputs)
         for h in range(plans.shape[1]):
@@ -356,7 +363,7 @@ class SamplingMPC(DampingController):
     def _full_scores(self, plans: np.ndarray, snap: SlotState) -> np.ndarray:
         """Whole-episode scores of ``plans`` (m, horizon, 4), each followed by the base damping to
         the end of the episode (the slots beyond ``m`` are frozen, so they cost nothing)."""
-        engine = self._rollout
+        _, engine = self._engines()
         m = plans.shape[0]
         engine.restore(np.arange(m), snap, inputs=False)
         engine.status[m:] = 1  # a non-zero status: the kernel skips the slot (restored next time)
@@ -431,7 +438,7 @@ class MPCState(SamplingMPC):
     variant = "state"
 
 
-def make_mpc(variant: str, plant_control_hz: float = 100.0, **changes: object) -> SamplingMPC:
+def make_mpc(variant: str, plant_control_hz: float = 100.0, **changes: Any) -> SamplingMPC:
     """The registry's MPC of ``variant`` for a plant at ``plant_control_hz``: decisions at 100 Hz
     when that period is a whole number of the plant's control steps (the command held between),
     else at the plant's rate; ``changes`` override :class:`MPCSettings`."""
@@ -439,5 +446,5 @@ def make_mpc(variant: str, plant_control_hz: float = 100.0, **changes: object) -
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     ratio = float(plant_control_hz) / 100.0
     hz = 100.0 if ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9 else float(plant_control_hz)
-    settings = MPCSettings(**({"control_hz": hz} | changes))
+    settings = MPCSettings(**{"control_hz": hz, **changes})
     return (MPCPreview if variant == "preview" else MPCState)(settings)

@@ -587,6 +587,10 @@ class PPOController:
     ``damper_delay_s``, ``delay_model``, ``observation``) so callers need not repeat them.
     """
 
+    #: the name in :mod:`agents.registry` of an instance it made (None otherwise); errors about
+    #: the policy's output name it
+    registry_name: str | None = None
+
     def __init__(self, folder: PolicyFolder) -> None:
         from .onnx_export import check_onnx
 

@@ -31,6 +31,9 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any, Protocol
+
+from ridegym.simulate import Controller
 
 from .lookup import REGENERATED_GRID_FILES, THESIS_GRID_FILES, RegeneratedLookupTable, ThesisLookupTable
 from .passive import PassiveController
@@ -38,6 +41,7 @@ from .semi_active import AccelerationDrivenDamper, Groundhook, HybridSkyhookGrou
 
 __all__ = [
     "RunSettings",
+    "RegisteredController",
     "ControllerEntry",
     "CONTROLLERS",
     "register",
@@ -71,7 +75,13 @@ class RunSettings:
         return 3 if (self.damper_delay_ms == 3 and self.delay_model == "thesis") else 0
 
 
-Factory = Callable[[RunSettings], object]
+class RegisteredController(Controller, Protocol):
+    """What a factory makes: a controller (``reset`` / ``act``) that can carry its registry name."""
+
+    registry_name: str | None
+
+
+Factory = Callable[[RunSettings], RegisteredController]
 
 
 @dataclass(frozen=True)
@@ -114,7 +124,7 @@ def controller_names(group: str | None = None) -> list[str]:
     return [n for n, e in CONTROLLERS.items() if group is None or group in e.groups]
 
 
-def make_controller(name: str, run: RunSettings | None = None) -> object:
+def make_controller(name: str, run: RunSettings | None = None) -> RegisteredController:
     """The controller ``name`` for ``run``, carrying its name as ``registry_name`` (errors about
     its output name it). ValueError for an unknown name, listing the known ones."""
     if name not in CONTROLLERS:
@@ -136,23 +146,24 @@ def at_delay(make: Factory, delay_ms: int) -> Factory:
     return lambda run: make(replace(run, damper_delay_ms=delay_ms, delay_model="thesis"))
 
 
-def load(target: str) -> object:
-    """The object ``"package.module:attribute"`` names, imported when first needed."""
+def load(target: str) -> Any:
+    """The object ``"package.module:attribute"`` names, imported when first needed (of any type)."""
     module, _, attribute = target.partition(":")
     return getattr(importlib.import_module(module), attribute)
 
 
-def _ppo(run: RunSettings) -> object:
+def _ppo(run: RunSettings) -> RegisteredController:
     from .ppo import PPOController  # torch, only when a policy is run
 
+    assert run.policy is not None  # make_controller asks a policy entry for its folder
     return PPOController.load(run.policy)
 
 
-def _thesis_lookup(run: RunSettings) -> object:
+def _thesis_lookup(run: RunSettings) -> RegisteredController:
     return ThesisLookupTable(run.table_delay_ms)
 
 
-def _regenerated_lookup(run: RunSettings) -> object:
+def _regenerated_lookup(run: RunSettings) -> RegisteredController:
     return RegeneratedLookupTable(run.regenerated_table_delay_ms)
 
 
