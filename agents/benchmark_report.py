@@ -164,14 +164,14 @@ def headline(stats: pd.DataFrame, delays: list[str]) -> list[str]:
     delay configuration, the thesis's table and the regenerated table for that delay; each on
     ``all`` with the interval over seeds where there are seeds."""
     bounds = _bounds()
-    lines = {label: [] for label in HEADLINE_LABELS}
+    lines: dict[str, list[str]] = {label: [] for label in HEADLINE_LABELS}
     for delay in delays:
         here = stats.xs(delay, level="delay")
         keys = sorted({(c, int(hz)) for c, hz, _ in here.index})
         ms, model = parse_delay_label(delay)
         thesis, regen = _tables(delay)
 
-        first = {}
+        first: dict[str, tuple[str, int]] = {}
         for k in keys:  # the first rate of each controller (tables and policies run at one)
             first.setdefault(k[0], k)
         picks = (_best(here, [k for k in keys if k[0] not in bounds]), _best(here, [k for k in keys if k[0] in FEEDBACK]),

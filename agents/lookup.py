@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -329,8 +330,11 @@ class RegeneratedLookupTable(_GridController):
             path = TABLE_DIR / REGENERATED_GRID_FILES[int(source)]
             if not path.is_file():
                 raise ValueError(f"{path} does not exist: run `ridegym lookup --write`")
-        else:
+        elif isinstance(source, (str, os.PathLike)):
             path = Path(source)
+        else:
+            raise ValueError(f"source must be a table's path or a delay [ms] in {sorted(REGENERATED_GRID_FILES)}, "
+                             f"got {source!r}")
         super().__init__(load_lookup_csv(path), damping_range)
         self.source = str(path)
 

@@ -91,7 +91,7 @@ def run_passive(scenarios: list[str], objective: str, delays_ms: list[float], ph
 def _tune_one(job: tuple[str, list[float], float, float, int, int, int]) -> tuple[str, dict]:
     """Worker: tune one law (top level so multiprocessing can pickle it)."""
     key, passive_fr, physics_hz, control_hz, seed, popsize, maxiter = job
-    x0 = passive_like_vector(key, *passive_fr)
+    x0 = passive_like_vector(key, passive_fr[0], passive_fr[1])
     result = tune_gains(lambda x: make_law(key, settings_from_vector(key, x)), tuning_bounds(key),
                         TUNING_SCENARIO, "average", x0=x0, physics_hz=physics_hz, control_hz=control_hz,
                         seed=seed, popsize=popsize, maxiter=maxiter)

@@ -45,7 +45,7 @@ THESIS_DAMPING_COLUMNS = (
 PASSIVE_GAINS_PATH = Path(__file__).resolve().parent / "gains" / "passive.json"
 
 # (file, row selector) of each source of the thesis's road-2 optimum
-_ROAD2_SOURCES = {
+_ROAD2_SOURCES: dict[str, tuple[str, dict[str, object]]] = {
     "table_4_7": ("thesis_table_4_7.csv", {"road": "road_2", "damping_set": "road_2_optimised"}),
     "table_4_18": ("thesis_table_4_18.csv", {"road": "road_2", "bank_angle_deg": 0}),
 }

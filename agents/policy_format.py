@@ -25,7 +25,7 @@ import json
 import math
 import os
 import stat
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -62,7 +62,7 @@ REQUIRED_SETTINGS = ("control_hz", "damper_delay_s")
 
 # activation name (card) <- torch.nn class name (policy_kwargs); the only names a card may hold
 ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "Sigmoid": "sigmoid"}
-_NUMPY_ACTIVATIONS = {
+_NUMPY_ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "tanh": np.tanh,
     "relu": lambda x: np.maximum(x, 0.0),
     "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
@@ -101,7 +101,7 @@ def parse_policy_kwargs(text: str) -> dict[str, Any]:
         if isinstance(node, (ast.List, ast.Tuple)):
             return [value(e) for e in node.elts]
         if isinstance(node, ast.Dict) and all(k is not None for k in node.keys):
-            return {value(k): value(v) for k, v in zip(node.keys, node.values)}
+            return {value(k): value(v) for k, v in zip(node.keys, node.values) if k is not None}  # none is None (above)
         if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict"
                 and not node.args and all(k.arg is not None for k in node.keywords)):
             return {k.arg: value(k.value) for k in node.keywords}
@@ -127,7 +127,7 @@ def actor_layers(weights: Mapping[str, np.ndarray]) -> list[tuple[np.ndarray, np
     indices = sorted({int(k.split(".")[2]) for k in weights
                       if k.startswith("mlp_extractor.policy_net.") and k.endswith(".weight")})
     names = [f"mlp_extractor.policy_net.{i}" for i in indices] + ["action_net"]
-    layers = []
+    layers: list[tuple[np.ndarray, np.ndarray]] = []
     for name in names:
         w, b = weights.get(f"{name}.weight"), weights.get(f"{name}.bias")
         if w is None or b is None:

@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -50,6 +50,9 @@ from .policy_format import (
     write_policy_files,
 )
 from .policy_format import RUN as RUN_FILE
+
+if TYPE_CHECKING:
+    from ridegym.features import ObservationFeatures
 
 __all__ = ["TrainConfig", "train", "PPOController", "load_hyperparams", "held_out_scenarios", "default_run_dir",
            "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
@@ -282,7 +285,8 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
         raise ValueError(f"{manifest_path} is missing or corrupt ({exc})") from exc
     if manifest.get("run") != identity_sha:
         raise ValueError(f"{manifest_path} belongs to another run configuration")
-    if steps != int(CHECKPOINT_RE.fullmatch(folder.name).group(1)):
+    match = CHECKPOINT_RE.fullmatch(folder.name)
+    if match is None or steps != int(match.group(1)):
         raise ValueError(f"{manifest_path} says {steps} steps, the folder name another")
     data = {}
     for name in (CHECKPOINT_MODEL, CHECKPOINT_STATS):
@@ -498,7 +502,8 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
 
                 results = evaluate_batch(act, scenarios, eval_settings)
                 wall = self.wall_offset + time.perf_counter() - self.t0
-                entry = {"timesteps": int(self.num_timesteps), "wall_time_s": round(wall, 1)} | evaluation_entry(results)
+                entry: dict[str, Any] = ({"timesteps": int(self.num_timesteps), "wall_time_s": round(wall, 1)}
+                                         | evaluation_entry(results))
                 grip = entry["average_grip_index"]
                 history.append(entry)
                 for name, score in (baselines or {}).items():
@@ -601,7 +606,8 @@ class PPOController:
         self.observation: str = folder.observation_kind
         self.obs_dim = len(folder.card["observation"]["names"])
         self.base_dim = len(observation_names(self.observation))
-        self._features = None  # the appended features (ridegym.features), built from base observations
+        # the appended features (ridegym.features), built from base observations
+        self._features: ObservationFeatures | None = None
         where = str(folder.path / ONNX)
         check_onnx(folder.onnx_bytes, self.obs_dim, where)
         try:
@@ -706,6 +712,7 @@ class PPOController:
 
             s = self.settings
             recipe = card_feature_recipe(self.card)  # the card's wheelbase, else the thesis bike's
+            assert recipe is not None  # a policy wider than its base observation has features
             wheelbase_m = recipe["preview"]["wheelbase_m"] if "preview" in recipe else 0.0
             self._features = ObservationFeatures(base.shape[0], self.base_dim, int(s.get("observation_history", 0)),
                                                  bool(s.get("wheelbase_preview", False)), self.control_hz, wheelbase_m)

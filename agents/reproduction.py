@@ -60,6 +60,8 @@ _FIG = {"dir": Path("results") / "reproduce" / "figures"}  # set by main() to <o
 NAMES = ("front compression", "front rebound", "rear compression", "rear rebound")
 FLAT_PCT = 1.0  # a change under 1 % over the sweep counts as flat
 RHO = 0.5  # |Spearman rho| above this is a monotonic trend
+#: one row of the trend table: (what, thesis, ridegym, reproduced, note)
+Trend = tuple[str, str, str, bool, str]
 
 _ENGINES: dict[tuple, RideEngine] = {}
 
@@ -192,7 +194,7 @@ def study_jobs() -> list[dict]:
     return jobs
 
 
-def section_step(res: dict) -> tuple[str, list[str]]:
+def section_step(res: dict) -> tuple[str, list[Trend]]:
     t44 = thesis("thesis_table_4_4.csv")
     t49 = thesis("thesis_table_4_9.csv")
     rise = [s.step_rise_time_s for s in study("step_sweep")]
@@ -209,7 +211,7 @@ def section_step(res: dict) -> tuple[str, list[str]]:
     t49_rr = t49.rear_rebound_nsmm.where(t49.rear_rebound_nsmm < 40, 4.960)
     t49_ratio_r = (t49_rr / t49.front_rebound_nsmm).to_numpy()
     speed = -np.asarray(rise)  # faster = shorter rise time
-    trends = []
+    trends: list[Trend] = []
     d_thesis = direction(speed, t44.front_grip_index)
     d_ours = direction(speed, ours_front)
     trends.append(("Table 4-4: front grip (front damper optimised) as speed rises", d_thesis, d_ours,
@@ -274,7 +276,7 @@ def section_step(res: dict) -> tuple[str, list[str]]:
     return "\n".join(text), trends
 
 
-def section_roads(res: dict, physics_hz: float) -> tuple[str, list]:
+def section_roads(res: dict, physics_hz: float) -> tuple[str, list[Trend]]:
     t47 = thesis("thesis_table_4_7.csv")
     roads = study("random_roads")[:5]
     opt = [res[f"road:{s.road_seed}"] for s in roads]
@@ -356,7 +358,7 @@ def section_roads(res: dict, physics_hz: float) -> tuple[str, list]:
     return "\n".join(text), trends
 
 
-def section_braking(res: dict) -> tuple[str, list]:
+def section_braking(res: dict) -> tuple[str, list[Trend]]:
     t417 = thesis("thesis_table_4_17.csv")
     peaks = [s.brake_peak_bar for s in study("braking_sweep")]
     rows = [res[f"brake:{p}"] for p in peaks]
@@ -381,7 +383,7 @@ def section_braking(res: dict) -> tuple[str, list]:
     rear_note = (f"the rear unloads by the transfer and lifts more as pressure rises ({lift[0]:.2f} s airborne at "
                  f"0 bar, {lift[-1]:.2f} s at 14 bar); an airborne tyre's force is 0, constant, so the rear RMS "
                  "stops growing")
-    trends = []
+    trends: list[Trend] = []
     for label, th, ours, note in (("front grip (front-optimised)", t417.front_grip_index, front, front_note),
                                   ("rear grip", t417.rear_grip_index, rear, rear_note),
                                   ("average grip", t417.average_grip_index, avg, "")):
@@ -435,7 +437,7 @@ def section_braking(res: dict) -> tuple[str, list]:
     return "\n".join(text), trends
 
 
-def section_banking(res: dict) -> tuple[str, list]:
+def section_banking(res: dict) -> tuple[str, list[Trend]]:
     t418 = thesis("thesis_table_4_18.csv")
     peaks = [s.bank_peak_deg for s in study("banking_sweep")]
     rows = [res[f"bank:{p}"] for p in peaks]
@@ -472,7 +474,7 @@ def section_banking(res: dict) -> tuple[str, list]:
     return "\n".join(text), trends
 
 
-def section_delay(res: dict) -> tuple[str, list]:  # noqa: C901
+def section_delay(res: dict) -> tuple[str, list[Trend]]:  # noqa: C901
     tc = thesis("thesis_appendix_c_delay_sweep.csv")
     thesis_damping = tc[list(DAMP)].to_numpy(float)[1] * 1000.0  # 6.834 / 6.397 / 5.334 / 4.926 (row 0 prints 6.8343642)
     road6 = make_scenario("random_road", road_seed=6, name="road_6")
@@ -544,7 +546,7 @@ def section_delay(res: dict) -> tuple[str, list]:  # noqa: C901
     return "\n".join(text), trends
 
 
-def section_grids() -> tuple[str, list]:
+def section_grids() -> tuple[str, list[Trend]]:
     paths = {d: TABLE_DIR / f for d, f in REGENERATED_GRID_FILES.items()}
     if not all(p.is_file() for p in paths.values()):
         return ("## 6. Bank x brake grids (Appendices B and D)\n\nNot available: run "
@@ -554,7 +556,7 @@ def section_grids() -> tuple[str, list]:
     heavy = make_scenario("trail_braking", brake_peak_bar=14.0)
     t = np.arange(0.0, heavy.duration_s, 1e-4)
     transfer_rms = float(np.std(heavy.brake_pressure_bar(t) * VehicleParams().brake_load_transfer_per_bar_n))
-    trends = []
+    trends: list[Trend] = []
     for label, ours, th in (("App. B (0 ms)", grids[0], tb), ("App. D (3 ms)", grids[3], td)):
         for column, what in (("average_grip_index", "average grip"), ("front_grip_index", "front grip")):
             at0 = ours[ours.brake_pressure_bar == 0].sort_values("bank_angle_deg")
@@ -611,7 +613,7 @@ def section_grids() -> tuple[str, list]:
     return "\n".join(text), trends
 
 
-def trend_table(trends: list) -> str:
+def trend_table(trends: list[Trend]) -> str:
     frame = pd.DataFrame([{"trend (rule)": t[0], "thesis": t[1], "ridegym": t[2], "verdict": verdict(t[3]),
                            "note": t[4]} for t in trends])
     return md_table(frame)

@@ -33,7 +33,7 @@ class SB3VecEnvAdapter(VecEnv):
     def reset(self) -> np.ndarray:
         seed, self._seed = self._seed, None
         obs, _ = self.venv.reset(seed=seed)
-        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:

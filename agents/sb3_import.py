@@ -154,7 +154,10 @@ def _pair(src: Path, zoo: ZooRun | None, model: str | None) -> tuple[Path, Path 
         stats = src / FINAL_STATS
         return chosen, stats if stats.is_file() else None
     final = zoo.final_model
-    name = {"final": final.name, "best": BEST_MODEL, None: final.name if final.is_file() else BEST_MODEL}.get(model, model)
+    if model is None:
+        name = final.name if final.is_file() else BEST_MODEL
+    else:
+        name = {"final": final.name, "best": BEST_MODEL}.get(model, model)
     chosen = src / Path(name).name
     if not chosen.is_file():
         raise ValueError(f"{src}: no model {chosen.name} (models here: {[p.name for p in zips] or 'none'})")

@@ -45,9 +45,10 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def seed_configs(config: TrainConfig, seeds: list[int]) -> list[TrainConfig]:
-    """One config per seed, in ``<config.out_dir>/seed<k>``, without a progress bar."""
-    return [replace(config, seed=int(k), out_dir=str(Path(config.out_dir) / f"seed{k}"), progress_bar=False)
-            for k in seeds]
+    """One config per seed, in ``<config.out_dir>/seed<k>`` (``out_dir`` None: each seed's own default
+    run folder, :func:`agents.ppo.default_run_dir`), without a progress bar."""
+    return [replace(config, seed=int(k), out_dir=None if config.out_dir is None else str(Path(config.out_dir) / f"seed{k}"),
+                    progress_bar=False) for k in seeds]
 
 
 def _train_one(config: TrainConfig, baselines: dict[str, float] | None = None) -> dict[str, Any]:
@@ -76,5 +77,5 @@ def train_seeds(config: TrainConfig, seeds: list[int], backend: str = "process",
         cards[configs[index].seed] = card
         last = card["evaluations"][-1]["average_grip_index"] if card["evaluations"] else float("nan")
         print(f"seed {configs[index].seed}: {card['timesteps']} steps, held-out average grip index {last:.4f} "
-              f"-> {configs[index].out_dir}", flush=True)
+              f"-> {configs[index].run_dir()}", flush=True)
     return dict(sorted(cards.items()))

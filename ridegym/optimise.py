@@ -381,7 +381,7 @@ def tune_gains(
     bounds: Sequence[tuple[float, float]],
     scenario: object = "random_road",
     objective: str = "average",
-    x0: Sequence[float] | None = None,
+    x0: Sequence[float] | np.ndarray | None = None,
     params: VehicleParams | None = None,
     physics_hz: float = 10_000,
     control_hz: float = 1_000,

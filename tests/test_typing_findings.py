@@ -3,6 +3,9 @@
 import numpy as np
 import pytest
 
+from agents.lookup import RegeneratedLookupTable
+from agents.ppo import TrainConfig, default_run_dir
+from agents.sweep import seed_configs
 from ridegym.optimise import maximise_batched
 
 
@@ -14,3 +17,18 @@ def test_maximise_batched_refuses_an_objective_with_no_finite_value():
 
     with pytest.raises(ValueError, match="no value above -inf"):
         maximise_batched(hopeless, np.array([-1.0]), np.array([1.0]), n_screen=2, local_starts=0)
+
+
+@pytest.mark.parametrize("source", [True, 1.5, None])
+def test_regenerated_lookup_refuses_a_source_that_is_neither_a_delay_nor_a_path(source):
+    # these reached Path(source) and raised a TypeError; a bad input is a ValueError naming the field
+    with pytest.raises(ValueError, match="source must be"):
+        RegeneratedLookupTable(source)
+
+
+def test_a_seed_sweep_without_an_out_dir_trains_each_seed_in_its_default_folder():
+    # `ridegym train --seeds 0-1` without --out-dir crashed on Path(None)
+    configs = seed_configs(TrainConfig(), [4, 7])
+    assert [c.seed for c in configs] == [4, 7]
+    assert [c.run_dir() for c in configs] == [default_run_dir(c) for c in configs]
+    assert configs[0].run_dir().name.endswith("_seed4") and configs[1].run_dir().name.endswith("_seed7")
