@@ -53,8 +53,10 @@ OPSET = 17
 IR_VERSION = 8
 INPUT = "observation"
 OUTPUTS = ("action", "damping_n_s_per_m")
-_ACTIVATION_OPS = {"tanh": ("Tanh", {}), "relu": ("Relu", {}), "elu": ("Elu", {"alpha": 1.0}),
-                   "leaky_relu": ("LeakyRelu", {"alpha": 0.01}), "sigmoid": ("Sigmoid", {})}
+#: activation -> (ONNX op, the node's attributes as make_node keywords)
+_ACTIVATION_OPS: dict[str, tuple[str, dict[str, Any]]] = {
+    "tanh": ("Tanh", {}), "relu": ("Relu", {}), "elu": ("Elu", {"alpha": 1.0}),
+    "leaky_relu": ("LeakyRelu", {"alpha": 0.01}), "sigmoid": ("Sigmoid", {})}
 
 
 def build_onnx(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, Any], card: Mapping[str, Any]) -> bytes:
@@ -270,6 +272,7 @@ def feature_code(recipe: Mapping[str, Any], base_names: list[str]) -> str:
     import inspect
 
     from ridegym import features
+    from ridegym.observation import OBS_SPEED
 
     preview = recipe.get("preview")
     signals = tuple((idx, name) for name, idx in (preview["signals"] if preview else {}).items())
@@ -293,7 +296,7 @@ def feature_code(recipe: Mapping[str, Any], base_names: list[str]) -> str:
         "DT_S = 1.0 / CONTROL_HZ",
         f"SAMPLES = {int(recipe['window']['samples'])}  # the look-back window (row 0: now)",
         f"WHEELBASE_M = {float(preview['wheelbase_m']) if preview else 0.0!r}",
-        f"OBS_SPEED = {int(preview['speed_index']) if preview else features.OBS_SPEED}",
+        f"OBS_SPEED = {int(preview['speed_index']) if preview else OBS_SPEED}",
         f"PREVIEW_STEPS = {int(preview['steps']) if preview else 0}",
         f"_PREVIEW_SIGNALS = {signals!r}",
         "",

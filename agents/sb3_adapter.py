@@ -39,7 +39,7 @@ class SB3VecEnvAdapter(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 4)
 
-    def step_wait(self):
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         obs, reward, terminated, truncated, infos = self.venv.step(self._actions)
         dones = terminated | truncated
         r_f, r_r, r_c = infos["reward_front"], infos["reward_rear"], infos["reward_comfort"]

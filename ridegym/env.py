@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -10,6 +10,9 @@ from gymnasium import spaces
 
 from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
+
+if TYPE_CHECKING:
+    from .render import SideViewRenderer
 
 __all__ = ["Motorcycle5DOFEnv"]
 
@@ -137,7 +140,7 @@ class Motorcycle5DOFEnv(gym.Env):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._action = np.zeros((1, 4))
-        self._renderer = None
+        self._renderer: SideViewRenderer | None = None
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
