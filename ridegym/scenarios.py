@@ -252,7 +252,7 @@ class Scenario:
             span_s = _log(self.inputs_csv).duration_s
             if self.duration_s is None:
                 object.__setattr__(self, "duration_s", span_s)
-            elif isinstance(self.duration_s, (int, float)) and self.duration_s > span_s:
+            elif is_real(self.duration_s) and self.duration_s > span_s:  # (numpy numbers too; a string: below)
                 raise ValueError(f"scenario {self.name!r}: duration_s must not exceed the span of inputs_csv "
                                  f"{self.inputs_csv} ({span_s:g} s), got {self.duration_s!r}")
         elif self.duration_s is None:

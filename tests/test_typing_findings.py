@@ -32,3 +32,15 @@ def test_a_seed_sweep_without_an_out_dir_trains_each_seed_in_its_default_folder(
     assert [c.seed for c in configs] == [4, 7]
     assert [c.run_dir() for c in configs] == [default_run_dir(c) for c in configs]
     assert configs[0].run_dir().name.endswith("_seed4") and configs[1].run_dir().name.endswith("_seed7")
+
+
+def test_a_numpy_duration_longer_than_the_inputs_log_is_refused(tmp_path):
+    # the span check asked isinstance(duration_s, (int, float)): a numpy float32 passed it unchecked
+    from ridegym import Scenario
+
+    log = tmp_path / "log.csv"
+    log.write_text("time_s,brake_pressure_bar,bank_angle_deg,speed_mps\n"
+                   + "".join(f"{0.01 * k:.2f},0,0,20\n" for k in range(201)))
+    for duration_s in (100.0, np.float32(100.0)):
+        with pytest.raises(ValueError, match="must not exceed the span of inputs_csv"):
+            Scenario(inputs_csv=str(log), duration_s=duration_s)
