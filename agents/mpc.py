@@ -266,7 +266,7 @@ class SamplingMPC(DampingController):
         self.reset()
 
     @property
-    def name(self) -> str:  # type: ignore[override]
+    def name(self) -> str:  # type: ignore[override]  # a property over the base's class attribute
         return f"mpc_{self.variant}"
 
     def describe(self) -> dict:

@@ -184,7 +184,7 @@ class SemiActiveController(DampingController):
         return f"{self.law}_{self.form}"
 
     @property
-    def name(self) -> str:  # type: ignore[override]
+    def name(self) -> str:  # type: ignore[override]  # a property over the base's class attribute
         return self.key
 
     @abstractmethod

@@ -9,7 +9,7 @@ for a float (``10**400``); :func:`is_number` also asks for a finite value.
 from __future__ import annotations
 
 import math
-from typing import Any, TypeVar, overload
+from typing import Any, TypeAlias, TypeGuard, TypeVar, overload
 
 import numpy as np
 
@@ -17,20 +17,23 @@ __all__ = ["REAL_TYPES", "is_real", "is_number", "is_integer", "python_number"]
 
 REAL_TYPES = (int, float, np.integer, np.floating)
 
+#: what :func:`is_real` accepts
+Real: TypeAlias = int | float | np.integer[Any] | np.floating[Any]
+
 _T = TypeVar("_T")
 
 
-def is_real(x: object) -> bool:
+def is_real(x: object) -> TypeGuard[Real]:
     """A real number (numpy scalars included; booleans, strings and complex numbers not), finite or not."""
     return isinstance(x, REAL_TYPES) and not isinstance(x, (bool, np.bool_))
 
 
-def is_number(x: object) -> bool:
+def is_number(x: object) -> TypeGuard[Real]:
     """A finite real number (numpy scalars included, booleans not; an integer beyond the float range not)."""
     if not is_real(x):
         return False
     try:
-        return math.isfinite(x)  # type: ignore[arg-type]
+        return math.isfinite(x)
     except OverflowError:  # an int too large for a float
         return False
 

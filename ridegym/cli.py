@@ -173,7 +173,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ridegym {name}: interrupted", file=sys.stderr)
         return 130
     finally:
-        argparse.ArgumentParser.error = original_error  # type: ignore[method-assign]
+        argparse.ArgumentParser.error = original_error  # type: ignore[method-assign]  # put back
 
 
 if __name__ == "__main__":

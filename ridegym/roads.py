@@ -274,9 +274,9 @@ def repeated_header_names(source: object, names: tuple[str, ...] | None = None) 
 def _cell_float(cell: object) -> float:
     """One cell as a float: an integer beyond the float range as +-inf, anything else unreadable as NaN."""
     try:
-        return float(cell)  # type: ignore[arg-type]
+        return float(cell)  # type: ignore[arg-type]  # any cell: TypeError / ValueError caught below
     except OverflowError:
-        return math.inf if cell > 0 else -math.inf  # type: ignore[operator]
+        return math.inf if cell > 0 else -math.inf  # type: ignore[operator]  # an int (only ints overflow)
     except (TypeError, ValueError):
         return math.nan
 
