@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -10,6 +10,9 @@ from gymnasium import spaces
 
 from .actions import check_real_array
 from .episodes import EnvSettings, EpisodeBatch
+
+if TYPE_CHECKING:
+    from .render import SideViewRenderer
 
 __all__ = ["Motorcycle5DOFEnv"]
 
@@ -123,7 +126,7 @@ class Motorcycle5DOFEnv(gym.Env):
     ``reset(options={"scenario": ..., "initial_damping_n_s_per_m": ...})``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # per instance: the control rate
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 100}  # per instance: the control rate
 
     def __init__(self, render_mode: str | None = None, **settings: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -137,7 +140,7 @@ class Motorcycle5DOFEnv(gym.Env):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._action = np.zeros((1, 4))
-        self._renderer = None
+        self._renderer: SideViewRenderer | None = None
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -145,7 +148,9 @@ class Motorcycle5DOFEnv(gym.Env):
         # the slot's generator follows the env's np_random so seeding is reproducible
         self._batch.rngs[0] = self.np_random
         self._batch.reset_slot(0, None, options)
-        return self._batch.observe()[0].copy(), {"scenario": self._batch.scenarios[0].name}
+        scenario = self._batch.scenarios[0]
+        assert scenario is not None  # drawn by reset_slot
+        return self._batch.observe()[0].copy(), {"scenario": scenario.name}
 
     def step(self, action: np.ndarray):
         self._action[0] = check_real_array(action, (4,))
