@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import errno
 import os
+import shutil
 import signal
 import stat
 import subprocess
@@ -328,7 +329,11 @@ def patch_writer(monkeypatch, fn) -> None:
             monkeypatch.setattr(module, "atomic_write_bytes", fn)
 
 
-def test_write_outputs_writes_every_file_through_atomic_write(tmp_path, monkeypatch):
+@pytest.fixture(scope="module")
+def old_set(tmp_path_factory) -> tuple[Path, pd.DataFrame, list[str]]:
+    """One whole benchmark output set of ``benchmark_frame(0)``, written through a recording
+    atomic_write_bytes: (folder, frame, names written). Drawing its eight figures takes seconds,
+    so the module writes it once; a test that needs an old set on disk copies the folder."""
     from agents.benchmark import BenchmarkConfig, write_outputs
 
     written: list[str] = []
@@ -338,23 +343,30 @@ def test_write_outputs_writes_every_file_through_atomic_write(tmp_path, monkeypa
         written.append(Path(path).name)
         real(path, data)
 
-    patch_writer(monkeypatch, recording)
-    df = benchmark_frame()
-    out = tmp_path / "results"
-    write_outputs(df, BenchmarkConfig(out_dir=str(out)), 12.3)
+    df = benchmark_frame(0)
+    out = tmp_path_factory.mktemp("benchmark_set") / "results"
+    with pytest.MonkeyPatch.context() as m:
+        patch_writer(m, recording)
+        write_outputs(df, BenchmarkConfig(out_dir=str(out)), 12.3)
+    return out, df, written
+
+
+def test_write_outputs_writes_every_file_through_atomic_write(old_set):
+    out, df, written = old_set
     check_outputs_whole(out, df)
     assert sorted(written) == sorted(EXPECTED_OUTPUTS)  # each file written once, all through it
 
 
 @pytest.mark.parametrize("fail_at", [1, 2, 4])
-def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeypatch, fail_at):
+def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeypatch, old_set, fail_at):
     """A second benchmark write that dies at its n-th file: the folder keeps the whole old set
-    (the new set is written beside it and moved in only when complete)."""
+    (the new set is written beside it and moved in only when complete). The old set is the
+    module's, copied."""
     from agents.benchmark import BenchmarkConfig, write_outputs
 
     out = tmp_path / "results"
-    old_df, new_df = benchmark_frame(0), benchmark_frame(1)
-    write_outputs(old_df, BenchmarkConfig(out_dir=str(out)), 1.0)
+    shutil.copytree(old_set[0], out)
+    old_df, new_df = old_set[1], benchmark_frame(1)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     calls = []
     real = atomic_write_bytes
@@ -371,6 +383,7 @@ def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeyp
     patch_writer(monkeypatch, dying)
     with pytest.raises(OSError, match="No space left"):
         write_outputs(new_df, BenchmarkConfig(out_dir=str(out)), 2.0)
+    assert len(calls) == fail_at  # it died where it was meant to, not earlier
     check_outputs_whole(out)
     after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert after == before  # every file of the old set, none of the new
