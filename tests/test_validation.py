@@ -11,9 +11,16 @@ from ridegym.validation import CHECKS, ValidationConfig, main, run_validation, v
 VERDICTS = {"reproduced", "not reproduced", "n.a."}
 
 
+#: the coarsest run ``ridegym validate`` accepts that still runs every check (check 7's 0.5 ms delay
+#: step needs 2 kHz): these tests are about the rows, figures and provenance each check produces,
+#: not the verdicts (which ``ridegym validate --docs`` records at the defaults); about a third of the
+#: default run's time
+QUICK = ValidationConfig(physics_hz=2000.0, grid_points=3, freq_points=2, show_progress=False)
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    return run_validation(ValidationConfig(show_progress=False), figdir=tmp_path_factory.mktemp("val") / "figures")
+    return run_validation(QUICK, figdir=tmp_path_factory.mktemp("val") / "figures")
 
 
 def test_each_check_returns_its_rows(run):
