@@ -24,6 +24,9 @@ pytest.importorskip("stable_baselines3")
 from agents.ppo import RUNS_DIR, TrainConfig, default_run_dir, train  # noqa: E402
 
 SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
+#: the runs' control rate [Hz]: a held-out evaluation (every 256 steps here) costs one policy call per
+#: control step, and these tests are about the run's records, not the rate (25 Hz: a quarter of 100 Hz's calls)
+CONTROL_HZ = 25.0
 
 
 class Stop(Exception):
@@ -31,8 +34,9 @@ class Stop(Exception):
 
 
 def _config(out: Path, total: int = 1024, **kw) -> TrainConfig:
-    return TrainConfig(out_dir=str(out), total_timesteps=total, n_envs=4, eval_freq_steps=256, n_eval_episodes=2,
-                       checkpoint_freq_steps=256, progress_bar=False, tensorboard=False, extra_hyperparams=SMALL, **kw)
+    return TrainConfig(**dict(out_dir=str(out), total_timesteps=total, n_envs=4, control_hz=CONTROL_HZ,
+                              eval_freq_steps=256, n_eval_episodes=2, checkpoint_freq_steps=256, progress_bar=False,
+                              tensorboard=False, extra_hyperparams=SMALL) | kw)
 
 
 def _stop_at(limit: int):
@@ -90,13 +94,10 @@ def test_default_run_folder_is_per_configuration():
 def test_resume_with_another_configuration_refuses(tmp_path: Path, interrupted: Path, change, message):
     run = _copy(interrupted, tmp_path)
     before = _digest(run)
-    kw = dict(total_timesteps=1024, n_envs=4) | change
-    config = TrainConfig(out_dir=str(run), eval_freq_steps=256, n_eval_episodes=2, checkpoint_freq_steps=256,
-                         progress_bar=False, tensorboard=False, extra_hyperparams=SMALL,
-                         **{k: v for k, v in kw.items()})
     with pytest.raises(ValueError, match="another configuration") as info:
-        train(config)
+        train(_config(run, **change))
     assert message in str(info.value)
+    assert str(info.value).split("(saved -> asked): ")[1].split(". Choose")[0] == message  # that one alone
     assert _digest(run) == before  # nothing relabelled
 
 
