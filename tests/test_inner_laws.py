@@ -32,6 +32,10 @@ from ridegym.vector_env import Motorcycle5DOFVectorEnv
 
 ENV_ID = ridegym.ENV_ID
 SCENARIO = "random_road"  # 5 s
+#: the road of the comparisons at 1 kHz and above: its first second. A law driven from Python costs
+#: one call per control step, so this is 1000 steps at 1 kHz (more than the whole road's 500 at
+#: 100 Hz, with more switching of every law: groundhook_continuous 37 front changes against 24)
+SHORT = make_scenario(SCENARIO, duration_s=1.0)
 DELAYS = {"none": {}, "command": dict(damper_delay_s=0.003, delay_model="command")}
 LO, HI = DampingRange().min_n_s_per_m, DampingRange().max_n_s_per_m
 
@@ -67,8 +71,8 @@ def kernel_only(key):
     return law
 
 
-def run(controller, **kwargs):
-    return ridegym.simulate(SCENARIO, controller=controller, record_trace=False, **kwargs).metrics
+def run(controller, scenario=SHORT, **kwargs):
+    return ridegym.simulate(scenario, controller=controller, record_trace=False, **kwargs).metrics
 
 
 def assert_same_metrics(a, b):
@@ -86,10 +90,11 @@ def damping_obs(obs):
 @pytest.mark.parametrize("hz", [100, 1000])
 @pytest.mark.parametrize("key", sorted(SEMI_ACTIVE_LAWS))
 def test_kernel_law_equals_python_law_bit_for_bit(key, hz, delay):
+    road = make_scenario(SCENARIO) if hz == 100 else SHORT
     wrapped = PythonOnly(make_law(key))
-    python = run(wrapped, control_hz=hz, **DELAYS[delay])
-    kernel = run(kernel_only(key), control_hz=hz, **DELAYS[delay])
-    assert wrapped.calls == 5 * hz  # one Python call per control step on that path
+    python = run(wrapped, road, control_hz=hz, **DELAYS[delay])
+    kernel = run(kernel_only(key), road, control_hz=hz, **DELAYS[delay])
+    assert wrapped.calls == road.duration_s * hz  # one Python call per control step on that path
     assert_same_metrics(kernel, python)
 
 
@@ -117,8 +122,8 @@ def test_kernel_law_return_is_the_one_summed_at_its_rate():
 
     law = make_law("skyhook_on_off")
     settings = EnvSettings(control_hz=1000)
-    kernel = evaluate_controllers(lambda: law, [make_scenario("random_road")], settings)[0]
-    python = evaluate_controllers(lambda: PythonOnly(law), [make_scenario("random_road")], settings)[0]
+    kernel = evaluate_controllers(lambda: law, [SHORT], settings)[0]
+    python = evaluate_controllers(lambda: PythonOnly(law), [SHORT], settings)[0]
     assert kernel["average_grip_index"] == python["average_grip_index"]
     assert kernel["return"] == pytest.approx(python["return"], rel=1e-9)
 
@@ -153,7 +158,7 @@ def test_zero_actions_are_the_law_itself(mode):
     env = gymnasium.make(ENV_ID, scenario=SCENARIO, action_mode=mode, inner_law="skyhook_on_off", inner_law_hz=1000)
     _, info = episode(env, np.zeros(4))
     assert info["failure"] == ""
-    assert_same_metrics(info["episode_metrics"], run(make_law("skyhook_on_off"), control_hz=1000))
+    assert_same_metrics(info["episode_metrics"], run(make_law("skyhook_on_off"), SCENARIO, control_hz=1000))
     assert env.unwrapped.episode_metrics()["average_grip_index"] == info["episode_metrics"]["average_grip_index"]
 
 
