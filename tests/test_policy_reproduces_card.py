@@ -18,7 +18,17 @@ POLICIES = Path(__file__).resolve().parent.parent / "agents" / "policies"
 SHIPPED = sorted(p for p in [*POLICIES.glob("ppo_*"), *POLICIES.glob("ablation/*/seed*")] if (p / "card.json").is_file())
 
 
-@pytest.mark.parametrize("folder", SHIPPED, ids=lambda p: str(p.relative_to(POLICIES)))
+def _case(folder: Path):
+    """Each check is a full 16-episode evaluation (about half a second). The registry's policies
+    (``ppo_*``) and the first seed of each ablation variant (its observation features, action mode
+    and network: the code paths the variant exercises) run in the default layer; the other seeds
+    of a variant (the same code, other weights) in the slow layer."""
+    rel = folder.relative_to(POLICIES)
+    slow = rel.parts[0] == "ablation" and folder.name != "seed0"
+    return pytest.param(folder, id=str(rel), marks=[pytest.mark.slow] if slow else [])
+
+
+@pytest.mark.parametrize("folder", [_case(p) for p in SHIPPED])
 def test_loaded_policy_reproduces_its_card(folder):
     card = json.loads((folder / "card.json").read_text())
     recorded = card["evaluations"][-1]["average_grip_index"]
