@@ -491,7 +491,9 @@ def test_ppo_learns_on_native_vector_env():
     torch.set_num_threads(1)
     try:
         venv = make_sb3_vec_env(8, seed=0)
-        model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, seed=0, device="cpu")
+        # one epoch per rollout: the SB3 loop (rollouts, updates, predict) on the native vector env,
+        # not the optimiser, is what this checks
+        model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=1, seed=0, device="cpu")
         model.learn(2048)
         assert model.num_timesteps == 2048
         obs = venv.reset()
