@@ -71,10 +71,13 @@ def test_resume_continues_to_the_same_step_count(tmp_path: Path):
         if steps >= 768:
             raise Stop
 
+    # 25 Hz control: a quarter of the policy calls of each held-out evaluation (five here); the rate
+    # plays no part in what a resume keeps
+    kw = dict(eval_freq_steps=256, checkpoint_freq_steps=512, control_hz=25.0)
     with pytest.raises(Stop):
-        train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512), on_evaluation=stop_at_768)
+        train(_small_config(tmp_path, 1024, **kw), on_evaluation=stop_at_768)
     assert (tmp_path / "checkpoints" / "step_000000512").is_dir()
-    card = train(_small_config(tmp_path, 1024, eval_freq_steps=256, checkpoint_freq_steps=512))  # from step 512
+    card = train(_small_config(tmp_path, 1024, **kw))  # from step 512
     assert card["timesteps"] == 1024 and card["resumed_from_timesteps"] == 512
     history = json.loads((tmp_path / "eval.json").read_text())["history"]
     assert [h["timesteps"] for h in history] == [256, 512, 768, 1024]  # the first run's evaluations up to 512 kept
