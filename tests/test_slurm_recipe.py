@@ -17,8 +17,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("ray")
-
 REPO = Path(__file__).resolve().parent.parent
 NODE_SH = REPO / "scripts" / "slurm" / "ray_node.sh"
 
@@ -61,6 +59,7 @@ def test_scripts_are_valid_bash():
 
 @pytest.mark.heavy  # minutes: two Ray nodes and a benchmark through them (pytest -m heavy)
 def test_head_and_worker_nodes_run_the_benchmark_through_host_port(tmp_path_factory):
+    pytest.importorskip("ray")  # here, not at the top: the bash check needs no Ray, so collection skips its import
     tmp = Path(f"/tmp/rgslurm{os.getpid()}")  # short: Ray's unix sockets live in the temp folders
     out = tmp_path_factory.mktemp("bench")
     port = _free_port()
