@@ -18,6 +18,17 @@ from ridegym.roads import ROAD_DX_M
 from ridegym.settings import RideSettings
 
 SMALL = MPCSettings(horizon_steps=8, samples=16, iterations=2)
+BOUND = SMALL.replace(horizon_steps=16)  # the bound the comparisons below hold up against the others
+_bounds: dict[str, dict] = {}
+
+
+def preview_bound(name: str) -> dict:
+    """The metrics of mpc_preview (:data:`BOUND`) on ``name`` shortened to 0.8 s. Deterministic for
+    its seed (tested below), so run once per scenario for the module's comparisons."""
+    if name not in _bounds:
+        scenario = make_scenario(name, duration_s=0.8)
+        _bounds[name] = simulate(scenario, controller=MPCPreview(BOUND), record_trace=False).metrics
+    return _bounds[name]
 
 
 def _commands(rng: np.random.Generator, steps: int, n: int) -> np.ndarray:
@@ -88,8 +99,7 @@ def test_preview_bound_is_above_the_other_controllers(name: str) -> None:
         "skyhook_1khz": simulate(scenario, controller=Skyhook(), control_hz=1000, record_trace=False).metrics,
         "groundhook_1khz": simulate(scenario, controller=Groundhook(), control_hz=1000, record_trace=False).metrics,
         "passive_optimum": passive_floor(scenario, RideSettings(), max_iterations=15).metrics,
-        "mpc_preview": simulate(scenario, controller=MPCPreview(SMALL.replace(horizon_steps=16)),
-                                record_trace=False).metrics,
+        "mpc_preview": preview_bound(name),
     }
     value = {k: m["average_grip_index"] for k, m in grip.items()}
     assert grip["mpc_preview"]["failure"] == ""
@@ -159,7 +169,7 @@ def test_preview_bound_is_above_every_benchmark_controller() -> None:
     """Every controller of the default benchmark (feedback laws at 1 kHz, tables, one shipped PPO
     policy at its own rate) on one short scenario at 0 ms."""
     scenario = make_scenario("random_road", duration_s=0.8)
-    bound = simulate(scenario, controller=MPCPreview(SMALL.replace(horizon_steps=16)), record_trace=False).metrics
+    bound = preview_bound("random_road")
     assert bound["failure"] == ""
     for name in controller_names("benchmark"):
         entry = CONTROLLERS[name]
