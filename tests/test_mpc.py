@@ -117,9 +117,9 @@ def test_preview_follows_its_whole_episode_prediction_and_never_falls_below_its_
     assert np.all(np.diff(scores) >= -1e-9 * scores[:-1])  # the plan followed only ever improves
     assert result["average_grip_index"] == pytest.approx(scores[-1], rel=1e-9)  # the model is exact
     assert result["average_grip_index"] >= controller.floor.index * (1 - 1e-9)
-    plain = MPCPreview(SMALL.replace(verify=0))
-    simulate(scenario, controller=plain, settings=settings, record_trace=False)
-    assert plain.incumbent_scores == []
+    plain = MPCPreview(SMALL.replace(verify=0))  # no verification at any decision: 20 of them show it
+    simulate(make_scenario("braking", duration_s=0.2), controller=plain, settings=settings, record_trace=False)
+    assert plain.incumbent_scores == [] and len(plain.history) == 20
 
 
 def test_mpc_is_deterministic_for_a_seed() -> None:
