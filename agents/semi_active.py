@@ -46,7 +46,6 @@ need updates of 250-1000 Hz; at 100 Hz they lose most of their edge.
 
 from __future__ import annotations
 
-import json
 import math
 from abc import abstractmethod
 from pathlib import Path
@@ -54,7 +53,8 @@ from pathlib import Path
 import numpy as np
 
 from ridegym.checks import is_number
-from ridegym.laws import law_row
+from ridegym.laws import LAW_KEYS, SEMI_ACTIVE_GAINS_PATH, law_row, load_gains
+from ridegym.laws import corner_pair as _pair
 from ridegym.observation import OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
 
 from .base import DampingController, DampingRange
@@ -76,7 +76,6 @@ __all__ = [
     "make_law",
 ]
 
-SEMI_ACTIVE_GAINS_PATH = Path(__file__).resolve().parent / "gains" / "semi_active.json"
 FORMS = ("on_off", "continuous")
 _FRONT = (OBS_RATE_F, OBS_WHEEL_VEL_F, OBS_ACCEL_F)
 _REAR = (OBS_RATE_R, OBS_WHEEL_VEL_R, OBS_ACCEL_R)
@@ -97,26 +96,6 @@ def _all_signals(observation: np.ndarray) -> tuple[tuple[float, float, float, fl
     o = np.asarray(observation).tolist()
     r_f, w_f, r_r, w_r = o[OBS_RATE_F], o[OBS_WHEEL_VEL_F], o[OBS_RATE_R], o[OBS_WHEEL_VEL_R]
     return (r_f, w_f, w_f - r_f, o[OBS_ACCEL_F]), (r_r, w_r, w_r - r_r, o[OBS_ACCEL_R])
-
-
-def load_gains(key: str, path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> dict:
-    """The tuned settings stored under ``key`` (e.g. ``"skyhook_on_off"``) in ``path``."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path} does not exist: run scripts/optimise_passive.py --semi-active, "
-                         "or pass gains explicitly")
-    controllers = json.loads(path.read_text()).get("controllers", {})
-    if key not in controllers:
-        raise ValueError(f"{path} has no gains for {key!r}; known: {sorted(controllers)}")
-    return controllers[key]
-
-
-def _pair(value: object, name: str) -> tuple[float, float]:
-    """A (front, rear) pair of finite positive numbers [N s/m] from a scalar or a pair."""
-    values = np.broadcast_to(np.asarray(value, dtype=np.float64), (2,))
-    if not np.all(np.isfinite(values)) or np.any(values <= 0):
-        raise ValueError(f"{name} must be finite and > 0 N s/m (scalar or (front, rear)), got {value!r}")
-    return float(values[0]), float(values[1])
 
 
 def _where(condition: object, if_true: object, if_false: object) -> object:
@@ -316,19 +295,13 @@ class AccelerationDrivenDamper(SemiActiveController):
         return a_b * (v_b - v_w) > 0.0
 
 
-#: (class, form) of every law and form, keyed as in semi_active.json
+_LAW_CLASSES: dict[str, type[SemiActiveController]] = {
+    "skyhook": Skyhook, "groundhook": Groundhook, "hybrid": HybridSkyhookGroundhook, "add": AccelerationDrivenDamper}
+
+#: (class, form) of every law and form, by the one name of :data:`ridegym.laws.LAW_KEYS`
 SEMI_ACTIVE_LAWS: dict[str, tuple[type[SemiActiveController], str]] = {
-    "skyhook_on_off": (Skyhook, "on_off"),
-    "skyhook_continuous": (Skyhook, "continuous"),
-    "groundhook_on_off": (Groundhook, "on_off"),
-    "groundhook_continuous": (Groundhook, "continuous"),
-    "hybrid_on_off": (HybridSkyhookGroundhook, "on_off"),
-    "hybrid_continuous": (HybridSkyhookGroundhook, "continuous"),
-    "add_on_off": (AccelerationDrivenDamper, "on_off"),
-}
-
-
-_KERNEL_CLASSES = (Skyhook, Groundhook, HybridSkyhookGroundhook, AccelerationDrivenDamper)
+    key: (_LAW_CLASSES[law], form) for key, (law, form) in LAW_KEYS.items()}
+_KERNEL_CLASSES = tuple(_LAW_CLASSES.values())
 
 
 # ---------------------------------------------------------------------------- tuning space

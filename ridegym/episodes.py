@@ -28,7 +28,7 @@ from . import dynamics as dyn
 from .actions import check_real_array
 from .engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from .features import MAX_HISTORY, ObservationFeatures, feature_bounds, feature_names
-from .laws import LAW_SIZE
+from .laws import LAW_KEYS, LAW_SIZE, law_row_of
 from .observation import observation_bounds, observation_names
 from .scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario, shared_inputs
 from .settings import RideSettings, is_number
@@ -121,10 +121,8 @@ class EnvSettings(RideSettings):
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         if not is_number(self.residual_ratio) or not 1.0 < self.residual_ratio <= 100.0:
             raise ValueError(f"residual_ratio must be in (1, 100], got {self.residual_ratio!r}")
-        from agents.semi_active import SEMI_ACTIVE_LAWS
-
-        if self.inner_law not in SEMI_ACTIVE_LAWS:
-            raise ValueError(f"inner_law must be one of {sorted(SEMI_ACTIVE_LAWS)}, got {self.inner_law!r}")
+        if self.inner_law not in LAW_KEYS:
+            raise ValueError(f"inner_law must be one of {sorted(LAW_KEYS)}, got {self.inner_law!r}")
         hz = self.inner_law_hz
         if not is_number(hz):
             raise ValueError(f"inner_law_hz must be a number [Hz], got {hz!r}")
@@ -162,19 +160,13 @@ class EnvSettings(RideSettings):
         if self.action_mode == "damping":
             mode = dyn.MAP_LOG if rng.mapping == "log" else dyn.MAP_LINEAR
             return mode, np.zeros((n, LAW_SIZE)), self.substeps, 0.0
-        from agents.semi_active import SEMI_ACTIVE_LAWS, make_law
-
-        if self.inner_law_settings is None:
-            cls, form = SEMI_ACTIVE_LAWS[self.inner_law]
-            law = cls(form=form, damping_range=rng)  # the tuned defaults
-        else:
+        settings = None  # the tuned defaults
+        if self.inner_law_settings is not None:
             g_f, g_r, o_f, o_r, alpha = self.inner_law_settings
-            settings = {"gain_n_s_per_m": (g_f, g_r), "off_n_s_per_m": (o_f, o_r)}
-            if self.inner_law.startswith("hybrid"):
-                settings["alpha"] = alpha
-            law = make_law(self.inner_law, settings, rng)
+            settings = {"gain_n_s_per_m": (g_f, g_r), "off_n_s_per_m": (o_f, o_r), "alpha": alpha}
+        row = law_row_of(self.inner_law, settings, rng.min_n_s_per_m, rng.max_n_s_per_m)
         mode = dyn.MAP_LAW_GAINS if self.action_mode == "law_gains" else dyn.MAP_LAW_RESIDUAL
-        return mode, np.tile(law.kernel_law(), (n, 1)), self.inner_law_every, math.log(self.residual_ratio)
+        return mode, np.tile(row, (n, 1)), self.inner_law_every, math.log(self.residual_ratio)
 
     @classmethod
     def from_kwargs(cls, **kwargs: object) -> EnvSettings:

@@ -35,6 +35,9 @@ How the env's actions drive a law (``EnvSettings.action_mode``, :mod:`ridegym.ep
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
 from .checks import is_number
@@ -46,7 +49,12 @@ __all__ = [
     "LAW_GROUNDHOOK",
     "LAW_HYBRID",
     "LAW_ADD",
+    "LAW_KEYS",
+    "SEMI_ACTIVE_GAINS_PATH",
+    "corner_pair",
     "law_row",
+    "law_row_of",
+    "load_gains",
 ]
 
 LAW_SIZE = 9
@@ -55,6 +63,57 @@ LAW_SKYHOOK, LAW_GROUNDHOOK, LAW_HYBRID, LAW_ADD = 1, 2, 3, 4
 #: law name (as in agents/gains/semi_active.json, before the form) -> code
 LAW_CODES = {"skyhook": LAW_SKYHOOK, "groundhook": LAW_GROUNDHOOK, "hybrid": LAW_HYBRID, "add": LAW_ADD}
 FORM_CODES = {"on_off": 0, "continuous": 1}
+
+#: every law and form by its one name (as the registry, the env's ``inner_law``, the gains file
+#: and the Python controllers of :mod:`agents.semi_active` name it): ``key -> (law, form)``
+LAW_KEYS: dict[str, tuple[str, str]] = {
+    "skyhook_on_off": ("skyhook", "on_off"),
+    "skyhook_continuous": ("skyhook", "continuous"),
+    "groundhook_on_off": ("groundhook", "on_off"),
+    "groundhook_continuous": ("groundhook", "continuous"),
+    "hybrid_on_off": ("hybrid", "on_off"),
+    "hybrid_continuous": ("hybrid", "continuous"),
+    "add_on_off": ("add", "on_off"),
+}
+
+SEMI_ACTIVE_GAINS_PATH = Path(__file__).resolve().parent.parent / "agents" / "gains" / "semi_active.json"
+"""The laws' tuned settings (``ridegym optimise --semi-active`` writes them), keyed by :data:`LAW_KEYS`."""
+
+
+def load_gains(key: str, path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> dict:
+    """The tuned settings stored under ``key`` (e.g. ``"skyhook_on_off"``) in ``path``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path} does not exist: run scripts/optimise_passive.py --semi-active, "
+                         "or pass gains explicitly")
+    controllers = json.loads(path.read_text()).get("controllers", {})
+    if key not in controllers:
+        raise ValueError(f"{path} has no gains for {key!r}; known: {sorted(controllers)}")
+    return controllers[key]
+
+
+def corner_pair(value: object, name: str) -> tuple[float, float]:
+    """A (front, rear) pair of finite positive numbers [N s/m] from a scalar or a pair."""
+    values = np.broadcast_to(np.asarray(value, dtype=np.float64), (2,))
+    if not np.all(np.isfinite(values)) or np.any(values <= 0):
+        raise ValueError(f"{name} must be finite and > 0 N s/m (scalar or (front, rear)), got {value!r}")
+    return float(values[0]), float(values[1])
+
+
+def law_row_of(key: str, settings: dict | None, lo_n_s_per_m: float, hi_n_s_per_m: float) -> np.ndarray:
+    """The kernel row of law ``key`` (:data:`LAW_KEYS`) with ``settings`` (``gain_n_s_per_m``,
+    ``off_n_s_per_m``, hybrids ``alpha``), or its tuned settings (:func:`load_gains`) for None,
+    saturated to ``[lo, hi]``: the row its controller in :mod:`agents.semi_active` runs."""
+    if key not in LAW_KEYS:
+        raise ValueError(f"unknown law {key!r}; known: {sorted(LAW_KEYS)}")
+    law, form = LAW_KEYS[key]
+    given = load_gains(key) if settings is None else settings
+    gain = corner_pair(given["gain_n_s_per_m"], "gain_n_s_per_m")
+    off = corner_pair(given.get("off_n_s_per_m", lo_n_s_per_m), "off_n_s_per_m")
+    alpha = 1.0
+    if law == "hybrid":
+        alpha = float(given["alpha"] if "alpha" in given else load_gains(key)["alpha"])
+    return law_row(law, form, gain, off, alpha, lo_n_s_per_m, hi_n_s_per_m)
 
 
 def law_row(law: str, form: str, gain_n_s_per_m: tuple[float, float], off_n_s_per_m: tuple[float, float],
