@@ -36,6 +36,8 @@ import math
 import numpy as np
 
 __all__ = [
+    "COMFORT_RATE_HZ",
+    "comfort_decimation",
     "WK_PARAMETERS",
     "MIN_SAMPLE_RATE_HZ",
     "wk_magnitude",
@@ -101,8 +103,16 @@ def wk_sos(fs_hz: float) -> np.ndarray:
     return _wk_sos(_check_rate(fs_hz)).copy()
 
 
+COMFORT_RATE_HZ = 1_000.0  # sample rate of the ISO 2631-1 comfort filter [Hz]
+
+
+def comfort_decimation(physics_hz: float) -> int:
+    """Physics steps averaged into one sample of the ISO 2631-1 comfort filter (about 1 kHz)."""
+    return max(1, int(round(physics_hz / COMFORT_RATE_HZ)))
+
+
 #: :func:`wk_sos` at 1 kHz, the comfort rate of every engine at a physics rate that is a multiple of
-#: 1 kHz (``engine.COMFORT_RATE_HZ``), as scipy.signal designs it, bit for bit (float.hex; tested
+#: 1 kHz (:data:`COMFORT_RATE_HZ`), as scipy.signal designs it, bit for bit (float.hex; tested
 #: against the design): an engine then needs no scipy.signal, whose import takes longer than a
 #: whole first episode
 _WK_SOS_1KHZ = (

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
-from .comfort import wk_sos
+from .comfort import COMFORT_RATE_HZ, comfort_decimation, wk_sos
 from .metrics import metrics_from_sums
 from .observation import N_FULL, N_SENSORS, write_observations
 from .params import VehicleParams
@@ -22,9 +22,8 @@ from .scenarios import INPUT_DT_S, SERIES_COLUMNS, ScenarioInputs
 from .settings import RideSettings
 from .threads import FasterOfTwo, quiet_openmp_wait
 
-__all__ = ["RideEngine", "SlotState", "check_num_threads", "BASE_DAMPING_N_S_PER_M", "COMFORT_RATE_HZ"]
+__all__ = ["RideEngine", "SlotState", "check_num_threads", "BASE_DAMPING_N_S_PER_M"]
 
-COMFORT_RATE_HZ = 1_000.0  # sample rate of the ISO 2631-1 comfort filter [Hz]
 DELAY_INDEX = {name: i for i, name in enumerate(dyn.DELAY_MODELS)}
 
 
@@ -40,11 +39,6 @@ def check_num_threads(num_threads: object) -> int:
 
 # thesis base setting, section 4.1: 2.5 N s/mm compression, 3.0 N s/mm rebound, front and rear
 BASE_DAMPING_N_S_PER_M = np.array([2500.0, 3000.0, 2500.0, 3000.0])
-
-
-def comfort_decimation(physics_hz: float) -> int:
-    """Physics steps averaged into one sample of the ISO 2631-1 comfort filter (about 1 kHz)."""
-    return max(1, int(round(physics_hz / COMFORT_RATE_HZ)))
 
 
 @dataclass

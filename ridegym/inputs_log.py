@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .roads import read_csv_columns
+from .roads import MAX_DURATION_S, read_csv_columns
 
 __all__ = ["LOG_COLUMNS", "MAX_LOG_ROWS", "MAX_LOG_DURATION_S", "InputsLog", "read_inputs_log"]
 
 LOG_COLUMNS = ("time_s", "brake_pressure_bar", "bank_angle_deg", "speed_mps")
 MAX_LOG_ROWS = 2_000_000  # rows of a log (600 s at 1 kHz is 600,000)
 MAX_LOG_BYTES = 256 * 1024 * 1024  # size of a log file [bytes]
-MAX_LOG_DURATION_S = 600.0  # the longest scenario [s] (ridegym.scenarios.MAX_DURATION_S)
+MAX_LOG_DURATION_S = MAX_DURATION_S  # the longest scenario [s]
 MIN_LOG_DURATION_S = 0.05  # the shortest scenario [s]
 # allowed ranges of the channels (the Scenario field rules)
 LOG_RANGES = {

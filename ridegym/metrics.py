@@ -141,8 +141,7 @@ def heave_wk_rms_from_trace(heave_accel_mps2: np.ndarray, dt_s: float) -> float:
     intervals only, as the kernel samples), weighted by Wk, RMS about the mean."""
     from scipy.signal import sosfilt
 
-    from .comfort import decimated_rms_inputs, wk_sos
-    from .engine import comfort_decimation
+    from .comfort import comfort_decimation, decimated_rms_inputs, wk_sos
 
     physics_hz = 1.0 / dt_s
     every = comfort_decimation(physics_hz)

@@ -349,14 +349,14 @@ def read_csv_columns(
 
 
 MAX_SPEED_MPS = 100.0  # top scenario speed [m/s] (Scenario's speed_mps bound)
+MAX_DURATION_S = 600.0  # longest scenario [s] (Scenario's duration_s bound, an inputs log's length)
+ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
 CSV_WHEELBASE_ALLOWANCE_M = 5.0  # room for any wheelbase behind distance 0 [m]
 
 
 def _max_csv_distance_m() -> float:
     """The farthest distance [m] a road CSV may reach: the longest ride at the top speed
-    (``scenarios.MAX_DURATION_S`` x 100 m/s) plus the rear wheel's start behind 0 and the margins."""
-    from .scenarios import MAX_DURATION_S, ROAD_MARGIN_M
-
+    (``MAX_DURATION_S`` x ``MAX_SPEED_MPS``) plus the rear wheel's start behind 0 and the margins."""
     return MAX_DURATION_S * MAX_SPEED_MPS + CSV_WHEELBASE_ALLOWANCE_M + 2 * ROAD_MARGIN_M
 
 

@@ -49,7 +49,7 @@ import numpy as np
 
 from .checks import is_integer, is_number, is_real
 from .inputs_log import InputsLog, read_inputs_log
-from .roads import ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
+from .roads import MAX_DURATION_S, ROAD_MARGIN_M, ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
 
 __all__ = [
     "INPUT_DT_S",
@@ -67,7 +67,6 @@ __all__ = [
 ]
 
 INPUT_DT_S = 1e-3  # sample interval of the brake / bank / speed series [s]
-MAX_DURATION_S = 600.0  # longest scenario [s]
 DEFAULT_DURATION_S = 5.0  # duration of a scenario without a log, unless given [s]
 MAX_POINTS = 10_000  # breakpoints of one programme (longer inputs: inputs_csv)
 # allowed values of the breakpoint programmes: (low, high, unit), the ranges of the trapezoid fields
@@ -81,7 +80,6 @@ NUMBER_FIELDS = ("duration_s", "speed_mps", "step_height_m", "step_rise_time_s",
                  "brake_start_s", "brake_ramp_s", "brake_hold_s", "brake_release_s", "bank_peak_deg", "bank_start_s",
                  "bank_duration_s")
 SERIES_COLUMNS = 5  # brake [bar], bank [rad], speed [m/s], cos(bank), 1 / cos(bank)
-ROAD_MARGIN_M = 2.0  # road generated beyond the distance covered [m]
 THESIS_ROAD_CLASS = "B"  # about 8 mm RMS over 0.011-10 cycle/m: the "about 10 mm" of the 2-DOF study
 SHARED_INPUTS_MAX_BYTES = 256 * 2**20  # built inputs :func:`shared_inputs` keeps per process [bytes]
 
