@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
-from .comfort import COMFORT_RATE_HZ, comfort_decimation, wk_sos
+from .comfort import comfort_decimation, wk_sos
 from .metrics import metrics_from_sums
 from .observation import N_FULL, N_SENSORS, write_observations
 from .params import VehicleParams

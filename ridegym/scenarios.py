@@ -49,7 +49,7 @@ import numpy as np
 
 from .checks import is_integer, is_number, is_real
 from .inputs_log import InputsLog, read_inputs_log
-from .roads import MAX_DURATION_S, ROAD_MARGIN_M, ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
+from .roads import MAX_DURATION_S, ROAD_DX_M, ROAD_MARGIN_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
 
 __all__ = [
     "INPUT_DT_S",
