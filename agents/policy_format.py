@@ -37,14 +37,15 @@ from ridegym.features import MAX_HISTORY, feature_names
 from ridegym.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
 from ridegym.observation import observation_names
 
+from .policy_graph import WEIGHTS, actor_layers, build_onnx, card_feature_recipe, verified_graph
+
 __all__ = [
     "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS", "MAX_FILE_BYTES",
-    "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields", "card_feature_recipe", "actor_layers",
+    "PolicyFolder", "sha256", "parse_policy_kwargs", "policy_card_fields",
     "numpy_actor", "check_normalisation", "read_policy_folder", "write_policy_files", "write_policy_folder",
 ]
 
 CARD = "card.json"
-WEIGHTS = "weights.safetensors"
 NORMALISATION = "normalisation.json"
 ONNX = "policy.onnx"
 EVAL = "eval.json"
@@ -118,27 +119,6 @@ def parse_policy_kwargs(text: str) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- the actor as arrays
-
-def actor_layers(weights: Mapping[str, np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(W, b) of the actor in order: SB3's ``mlp_extractor.policy_net.<i>`` then ``action_net``.
-
-    :raises ValueError: when a layer is missing or the shapes do not chain.
-    """
-    indices = sorted({int(k.split(".")[2]) for k in weights
-                      if k.startswith("mlp_extractor.policy_net.") and k.endswith(".weight")})
-    names = [f"mlp_extractor.policy_net.{i}" for i in indices] + ["action_net"]
-    layers = []
-    for name in names:
-        w, b = weights.get(f"{name}.weight"), weights.get(f"{name}.bias")
-        if w is None or b is None:
-            raise ValueError(f"{WEIGHTS} has no {name}.weight / {name}.bias")
-        w, b = np.asarray(w), np.asarray(b)
-        if w.ndim != 2 or b.shape != (w.shape[0],) or (layers and layers[-1][0].shape[0] != w.shape[1]):
-            raise ValueError(f"{WEIGHTS}: {name} has shapes {w.shape} / {b.shape} that do not chain")
-        layers.append((w, b))
-    if layers[-1][0].shape[0] != 4:
-        raise ValueError(f"{WEIGHTS}: action_net gives {layers[-1][0].shape[0]} outputs, the env takes 4")
-    return layers
 
 
 def numpy_actor(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, Any], activation: str,
@@ -299,14 +279,13 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
     The folder may hold no symbolic link; each file is read once, within its size cap
     (:data:`MAX_FILE_BYTES`), and the bytes checked are the bytes used. The card's settings pass
     the env's validators before anything reads them. The graph is rebuilt from the weights
-    (:func:`agents.onnx_export.verified_graph`) and must equal the stored one byte for byte.
+    (:func:`agents.policy_graph.verified_graph`) and must equal the stored one byte for byte.
 
     :raises ValueError: naming the folder and file for a missing, unlisted, altered or malformed file.
     """
     from safetensors import SafetensorError
     from safetensors.numpy import load as load_safetensors
 
-    from .onnx_export import verified_graph
 
     folder = Path(path)
     card_path = folder / CARD
@@ -393,7 +372,6 @@ def write_policy_files(folder: str | Path, card: dict[str, Any], weights: Mappin
     """
     from safetensors.numpy import save as save_safetensors
 
-    from .onnx_export import build_onnx
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -471,30 +449,3 @@ def policy_card_fields(settings: Mapping[str, Any], damping_range: DampingRange,
     if recipe is not None:
         fields["features"] = recipe
     return fields
-
-
-def card_feature_recipe(card: Mapping[str, Any]) -> dict[str, Any] | None:
-    """How the card's appended features are built from raw base observations
-    (:func:`ridegym.features.feature_recipe`): the card's own ``features`` entry, else derived
-    from its settings and the thesis bike's wheelbase (what a loaded policy uses); None without features."""
-    s = card["settings"]
-    history, preview = int(s.get("observation_history", 0)), bool(s.get("wheelbase_preview", False))
-    if "features" in card:
-        recipe = card["features"]
-        ok = isinstance(recipe, dict) and (history or preview)
-        ok = ok and isinstance(recipe.get("history"), dict) and recipe["history"].get("steps") == history
-        ok = ok and ("preview" in recipe) == preview
-        if ok and preview:
-            wheelbase = recipe["preview"].get("wheelbase_m") if isinstance(recipe["preview"], dict) else None
-            ok = isinstance(wheelbase, (int, float)) and not isinstance(wheelbase, bool) and 0 < wheelbase < 10
-        if not ok:
-            raise ValueError("features does not match the settings' observation_history / wheelbase_preview "
-                             "(or has no wheelbase_m in (0, 10) m)")
-        return dict(recipe)
-    if not (history or preview):
-        return None
-    from ridegym.features import feature_recipe
-    from ridegym.params import VehicleParams
-
-    base_dim = len(observation_names(s.get("observation", "sensors")))
-    return feature_recipe(base_dim, history, preview, float(s["control_hz"]), VehicleParams().wheelbase_m)

@@ -588,7 +588,7 @@ class PPOController:
     """
 
     def __init__(self, folder: PolicyFolder) -> None:
-        from .onnx_export import check_onnx
+        from .policy_graph import check_onnx
 
         self.folder = folder
         self.card = folder.card

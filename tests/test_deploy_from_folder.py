@@ -83,7 +83,8 @@ def test_deployer_with_numpy_and_onnxruntime_reproduces_the_controller_in_closed
 
 
 def test_card_names_the_features_and_a_changed_wheelbase_is_refused(tmp_path: Path):
-    from agents.policy_format import card_feature_recipe, read_policy_folder
+    from agents.policy_format import read_policy_folder
+    from agents.policy_graph import card_feature_recipe
 
     card = read_policy_folder(DISTILLED).card
     recipe = card_feature_recipe(card)

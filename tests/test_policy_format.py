@@ -142,7 +142,7 @@ def test_graph_with_a_custom_domain_is_refused(folder: Path):
     _relist(folder)
     with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds"):
         _load(folder)
-    from agents.onnx_export import check_onnx  # and the interface check on its own refuses it too
+    from agents.policy_graph import check_onnx  # and the interface check on its own refuses it too
 
     with pytest.raises(ValueError, match="policy.onnx uses a non-standard operator domain"):
         check_onnx(model.SerializeToString(), 16, str(folder / "policy.onnx"))
@@ -379,7 +379,7 @@ def test_a_memory_bomb_graph_is_refused_without_being_run(folder: Path):
     import onnx
     from onnx import helper, numpy_helper
 
-    from agents.onnx_export import check_onnx
+    from agents.policy_graph import check_onnx
 
     model = onnx.load_model_from_string((folder / "policy.onnx").read_bytes())
     graph = model.graph
@@ -405,14 +405,14 @@ def test_a_folder_verified_once_is_not_rebuilt_but_an_altered_one_is_refused(tmp
     """The in-process record of verified folders is keyed on the SHA-256 of the card and of each
     file: loading the same bytes again skips the rebuild, and a graph altered after a verified load
     (re-hashed in the card, so it passes the hash check) is rebuilt and refused."""
-    import agents.onnx_export as onnx_export
+    import agents.policy_format as policy_format
 
     folder = tmp_path / "p"
     shutil.copytree(SHIPPED, folder, ignore=shutil.ignore_patterns("checkpoints", "tb"))
     read_policy_folder(folder)
     calls = []
-    real = onnx_export.verified_graph
-    onnx_export.verified_graph = lambda *a, **k: calls.append(1) or real(*a, **k)
+    real = policy_format.verified_graph
+    policy_format.verified_graph = lambda *a, **k: calls.append(1) or real(*a, **k)
     try:
         read_policy_folder(folder)
         assert calls == []  # the same bytes: not rebuilt
@@ -426,4 +426,4 @@ def test_a_folder_verified_once_is_not_rebuilt_but_an_altered_one_is_refused(tmp
             read_policy_folder(folder)
         assert calls == [1]
     finally:
-        onnx_export.verified_graph = real
+        policy_format.verified_graph = real
