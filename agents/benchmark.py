@@ -25,7 +25,7 @@ names and order in the summary and the figures.
 Any policy folder runs too (``BenchmarkConfig(policies=(PATH, ...))``, ``ridegym benchmark --policy
 PATH``): a shipped one, an imported one or the run folder ``ridegym train`` writes (its
 ``checkpoints/`` and ``tb/`` are never read). It loads through the registry's verified loader
-(:meth:`agents.ppo.PPOController.load`) and is named from its card (:func:`policy_name`): folders of
+(:meth:`agents.policy.PolicyController.load`) and is named from its card (:func:`policy_name`): folders of
 one kind and delay configuration are the seeds of one controller, and replace the shipped folders
 of that name. The report (headline, summary, figures) is :mod:`agents.benchmark_report`.
 """
@@ -130,17 +130,17 @@ def policy_name(card: dict) -> str:
     else:
         kind = {"damping": "ppo", "law_residual": "ppo_residual", "law_gains": "ppo_gains"}.get(mode, f"ppo_{mode}")
     delay_ms = 1000.0 * float(settings.get("damper_delay_s", 0.0))
-    return learned_name(kind, delay_ms, settings.get("delay_model", "thesis"))  # as PPOController.delay_model
+    return learned_name(kind, delay_ms, settings.get("delay_model", "thesis"))  # as PolicyController.delay_model
 
 
 def _policy_specs(paths: tuple[str, ...]) -> list[tuple[str, str, int]]:
     """(name, folder, control rate) of each policy folder, loaded and verified as the registry
     loads them (ValueError naming the folder's bad file)."""
-    from .ppo import PPOController
+    from .policy import PolicyController
 
     out = []
     for path in paths:
-        policy = PPOController.load(path)
+        policy = PolicyController.load(path)
         out.append((policy_name(policy.card), str(Path(path)), int(policy.control_hz)))
     return out
 
@@ -184,9 +184,9 @@ def _factory(spec: dict) -> Callable[[], object]:
     run = RunSettings(damper_delay_ms=spec["delay_ms"], control_hz=spec["control_hz"], policy=spec.get("policy"),
                       delay_model=spec.get("delay_model", DEFAULT_DELAY_MODEL))
     if name not in CONTROLLERS and spec.get("policy"):  # a policy folder of a kind the registry has no entry for
-        from .ppo import PPOController  # the registry's loader for every policy entry
+        from .policy import PolicyController  # the registry's loader for every policy entry
 
-        policy = PPOController.load(spec["policy"])
+        policy = PolicyController.load(spec["policy"])
         policy.registry_name = name
         return lambda: policy
     if name in CONTROLLERS and CONTROLLERS[name].stateless:

@@ -12,7 +12,7 @@ history and the wheelbase preview, :mod:`ridegym.features`), at 100 Hz:
 3. each seed fits the network on the pool (seeded initialisation and batches; 10 % of the
    episodes held out, the weights of the best held-out loss kept) and is written as an ordinary
    policy folder (:mod:`agents.policy_format`: the ONNX graph, loaded by
-   :class:`agents.ppo.PPOController`), with its held-out evaluation on the card.
+   :class:`agents.policy.PolicyController`), with its held-out evaluation on the card.
 
 The data of a round are written whole (``round<k>.npz``) beside ``config.json``; a rerun reuses
 the rounds already made and refuses a folder made with other settings. The labels are actions
@@ -126,7 +126,7 @@ def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.nda
     from ridegym import simulate
 
     from .mpc import make_mpc
-    from .ppo import PPOController
+    from .policy import PolicyController
 
     config_dict, round_index, k, policy_folder = job
     config = DistillConfig(**(config_dict | {"hidden": tuple(config_dict["hidden"]), "seeds": tuple(config_dict["seeds"])}))
@@ -134,7 +134,7 @@ def _episode(job: tuple[dict, int, int, str | None]) -> tuple[np.ndarray, np.nda
     scenario = TrainingSampler(duration_s=config.duration_s).sample(rng)
     bike = _bike(config, rng)
     mpc = make_mpc("state", config.control_hz, **config.mpc_changes)
-    policy = PPOController.load(policy_folder) if policy_folder else None
+    policy = PolicyController.load(policy_folder) if policy_folder else None
     recorder = _Recorder(mpc, policy)
     result = simulate(scenario, controller=recorder, damper_delay_s=config.damper_delay_s,
                       delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False, params=bike)
@@ -229,8 +229,9 @@ def fit_policy(config: DistillConfig, x: np.ndarray, y: np.ndarray, lengths: np.
 def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict, seed: int, info: dict) -> dict:
     from ridegym.evaluation import evaluate_controllers
 
+    from .policy import PolicyController
     from .policy_format import policy_card_fields, write_policy_folder
-    from .ppo import PPOController, _git_commit, evaluation_entry, held_out_scenarios  # noqa: PLC2701
+    from .ppo import _git_commit, evaluation_entry, held_out_scenarios  # noqa: PLC2701
 
     settings = config.env_settings()
     card = {"algo": "BC+DAgger from mpc_state", "git_commit": _git_commit(),
@@ -242,7 +243,7 @@ def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict
                 f"--{k.replace('_', '-')} {v}" for k, v in asdict(config).items()
                 if k in ("out_dir", "damper_delay_s", "delay_model", "bike_spread") or v != getattr(DistillConfig(), k))}
     write_policy_folder(folder, card, weights, norm)
-    policy = PPOController.load(folder)  # the evaluation runs the shipped graph
+    policy = PolicyController.load(folder)  # the evaluation runs the shipped graph
     results = evaluate_controllers(lambda: policy, held_out_scenarios(config.n_eval_episodes),
                                    EnvSettings(**policy.trained_settings))
     entry = {"timesteps": int(info["samples"]), "wall_time_s": round(info["wall_time_s"], 1)} | evaluation_entry(results)

@@ -143,9 +143,9 @@ def load(target: str) -> object:
 
 
 def _ppo(run: RunSettings) -> object:
-    from .ppo import PPOController  # torch, only when a policy is run
+    from .policy import PolicyController  # onnxruntime, only when a policy is run
 
-    return PPOController.load(run.policy)
+    return PolicyController.load(run.policy)
 
 
 def _thesis_lookup(run: RunSettings) -> object:

@@ -4,7 +4,7 @@
     ridegym import-sb3 RUN OUT --trust-pickle --model best --settings '{"damper_delay_s": 0.003}'
 
 What the run trained on comes from the run's own records, so the card says it and
-:meth:`agents.ppo.PPOController.load` replays the policy at those settings:
+:meth:`agents.policy.PolicyController.load` replays the policy at those settings:
 
 * an RL Zoo run (``python -m rl_zoo3.train``): ``<env>/args.yml`` (``env_kwargs``, the command
   line's) and ``<env>/config.yml`` (the hyperparameters, their ``env_kwargs`` and ``normalize``),

@@ -76,9 +76,9 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     controller, damping = None, None
     try:
         if args.policy is not None:
-            from agents.ppo import PPOController  # the registry's verified loader (agents/policy_format.py)
+            from agents.policy import PolicyController  # the registry's verified loader (agents/policy_format.py)
 
-            controller = PPOController.load(args.policy)
+            controller = PolicyController.load(args.policy)
         else:
             damping = [1000.0 * c for c in (args.damping_nsmm or (2.5, 3.0, 2.5, 3.0))]
         overrides = {k: v for k, v in (("physics_hz", args.physics_hz), ("damper_delay_s", args.damper_delay_s),

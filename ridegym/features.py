@@ -4,7 +4,7 @@ preview of the rear's road from the front's passage.
 Both are built from what the env observes at the control rate (:mod:`ridegym.observation`),
 nothing else: a bike's sensors over time. One :class:`ObservationFeatures` serves the env, the
 vector env (:class:`ridegym.episodes.EpisodeBatch`), the evaluator and a loaded policy
-(:class:`agents.ppo.PPOController`), so training and deployment build the same vector.
+(:class:`agents.policy.PolicyController`), so training and deployment build the same vector.
 
 * ``observation_history = h``: the base observations of the ``h`` previous control steps follow
   the present one (newest first); before an episode's first step the history repeats the first

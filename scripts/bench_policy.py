@@ -1,4 +1,4 @@
-"""Inference latency of a shipped policy through ONNX Runtime (``PPOController``), per observation.
+"""Inference latency of a shipped policy through ONNX Runtime (``PolicyController``), per observation.
 
     python scripts/bench_policy.py [--policy agents/policies/ppo_delay3ms_command_seed0] [--repeats 5]
 
@@ -17,7 +17,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from agents.benchmark import POLICY_DIR  # noqa: E402
-from agents.ppo import PPOController  # noqa: E402
+from agents.policy import PolicyController  # noqa: E402
 
 
 def best_us(call, n_calls: int, repeats: int) -> float:
@@ -38,7 +38,7 @@ def main() -> None:
     parser.add_argument("--policy", default=str(POLICY_DIR / "ppo_delay3ms_command_seed0"), help="policy folder")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs; the best is printed")
     args = parser.parse_args()
-    policy = PPOController.load(args.policy)
+    policy = PolicyController.load(args.policy)
     norm = policy.folder.normalisation
     rng = np.random.default_rng(0)
     std = np.sqrt(norm["obs_var"] + norm["epsilon"])

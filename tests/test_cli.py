@@ -212,12 +212,12 @@ def test_simulate_runs_a_policy_folder_as_trained(capsys):
     model; the same metrics as ridegym.simulate with the loaded policy."""
     import ridegym
     from agents.benchmark import POLICY_DIR
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = POLICY_DIR / "ppo_delay3ms_command_seed0"
     assert main(["simulate", "braking", "--policy", str(folder)]) == 0
     printed = json.loads(capsys.readouterr().out)
-    expected = ridegym.simulate("braking", controller=PPOController.load(folder), record_trace=False).metrics
+    expected = ridegym.simulate("braking", controller=PolicyController.load(folder), record_trace=False).metrics
     assert printed["average_grip_index"] == pytest.approx(expected["average_grip_index"], rel=1e-12)
     fixed = ridegym.simulate("braking", damping=[2500.0, 3000.0, 2500.0, 3000.0], record_trace=False).metrics
     assert printed["average_grip_index"] != pytest.approx(fixed["average_grip_index"], rel=1e-6)

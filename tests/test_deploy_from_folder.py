@@ -1,6 +1,6 @@
 """Deployable from the folder alone: ``ridegym export`` of a shipped distilled policy (history and
 wheelbase preview) writes a graph, a deployment sheet and numpy feature code from which a deployer,
-using numpy and onnxruntime only, drives the bike exactly as :class:`agents.ppo.PPOController`
+using numpy and onnxruntime only, drives the bike exactly as :class:`agents.policy.PolicyController`
 does, in closed loop; a law-driving policy's export names its output for what it sets.
 """
 
@@ -14,7 +14,7 @@ import pytest
 
 from agents.onnx_export import LAW_OUTPUT
 from agents.onnx_export import main as export_main
-from agents.ppo import PPOController
+from agents.policy import PolicyController
 from ridegym import simulate
 
 POLICIES = Path(__file__).resolve().parent.parent / "agents" / "policies"
@@ -71,7 +71,7 @@ def test_sheet_and_feature_code_name_everything_the_features_need(exported: Path
 
 
 def test_deployer_with_numpy_and_onnxruntime_reproduces_the_controller_in_closed_loop(exported: Path):
-    ctrl = PPOController.load(DISTILLED)
+    ctrl = PolicyController.load(DISTILLED)
     reset, step = deployer(exported, exported.with_name("winner_features.py"))
     ours = simulate("braking", controller=ctrl)
     theirs = simulate("braking", controller=_Deployed(reset, step), **ctrl.trained_settings)
@@ -106,7 +106,7 @@ def test_a_law_driving_policys_export_outputs_law_factors(tmp_path: Path):
     assert [o.name for o in model.graph.output] == ["action", LAW_OUTPUT]
     props = {p.key: p.value for p in model.metadata_props}
     assert props["action_mode"] == "law_residual" and props["law_factors_order"].startswith("front compression")
-    ctrl = PPOController.load(RESIDUAL)
+    ctrl = PolicyController.load(RESIDUAL)
     obs = ctrl.folder.normalisation["obs_mean"][None, :].astype(np.float32).repeat(3, 0)
     obs[1] *= 1.1
     obs[2] *= 0.8

@@ -13,7 +13,8 @@ import pytest
 pytest.importorskip("torch")
 
 from agents.distill import DistillConfig, distill  # noqa: E402
-from agents.ppo import PPOController, held_out_scenarios  # noqa: E402
+from agents.policy import PolicyController
+from agents.ppo import held_out_scenarios  # noqa: E402
 from ridegym.episodes import EnvSettings  # noqa: E402
 from ridegym.evaluation import evaluate_controllers  # noqa: E402
 from ridegym.metrics import mean_score  # noqa: E402
@@ -36,13 +37,13 @@ def test_policies_are_policy_folders_that_reproduce_their_card(run):
         card = json.loads((folder / "card.json").read_text())
         assert card["settings"]["observation_history"] == 3 and card["settings"]["wheelbase_preview"] is True
         assert card["distillation"]["rounds"] == 2 and card["distillation"]["episodes"] == 4
-        policy = PPOController.load(folder)
+        policy = PolicyController.load(folder)
         settings = EnvSettings(**policy.trained_settings)
         results = evaluate_controllers(lambda policy=policy: policy, held_out_scenarios(2), settings)
         grip = mean_score(results).mean
         assert grip == pytest.approx(card["evaluations"][0]["average_grip_index"], rel=1e-9)
-    a = PPOController.load(folders[0]).folder.weights["action_net.weight"]
-    b = PPOController.load(folders[1]).folder.weights["action_net.weight"]
+    a = PolicyController.load(folders[0]).folder.weights["action_net.weight"]
+    b = PolicyController.load(folders[1]).folder.weights["action_net.weight"]
     assert not np.array_equal(a, b)  # the seeds differ
 
 

@@ -360,10 +360,10 @@ def feature_policy(tmp_path_factory) -> Path:
 
 
 def test_policy_card_names_the_features(feature_policy: Path):
+    from agents.policy import PolicyController
     from agents.policy_format import card_observation_names
-    from agents.ppo import PPOController
 
-    ctrl = PPOController.load(feature_policy)
+    ctrl = PolicyController.load(feature_policy)
     base = observation_names("sensors")
     expected = base + feature_names(base, HISTORY, True)
     assert tuple(ctrl.card["observation"]["names"]) == expected
@@ -373,9 +373,9 @@ def test_policy_card_names_the_features(feature_policy: Path):
 
 
 def test_policy_on_base_observations_equals_the_env_built_vector(feature_policy: Path):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
-    from_base, from_full = PPOController.load(feature_policy), PPOController.load(feature_policy)
+    from_base, from_full = PolicyController.load(feature_policy), PolicyController.load(feature_policy)
     n = 3
     venv = Motorcycle5DOFVectorEnv(n, observation_history=HISTORY, wheelbase_preview=True, scenario="training")
     obs, _ = venv.reset(seed=5)  # training speeds differ per slot, and so do the preview's lags
@@ -400,9 +400,9 @@ def test_policy_on_base_observations_equals_the_env_built_vector(feature_policy:
 
 
 def test_policy_reset_forgets_the_history(feature_policy: Path):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
-    ctrl, fresh, full = (PPOController.load(feature_policy) for _ in range(3))
+    ctrl, fresh, full = (PolicyController.load(feature_policy) for _ in range(3))
     env = make(observation_history=HISTORY, wheelbase_preview=True, scenario="random_road")
     obs, _ = env.reset(seed=1)
     for a in random_actions(20, seed=3):
@@ -424,9 +424,9 @@ def test_policy_reset_forgets_the_history(feature_policy: Path):
 
 
 def test_policy_refuses_other_widths(feature_policy: Path):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
-    ctrl = PPOController.load(feature_policy)
+    ctrl = PolicyController.load(feature_policy)
     for width in (BASE + 1, BASE - 1, ctrl.obs_dim + 1, BASE * 2):
         with pytest.raises(ValueError, match="observations must have shape"):
             ctrl.act_batch(np.zeros((2, width), np.float32))
@@ -440,7 +440,7 @@ def test_policy_refuses_other_widths(feature_policy: Path):
                                           ("observation_history", 1.0), ("wheelbase_preview", "yes"),
                                           ("wheelbase_preview", 1)])
 def test_card_with_invalid_feature_settings_is_refused(feature_policy: Path, tmp_path: Path, field, value):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = tmp_path / "policy"
     shutil.copytree(feature_policy, folder)
@@ -448,11 +448,11 @@ def test_card_with_invalid_feature_settings_is_refused(feature_policy: Path, tmp
     card["settings"][field] = value
     (folder / "card.json").write_text(json.dumps(card))
     with pytest.raises(ValueError, match=field):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 def test_card_whose_names_omit_the_features_is_refused(feature_policy: Path, tmp_path: Path):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = tmp_path / "policy"
     shutil.copytree(feature_policy, folder)
@@ -460,15 +460,15 @@ def test_card_whose_names_omit_the_features_is_refused(feature_policy: Path, tmp
     card["settings"]["observation_history"] = 1  # names (and the graph) are those of history 2
     (folder / "card.json").write_text(json.dumps(card))
     with pytest.raises(ValueError, match="observation names differ"):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 def test_shipped_copy_of_a_feature_policy_acts_the_same(feature_policy: Path, tmp_path: Path):
+    from agents.policy import PolicyController
     from agents.policy_format import ship_policy_folder
-    from agents.ppo import PPOController
 
     dst = ship_policy_folder(feature_policy, tmp_path / "shipped")
-    a, b = PPOController.load(feature_policy), PPOController.load(dst)
+    a, b = PolicyController.load(feature_policy), PolicyController.load(dst)
     rng = np.random.default_rng(0)
     for _ in range(5):
         obs = rng.normal(0.0, 0.1, (2, BASE)).astype(np.float32)

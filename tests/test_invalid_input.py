@@ -3,7 +3,7 @@
 Covers: vehicle parameters out of range, unknown scenario / study names (env, vector env,
 simulate, make_scenario, study, reset options), bad road CSV files (through
 ``Scenario(road_csv=...).build`` and ``ridegym.roads.road_from_csv`` and the env), a missing or
-corrupt policy folder (``PPOController.load``), settings that contradict each other (damper
+corrupt policy folder (``PolicyController.load``), settings that contradict each other (damper
 delay against the physics step, control rate against the physics rate, the env's 50-1000 Hz
 control range), NaN actions (raise, nothing advanced) and out-of-range actions (clipped),
 lookup-table CSVs with missing columns or holes in the grid (``agents.lookup.load_lookup_csv``).
@@ -243,27 +243,27 @@ def _relist(folder: Path) -> None:
 
 
 def test_valid_policy_folder_loads(policy_folder):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
-    ctrl = PPOController.load(policy_folder)
+    ctrl = PolicyController.load(policy_folder)
     c = ctrl.act(np.zeros(16, np.float32))
     assert c.shape == (4,) and np.all((c >= 200.0) & (c <= 30_000.0))
 
 
 def test_missing_policy_folder(tmp_path):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     with pytest.raises(ValueError, match="never_trained is not a folder"):
-        PPOController.load(tmp_path / "never_trained")
+        PolicyController.load(tmp_path / "never_trained")
 
 
 @pytest.mark.parametrize("missing", POLICY_FILES)
 def test_policy_folder_missing_a_file(tmp_path, policy_folder, missing):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p", skip=missing)
     with pytest.raises(ValueError, match=f"has no {missing}"):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 def _truncated(path: Path) -> bytes:
@@ -286,12 +286,12 @@ CORRUPT_CASES = [
                          ids=["weights-text", "weights-truncated", "weights-empty", "norm-truncated", "onnx-truncated",
                               "card-truncated", "card-binary"])
 def test_corrupt_policy_file(tmp_path, policy_folder, name, content, message):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / name).write_bytes(content(policy_folder))
     with pytest.raises(ValueError, match=message):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 CORRUPT_AND_RELISTED = [
@@ -306,35 +306,35 @@ CORRUPT_AND_RELISTED = [
 @pytest.mark.parametrize(("name", "content", "message"), CORRUPT_AND_RELISTED,
                          ids=["weights", "norm-json", "norm-not-object", "norm-missing-keys", "onnx"])
 def test_corrupt_file_with_a_matching_hash(tmp_path, policy_folder, name, content, message):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / name).write_bytes(content)
     _relist(folder)
     with pytest.raises(ValueError, match=message):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 @pytest.mark.parametrize("card", [{}, [], {"damping_range": {"min_n_s_per_m": 200.0, "max_n_s_per_m": 30000.0}}],
                          ids=["empty-object", "list", "no-settings"])
 def test_policy_card_missing_fields(tmp_path, policy_folder, card):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / "card.json").write_text(json.dumps(card))
     with pytest.raises(ValueError, match="card.json"):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 def test_policy_stats_of_the_wrong_size(tmp_path, policy_folder):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     stats = {"obs_mean": [0.0] * 3, "obs_var": [1.0] * 3, "clip_obs": 10.0, "epsilon": 1e-8}
     (folder / "normalisation.json").write_text(json.dumps(stats))
     _relist(folder)
     with pytest.raises(ValueError, match="normalisation.json: obs_mean must be 16"):
-        PPOController.load(folder)
+        PolicyController.load(folder)
 
 
 # ---------------------------------------------------------------------------------- settings

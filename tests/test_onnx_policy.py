@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.ppo import PPOController, held_out_scenarios
+from agents.policy import PolicyController
+from agents.ppo import held_out_scenarios
 from ridegym.actions import action_to_damping
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
@@ -27,7 +28,7 @@ class TorchController:
     """The same policy run by torch through SB3's ActorCriticPolicy (the training-time path),
     comparing the ONNX controller's output on every observation it sees."""
 
-    def __init__(self, onnx: PPOController) -> None:
+    def __init__(self, onnx: PolicyController) -> None:
         import torch
         from gymnasium import spaces
         from stable_baselines3.common.policies import ActorCriticPolicy
@@ -63,11 +64,11 @@ class TorchController:
 
 
 @pytest.fixture(scope="module")
-def controller() -> PPOController:
-    return PPOController.load(SHIPPED)
+def controller() -> PolicyController:
+    return PolicyController.load(SHIPPED)
 
 
-def test_card_settings_are_exposed(controller: PPOController):
+def test_card_settings_are_exposed(controller: PolicyController):
     card = json.loads((SHIPPED / "card.json").read_text())
     assert controller.control_hz == card["settings"]["control_hz"] == 100
     assert controller.damper_delay_s == card["settings"]["damper_delay_s"] == 0.003
@@ -75,7 +76,7 @@ def test_card_settings_are_exposed(controller: PPOController):
     assert controller.observation == "sensors" and controller.obs_dim == 16
 
 
-def test_onnx_agrees_with_the_torch_policy_in_closed_loop(controller: PPOController):
+def test_onnx_agrees_with_the_torch_policy_in_closed_loop(controller: PolicyController):
     pytest.importorskip("stable_baselines3")
     torch_ctrl = TorchController(controller)
     settings = EnvSettings(damper_delay_s=controller.damper_delay_s, control_hz=controller.control_hz)
@@ -90,7 +91,7 @@ def test_onnx_agrees_with_the_torch_policy_in_closed_loop(controller: PPOControl
             assert abs(a[key] - b[key]) <= AGREEMENT_RTOL * abs(a[key]), (key, a[key], b[key])
 
 
-def test_graph_interface(controller: PPOController):
+def test_graph_interface(controller: PolicyController):
     import onnx
 
     model = onnx.load_model_from_string((SHIPPED / "policy.onnx").read_bytes())
@@ -102,7 +103,7 @@ def test_graph_interface(controller: PPOController):
                                                       "Exp"}
 
 
-def test_batch_and_single_agree_and_shapes_are_checked(controller: PPOController):
+def test_batch_and_single_agree_and_shapes_are_checked(controller: PolicyController):
     obs = np.tile(controller.folder.normalisation["obs_mean"].astype(np.float32), (64, 1))
     obs[:, 0] = np.linspace(0.0, 14.0, 64)
     batch = controller.act_batch(obs)
@@ -117,7 +118,7 @@ def test_batch_and_single_agree_and_shapes_are_checked(controller: PPOController
         controller.act_batch(obs)
 
 
-def test_export_writes_the_graph(tmp_path: Path, controller: PPOController):
+def test_export_writes_the_graph(tmp_path: Path, controller: PolicyController):
     import onnxruntime as ort
 
     from agents.onnx_export import main
@@ -181,12 +182,12 @@ def test_simulate_runs_a_loaded_policy_as_trained():
     """A loaded policy knows its control rate, delay, delay model and observation layout;
     simulate(scenario, controller=policy) uses them without the caller repeating them."""
     import ridegym
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
-    policy = PPOController.load(SHIPPED)
+    policy = PolicyController.load(SHIPPED)
     assert policy.trained_settings["delay_model"] == "command" and policy.trained_settings["damper_delay_s"] == 0.003
     implicit = ridegym.simulate("braking", controller=policy, record_trace=False).metrics
-    explicit = ridegym.simulate("braking", controller=PPOController.load(SHIPPED), record_trace=False,
+    explicit = ridegym.simulate("braking", controller=PolicyController.load(SHIPPED), record_trace=False,
                                 damper_delay_s=0.003, delay_model="command", control_hz=policy.control_hz).metrics
     assert implicit == explicit
     other = ridegym.simulate("braking", controller=policy, record_trace=False, damper_delay_s=0.0).metrics

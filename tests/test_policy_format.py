@@ -50,9 +50,9 @@ def _relist(folder: Path, extra: dict[str, str] | None = None) -> None:
 
 
 def _load(folder: Path):
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
-    return PPOController.load(folder)
+    return PolicyController.load(folder)
 
 
 def test_shipped_policies_load_and_hash_every_file():
@@ -251,7 +251,7 @@ def _backdoored_graph(folder: Path) -> tuple[bytes, float]:
     import onnx
     from onnx import helper, numpy_helper
 
-    from agents.ppo import _PROBE_COUNT, _PROBE_SEED
+    from agents.policy import _PROBE_COUNT, _PROBE_SEED
 
     norm = json.loads((folder / "normalisation.json").read_text())
     mean, var = np.asarray(norm["obs_mean"]), np.asarray(norm["obs_var"])

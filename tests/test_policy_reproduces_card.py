@@ -1,4 +1,4 @@
-"""Every shipped policy, loaded as a user loads it (PPOController.load, no settings repeated),
+"""Every shipped policy, loaded as a user loads it (PolicyController.load, no settings repeated),
 reproduces the held-out evaluation its card records from training (the torch policy then, the
 ONNX graph now: equal to float rounding, so the grip index agrees closely)."""
 
@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.ppo import PPOController, held_out_scenarios
+from agents.policy import PolicyController
+from agents.ppo import held_out_scenarios
 from ridegym.episodes import EnvSettings
 from ridegym.evaluation import evaluate_controllers
 from ridegym.metrics import mean_score
@@ -22,7 +23,7 @@ SHIPPED = sorted(p for p in [*POLICIES.glob("ppo_*"), *POLICIES.glob("ablation/*
 def test_loaded_policy_reproduces_its_card(folder):
     card = json.loads((folder / "card.json").read_text())
     recorded = card["evaluations"][-1]["average_grip_index"]
-    policy = PPOController.load(folder)
+    policy = PolicyController.load(folder)
     trained = policy.trained_settings
     settings = EnvSettings(**trained)
     scenarios = held_out_scenarios(16)  # the training callback's set (TrainConfig.n_eval_episodes)

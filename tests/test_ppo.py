@@ -13,7 +13,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents.ppo import PPOController, TrainConfig, held_out_scenarios, load_hyperparams, train  # noqa: E402
+from agents.policy import PolicyController
+from agents.ppo import TrainConfig, held_out_scenarios, load_hyperparams, train  # noqa: E402
 from ridegym import simulate  # noqa: E402
 from ridegym.observation import SENSOR_NAMES  # noqa: E402
 
@@ -51,7 +52,7 @@ def test_training_writes_policy_folder_and_card(trained: Path):
 
 
 def test_controller_acts_in_range_and_batches_alike(trained: Path):
-    ctrl = PPOController.load(trained)
+    ctrl = PolicyController.load(trained)
     result = simulate("braking", controller=ctrl, record_trace=False)
     assert result.metrics["failure"] == "" and result.metrics["average_grip_index"] > 0
     obs = np.zeros((3, len(SENSOR_NAMES)), dtype=np.float32)
@@ -111,13 +112,13 @@ def test_training_killed_mid_run_resumes(tmp_path: Path):
 
 def test_missing_or_corrupt_policy_raises(tmp_path: Path, trained: Path):
     with pytest.raises(ValueError, match="card.json"):
-        PPOController.load(tmp_path)
+        PolicyController.load(tmp_path)
     for name in ("weights.safetensors", "normalisation.json", "policy.onnx", "eval.json", "run.json", "card.json"):
         (tmp_path / name).write_bytes((trained / name).read_bytes())
-    PPOController.load(tmp_path)
+    PolicyController.load(tmp_path)
     (tmp_path / "policy.onnx").write_bytes(b"not a graph")
     with pytest.raises(ValueError, match="policy.onnx does not match its SHA-256"):
-        PPOController.load(tmp_path)
+        PolicyController.load(tmp_path)
 
 
 def test_held_out_scenarios_are_fixed_and_unseen():

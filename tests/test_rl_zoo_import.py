@@ -193,12 +193,12 @@ def test_rl_zoo_run_imports_with_its_settings_and_sb3s_actions(zoo_run: Path, tm
     import torch
     from stable_baselines3 import PPO
 
-    from agents.ppo import PPOController
+    from agents.policy import PolicyController
 
     torch.set_num_threads(1)
     out = tmp_path / "imported"
     assert cli_main(["import-sb3", str(zoo_run), str(out), "--trust-pickle"]) == 0
-    ctrl = PPOController.load(out)
+    ctrl = PolicyController.load(out)
     s = ctrl.settings
     assert (s["damper_delay_s"], s["delay_model"], s["observation_history"], s["wheelbase_preview"]) == (
         0.003, "command", 3, True)
