@@ -348,7 +348,7 @@ def import_main(argv: list[str] | None = None) -> int:
                         help="env settings the run does not record: JSON or key=value pairs, "
                              "e.g. 'damper_delay_s=0.003 observation_history=3'")
     args = parser.parse_args(argv)
-    from ridegym.cli import missing_extra
+    from ridegym.extras import missing_extra
 
     if (message := missing_extra("import-sb3", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)

@@ -114,7 +114,7 @@ def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
 def main(argv: list[str] | None = None) -> int:
     """Run training; 0 on success, 2 when a setting or the run folder is refused."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from ridegym.cli import missing_extra
+    from ridegym.extras import missing_extra
 
     if (message := missing_extra("train", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)

@@ -392,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, name) < (0 if name == "n_trials" else 1):
             parser.error(f"--{name.replace('_', '-')} must be positive")
     args.eval_freq_steps = args.eval_freq_steps or max(1, args.total_timesteps // 4)
-    from ridegym.cli import missing_extra
+    from ridegym.extras import missing_extra
 
     if (message := missing_extra("tune", "optuna", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)

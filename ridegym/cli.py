@@ -18,8 +18,9 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from . import __version__
+from .extras import missing_package_message
 
-__all__ = ["COMMANDS", "EXTRAS", "main", "missing_extra", "missing_package_message"]
+__all__ = ["COMMANDS", "main"]
 
 #: command -> (module, function, one-line description); the function takes ``argv`` and returns the exit status
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -105,29 +106,6 @@ def _command(name: str) -> Callable[[list[str]], int]:
             raise SystemExit(f"ridegym {name}: this build has no {module_name} module") from None
         raise SystemExit(missing_package_message(name, exc)) from None
     return getattr(module, function)
-
-
-#: top-level package -> the extra that installs it ("" for a core dependency)
-EXTRAS = {"torch": "train", "stable_baselines3": "train", "rl_zoo3": "train", "optuna": "train",
-          "tensorboard": "train", "ray": "cluster", "imageio": "render", "PIL": "render", "onnx": "", "onnxruntime": ""}
-
-
-def missing_package_message(command: str, exc: ModuleNotFoundError) -> str:
-    """One line naming the missing package and the extra that installs it."""
-    extra = EXTRAS.get((exc.name or "").split(".")[0])
-    hint = f" (install the extra: pip install 'ridegym[{extra}]')" if extra else ""
-    return f"ridegym {command}: needs the package {exc.name}{hint}"
-
-
-def missing_extra(command: str, *modules: str) -> str | None:
-    """None when ``modules`` import; else :func:`missing_package_message` for the first that does
-    not (a command checks its extra before it starts work, so it ends in one line, status 2)."""
-    for module in modules:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            return missing_package_message(command, exc)
-    return None
 
 
 def _usage() -> str:
