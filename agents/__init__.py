@@ -11,7 +11,7 @@ lives in :mod:`agents.ppo`, behind the training extra).
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from .base import DampingController, DampingRange, action_to_damping, damping_to_action
@@ -41,8 +41,6 @@ __all__ = [
 BASE = "passive_base"
 
 if TYPE_CHECKING:
-    import pandas as pd
-
     from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
     from .passive import PassiveController
 

@@ -3,7 +3,7 @@
 A factory takes the run's settings (:class:`RunSettings`: damper delay, control rate and, for a
 trained policy, its folder) and returns a controller (``reset`` / ``act`` -> damping [N s/m],
 optionally ``act_batch``). The benchmark (:func:`agents.benchmark.controller_specs`), the
-baseline table (:func:`agents.baseline_grip_table`) and the policy report all read this table.
+baseline table (:func:`agents.baselines.baseline_grip_table`) and the policy report all read this table.
 
 A new controller is one file (its class, e.g. ``agents/my_law.py``) and one line here::
 
@@ -14,7 +14,7 @@ Entries:
 * ``feedback``: the controller reads the observation, so the benchmark runs it at each control
   rate (passive settings and tables run at one rate);
 * ``groups``: ``"benchmark"`` (in the benchmark's default set) and/or ``"baselines"`` (in
-  :func:`agents.baseline_grip_table`), or ``"bounds"`` (upper bounds and model-predictive
+  :func:`agents.baselines.baseline_grip_table`), or ``"bounds"`` (upper bounds and model-predictive
   baselines, :mod:`agents.mpc`: slow, run only when asked by name);
 * ``policies``: a glob of policy folders (trained policies): the benchmark runs one job per folder
   it finds, and the factory gets the folder in ``run.policy``;

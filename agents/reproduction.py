@@ -18,7 +18,7 @@ Studies (thesis section, table; scenario):
 Every trend is judged by a rule stated beside it and computed from the numbers (thesis numbers
 from ``lookup_tables/``); a trend that does not reproduce is reported with the reason found.
 Figures go to ``<out_dir>/figures/repro_*.png``. The baselines' grip table
-(:func:`agents.baseline_grip_table`) is appended. Runtime: a few minutes on 2 cores.
+(:func:`agents.baselines.baseline_grip_table`) is appended. Runtime: a few minutes on 2 cores.
 
     ridegym reproduce                    # writes results/reproduce/REPRODUCTION.md
     ridegym reproduce --docs             # rewrites docs/REPRODUCTION.md and docs/figures/repro_*.png
@@ -49,7 +49,7 @@ from ridegym.outputs import docs_dir, output_dir  # noqa: E402
 from ridegym.parallel import available_cpus  # noqa: E402
 from ridegym.provenance import provenance_line  # noqa: E402
 
-from . import baseline_grip_table, format_baseline_table  # noqa: E402
+from .baselines import baseline_grip_table, format_baseline_table  # noqa: E402
 from .lookup import REGENERATED_GRID_FILES, read_table_with_provenance  # noqa: E402
 from .passive import THESIS_DAMPING_COLUMNS as DAMP  # noqa: E402
 
@@ -667,7 +667,7 @@ def main(argv: list[str] | None = None) -> int:
             "## 7. Baselines on ridegym's model",
             "",
             "Average grip index relative to the thesis base setting (2.5 / 3.0 N s/mm) on the same scenario and "
-            "damper delay (`agents.baseline_grip_table`; passive and lookup controllers at 1 kHz control, semi-active "
+            "damper delay (`agents.baselines.baseline_grip_table`; passive and lookup controllers at 1 kHz control, semi-active "
             "laws at 1 kHz and 100 Hz; tables and optima matched to the delay). Absolute values: "
             "`format_baseline_table(table, 'average_grip_index')`.",
             "",

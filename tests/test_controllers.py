@@ -133,7 +133,8 @@ def test_run_controllers_matches_simulate():
 
 
 def test_baseline_grip_table_is_relative_to_the_base_setting():
-    from agents import baseline_controllers, baseline_grip_table, format_baseline_table
+    from agents import baseline_controllers
+    from agents.baselines import baseline_grip_table, format_baseline_table
 
     assert {"passive_base", "thesis_lookup", "skyhook", "skyhook_continuous"} <= set(baseline_controllers(3))
     table = baseline_grip_table(scenarios=[SHORT], delays_ms=(0,), semi_active_rates_hz=(500,),
