@@ -44,7 +44,7 @@ import numpy as np
 from ridegym.files import atomic_write_bytes
 
 from .policy_format import read_policy_folder
-from .policy_graph import INPUT, OPSET, OUTPUTS, build_onnx, card_feature_recipe
+from .policy_graph import INPUT, OPSET, OUTPUTS, card_feature_recipe
 
 __all__ = ["LAW_OUTPUT", "build_law_onnx", "deployment_sheet", "feature_code", "export", "main"]
 
@@ -60,15 +60,16 @@ LAW_FACTOR_TARGETS = {
 }
 
 
-def build_law_onnx(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, Any], card: Mapping[str, Any]) -> bytes:
-    """The graph of a law-driving policy: :func:`build_onnx`'s normalisation, actor and clip, with
-    ``law_factors = residual_ratio ** action`` in place of the damping (module docstring)."""
+def build_law_onnx(graph_bytes: bytes, card: Mapping[str, Any]) -> bytes:
+    """The graph of a law-driving policy from its folder's graph (:func:`build_onnx`'s
+    normalisation, actor and clip), with ``law_factors = residual_ratio ** action`` in place of
+    the damping (module docstring)."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     s = card["settings"]
     mode = s["action_mode"]
-    model = onnx.load_model_from_string(build_onnx(weights, normalisation, card))
+    model = onnx.load_model_from_string(graph_bytes)
     graph = model.graph
     # the nodes after the clip (the action -> damping map) go; the factors take their place
     keep = [n for n in graph.node if n.output[0] in _upstream(graph, OUTPUTS[0])]
@@ -204,7 +205,7 @@ def feature_code(recipe: Mapping[str, Any], base_names: list[str]) -> str:
 
 
 def export(policy_dir: str | Path, out_path: str | Path) -> Path:
-    """Verify ``policy_dir`` and write its graph, rebuilt from its weights, to ``out_path``; for a
+    """Verify ``policy_dir`` and write its graph (the one verified against its weights) to ``out_path``; for a
     law-driving policy or one with features, also the deployment sheet and the feature code
     beside it (module docstring)."""
     import json
@@ -214,8 +215,7 @@ def export(policy_dir: str | Path, out_path: str | Path) -> Path:
     folder = read_policy_folder(policy_dir)
     card = folder.card
     law = card["settings"].get("action_mode", "damping") != "damping"
-    build = build_law_onnx if law else build_onnx
-    data = build(folder.weights, folder.normalisation, card)
+    data = build_law_onnx(folder.onnx_bytes, card) if law else folder.onnx_bytes
     out = Path(out_path)
     recipe = card_feature_recipe(card)
     if law or recipe is not None:

@@ -27,6 +27,7 @@ import pandas as pd
 
 from lookup_tables import TABLE_DIR
 from ridegym.engine import BASE_DAMPING_N_S_PER_M
+from ridegym.paths import LAB_DIR
 
 from .base import DampingController, DampingRange, as_damping
 
@@ -42,7 +43,7 @@ N_S_PER_M_PER_N_S_PER_MM = 1000.0  # the thesis prints N s/mm; the model works i
 THESIS_DAMPING_COLUMNS = (
     "front_compression_nsmm", "front_rebound_nsmm", "rear_compression_nsmm", "rear_rebound_nsmm",
 )
-PASSIVE_GAINS_PATH = Path(__file__).resolve().parent / "gains" / "passive.json"
+PASSIVE_GAINS_PATH = LAB_DIR / "gains" / "passive.json"
 
 # (file, row selector) of each source of the thesis's road-2 optimum
 _ROAD2_SOURCES = {

@@ -114,7 +114,10 @@ class PolicyController:
                     delay_model=self.delay_model, observation=self.observation, damping_range=self.damping_range)
 
     def _check_graph_matches_weights(self, where: str) -> None:
-        """The graph must compute the policy of ``weights.safetensors`` (a few fixed probe inputs)."""
+        """The graph must compute the policy of ``weights.safetensors`` (a few fixed probe inputs;
+        a shipped deployment copy has no weights: its graph is the artefact)."""
+        if self.folder.weights is None:
+            return
         norm = self.folder.normalisation
         rng = np.random.default_rng(_PROBE_SEED)
         std = np.sqrt(norm["obs_var"] + norm["epsilon"])

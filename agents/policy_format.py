@@ -36,8 +36,9 @@ from ridegym.actions import DampingRange
 from ridegym.features import MAX_HISTORY, feature_names
 from ridegym.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
 from ridegym.observation import observation_names
+from ridegym.paths import LAB_DIR
 
-from .policy_graph import WEIGHTS, actor_layers, build_onnx, card_feature_recipe, verified_graph
+from .policy_graph import WEIGHTS, actor_layers, build_onnx, card_feature_recipe, check_onnx, verified_graph
 
 __all__ = [
     "CARD", "WEIGHTS", "NORMALISATION", "ONNX", "EVAL", "RUN", "ACTIVATIONS", "MAX_FILE_BYTES",
@@ -53,6 +54,8 @@ RUN = "run.json"
 REQUIRED = (WEIGHTS, NORMALISATION, ONNX)
 OPTIONAL_JSON = (EVAL, RUN)  # plain JSON records, hashed but never needed to act
 ALLOWED = frozenset((*REQUIRED, *OPTIONAL_JSON))
+SHIPPED_POLICY_DIR = LAB_DIR / "policies"
+"""The installed package's policy folders (the lab's ``policies/``), the only ones that may come without weights."""
 _MIB = 1 << 20
 #: the largest size of each file of a policy folder [bytes]; each is read once, with its cap (the
 #: shipped policies' files are under 0.4 MB: the caps leave room for much wider networks)
@@ -167,11 +170,12 @@ def check_normalisation(norm: Any, obs_dim: int | None = None, where: str = NORM
 
 @dataclass
 class PolicyFolder:
-    """A verified policy folder's contents (``onnx_bytes`` as read and hashed)."""
+    """A verified policy folder's contents (``onnx_bytes`` as read and hashed); ``weights`` is
+    None for a shipped deployment copy (:func:`read_policy_folder`), whose graph is the artefact."""
 
     path: Path
     card: dict[str, Any]
-    weights: dict[str, np.ndarray]
+    weights: dict[str, np.ndarray] | None
     normalisation: dict[str, Any]
     onnx_bytes: bytes
 
@@ -281,6 +285,12 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
     the env's validators before anything reads them. The graph is rebuilt from the weights
     (:func:`agents.policy_graph.verified_graph`) and must equal the stored one byte for byte.
 
+    One exception, for the installed package alone: a folder of the package's own ``policies/``
+    (:data:`SHIPPED_POLICY_DIR`) may lack its listed weights. The wheel ships those folders as
+    deployment copies (card, normalisation, graph, records; the weights stay in the repository,
+    so each is stored once); the graph is then the artefact, checked by
+    :func:`agents.policy_graph.check_onnx`. A folder a user hands in needs its weights.
+
     :raises ValueError: naming the folder and file for a missing, unlisted, altered or malformed file.
     """
     from safetensors import SafetensorError
@@ -315,20 +325,26 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
         raise ValueError(f"policy folder {folder} holds unlisted file(s) {unlisted}: refused "
                          f"(only files named with their SHA-256 in {CARD} may be present)")
     data: dict[str, bytes] = {}
+    graph_only = not (folder / WEIGHTS).exists() and _shipped(folder)
     for name, digest in listed.items():
         f = folder / name
+        if name == WEIGHTS and graph_only:
+            continue
         if not f.is_file():
             raise ValueError(f"policy folder {folder} has no {name} (listed in {CARD})")
         data[name] = _read_file(f, MAX_FILE_BYTES[name])
         if sha256(data[name]) != digest:
             raise ValueError(f"{f} does not match its SHA-256 in {CARD}: altered or corrupt, refused")
+    norm = parse_json_bounded(data[NORMALISATION], folder / NORMALISATION)
+    obs_dim = len(card["observation"]["names"])
+    norm = check_normalisation(norm, obs_dim, str(folder / NORMALISATION))
+    if graph_only:  # a shipped deployment copy: the graph is the artefact
+        check_onnx(data[ONNX], obs_dim, str(folder / ONNX))
+        return PolicyFolder(folder, card, None, norm, data[ONNX])
     try:
         weights = load_safetensors(data[WEIGHTS])
     except (SafetensorError, ValueError, OSError) as exc:
         raise ValueError(f"{folder / WEIGHTS} is corrupt: {exc}") from exc
-    norm = parse_json_bounded(data[NORMALISATION], folder / NORMALISATION)
-    obs_dim = len(card["observation"]["names"])
-    norm = check_normalisation(norm, obs_dim, str(folder / NORMALISATION))
     layers = actor_layers(weights)
     if layers[0][0].shape[1] != obs_dim:
         raise ValueError(f"{folder / WEIGHTS}: the actor takes {layers[0][0].shape[1]} inputs, the card's "
@@ -342,6 +358,14 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
         graph = verified_graph(weights, norm, card, data[ONNX], str(folder / ONNX))
         _VERIFIED.add(key)
     return PolicyFolder(folder, card, weights, norm, graph)
+
+
+def _shipped(folder: Path) -> bool:
+    """Whether ``folder`` is one of the installed package's own policy folders."""
+    try:
+        return folder.resolve().parent == SHIPPED_POLICY_DIR.resolve()
+    except OSError:
+        return False
 
 
 _VERIFIED: set[str] = set()

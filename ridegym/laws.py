@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .checks import is_number
+from .paths import LAB_DIR
 
 __all__ = [
     "LAW_SIZE",
@@ -76,7 +77,7 @@ LAW_KEYS: dict[str, tuple[str, str]] = {
     "add_on_off": ("add", "on_off"),
 }
 
-SEMI_ACTIVE_GAINS_PATH = Path(__file__).resolve().parent.parent / "agents" / "gains" / "semi_active.json"
+SEMI_ACTIVE_GAINS_PATH = LAB_DIR / "gains" / "semi_active.json"
 """The laws' tuned settings (``ridegym optimise --semi-active`` writes them), keyed by :data:`LAW_KEYS`."""
 
 
