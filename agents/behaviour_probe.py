@@ -86,7 +86,7 @@ def _plain(value: object) -> object:
     digits (far inside the tolerance), NaN as None."""
     if isinstance(value, bool) or value is None or isinstance(value, (str, int)):
         return value
-    number = float(value)  # numpy scalars
+    number = float(value)  # type: ignore[arg-type]  # numpy scalars: a metric cell is a number here
     return None if math.isnan(number) else float(f"{number:.12g}")
 
 
@@ -125,8 +125,8 @@ def compare_probes(stored: dict, current: dict) -> list[str]:
         a, b = old[k], new[k]
         for column in sorted(a.keys() | b.keys()):
             x, y = a.get(column), b.get(column)
-            numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (x, y))
-            if numbers:
+            if (isinstance(x, (int, float)) and isinstance(y, (int, float))
+                    and not isinstance(x, bool) and not isinstance(y, bool)):
                 if not math.isclose(float(x), float(y), rel_tol=RELATIVE_TOLERANCE, abs_tol=_ABSOLUTE_TOLERANCE):
                     out.append(f"{'/'.join(k)}: {column} {x!r} -> {y!r}")
             elif x != y:

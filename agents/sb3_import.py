@@ -4,7 +4,7 @@
     ridegym import-sb3 RUN OUT --trust-pickle --model best --settings '{"damper_delay_s": 0.003}'
 
 What the run trained on comes from the run's own records, so the card says it and
-:meth:`agents.ppo.PPOController.load` replays the policy at those settings:
+:meth:`agents.policy.PolicyController.load` replays the policy at those settings:
 
 * an RL Zoo run (``python -m rl_zoo3.train``): ``<env>/args.yml`` (``env_kwargs``, the command
   line's) and ``<env>/config.yml`` (the hyperparameters, their ``env_kwargs`` and ``normalize``),
@@ -351,7 +351,7 @@ def import_main(argv: list[str] | None = None) -> int:
                         help="env settings the run does not record: JSON or key=value pairs, "
                              "e.g. 'damper_delay_s=0.003 observation_history=3'")
     args = parser.parse_args(argv)
-    from ridegym.cli import missing_extra
+    from ridegym.extras import missing_extra
 
     if (message := missing_extra("import-sb3", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)

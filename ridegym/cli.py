@@ -18,8 +18,9 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from . import __version__
+from .extras import missing_package_message
 
-__all__ = ["COMMANDS", "EXTRAS", "main", "missing_extra", "missing_package_message"]
+__all__ = ["COMMANDS", "main"]
 
 #: command -> (module, function, one-line description); the function takes ``argv`` and returns the exit status
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -76,9 +77,9 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     controller, damping = None, None
     try:
         if args.policy is not None:
-            from agents.ppo import PPOController  # the registry's verified loader (agents/policy_format.py)
+            from agents.policy import PolicyController  # the registry's verified loader (agents/policy_format.py)
 
-            controller = PPOController.load(args.policy)
+            controller = PolicyController.load(args.policy)
         else:
             damping = [1000.0 * c for c in (args.damping_nsmm or (2.5, 3.0, 2.5, 3.0))]
         overrides = {k: v for k, v in (("physics_hz", args.physics_hz), ("damper_delay_s", args.damper_delay_s),
@@ -106,29 +107,6 @@ def _command(name: str) -> Callable[[list[str]], int]:
             raise SystemExit(f"ridegym {name}: this build has no {module_name} module") from None
         raise SystemExit(missing_package_message(name, exc)) from None
     return getattr(module, function)
-
-
-#: top-level package -> the extra that installs it ("" for a core dependency)
-EXTRAS = {"torch": "train", "stable_baselines3": "train", "rl_zoo3": "train", "optuna": "train",
-          "tensorboard": "train", "ray": "cluster", "imageio": "render", "PIL": "render", "onnx": "", "onnxruntime": ""}
-
-
-def missing_package_message(command: str, exc: ModuleNotFoundError) -> str:
-    """One line naming the missing package and the extra that installs it."""
-    extra = EXTRAS.get((exc.name or "").split(".")[0])
-    hint = f" (install the extra: pip install 'ridegym[{extra}]')" if extra else ""
-    return f"ridegym {command}: needs the package {exc.name}{hint}"
-
-
-def missing_extra(command: str, *modules: str) -> str | None:
-    """None when ``modules`` import; else :func:`missing_package_message` for the first that does
-    not (a command checks its extra before it starts work, so it ends in one line, status 2)."""
-    for module in modules:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            return missing_package_message(command, exc)
-    return None
 
 
 def _usage() -> str:

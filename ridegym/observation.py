@@ -38,8 +38,7 @@ import numpy as np
 
 from . import dynamics as dyn
 from .params import VehicleParams
-from .roads import MAX_ROAD_HEIGHT_M
-from .scenarios import MAX_DURATION_S
+from .roads import MAX_DURATION_S, MAX_ROAD_HEIGHT_M
 
 __all__ = [
     "SENSOR_NAMES",
