@@ -1,72 +1,10 @@
-"""ridegym's damping controllers: the thesis's passive settings and lookup tables, ridegym's own
-optima and tables, the classic semi-active laws and the trained policies.
+"""The lab (``ridegym.agents``; the repository's ``agents/`` folder): what runs on top of the library.
 
-:mod:`agents.registry` names them all (one name per controller, read by the benchmark too);
-:func:`baseline_controllers` gives the baselines' factories, :func:`baseline_grip_table` runs them over the
-named scenarios and reports the average grip index relative to the thesis base setting
-(base passive = 1.00), at 0 and 3 ms damper delay. Nothing here imports torch (the PPO agent
-lives in :mod:`agents.ppo`, behind the training extra).
+The benchmark (the main job) and its report, PPO training and tuning, distillation of the MPC
+teacher, the MPC bounds, importing SB3 / RL Zoo runs, and the studies: validation against the
+thesis, the thesis's reproduction, the ablation, calibration, delay stability, table
+generation and the passive optimisation. Its data: ``policies/`` (the shipped policy folders),
+``gains/`` (the laws' tuned gains and the passive optima), ``hyperparams/`` (PPO's, as RL Zoo
+reads them). Nothing in the library below (:mod:`ridegym.core`, :mod:`ridegym.physics`,
+:mod:`ridegym.envs`, :mod:`ridegym.controllers`) imports it.
 """
-
-from __future__ import annotations
-
-import importlib
-from collections.abc import Callable
-from typing import TYPE_CHECKING
-
-from .base import DampingController, DampingRange, action_to_damping, damping_to_action
-from .semi_active import (
-    AccelerationDrivenDamper,
-    Groundhook,
-    HybridSkyhookGroundhook,
-    Skyhook,
-)
-
-__all__ = [
-    "DampingController",
-    "DampingRange",
-    "action_to_damping",
-    "damping_to_action",
-    "PassiveController",
-    "ThesisLookupTable",
-    "RegeneratedLookupTable",
-    "load_lookup_csv",
-    "Skyhook",
-    "Groundhook",
-    "HybridSkyhookGroundhook",
-    "AccelerationDrivenDamper",
-    "baseline_controllers",
-]
-
-BASE = "passive_base"
-
-if TYPE_CHECKING:
-    from .lookup import RegeneratedLookupTable, ThesisLookupTable, load_lookup_csv
-    from .passive import PassiveController
-    from .registry import RegisteredController
-
-# the tables and passive settings read their CSV files with pandas: imported when first named, so
-# that the laws (an env's inner law, a kernel law) come without pandas
-_LAZY = {"RegeneratedLookupTable": ".lookup", "ThesisLookupTable": ".lookup", "load_lookup_csv": ".lookup",
-         "PassiveController": ".passive"}
-
-
-def __getattr__(name: str) -> object:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def baseline_controllers(delay_ms: int = 0,
-                         control_hz: float = 1_000) -> dict[str, Callable[[], RegisteredController]]:
-    """Factories of the baselines (:mod:`agents.registry`, group ``"baselines"``) for a run at
-    ``delay_ms`` damper delay and ``control_hz``.
-
-    Tables and optima are taken for the run's delay where the thesis or ridegym has one (the
-    thesis's Appendix B / D, ridegym's ``ridegym_no_delay`` / ``ridegym_delay_3ms`` tables and
-    passive optima), so each baseline is compared like for like.
-    """
-    from .registry import RunSettings, controller_names, make_controller
-
-    run = RunSettings(damper_delay_ms=delay_ms, control_hz=control_hz)
-    return {name: (lambda n: lambda: make_controller(n, run))(name) for name in controller_names("baselines")}

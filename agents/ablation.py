@@ -5,20 +5,20 @@ upper bounds.
 Every variant is a set of trained policy folders (>= 5 seeds, under ``agents/policies``); each
 is evaluated with the registry's policy factory, as the benchmark runs it, beside the baselines
 run on the same episodes: the passive base, the regenerated and the thesis's tables, and every
-classic semi-active law at 100 Hz, 1 kHz and the physics rate (in the kernel, :mod:`ridegym.laws`).
+classic semi-active law at 100 Hz, 1 kHz and the physics rate (in the kernel, :mod:`ridegym.physics.laws`).
 The suites (:data:`EVALUATIONS`):
 
-* ``benchmark``: the benchmark's families (``ridegym/suite_files/benchmark.yaml``);
-* ``ood``: ``ridegym/suite_files/ood.yaml`` (other speeds, a rough road, other brake programmes,
+* ``benchmark``: the benchmark's families (``ridegym/envs/suite_files/benchmark.yaml``);
+* ``ood``: ``ridegym/envs/suite_files/ood.yaml`` (other speeds, a rough road, other brake programmes,
   fast steps, 15 s rides), on the thesis's bike and on two others (:data:`BIKES`);
-* ``bounds``: the bound table's 3 s scenarios (:func:`agents.bounds.bound_scenarios`) with the
+* ``bounds``: the bound table's 3 s scenarios (:func:`ridegym.agents.bounds.bound_scenarios`) with the
   model-predictive controllers ``mpc_state`` and the clairvoyant ``mpc_preview``.
 
 Scores (:func:`summary`): per seed and family, the mean average grip index (0 for a failed
 episode) over the passive base's; against the best classic law of that family (the best law at
 its best rate, chosen per family after the fact, which favours the classic laws), and against the
 regenerated table. Seed-level results are the interquartile mean with its 95 % bootstrap
-interval (:mod:`agents.stats`); a variant "beats" a baseline only where the interval's low end
+interval (:mod:`ridegym.agents.stats`); a variant "beats" a baseline only where the interval's low end
 is above 1. The headroom fraction on the bound scenarios is ``(learned - best classic) /
 (bound - best classic)``, per scenario, averaged.
 
@@ -34,15 +34,15 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from ridegym.agents.benchmark_runs import POLICY_DIR, ratios_to_passive, run_job
+from ridegym.agents.bounds import bound_scenarios
+from ridegym.agents.stats import iqm_interval
 
-from ridegym.params import VehicleParams
-from ridegym.scenarios import Scenario
-from ridegym.suites import BUILTIN_SUITE, load_suite
-
-from .benchmark import POLICY_DIR, delay_label, ratios_to_passive, run_job
-from .bounds import bound_scenarios
-from .policy_format import read_policy_folder
-from .stats import iqm_interval
+from ridegym.controllers.policy_format import read_policy_folder
+from ridegym.envs.suites import BUILTIN_SUITE, load_suite
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.scenarios import Scenario
+from ridegym.physics.settings import delay_label
 
 __all__ = ["Variant", "VARIANTS", "BIKES", "EVALUATIONS", "CLASSIC_LAWS", "CLASSIC_RATES_HZ", "OOD_SUITE",
            "ablation_jobs", "run_ablation", "family_ratios", "summary", "markdown"]
@@ -175,8 +175,8 @@ def _run(job: dict) -> list[dict]:
 
 
 def run_ablation(jobs: Sequence[dict], workers: int = 2, backend: str = "process", progress: bool = True) -> pd.DataFrame:
-    """Every job through :func:`ridegym.parallel.parallel_map`; one row per episode."""
-    from ridegym.parallel import parallel_map
+    """Every job through :func:`ridegym.agents.parallel.parallel_map`; one row per episode."""
+    from ridegym.agents.parallel import parallel_map
 
     rows: list[dict] = []
     # forkserver: a policy job loads onnxruntime, which must not be forked from a parent using threads

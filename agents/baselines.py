@@ -8,12 +8,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from . import BASE
+from ridegym.controllers import BASE
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from ridegym.scenarios import Scenario
+    from ridegym.physics.scenarios import Scenario
 
 __all__ = ["baseline_grip_table", "format_baseline_table"]
 
@@ -39,11 +39,10 @@ def baseline_grip_table(
         ``relative_to_base``, ``failure``.
     """
     import pandas as pd
+    from ridegym.agents.optimise import run_controllers
 
-    from ridegym.optimise import run_controllers
-    from ridegym.scenarios import SCENARIO_NAMES
-
-    from .registry import CONTROLLERS, RunSettings, controller_names, make_controller
+    from ridegym.controllers.registry import CONTROLLERS, RunSettings, controller_names, make_controller
+    from ridegym.physics.scenarios import SCENARIO_NAMES
 
     names = list(scenarios) if scenarios is not None else list(SCENARIO_NAMES)
     known = controller_names("baselines")

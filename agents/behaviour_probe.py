@@ -7,12 +7,12 @@ law at 100 Hz and 1 kHz, the lookup tables, the passive settings) at each delay 
 (0 ms, 3 ms thesis, 3 ms command) and the first seed of each shipped policy kind at the delay
 configuration it was trained at, on four short
 scenarios (a road step, a braking stop, a random road, trail braking at 40 deg) through the
-benchmark's own job (:func:`agents.benchmark.run_job`), and scores the episodes with the
-benchmark's rule (:func:`agents.benchmark.scored`). Physics, the controllers, the
+benchmark's own job (:func:`ridegym.agents.benchmark.run_job`), and scores the episodes with the
+benchmark's rule (:func:`ridegym.agents.benchmark.scored`). Physics, the controllers, the
 observation and feature pipeline, the delay models, the metrics and the failure rule all show in
 its numbers.
 
-The probe's result is stored in ``docs/behaviour_probe.json``; :mod:`ridegym.provenance` hashes
+The probe's result is stored in ``docs/behaviour_probe.json``; :mod:`ridegym.agents.provenance` hashes
 that file together with the data the documents are made from (tables, gains, suites, policy
 folders, default settings). :func:`refresh_probe` (run by every ``--docs`` command before it
 writes) keeps the stored file while a new probe agrees with it to :data:`RELATIVE_TOLERANCE`
@@ -26,9 +26,10 @@ import json
 import math
 from pathlib import Path
 
-from ridegym.files import atomic_write_text
-from ridegym.provenance import SOURCE_ROOT
-from ridegym.scenarios import Scenario, make_scenario
+from ridegym.agents.provenance import SOURCE_ROOT
+
+from ridegym.core.files import atomic_write_text
+from ridegym.physics.scenarios import Scenario, make_scenario
 
 __all__ = ["PROBE_FILE", "RELATIVE_TOLERANCE", "compare_probes", "probe_specs", "probe_suite", "refresh_probe",
            "run_probe"]
@@ -58,10 +59,11 @@ def probe_suite() -> list[tuple[str, Scenario]]:
 
 
 def probe_specs() -> list[dict]:
-    """The probe's jobs, as :func:`agents.benchmark.run_job` takes them."""
-    from .benchmark import POLICY_DIR, _policy_folders
-    from .policy_format import read_policy_folder
-    from .registry import CONTROLLERS, controller_names
+    """The probe's jobs, as :func:`ridegym.agents.benchmark.run_job` takes them."""
+    from ridegym.agents.benchmark_runs import POLICY_DIR, _policy_folders
+
+    from ridegym.controllers.policy_format import read_policy_folder
+    from ridegym.controllers.registry import CONTROLLERS, controller_names
 
     specs = []
     for delay_ms, model in _PROBE_DELAYS:
@@ -95,8 +97,7 @@ def run_probe() -> dict:
     row per episode with the benchmark's columns (without the timing), ``failed`` and ``score``
     from its scoring rule."""
     import pandas as pd
-
-    from .benchmark import run_job, scored
+    from ridegym.agents.benchmark_runs import run_job, scored
 
     suite = probe_suite()
     rows = [row for spec in probe_specs() for row in run_job(spec, suite)]
@@ -136,7 +137,7 @@ def compare_probes(stored: dict, current: dict) -> list[str]:
 
 def load_probe(path: str | Path | None = None) -> dict | None:
     """The stored probe (default :data:`PROBE_FILE`), or None when there is none."""
-    from ridegym.files import load_json_bounded
+    from ridegym.core.files import load_json_bounded
 
     path = Path(PROBE_FILE if path is None else path)
     return load_json_bounded(path) if path.is_file() else None

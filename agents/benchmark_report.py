@@ -1,12 +1,12 @@
 """The benchmark's report: the headline, the summary table, the figures and their captions.
 
-Everything here reads the per-episode rows of :func:`agents.benchmark.run_benchmark` (scored by
-:func:`agents.benchmark.scored`: a failed episode scores 0) and is drawn from one grouped frame
+Everything here reads the per-episode rows of :func:`ridegym.agents.benchmark.run_benchmark` (scored by
+:func:`ridegym.agents.benchmark.scored`: a failed episode scores 0) and is drawn from one grouped frame
 (:func:`seed_ratios` and :func:`stats_frame`, computed once). Scores are relative to the passive
 base at the same delay configuration (1.000 = passive base); ``all`` is the mean of the
 families. Learned controllers have one policy per seed: their value is the mean over seeds (as
 in the table) and their interval the 95 % bootstrap interval of the IQM over seeds
-(:mod:`agents.stats`).
+(:mod:`ridegym.agents.stats`).
 
 The figures show a curated set per delay configuration (:func:`curated`): the passive base, the
 thesis's table and the regenerated one for that delay, the best classic law at its best rate, and
@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from ridegym.agents.benchmark_runs import FEEDBACK, SUMMARY_CAPTION, learned_name, ratios_to_passive, scored
 
-from .benchmark import FEEDBACK, SUMMARY_CAPTION, learned_name, parse_delay_label, ratios_to_passive, scored
+from ridegym.physics.settings import parse_delay_label
 
 __all__ = ["BUILTIN_FAMILIES", "CONTROLLER_NOTES", "family_order", "seed_ratios", "stats_frame", "curated", "headline",
            "table_markdown", "figure_captions", "write_figures", "HEADLINE_LABELS", "SUMMARY_CAPTION"]
@@ -62,7 +63,7 @@ def family_order(df: pd.DataFrame, order: list[str] | tuple[str, ...] | None = N
 
 def seed_ratios(df: pd.DataFrame, families: list[str]) -> pd.DataFrame:
     """One row per (delay, controller, control rate, policy, family): the ratio to the passive
-    base (:func:`agents.benchmark.ratios_to_passive`), with family ``"all"``: the policy's mean
+    base (:func:`ridegym.agents.benchmark.ratios_to_passive`), with family ``"all"``: the policy's mean
     over ``families``."""
     per = ratios_to_passive(df, ["controller", "policy", "delay", "control_hz", "family"])
     per = per[per.family.isin(families)]
@@ -72,7 +73,7 @@ def seed_ratios(df: pd.DataFrame, families: list[str]) -> pd.DataFrame:
 
 
 def _interval(values: np.ndarray) -> tuple[float, float]:
-    from .stats import iqm_interval
+    from ridegym.agents.stats import iqm_interval
 
     if len(values) < 2 or not np.all(np.isfinite(values)):
         return np.nan, np.nan
@@ -114,7 +115,7 @@ def _learned(df: pd.DataFrame) -> list[str]:
 
 
 def _bounds() -> set[str]:
-    from .registry import controller_names
+    from ridegym.controllers.registry import controller_names
 
     return set(controller_names("bounds"))
 
@@ -190,7 +191,7 @@ def _cell(value: float, n_failed: int, base_failed: int = 0) -> str:
 
 
 def table_markdown(table: pd.DataFrame, families: list[str]) -> str:
-    """The summary table (:func:`agents.benchmark.summarise`) as Markdown, families in ``families``' order."""
+    """The summary table (:func:`ridegym.agents.benchmark.summarise`) as Markdown, families in ``families``' order."""
     header = ["controller", "delay", "control Hz", *families, "all", "seeds", "held-out spread"]
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for _, r in table.iterrows():
@@ -257,7 +258,7 @@ def figure_captions(delays: list[str], families: list[str], has_grid: bool, has_
 def _save(fig, path: Path) -> None:
     import io
 
-    from ridegym.files import atomic_write_bytes
+    from ridegym.core.files import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")

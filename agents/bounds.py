@@ -2,7 +2,7 @@
 ``mpc_preview``, relative to the passive base, and how the bound converges with its settings.
 
 :func:`passive_floor` is the floor of any damping schedule: the per-episode optimal passive
-damping (:func:`ridegym.optimise.optimise_passive`, which knows the whole episode). Every row is
+damping (:func:`ridegym.agents.optimise.optimise_passive`, which knows the whole episode). Every row is
 one episode run by :func:`ridegym.simulate` at the settings of a benchmark run (delay model,
 damper delay); ``scripts/mpc_bounds.py`` prints the tables and writes docs/BOUNDS.md.
 """
@@ -13,16 +13,15 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
+from ridegym.agents.mpc import MPCPreview, MPCSettings, MPCState, SamplingMPC, passive_floor
 
 from ridegym import make_scenario, simulate
-from ridegym.engine import BASE_DAMPING_N_S_PER_M
-from ridegym.metrics import episode_score
-from ridegym.scenarios import Scenario, TrainingSampler
-from ridegym.settings import RideSettings
-from ridegym.simulate import Controller
-
-from .mpc import MPCPreview, MPCSettings, MPCState, SamplingMPC, passive_floor
-from .semi_active import Groundhook, Skyhook
+from ridegym.controllers.semi_active import Groundhook, Skyhook
+from ridegym.envs.evaluation import Controller
+from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M
+from ridegym.physics.metrics import episode_score
+from ridegym.physics.scenarios import Scenario, TrainingSampler
+from ridegym.physics.settings import RideSettings
 
 __all__ = [
     "passive_floor",
@@ -72,7 +71,7 @@ def _episode(scenario: Scenario, settings: RideSettings, controller: Controller 
 
 
 def _cell(metrics: dict, base: float) -> dict:
-    """Score over the passive base's (:func:`ridegym.metrics.episode_score`: 0 for a failed
+    """Score over the passive base's (:func:`ridegym.physics.metrics.episode_score`: 0 for a failed
     episode; NaN when the base scored 0), the grip index, the failure."""
     score = episode_score(metrics)
     return {"ratio": score / base if base > 0 else float("nan"), "index": metrics["average_grip_index"],

@@ -1,9 +1,9 @@
 """A policy distilled from ``mpc_state``: behaviour cloning with DAgger rounds.
 
-``mpc_state`` (:mod:`agents.mpc`) plans on the kernel from the plant's state; it is far above the
+``mpc_state`` (:mod:`ridegym.agents.mpc`) plans on the kernel from the plant's state; it is far above the
 classic laws (docs/BOUNDS.md) but costs seconds per episode and needs the model state. Here a
 small network learns its decisions from what a bike's sensors give (the sensor observation, its
-history and the wheelbase preview, :mod:`ridegym.features`), at 100 Hz:
+history and the wheelbase preview, :mod:`ridegym.envs.features`), at 100 Hz:
 
 1. round 0: the MPC rides sampled scenarios (with ``bike_spread``, on bikes drawn around the
    thesis's: sprung mass, spring and tyre rates); every decision is recorded with the observation;
@@ -11,8 +11,8 @@ history and the wheelbase preview, :mod:`ridegym.features`), at 100 Hz:
    it on the same plant, labels every state the policy visits; the data of all rounds are pooled;
 3. each seed fits the network on the pool (seeded initialisation and batches; 10 % of the
    episodes held out, the weights of the best held-out loss kept) and is written as an ordinary
-   policy folder (:mod:`agents.policy_format`: the ONNX graph, loaded by
-   :class:`agents.policy.PolicyController`), with its held-out evaluation on the card.
+   policy folder (:mod:`ridegym.controllers.policy_format`: the ONNX graph, loaded by
+   :class:`ridegym.controllers.policy.PolicyController`), with its held-out evaluation on the card.
 
 The data of a round are written whole (``round<k>.npz``) beside ``config.json``; a rerun reuses
 the rounds already made and refuses a folder made with other settings. The labels are actions
@@ -30,18 +30,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ridegym.actions import DampingRange, damping_to_action
-from ridegym.episodes import EnvSettings
-from ridegym.features import ObservationFeatures
-from ridegym.files import atomic_write_bytes
-from ridegym.params import VehicleParams
-from ridegym.scenarios import TrainingSampler
+from ridegym.core.files import atomic_write_bytes
+from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.features import ObservationFeatures
+from ridegym.physics.actions import DampingRange, damping_to_action
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.scenarios import TrainingSampler
 
 if TYPE_CHECKING:
-    from ridegym.engine import RideEngine
+    from ridegym.agents.mpc import SamplingMPC
 
-    from .mpc import SamplingMPC
-    from .policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
+    from ridegym.physics.engine import RideEngine
 
 __all__ = ["DistillConfig", "collect_round", "fit_policy", "distill"]
 
@@ -129,10 +129,10 @@ def _episode(job: tuple[dict[str, Any], int, int, str | None]) -> tuple[np.ndarr
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from ridegym import simulate
+    from ridegym.agents.mpc import make_mpc
 
-    from .mpc import make_mpc
-    from .policy import PolicyController
+    from ridegym import simulate
+    from ridegym.controllers.policy import PolicyController
 
     config_dict, round_index, k, policy_folder = job
     config = DistillConfig(**{**config_dict, "hidden": tuple(config_dict["hidden"]), "seeds": tuple(config_dict["seeds"])})
@@ -144,7 +144,7 @@ def _episode(job: tuple[dict[str, Any], int, int, str | None]) -> tuple[np.ndarr
     recorder = _Recorder(mpc, policy)
     result = simulate(scenario, controller=recorder, damper_delay_s=config.damper_delay_s,
                       delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False, params=bike)
-    grip = result.metrics["score"]  # the average grip index, 0 for a failed episode (ridegym.metrics.episode_score)
+    grip = result.metrics["score"]  # the average grip index, 0 for a failed episode (ridegym.physics.metrics.episode_score)
     return np.array(recorder.observations), np.array(recorder.labels), grip, bike.sprung_mass_kg
 
 
@@ -152,7 +152,7 @@ def collect_round(config: DistillConfig, round_index: int, policy_folder: str | 
     """Record ``config.episodes_per_round`` episodes (the MPC drives in round 0, else the policy
     in ``policy_folder``), in parallel; arrays ``obs``, ``labels``, ``lengths``, ``grip``,
     ``sprung_mass_kg`` (per episode)."""
-    from ridegym.parallel import parallel_map
+    from ridegym.agents.parallel import parallel_map
 
     jobs = [(asdict(config), round_index, k, policy_folder) for k in range(config.episodes_per_round)]
     results: list = [None] * len(jobs)
@@ -233,11 +233,11 @@ def fit_policy(config: DistillConfig, x: np.ndarray, y: np.ndarray, lengths: np.
 
 
 def _write_policy(config: DistillConfig, folder: Path, weights: dict, norm: dict, seed: int, info: dict) -> dict:
-    from ridegym.evaluation import evaluate_controllers
+    from ridegym.agents.ppo import _git_commit, evaluation_entry, held_out_scenarios  # noqa: PLC2701
 
-    from .policy import PolicyController
-    from .policy_format import policy_card_fields, write_policy_folder
-    from .ppo import _git_commit, evaluation_entry, held_out_scenarios  # noqa: PLC2701
+    from ridegym.controllers.policy import PolicyController
+    from ridegym.controllers.policy_format import policy_card_fields, write_policy_folder
+    from ridegym.envs.evaluation import evaluate_controllers
 
     settings = config.env_settings()
     card = {"algo": "BC+DAgger from mpc_state", "git_commit": _git_commit(),

@@ -1,11 +1,11 @@
 """Sampling-based model-predictive damping control on the ride kernel itself: an upper bound
 (``mpc_preview``) and a state-feedback baseline (``mpc_state``).
 
-Each decision the controller clones the plant's slot (:meth:`ridegym.engine.RideEngine.snapshot`)
+Each decision the controller clones the plant's slot (:meth:`ridegym.physics.engine.RideEngine.snapshot`)
 into every slot of ONE batched rollout engine with the plant's own settings (physics rate, delay
 model, damper delay, valve lag), one slot per candidate damping sequence, and advances them all
 together through the horizon. A candidate is ``horizon_steps`` x 4 coefficients in the env's
-action space (:func:`ridegym.actions.action_to_damping`: the log domain of the damping range),
+action space (:func:`ridegym.physics.actions.action_to_damping`: the log domain of the damping range),
 each held over one control step. Its score is the episode's grip index so far plus the horizon,
 read from the kernel's accumulators (the average grip index is built from sums of tyre-force
 deviations, so the score of a rollout is the whole-episode-so-far metric at the end of its
@@ -47,9 +47,9 @@ expectation of the road ahead (its realisation is not known, so the rollout uses
 
 ``mpc_preview`` is not a controller a bike can have: it is a bound on what any schedule of the
 semi-active damper could reach on this model, labelled so wherever it is reported (a lower
-estimate of the true optimum: a better optimiser can only raise it). The plant must run in :func:`ridegym.evaluation.drive`
+estimate of the true optimum: a better optimiser can only raise it). The plant must run in :func:`ridegym.envs.evaluation.drive`
 (the benchmark, :func:`ridegym.simulate`), which hands the controller its slot through
-:func:`ridegym.evaluation.attach_plant`.
+:func:`ridegym.envs.evaluation.attach_plant`.
 """
 
 from __future__ import annotations
@@ -59,17 +59,16 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
+from ridegym.agents.optimise import OBJECTIVES, PassiveOptimum, optimise_passive, passive_batch_width
 
-from ridegym import dynamics as dyn
-from ridegym.actions import action_to_damping, damping_to_action
-from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine, SlotState
-from ridegym.metrics import RMS_FLOOR
-from ridegym.optimise import OBJECTIVES, PassiveOptimum, optimise_passive, passive_batch_width
-from ridegym.roads import ROAD_DX_M
-from ridegym.scenarios import Scenario
-from ridegym.settings import RideSettings, is_number
-
-from .base import DampingController, DampingRange
+from ridegym.controllers.base import DampingController, DampingRange
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.actions import action_to_damping, damping_to_action
+from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine, SlotState
+from ridegym.physics.metrics import RMS_FLOOR
+from ridegym.physics.roads import ROAD_DX_M
+from ridegym.physics.scenarios import Scenario
+from ridegym.physics.settings import RideSettings, is_number
 
 __all__ = [
     "MPCSettings",
@@ -178,7 +177,7 @@ class MPCSettings:
 
 
 def _grip(n: np.ndarray, s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
-    """Grip index ``1000 / RMS(F - mean F)`` from sums (as :func:`ridegym.metrics.grip_index`)."""
+    """Grip index ``1000 / RMS(F - mean F)`` from sums (as :func:`ridegym.physics.metrics.grip_index`)."""
     safe = np.maximum(n, 1.0)
     mean = s1 / safe
     rms = np.sqrt(np.maximum(s2 / safe - mean * mean, 0.0))
@@ -202,7 +201,7 @@ def passive_floor(scenario: Scenario | str, settings: RideSettings | None = None
                   **options: Any) -> PassiveOptimum:
     """The per-episode optimal passive damping of ``scenario`` at ``settings`` (physics rate,
     delay model, damper delay, valve lag): a floor for any schedule. ``options`` go to
-    :func:`ridegym.optimise.optimise_passive` (``n_screen``, ``max_iterations``, ...)."""
+    :func:`ridegym.agents.optimise.optimise_passive` (``n_screen``, ``max_iterations``, ...)."""
     s = RideSettings.resolve(settings).ride_settings()
     engine = RideEngine(passive_batch_width(), settings=s.replace(control_hz=s.physics_hz))
     return optimise_passive(scenario, objective, engine=engine, **options)
@@ -329,7 +328,7 @@ class SamplingMPC(DampingController):
     def _engines(self) -> tuple[RideEngine, RideEngine]:
         """The plant's engine and the rollouts' (:meth:`attach_plant` sets both)."""
         if self._plant is None or self._rollout is None:
-            raise ValueError(f"{self.name} needs the plant's engine: run it through ridegym.evaluation.drive "
+            raise ValueError(f"{self.name} needs the plant's engine: run it through ridegym.envs.evaluation.drive "
                              "(the benchmark, ridegym.simulate), which attaches it")
         return self._plant, self._rollout
 

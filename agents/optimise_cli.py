@@ -1,12 +1,12 @@
 """Optimise passive damping per scenario (thesis 4.8), and tune the semi-active laws' gains.
 
 Passive (default): for each named scenario (or ``--scenario``), optimise the four coefficients
-(0.2-30 N s/mm) for the ``--objective`` grip index with :func:`ridegym.optimise.optimise_passive`
+(0.2-30 N s/mm) for the ``--objective`` grip index with :func:`ridegym.agents.optimise.optimise_passive`
 and print the damping, the index, the base setting's index and the wall time (after a numba
 warm-up). ``--write`` stores the optima in ``agents/gains/passive.json``.
 
-``--semi-active``: tune every law of :mod:`agents.semi_active` on ``random_road`` for the
-average grip index at ``--control-hz`` (default 1000) with :func:`ridegym.optimise.tune_gains`,
+``--semi-active``: tune every law of :mod:`ridegym.controllers.semi_active` on ``random_road`` for the
+average grip index at ``--control-hz`` (default 1000) with :func:`ridegym.agents.optimise.tune_gains`,
 starting from the passive optimum, using ``--workers`` processes; ``--write`` stores the gains
 in ``agents/gains/semi_active.json``.
 
@@ -28,11 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from ridegym import SCENARIO_NAMES, make_scenario
-from ridegym.engine import RideEngine
-from ridegym.files import atomic_write_text
-from ridegym.optimise import (
+from ridegym.agents.optimise import (
     OBJECTIVES,
     optimise_passive,
     passive_batch_width,
@@ -40,12 +36,12 @@ from ridegym.optimise import (
     run_provenance,
     tune_gains,
 )
-from ridegym.outputs import output_dir
-from ridegym.parallel import available_cpus
-from ridegym.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
+from ridegym.agents.outputs import output_dir
+from ridegym.agents.parallel import available_cpus
 
-from .passive import PASSIVE_GAINS_PATH
-from .semi_active import (
+from ridegym import SCENARIO_NAMES, make_scenario
+from ridegym.controllers.passive import PASSIVE_GAINS_PATH
+from ridegym.controllers.semi_active import (
     SEMI_ACTIVE_GAINS_PATH,
     SEMI_ACTIVE_LAWS,
     make_law,
@@ -53,6 +49,9 @@ from .semi_active import (
     settings_from_vector,
     tuning_bounds,
 )
+from ridegym.core.files import atomic_write_text
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
 
 __all__ = ["main", "run_passive", "run_semi_active"]
 
@@ -120,7 +119,7 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
     print(f"tuning {len(jobs)} laws (differential evolution, popsize {popsize}, maxiter {maxiter}) on {workers} "
           "workers; one line as each finishes", flush=True)
     results = {}
-    from ridegym.parallel import parallel_map
+    from ridegym.agents.parallel import parallel_map
 
     for _, (key, entry) in parallel_map(_tune_one, jobs, workers=workers, desc="gain tuning"):
         results[key] = entry
@@ -134,13 +133,13 @@ def run_semi_active(physics_hz: float, control_hz: float, seed: int, popsize: in
               + f"  average grip {e['average_grip_index']:.4f}  ({e['evaluations']} runs, {e['time_s']} s)", flush=True)
     print(f"tuned {len(jobs)} laws in {time.perf_counter() - t0:.0f} s on {workers} workers")
     return {
-        "description": "Default gains of agents/semi_active.py: gain_n_s_per_m is c_on (two-state forms) or the "
+        "description": "Default gains of ridegym/controllers/semi_active.py: gain_n_s_per_m is c_on (two-state forms) or the "
                        "law's coefficient (continuous forms), off_n_s_per_m is c_off / the floor, per corner "
                        "(front, rear), N s/m.",
-        "how": f"ridegym optimise --semi-active: ridegym.optimise.tune_gains (scipy differential "
+        "how": f"ridegym optimise --semi-active: ridegym.agents.optimise.tune_gains (scipy differential "
                f"evolution, seed {seed}, popsize {popsize}, maxiter {maxiter}) maximising the average grip index "
                f"on scenario '{TUNING_SCENARIO}' at control_hz={control_hz:g}, physics_hz={physics_hz:g}, no damper "
-               f"delay, parameters in agents.semi_active.tuning_bounds, started from the passive optimum "
+               f"delay, parameters in ridegym.controllers.semi_active.tuning_bounds, started from the passive optimum "
                f"(per-corner geometric mean of compression and rebound).",
         "provenance": run_provenance(scenario=TUNING_SCENARIO, objective="average", control_hz=control_hz,
                                      physics_hz=physics_hz, seed=seed, popsize=popsize, maxiter=maxiter),
@@ -200,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
                            and e["damper_delay_ms"] == r["damper_delay_ms"] for r in rows)]
         data = {
             "description": "ridegym's passive optima per named scenario (damping order: front compression, "
-                           "front rebound, rear compression, rear rebound), from ridegym.optimise.optimise_passive.",
+                           "front rebound, rear compression, rear rebound), from ridegym.agents.optimise.optimise_passive.",
             "provenance": run_provenance(physics_hz=args.physics_hz, seed=args.seed),
             "optima": keep + rows,
         }

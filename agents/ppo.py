@@ -1,11 +1,11 @@
 """PPO (stable-baselines3) on the native vector env: training and resuming.
 
 A trained policy is a folder of data files, each hashed in its card (see
-:mod:`agents.policy_format` and docs/SECURITY.md)::
+:mod:`ridegym.controllers.policy_format` and docs/SECURITY.md)::
 
     card.json  weights.safetensors  normalisation.json  policy.onnx  eval.json
 
-:class:`agents.policy.PolicyController` runs ``policy.onnx`` with onnxruntime, so inference needs neither torch
+:class:`ridegym.controllers.policy.PolicyController` runs ``policy.onnx`` with onnxruntime, so inference needs neither torch
 nor stable-baselines3. :func:`train` needs the ``train`` extra (imported inside it); its run
 folder also holds ``run.json`` (the configuration it belongs to), ``checkpoints/step_<n>/``
 (whole, hashed pairs of model and statistics) and ``tb/``. Hyperparameters come from
@@ -27,12 +27,7 @@ from typing import Any
 import numpy as np
 
 from ridegym import ENV_ID
-from ridegym.episodes import EnvSettings
-from ridegym.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
-from ridegym.scenarios import Scenario, TrainingSampler
-from ridegym.settings import DEFAULT_DELAY_MODEL
-
-from .policy_format import (
+from ridegym.controllers.policy_format import (
     ACTIVATIONS,
     CARD,
     EVAL,
@@ -42,7 +37,11 @@ from .policy_format import (
     sha256,
     write_policy_files,
 )
-from .policy_format import RUN as RUN_FILE
+from ridegym.controllers.policy_format import RUN as RUN_FILE
+from ridegym.core.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
+from ridegym.envs.episodes import EnvSettings
+from ridegym.physics.scenarios import Scenario, TrainingSampler
+from ridegym.physics.settings import DEFAULT_DELAY_MODEL
 
 __all__ = ["TrainConfig", "train", "load_hyperparams", "held_out_scenarios", "default_run_dir",
            "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
@@ -59,7 +58,7 @@ CHECKPOINT_MANIFEST = "manifest.json"
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
     """The RL Zoo YAML entry for ``env_id`` (zoo keys kept; see :data:`ZOO_ONLY_KEYS`)."""
-    from ridegym.files import load_yaml_bounded
+    from ridegym.core.files import load_yaml_bounded
 
     data = load_yaml_bounded(path)
     if not isinstance(data, dict) or env_id not in data:
@@ -113,12 +112,12 @@ class TrainConfig:
     objective: str = "average"
     observation: str = "sensors"
     scenario: str = "training"
-    action_mode: str = "damping"  # "law_gains" / "law_residual": the actions drive inner_law (ridegym.laws)
+    action_mode: str = "damping"  # "law_gains" / "law_residual": the actions drive inner_law (ridegym.physics.laws)
     inner_law: str = "skyhook_on_off"
     inner_law_hz: float = 1000
     residual_ratio: float = 4.0
-    observation_history: int = 0  # past observations appended (ridegym.features)
-    wheelbase_preview: bool = False  # the front's passage over the rear's road ahead (ridegym.features)
+    observation_history: int = 0  # past observations appended (ridegym.envs.features)
+    wheelbase_preview: bool = False  # the front's passage over the rear's road ahead (ridegym.envs.features)
     eval_freq_steps: int = 50_000
     n_eval_episodes: int = 16
     checkpoint_freq_steps: int = 50_000
@@ -366,9 +365,9 @@ def _latest_checkpoint(ckpt_dir: Path, identity_sha: str, model=None, venv=None)
 def evaluation_entry(results: list[dict]) -> dict[str, Any]:
     """A held-out evaluation's record (one entry of ``eval.json``'s history and the card's
     ``evaluations``) from its episodes' metrics: ``average_grip_index`` is the mean score
-    (:func:`ridegym.metrics.mean_score`: 0 for a failed episode), ``failures`` the failed episodes
+    (:func:`ridegym.physics.metrics.mean_score`: 0 for a failed episode), ``failures`` the failed episodes
     behind it, ``mean_return`` the mean return."""
-    from ridegym.metrics import mean_score
+    from ridegym.physics.metrics import mean_score
 
     score = mean_score(results)
     return {"average_grip_index": score.mean, "mean_return": float(np.mean([r["return"] for r in results])),
@@ -399,19 +398,18 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     keeps only the evaluations made up to it.
 
     :param baselines: name -> a baseline's mean score on the held-out evaluation scenarios
-        (:func:`ridegym.metrics.mean_score`); the card records the wall time at which PPO's mean
+        (:func:`ridegym.physics.metrics.mean_score`); the card records the wall time at which PPO's mean
         score (:func:`evaluation_entry`: a failed episode scores 0) first passed each.
     :param on_evaluation: called after every held-out evaluation with (timesteps, mean score);
         an exception it raises ends training and propagates (the run stays resumable).
     """
     import torch
+    from ridegym.agents.sb3_adapter import make_sb3_vec_env
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from ridegym.evaluation import evaluate_batch
-
-    from .sb3_adapter import make_sb3_vec_env
+    from ridegym.envs.evaluation import evaluate_batch
 
     torch.set_num_threads(1)
     hp = load_hyperparams(Path(config.hyperparams_path)) | config.extra_hyperparams

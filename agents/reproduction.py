@@ -13,12 +13,12 @@ Studies (thesis section, table; scenario):
 5. damper delay 0-12 ms at 10 kHz and 1 kHz physics, the thesis's fixed damping on road 6
    upright (4.9, Appendix C), plus ridegym's own road-6 optimum re-optimised at each delay;
 6. bank x brake grids with 0 and 3 ms delay (4.8.9, 4.9.1, Appendices B and D): read from the
-   regenerated tables ``lookup_tables/ridegym_*.csv`` (``ridegym lookup``).
+   regenerated tables ``ridegym.lookup_tables/ridegym_*.csv`` (``ridegym lookup``).
 
 Every trend is judged by a rule stated beside it and computed from the numbers (thesis numbers
-from ``lookup_tables/``); a trend that does not reproduce is reported with the reason found.
+from ``ridegym.lookup_tables/``); a trend that does not reproduce is reported with the reason found.
 Figures go to ``<out_dir>/figures/repro_*.png``. The baselines' grip table
-(:func:`agents.baselines.baseline_grip_table`) is appended. Runtime: a few minutes on 2 cores.
+(:func:`ridegym.agents.baselines.baseline_grip_table`) is appended. Runtime: a few minutes on 2 cores.
 
     ridegym reproduce                    # writes results/reproduce/REPRODUCTION.md
     ridegym reproduce --docs             # rewrites docs/REPRODUCTION.md and docs/figures/repro_*.png
@@ -39,19 +39,18 @@ from scipy.stats import spearmanr
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from ridegym.agents.baselines import baseline_grip_table, format_baseline_table  # noqa: E402
+from ridegym.agents.optimise import PASSIVE_BOUNDS_N_S_PER_M, optimise_passive, passive_batch_width, run_provenance  # noqa: E402,E501
+from ridegym.agents.outputs import docs_dir, output_dir  # noqa: E402
+from ridegym.agents.parallel import available_cpus  # noqa: E402
+from ridegym.agents.provenance import provenance_line  # noqa: E402
+from ridegym.lookup_tables import TABLE_DIR  # noqa: E402
 
-from lookup_tables import TABLE_DIR  # noqa: E402
 from ridegym import VehicleParams, make_scenario, simulate_batch, study  # noqa: E402
-from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine  # noqa: E402
-from ridegym.files import atomic_write_text  # noqa: E402
-from ridegym.optimise import PASSIVE_BOUNDS_N_S_PER_M, optimise_passive, passive_batch_width, run_provenance  # noqa: E402,E501
-from ridegym.outputs import docs_dir, output_dir  # noqa: E402
-from ridegym.parallel import available_cpus  # noqa: E402
-from ridegym.provenance import provenance_line  # noqa: E402
-
-from .baselines import baseline_grip_table, format_baseline_table  # noqa: E402
-from .lookup import REGENERATED_GRID_FILES, read_table_with_provenance  # noqa: E402
-from .passive import THESIS_DAMPING_COLUMNS as DAMP  # noqa: E402
+from ridegym.controllers.lookup import REGENERATED_GRID_FILES, read_table_with_provenance  # noqa: E402
+from ridegym.controllers.passive import THESIS_DAMPING_COLUMNS as DAMP  # noqa: E402
+from ridegym.core.files import atomic_write_text  # noqa: E402
+from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine  # noqa: E402
 
 __all__ = ["main", "run_jobs", "study_jobs"]
 
@@ -141,8 +140,8 @@ def _progress(k: int, n: int, result: dict, t0: float) -> dict:
 
 
 def run_jobs(jobs: list[dict], workers: int | None, backend: str = "process", address: str | None = None) -> dict[str, dict]:
-    """Every optimisation through :func:`ridegym.parallel.parallel_map` (results stream back)."""
-    from ridegym.parallel import parallel_map
+    """Every optimisation through :func:`ridegym.agents.parallel.parallel_map` (results stream back)."""
+    from ridegym.agents.parallel import parallel_map
 
     t0 = time.perf_counter()
     out = [_progress(k, len(jobs), r, t0) for k, (_, r) in
@@ -604,7 +603,7 @@ def section_grids() -> tuple[str, list[Trend]]:
     png = save(fig, "bank_brake")
     prov = read_table_with_provenance(paths[0])[1]
     text = ["## 6. Bank x brake grids (thesis 4.8.9, 4.9.1, Appendices B and D)", "",
-            "ridegym's regenerated tables (`lookup_tables/ridegym_no_delay.csv`, `ridegym_delay_3ms.csv`): every "
+            "ridegym's regenerated tables (`ridegym.lookup_tables/ridegym_no_delay.csv`, `ridegym_delay_3ms.csv`): every "
             "cell optimised directly on the `trail_braking` scenario (road 2, brake trailing into the bank) for the "
             "average grip index; the thesis built its cells as the bank optimum plus the braking changes of Table "
             f"4-19 and reports them on road 2 (App. B) and road 6 (App. D). Tables made {prov.get('date_utc')} "
@@ -626,7 +625,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="worker processes / Ray tasks in flight (None: what the backend offers: this "
                              "process's CPUs; on a Ray cluster, the cluster's)")
     parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
-                        help="ridegym.parallel backend of the optimisations")
+                        help="ridegym.agents.parallel backend of the optimisations")
     parser.add_argument("--address", default=None,
                         help="Ray only: your head's HOST:PORT (or ray://HOST:PORT); default: a private local Ray")
     parser.add_argument("--no-baselines", action="store_true", help="skip the baselines' grip table")
@@ -644,7 +643,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(exc))
     _FIG["dir"] = out_dir / "figures"
     out_path = out_dir / DOC_NAME
-    from .behaviour_probe import refresh_for
+    from ridegym.agents.behaviour_probe import refresh_for
 
     refresh_for(out_path)  # a --docs run: the probe its provenance line records
     on = args.workers or "the Ray cluster's"
@@ -669,8 +668,8 @@ def main(argv: list[str] | None = None) -> int:
             "## 7. Baselines on ridegym's model",
             "",
             "Average grip index relative to the thesis base setting (2.5 / 3.0 N s/mm) on the same scenario and "
-            "damper delay (`agents.baselines.baseline_grip_table`; passive and lookup controllers at 1 kHz control, semi-active "
-            "laws at 1 kHz and 100 Hz; tables and optima matched to the delay). Absolute values: "
+            "damper delay (`ridegym.agents.baselines.baseline_grip_table`; passive and lookup controllers at 1 kHz "
+            "control, semi-active laws at 1 kHz and 100 Hz; tables and optima matched to the delay). Absolute values: "
             "`format_baseline_table(table, 'average_grip_index')`.",
             "",
             format_baseline_table(table),
@@ -686,8 +685,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Generated by `ridegym reproduce` ({prov['date_utc']}, ridegym {prov['ridegym_version']}, commit "
         f"{prov['git_commit']}, {time.perf_counter() - t0:.0f} s). Passive damping optimised with "
-        "`ridegym.optimise.optimise_passive` (0.2-30 N s/mm, Sobol screening + L-BFGS-B in log damping, "
-        "deterministic), 10 kHz physics unless stated. Thesis numbers from `lookup_tables/` (as printed).",
+        "`ridegym.agents.optimise.optimise_passive` (0.2-30 N s/mm, Sobol screening + L-BFGS-B in log damping, "
+        "deterministic), 10 kHz physics unless stated. Thesis numbers from `ridegym.lookup_tables/` (as printed).",
         "",
         "**How trends are judged.** Along a sweep a quantity *rises* or *falls* when its end-to-end change is at "
         f"least {FLAT_PCT:g} % and the Spearman rank correlation with the swept variable agrees in sign with "

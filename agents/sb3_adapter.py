@@ -8,7 +8,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ridegym.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
 
 __all__ = ["SB3VecEnvAdapter", "make_sb3_vec_env"]
 

@@ -4,7 +4,7 @@
     ridegym import-sb3 RUN OUT --trust-pickle --model best --settings '{"damper_delay_s": 0.003}'
 
 What the run trained on comes from the run's own records, so the card says it and
-:meth:`agents.policy.PolicyController.load` replays the policy at those settings:
+:meth:`ridegym.controllers.policy.PolicyController.load` replays the policy at those settings:
 
 * an RL Zoo run (``python -m rl_zoo3.train``): ``<env>/args.yml`` (``env_kwargs``, the command
   line's) and ``<env>/config.yml`` (the hyperparameters, their ``env_kwargs`` and ``normalize``),
@@ -40,9 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from ridegym.actions import DampingRange
-
-from .policy_format import (
+from ridegym.controllers.policy_format import (
     ACTIVATIONS,
     CARD,
     OPTIONAL_JSON,
@@ -50,6 +48,7 @@ from .policy_format import (
     policy_card_fields,
     write_policy_folder,
 )
+from ridegym.physics.actions import DampingRange
 
 __all__ = ["import_sb3", "import_main", "read_zoo_yaml", "parse_settings", "ZooRun", "find_zoo_run"]
 
@@ -234,7 +233,7 @@ def parse_settings(text: str | None) -> dict[str, Any]:
 
 def _env_defaults() -> dict[str, Any]:
     """The settings a card records, at the env's defaults (what ``gymnasium.make`` uses)."""
-    from ridegym.episodes import EnvSettings
+    from ridegym.envs.episodes import EnvSettings
 
     d = EnvSettings()
     return {"scenario": "training", "damper_delay_s": d.damper_delay_s, "delay_model": d.delay_model,
@@ -263,7 +262,7 @@ def _run_settings(src: Path, zoo: ZooRun | None, old_card: Mapping[str, Any], gi
         raise ValueError(f"--settings contradicts what the run recorded ({'; '.join(clashes)}): drop them")
     merged = _env_defaults() | recorded | dict(given)
     origin = {k: ("--settings" if k in given else source if k in recorded else "env default") for k in merged}
-    from ridegym.episodes import EnvSettings
+    from ridegym.envs.episodes import EnvSettings
 
     try:
         EnvSettings(**merged)
@@ -297,7 +296,7 @@ def import_sb3(src_dir: str | Path, out_dir: str | Path, trust_pickle: bool = Fa
 
     from stable_baselines3 import PPO
 
-    from ridegym.episodes import EnvSettings
+    from ridegym.envs.episodes import EnvSettings
 
     sb3_model = PPO.load(str(zip_path), device="cpu")
     obs_dim = int(np.prod(sb3_model.observation_space.shape))
@@ -342,7 +341,7 @@ def import_main(argv: list[str] | None = None) -> int:
                     "pickle from SRC_DIR: use it only on files you trust.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("src_dir", help="an RL Zoo run folder (logs/ppo/<env>_<n>) or a folder of one SB3 model")
-    parser.add_argument("out_dir", help="the policy folder to write (the shipped format: agents/policy_format.py)")
+    parser.add_argument("out_dir", help="the policy folder to write (the shipped format: ridegym/controllers/policy_format.py)")
     parser.add_argument("--trust-pickle", action="store_true",
                         help="confirm that SRC_DIR is trusted: its files are unpickled (they can run code)")
     parser.add_argument("--model", default=None,
@@ -351,7 +350,7 @@ def import_main(argv: list[str] | None = None) -> int:
                         help="env settings the run does not record: JSON or key=value pairs, "
                              "e.g. 'damper_delay_s=0.003 observation_history=3'")
     args = parser.parse_args(argv)
-    from ridegym.extras import missing_extra
+    from ridegym.core.extras import missing_extra
 
     if (message := missing_extra("import-sb3", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)

@@ -1,8 +1,8 @@
-"""Seed sweeps: one PPO training per seed, spread over :func:`ridegym.parallel.parallel_map`.
+"""Seed sweeps: one PPO training per seed, spread over :func:`ridegym.agents.parallel.parallel_map`.
 
 Each seed trains in its own run folder, ``<out_dir>/seed<k>``, with the settings of ``config``
 and ``seed=k``; a rerun resumes every unfinished seed from its last checkpoint (as
-:func:`agents.ppo.train` does) and keeps the finished ones.
+:func:`ridegym.agents.ppo.train` does) and keeps the finished ones.
 
     python scripts/train.py --out-dir runs/ppo_delay3 --damper-delay-s 0.003 --seeds 0-9 --workers 2
 """
@@ -15,9 +15,8 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from ridegym.parallel import parallel_map
-
-from .ppo import TrainConfig
+from ridegym.agents.parallel import parallel_map
+from ridegym.agents.ppo import TrainConfig
 
 __all__ = ["parse_seeds", "seed_configs", "train_seeds"]
 
@@ -46,14 +45,14 @@ def parse_seeds(text: str) -> list[int]:
 
 def seed_configs(config: TrainConfig, seeds: list[int]) -> list[TrainConfig]:
     """One config per seed, in ``<config.out_dir>/seed<k>`` (``out_dir`` None: each seed's own default
-    run folder, :func:`agents.ppo.default_run_dir`), without a progress bar."""
+    run folder, :func:`ridegym.agents.ppo.default_run_dir`), without a progress bar."""
     return [replace(config, seed=int(k), out_dir=None if config.out_dir is None else str(Path(config.out_dir) / f"seed{k}"),
                     progress_bar=False) for k in seeds]
 
 
 def _train_one(config: TrainConfig, baselines: dict[str, float] | None = None) -> dict[str, Any]:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from .ppo import train
+    from ridegym.agents.ppo import train
 
     return train(config, baselines=baselines)
 
@@ -63,14 +62,14 @@ def train_seeds(config: TrainConfig, seeds: list[int], backend: str = "process",
                 baselines: dict[str, float] | None = None) -> dict[int, dict[str, Any]]:
     """Train ``config`` once per seed through the map; return the policy cards by seed.
 
-    ``baselines`` is passed to every :func:`agents.ppo.train` call.
+    ``baselines`` is passed to every :func:`ridegym.agents.ppo.train` call.
 
     Each training uses one core (torch and numba on one thread), so ``workers`` trainings run at
     once; ``n_envs`` sub-envs step in the one process of each.
     """
     configs = seed_configs(config, seeds)
     cards: dict[int, dict[str, Any]] = {}
-    # forkserver: the driver has imported torch (agents.ppo), which must not be forked
+    # forkserver: the driver has imported torch (ridegym.agents.ppo), which must not be forked
     job = partial(_train_one, baselines=baselines)
     for index, card in parallel_map(job, configs, backend=backend, workers=workers, address=address,
                                     progress=progress, desc="seeds", start_method="forkserver"):

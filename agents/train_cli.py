@@ -22,7 +22,7 @@ import os
 import sys
 from dataclasses import fields
 
-from ridegym.files import load_json_bounded
+from ridegym.core.files import load_json_bounded
 
 __all__ = ["build_parser", "parse_args", "main", "FIELD_HELP"]
 
@@ -43,8 +43,8 @@ FIELD_HELP = {
     "inner_law": "the law the law modes drive (a key of agents/gains/semi_active.json)",
     "inner_law_hz": "rate of the inner law in the kernel [Hz] (law modes)",
     "residual_ratio": "law_residual: the factor range [1/ratio, ratio] on each law coefficient",
-    "observation_history": "past observations appended to each observation (ridegym.features)",
-    "wheelbase_preview": "append the road the rear wheel meets next, as the front read it (ridegym.features)",
+    "observation_history": "past observations appended to each observation (ridegym.envs.features)",
+    "wheelbase_preview": "append the road the rear wheel meets next, as the front read it (ridegym.envs.features)",
     "eval_freq_steps": "steps between held-out evaluations",
     "n_eval_episodes": "held-out scenarios of each evaluation",
     "checkpoint_freq_steps": "steps between checkpoints (resume points)",
@@ -55,7 +55,7 @@ FIELD_HELP = {
 
 
 def build_parser():
-    from .ppo import TrainConfig
+    from ridegym.agents.ppo import TrainConfig
 
     class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
         pass
@@ -79,7 +79,7 @@ def build_parser():
                         help="JSON file {name: mean average grip index on the held-out set} to time PPO against")
     parser.add_argument("--seeds", default=None, help="a seed sweep, e.g. 0-9 or 0,2,5: one run folder per seed")
     parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
-                        help="seed sweep: ridegym.parallel backend")
+                        help="seed sweep: ridegym.agents.parallel backend")
     parser.add_argument("--workers", type=int, default=None, help="seed sweep: trainings at once (None: one per core)")
     parser.add_argument("--address", default=None, help="seed sweep on Ray: your head's HOST:PORT (or ray://HOST:PORT)")
     return parser
@@ -87,7 +87,7 @@ def build_parser():
 
 def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
     """(TrainConfig, baselines) from the command line; the seed-sweep flags go into ``sweep``."""
-    from .ppo import TrainConfig
+    from ridegym.agents.ppo import TrainConfig
 
     parser = build_parser()
     args = vars(parser.parse_args(argv))
@@ -114,18 +114,18 @@ def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
 def main(argv: list[str] | None = None) -> int:
     """Run training; 0 on success, 2 when a setting or the run folder is refused."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from ridegym.extras import missing_extra
+    from ridegym.core.extras import missing_extra
 
     if (message := missing_extra("train", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)
         return 2
-    from .ppo import train
+    from ridegym.agents.ppo import train
 
     sweep: dict = {}
     config, baselines = parse_args(argv, sweep)
     try:
         if sweep["seeds"] is not None:
-            from .sweep import parse_seeds, train_seeds
+            from ridegym.agents.sweep import parse_seeds, train_seeds
 
             seeds = parse_seeds(sweep.pop("seeds"))
             cards = train_seeds(config, seeds, baselines=baselines, **sweep)

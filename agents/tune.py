@@ -1,8 +1,8 @@
 """``ridegym tune``: an Optuna study over the PPO settings, scored by the held-out grip index.
 
-Each trial trains PPO (:func:`agents.ppo.train`) with sampled settings for ``--total-timesteps``
+Each trial trains PPO (:func:`ridegym.agents.ppo.train`) with sampled settings for ``--total-timesteps``
 and is scored by the training's own held-out evaluation: the mean average grip index on the
-fixed held-out scenarios (:func:`agents.ppo.held_out_scenarios`), the score the shipped
+fixed held-out scenarios (:func:`ridegym.agents.ppo.held_out_scenarios`), the score the shipped
 policies are judged by. Every evaluation is reported to Optuna, and the median pruner stops a
 trial that falls below the median of earlier trials at the same step.
 
@@ -38,11 +38,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from ridegym.agents.parallel import process_alive
+from ridegym.agents.ppo import HYPERPARAMS_PATH, TrainConfig, load_hyperparams
 
-from ridegym.files import atomic_write_bytes, atomic_write_text
-from ridegym.parallel import process_alive
-
-from .ppo import HYPERPARAMS_PATH, TrainConfig, load_hyperparams
+from ridegym.core.files import atomic_write_bytes, atomic_write_text
 
 __all__ = ["main", "sample_ppo_params", "open_storage", "mark_dead_trials", "write_report", "hyperparams_yaml",
            "finished_states", "DEFAULT_TUNE_DIR"]
@@ -62,7 +61,7 @@ NET_DEPTHS = (1, 2, 3)
 ENV_FIELDS = ("damper_delay_s", "delay_model", "control_hz", "physics_hz", "objective", "observation", "scenario",
               "action_mode", "inner_law", "inner_law_hz", "residual_ratio", "observation_history", "wheelbase_preview")
 # help of each env flag: the train command's, so both commands describe a setting the same way
-from .train_cli import FIELD_HELP as ENV_HELP  # noqa: E402
+from ridegym.agents.train_cli import FIELD_HELP as ENV_HELP  # noqa: E402
 
 
 def _optuna():
@@ -320,7 +319,7 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 def _objective(args: argparse.Namespace, out_dir: Path):
     optuna = _optuna()
-    from .ppo import train
+    from ridegym.agents.ppo import train
 
     def objective(trial) -> float:
         trial.set_user_attr("worker", _owner())
@@ -392,12 +391,12 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, name) < (0 if name == "n_trials" else 1):
             parser.error(f"--{name.replace('_', '-')} must be positive")
     args.eval_freq_steps = args.eval_freq_steps or max(1, args.total_timesteps // 4)
-    from ridegym.extras import missing_extra
+    from ridegym.core.extras import missing_extra
 
     if (message := missing_extra("tune", "optuna", "torch", "stable_baselines3")) is not None:
         print(message, file=sys.stderr)
         return 2
-    from ridegym.episodes import EnvSettings
+    from ridegym.envs.episodes import EnvSettings
 
     try:
         EnvSettings(**_env_kwargs(args))  # bad env flags fail before a trial starts

@@ -17,22 +17,22 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
-from . import __version__
-from .extras import missing_package_message
+from ridegym import __version__
+from ridegym.core.extras import missing_package_message
 
 __all__ = ["COMMANDS", "main"]
 
 #: command -> (module, function, one-line description); the function takes ``argv`` and returns the exit status
 COMMANDS: dict[str, tuple[str, str, str]] = {
-    "benchmark": ("agents.benchmark", "main", "every controller over the benchmark suite (the main job)"),
-    "train": ("agents.train_cli", "main", "train PPO on the native vector env; resumes"),
-    "optimise": ("agents.optimise_cli", "main", "passive optima per scenario / semi-active gains (Solver method)"),
-    "lookup": ("ridegym.lookup_generation", "main", "regenerate the bank x brake lookup table on this model"),
-    "validate": ("ridegym.validation", "main", "the model checks against the thesis (docs/MODEL.md section 13)"),
-    "reproduce": ("agents.reproduction", "main", "the thesis's optimisation studies redone on this model"),
-    "tune": ("agents.tune", "main", "hyperparameter search for PPO"),
-    "import-sb3": ("agents.sb3_import", "import_main", "convert a stable-baselines3 policy to the shipped format"),
-    "export": ("agents.onnx_export", "main", "export a policy to ONNX"),
+    "benchmark": ("ridegym.agents.benchmark", "main", "every controller over the benchmark suite (the main job)"),
+    "train": ("ridegym.agents.train_cli", "main", "train PPO on the native vector env; resumes"),
+    "optimise": ("ridegym.agents.optimise_cli", "main", "passive optima per scenario / semi-active gains (Solver method)"),
+    "lookup": ("ridegym.agents.lookup_generation", "main", "regenerate the bank x brake lookup table on this model"),
+    "validate": ("ridegym.agents.validation", "main", "the model checks against the thesis (docs/MODEL.md section 13)"),
+    "reproduce": ("ridegym.agents.reproduction", "main", "the thesis's optimisation studies redone on this model"),
+    "tune": ("ridegym.agents.tune", "main", "hyperparameter search for PPO"),
+    "import-sb3": ("ridegym.agents.sb3_import", "import_main", "convert a stable-baselines3 policy to the shipped format"),
+    "export": ("ridegym.controllers.onnx_export", "main", "export a policy to ONNX"),
     "simulate": ("ridegym.cli", "simulate_main", "one scenario with fixed damping or a policy folder; metrics as JSON"),
 }
 
@@ -46,8 +46,8 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     """``ridegym simulate SCENARIO``: fixed damping, or a policy folder (``--policy PATH``, run at
     the settings it was trained at unless a flag says otherwise), over one named scenario; metrics
     as JSON."""
-    from . import SCENARIO_NAMES, simulate
-    from .params import VehicleParams
+    from ridegym import SCENARIO_NAMES, simulate
+    from ridegym.physics.params import VehicleParams
 
     parser = argparse.ArgumentParser(prog="ridegym simulate",
                                      description="one scenario with fixed damping or a policy folder",
@@ -77,7 +77,9 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     controller, damping = None, None
     try:
         if args.policy is not None:
-            from agents.policy import PolicyController  # the registry's verified loader (agents/policy_format.py)
+            from ridegym.controllers.policy import (
+                PolicyController,  # the registry's verified loader (ridegym/controllers/policy_format.py)
+            )
 
             controller = PolicyController.load(args.policy)
         else:
@@ -91,7 +93,7 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(exc))
     print(json.dumps(result.metrics, indent=2))
     if args.trace_csv is not None:
-        from .files import atomic_write_bytes
+        from ridegym.core.files import atomic_write_bytes
 
         assert result.trace is not None  # recorded (record_trace=True)
         atomic_write_bytes(args.trace_csv, result.trace.to_csv(index=False).encode())

@@ -1,7 +1,7 @@
 """Compile every numba kernel entry once, so the first real run loads it from numba's cache.
 
 ``python -m ridegym.warmup`` (run by ``scripts/setup_env.sh``) calls each entry of
-:mod:`ridegym.dynamics` through the code paths the commands use: ``advance`` (with and without a
+:mod:`ridegym.physics.dynamics` through the code paths the commands use: ``advance`` (with and without a
 trace) through :func:`ridegym.simulate`, ``control_step`` and ``write_observations`` through
 the env and the episode batches of the evaluator, ``control_step_threaded`` through the vector
 env with two threads. The kernels carry ``cache=True``; the cache lives in ``__pycache__``
@@ -21,9 +21,9 @@ def warm_up(threads: bool = True) -> list[tuple[str, float]]:
     import numba
     import numpy as np
 
-    from . import simulate
-    from .env import Motorcycle5DOFEnv
-    from .vector_env import Motorcycle5DOFVectorEnv
+    from ridegym import simulate
+    from ridegym.envs.env import Motorcycle5DOFEnv
+    from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
 
     timings = []
 
@@ -55,12 +55,12 @@ def warm_up(threads: bool = True) -> list[tuple[str, float]]:
         timed("control_step_threaded (vector env, 2 threads)", vector_steps)
 
     def evaluator() -> None:
-        from .episodes import EnvSettings
-        from .evaluation import evaluate_controllers
-        from .scenarios import make_scenario
+        from ridegym.envs.episodes import EnvSettings
+        from ridegym.envs.evaluation import evaluate_controllers
+        from ridegym.physics.scenarios import make_scenario
 
         try:
-            from agents.passive import PassiveController
+            from ridegym.controllers.passive import PassiveController
         except ImportError:  # the agents package is optional here
             return
         controller = PassiveController.thesis_base()

@@ -22,7 +22,7 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from agents.ablation import (  # noqa: E402
+from ridegym.agents.ablation import (  # noqa: E402
     ABLATION_DIR,
     VARIANTS,
     ablation_jobs,
@@ -33,9 +33,10 @@ from agents.ablation import (  # noqa: E402
     summary,
     variant_folders,
 )
-from agents.policy_format import ship_policy_folder  # noqa: E402
-from ridegym.files import atomic_write_bytes, atomic_write_text  # noqa: E402
-from ridegym.provenance import provenance_line  # noqa: E402
+from ridegym.agents.provenance import provenance_line  # noqa: E402
+
+from ridegym.controllers.policy_format import ship_policy_folder  # noqa: E402
+from ridegym.core.files import atomic_write_bytes, atomic_write_text  # noqa: E402
 
 
 @dataclass
@@ -85,7 +86,7 @@ docs/ABLATION.md` (`agents/ablation.py` says how each figure is taken).
 - Columns are `suite / bike`, and the delay configuration where it is not 3 ms command: the
   shipped kinds (`ppo`, `residual`, `distilled`) also run at 0 ms and at 3 ms under the thesis's
   delay model, each with the seeds trained at that configuration, against the baselines there.
-- `ood` is `ridegym/suite_files/ood.yaml`: speeds of 6-8 and 50-55 m/s, class D roads, pulsed /
+- `ood` is `ridegym/envs/suite_files/ood.yaml`: speeds of 6-8 and 50-55 m/s, class D roads, pulsed /
   panic / slow-onset / two-phase brakes, fast steps and drops, 15 s rides.
 - Bikes: `knock_hill_2013` is the preset fitted to the thesis's track log (soft forks, caster
   projection, pro-dive); `heavy_rider` adds 40 kg on the springs. The policies were trained on
@@ -120,7 +121,7 @@ def main() -> int:
     print(body)
     print(f"{len(jobs)} jobs, {len(df)} episodes in {wall:.0f} s")
     if args.markdown:
-        from agents.behaviour_probe import refresh_for
+        from ridegym.agents.behaviour_probe import refresh_for
 
         refresh_for(args.markdown)
         text = (HEADER + "\n" + provenance_line() + "\n\n"

@@ -1,7 +1,7 @@
 """How much of the benchmark's time is physics: the full benchmark (no bounds) against the same
 episodes run with fixed damping in one kernel call per batch (the physics-only floor), on the
 same workers, in one run; and the classic laws at 1 kHz and 10 kHz in the kernel
-(ridegym.laws) against the same laws called from Python once per control step.
+(ridegym.physics.laws) against the same laws called from Python once per control step.
 
     PYTHONPATH=$PWD .venv/bin/python scripts/bench_benchmark.py [--workers 2] [--quick]
 
@@ -19,12 +19,12 @@ from functools import partial
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from ridegym.agents.benchmark_runs import BenchmarkConfig, benchmark_suite, controller_specs, run_benchmark  # noqa: E402
+from ridegym.agents.parallel import parallel_map  # noqa: E402
 
-from agents.benchmark import BenchmarkConfig, benchmark_suite, controller_specs, run_benchmark  # noqa: E402
-from agents.registry import make_controller  # noqa: E402
-from ridegym.episodes import EnvSettings, EpisodeBatch  # noqa: E402
-from ridegym.evaluation import evaluate_controllers  # noqa: E402
-from ridegym.parallel import parallel_map  # noqa: E402
+from ridegym.controllers.registry import make_controller  # noqa: E402
+from ridegym.envs.episodes import EnvSettings, EpisodeBatch  # noqa: E402
+from ridegym.envs.evaluation import evaluate_controllers  # noqa: E402
 
 
 @dataclass

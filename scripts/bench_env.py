@@ -40,9 +40,9 @@ import gymnasium
 import numpy as np
 
 import ridegym
-from ridegym.actions import action_to_damping
-from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
-from ridegym.roads import ROAD_DX_M
+from ridegym.physics.actions import action_to_damping
+from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine
+from ridegym.physics.roads import ROAD_DX_M
 
 
 @dataclass
@@ -214,7 +214,7 @@ if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
         "call overhead (RideEngine.advance, 0 substeps)": lambda: engine.advance(
             command, substeps=0),
         "RideEngine.observe + copy": lambda: engine.observe()[0].copy(),
-        "for scale: ridegym.actions.action_to_damping (numpy) on one action": lambda: action_to_damping(
+        "for scale: ridegym.physics.actions.action_to_damping (numpy) on one action": lambda: action_to_damping(
             a2, raw.settings.damping_range),
     }
     print(f"1b. Where one single-env step goes (ridegym random_road; {args.statistic} us per call, "
@@ -273,7 +273,7 @@ if args.profile == "always" or (args.profile == "auto" and ratio < 1.0):
 
 
 # ----------------------------------------------------------------------------- 2. native vector env
-from ridegym.vector_env import Motorcycle5DOFVectorEnv  # noqa: E402
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv  # noqa: E402
 
 sizes = [int(s) for s in args.vector_sizes.split(",")]
 rng = np.random.default_rng(args.seed)
@@ -409,10 +409,9 @@ print()
 
 # ----------------------------------------------------------------------------- 3. PPO training
 if not args.skip_ppo:
+    from ridegym.agents.sb3_adapter import make_sb3_vec_env
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from agents.sb3_adapter import make_sb3_vec_env
 
     def make_single():
         return gymnasium.make(ENV_ID)

@@ -29,7 +29,7 @@ what = WHAT
 if what == "simulate":
     ridegym.simulate("random_road", damping=[2500.0, 3000.0, 2500.0, 3000.0], record_trace=False)
 elif what == "simulate_law":
-    from agents.registry import make_controller
+    from ridegym.controllers.registry import make_controller
     ridegym.simulate("random_road", controller=make_controller("skyhook"), record_trace=False)
 else:
     import gymnasium
@@ -61,7 +61,7 @@ def main() -> int:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--repeats", type=int, default=5, help="fresh processes per figure (the best is reported)")
     args = p.parse_args()
-    from ridegym.parallel import numba_cache_status
+    from ridegym.agents.parallel import numba_cache_status
 
     print(numba_cache_status())
     print(f"load average at start {os.getloadavg()[0]:.1f}; {args.repeats} fresh processes per figure, in turn")

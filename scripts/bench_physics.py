@@ -30,9 +30,9 @@ import numpy as np
 
 import ridegym
 from ridegym import VehicleParams, make_scenario, simulate
-from ridegym import dynamics as dyn
-from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
-from ridegym.roads import ROAD_DX_M
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine
+from ridegym.physics.roads import ROAD_DX_M
 
 
 @dataclass
@@ -232,7 +232,7 @@ if __name__ == "__main__":
                                lambda trace=trace: simulate(args.scenario, damping=damping, record_trace=trace))
 
     def breakdown(trace: bool) -> dict[str, float]:
-        """simulate()'s steps one by one (same calls as ridegym/simulate.py)."""
+        """simulate()'s steps one by one (same calls as ridegym/envs/simulate.py)."""
         out = {}
         t0 = time.perf_counter()
         sc = ridegym.make_scenario(args.scenario)

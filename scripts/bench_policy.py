@@ -15,9 +15,9 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from ridegym.agents.benchmark_runs import POLICY_DIR  # noqa: E402
 
-from agents.benchmark import POLICY_DIR  # noqa: E402
-from agents.policy import PolicyController  # noqa: E402
+from ridegym.controllers.policy import PolicyController  # noqa: E402
 
 
 def best_us(call, n_calls: int, repeats: int) -> float:

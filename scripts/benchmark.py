@@ -1,4 +1,4 @@
-"""Shim: the benchmark lives in :mod:`agents.benchmark` (``ridegym benchmark``)."""
-from agents.benchmark import main
+"""Shim: the benchmark lives in :mod:`ridegym.agents.benchmark` (``ridegym benchmark``)."""
+from ridegym.agents.benchmark import main
 
 raise SystemExit(main())

@@ -27,8 +27,7 @@ import argparse
 import math
 
 import numpy as np
-
-from ridegym.delay_stability import (
+from ridegym.agents.delay_stability import (
     CORNERS,
     critical_damping,
     critical_damping_pade,
@@ -131,8 +130,8 @@ def energy_check(table: dict, tau_ms: int = 3) -> None:
 
 def _kernel_energy(table: dict, tau_ms: int) -> None:
     from ridegym import simulate
-    from ridegym.engine import BASE_DAMPING_N_S_PER_M
-    from ridegym.scenarios import Scenario
+    from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M
+    from ridegym.physics.scenarios import Scenario
 
     scen = Scenario(name="free_decay", duration_s=1.5, step_height_m=0.002, step_rise_time_s=0.005, step_time_s=0.1)
     t0 = 0.1 + 1.4 / scen.speed_mps + 0.02  # after the rear wheel has climbed the step
@@ -171,7 +170,7 @@ def measured_table(delay_models: list[str | None], table: dict) -> None:
 
 def rate_sensitivity(tau_ms: int = 3, model: str | None = None) -> None:
     from ridegym import simulate
-    from ridegym.engine import BASE_DAMPING_N_S_PER_M
+    from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M
 
     print(f"\n6. random_road, rear damping c (front at base), tau = {tau_ms} ms, by integration rate: outcome, damper net")
     print("   energy over the episode (negative = injected), the share of time the rear tyre is unloaded and the")

@@ -12,7 +12,7 @@ from dataclasses import fields
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from agents.distill import DistillConfig, distill  # noqa: E402
+from ridegym.agents.distill import DistillConfig, distill  # noqa: E402
 
 HELP = {
     "out_dir": "run folder (its config.json must match; another run's folder is refused)",

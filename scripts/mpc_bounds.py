@@ -1,4 +1,4 @@
-"""The bound table and its convergence (agents.bounds, agents.mpc); writes docs/BOUNDS.md.
+"""The bound table and its convergence (ridegym.agents.bounds, ridegym.agents.mpc); writes docs/BOUNDS.md.
 
 On random_road, braking, trail_braking and three held-out sampler draws (``--seed``), all
 ``--duration`` long, at 0 ms and at 3 ms under the "command" and "thesis" delay models: the
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from agents.bounds import (
+from ridegym.agents.bounds import (
     BOUND_COLUMNS,
     DELAY_SETTINGS,
     bound_rows,
@@ -28,9 +28,10 @@ from agents.bounds import (
     convergence_rows,
     markdown_table,
 )
-from agents.mpc import MPCSettings
-from ridegym.files import atomic_write_text
-from ridegym.optimise import run_provenance
+from ridegym.agents.mpc import MPCSettings
+from ridegym.agents.optimise import run_provenance
+
+from ridegym.core.files import atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "BOUNDS.md"

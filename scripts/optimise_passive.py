@@ -1,4 +1,4 @@
-"""Shim: the logic lives in :mod:`agents.optimise_cli`."""
-from agents.optimise_cli import main
+"""Shim: the logic lives in :mod:`ridegym.agents.optimise_cli`."""
+from ridegym.agents.optimise_cli import main
 
 raise SystemExit(main())

@@ -5,7 +5,7 @@ scores and their spread.
     python scripts/policy_report.py [--policy-dir agents/policies] [--markdown out.md]
 
 The baselines are scored here on the same fixed held-out scenarios the training callback used
-(agents.ppo.held_out_scenarios), with the policy's damper delay and control rate.
+(ridegym.agents.ppo.held_out_scenarios), with the policy's damper delay and control rate.
 """
 
 from __future__ import annotations
@@ -18,14 +18,15 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from agents.benchmark import POLICY_DIR  # noqa: E402
-from agents.ppo import held_out_scenarios  # noqa: E402
-from agents.registry import RunSettings, make_controller  # noqa: E402
-from agents.stats import iqm_interval  # noqa: E402
-from ridegym.episodes import EnvSettings  # noqa: E402
-from ridegym.evaluation import evaluate_controllers  # noqa: E402
-from ridegym.files import atomic_write_text  # noqa: E402
-from ridegym.metrics import mean_score  # noqa: E402
+from ridegym.agents.benchmark_runs import POLICY_DIR  # noqa: E402
+from ridegym.agents.ppo import held_out_scenarios  # noqa: E402
+from ridegym.agents.stats import iqm_interval  # noqa: E402
+
+from ridegym.controllers.registry import RunSettings, make_controller  # noqa: E402
+from ridegym.core.files import atomic_write_text  # noqa: E402
+from ridegym.envs.episodes import EnvSettings  # noqa: E402
+from ridegym.envs.evaluation import evaluate_controllers  # noqa: E402
+from ridegym.physics.metrics import mean_score  # noqa: E402
 
 
 @dataclass
@@ -114,8 +115,8 @@ if __name__ == "__main__":
     text = "\n".join(lines) + "\n"
     print(text)
     if args.markdown:
-        from agents.behaviour_probe import refresh_for
-        from ridegym.provenance import provenance_line
+        from ridegym.agents.behaviour_probe import refresh_for
+        from ridegym.agents.provenance import provenance_line
 
         refresh_for(args.markdown)
         atomic_write_text(args.markdown, text + "\n" + provenance_line() + "\n")

@@ -2,7 +2,7 @@
 
 Runs a named scenario (or ``training`` for a sampled one) under a passive controller (the base
 damping held: thesis 2.5 / 3.0 N s/mm) or random actions at any control rate, keeping one frame
-every ``round(control_hz / fps)`` control steps (:func:`ridegym.render.frame_skip`: 25 frames/s by
+every ``round(control_hz / fps)`` control steps (:func:`ridegym.envs.render.frame_skip`: 25 frames/s by
 default, so a 1 kHz episode draws one frame in 40 steps), and writes the GIF atomically (a
 temporary file in the same folder, then ``os.replace``).
 
@@ -21,8 +21,8 @@ import numpy as np
 from PIL import Image
 
 import ridegym
-from ridegym.files import atomic_write
-from ridegym.render import VIDEO_FPS, record_episode, write_gif
+from ridegym.core.files import atomic_write
+from ridegym.envs.render import VIDEO_FPS, record_episode, write_gif
 
 HELP = {
     "scenario": "a named scenario (ridegym.SCENARIO_NAMES) or 'training' (a sampled one)",

@@ -1,4 +1,4 @@
-"""Shim: the logic lives in :mod:`agents.reproduction`."""
-from agents.reproduction import main
+"""Shim: the logic lives in :mod:`ridegym.agents.reproduction`."""
+from ridegym.agents.reproduction import main
 
 raise SystemExit(main())

@@ -6,7 +6,7 @@ ISO 8608 road ``G(n) ~ n^-2``, so the rate's spectrum ``(2 pi n v)^2 G(n)`` is f
 cycle/m of the band carries the same share of the rate variance, and the short wavelengths
 (above 3 cycles/m, shorter than 0.33 m), which a tyre bridges, carry most of it. The script
 prints that share (analytic from the PSD, and measured on the seeded roads the scenarios use),
-what :func:`ridegym.roads.envelope_road` removes for contact lengths 0.05-0.15 m, and the contact
+what :func:`ridegym.physics.roads.envelope_road` removes for contact lengths 0.05-0.15 m, and the contact
 length the model's own tyre implies.
 
 Usage::
@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from ridegym.params import VehicleParams
-from ridegym.roads import (
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.roads import (
     ISO8608_N_MAX_CYCLES_PER_M,
     ISO8608_N_MIN_CYCLES_PER_M,
     ROAD_DX_M,
@@ -46,7 +46,7 @@ def _rate_spectrum(heights_m: np.ndarray, dx_m: float) -> tuple[np.ndarray, np.n
 
 def analytic_shares() -> None:
     n0, n1, s = ISO8608_N_MIN_CYCLES_PER_M, ISO8608_N_MAX_CYCLES_PER_M, SPLIT_CYCLES_PER_M
-    print(f"Road rate (slope x speed) of an ISO 8608 road, band {n0}-{n1} cycle/m (ridegym.roads.iso8608_road)")
+    print(f"Road rate (slope x speed) of an ISO 8608 road, band {n0}-{n1} cycle/m (ridegym.physics.roads.iso8608_road)")
     print(f"  analytic, flat rate spectrum: share above {s:g} cycle/m = ({n1:g} - {s:g}) / ({n1:g} - {n0:g})"
           f" = {100 * (n1 - s) / (n1 - n0):.1f} %")
     # the kernel reads the road linearly between 0.01 m grid points: slope spectrum x sinc^2(n dx)

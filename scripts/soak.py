@@ -91,8 +91,8 @@ def run_soak(steps: int = 1_000_000, num_envs: int = 64, damper_delay_s: float =
     from gymnasium.vector import AutoresetMode
 
     import ridegym
-    from ridegym.dynamics import FAILURE_REASONS
-    from ridegym.metrics import METRIC_NAMES
+    from ridegym.physics.dynamics import FAILURE_REASONS
+    from ridegym.physics.metrics import METRIC_NAMES
 
     known = set(FAILURE_REASONS.values()) - {""}
     venv = gymnasium.make_vec(
@@ -229,9 +229,9 @@ def main(argv: list[str] | None = None) -> int:
                       a.max_growth, a.seed)
     if a.json is not None:
         try:
-            from ridegym.files import atomic_write_bytes
-        except ImportError:  # before ridegym.files existed
-            from agents.ppo import atomic_write_bytes
+            from ridegym.core.files import atomic_write_bytes
+        except ImportError:  # before ridegym.core.files existed
+            from ridegym.agents.ppo import atomic_write_bytes
 
         atomic_write_bytes(a.json, json.dumps(report, indent=2).encode())
     return 0 if report["passed"] else 1

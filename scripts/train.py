@@ -1,4 +1,4 @@
-"""Train a PPO damping policy (the same as ``ridegym train``; see :mod:`agents.train_cli`).
+"""Train a PPO damping policy (the same as ``ridegym train``; see :mod:`ridegym.agents.train_cli`).
 
     python scripts/train.py --seed 0 --damper-delay-s 0.003
 """
@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 
-from agents.train_cli import main
+from ridegym.agents.train_cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

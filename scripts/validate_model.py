@@ -1,4 +1,4 @@
-"""Shim: the logic lives in :mod:`ridegym.validation`."""
-from ridegym.validation import main
+"""Shim: the logic lives in :mod:`ridegym.agents.validation`."""
+from ridegym.agents.validation import main
 
 raise SystemExit(main())

@@ -11,7 +11,7 @@ import pytest  # noqa: E402
 def warm_kernels():
     """Compile (or load from the on-disk cache) the numba kernels once per session."""
     import ridegym
-    from ridegym.engine import RideEngine
+    from ridegym.physics.engine import RideEngine
 
     scenario = ridegym.make_scenario("step", duration_s=0.1)
     ridegym.simulate(scenario, damping=[2500.0, 3000.0, 2500.0, 3000.0], record_trace=True)

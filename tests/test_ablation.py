@@ -6,9 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-
-from agents import ablation as A
-from agents.stats import iqm, iqm_interval
+from ridegym.agents import ablation as A
+from ridegym.agents.stats import iqm, iqm_interval
 
 
 def test_iqm_is_the_mean_of_the_middle_half():

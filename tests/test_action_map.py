@@ -13,8 +13,8 @@ import numba as nb
 import numpy as np
 import pytest
 
-from ridegym.actions import DampingRange, action_to_damping, action_to_damping_scalar
-from ridegym.episodes import EnvSettings, EpisodeBatch
+from ridegym.envs.episodes import EnvSettings, EpisodeBatch
+from ridegym.physics.actions import DampingRange, action_to_damping, action_to_damping_scalar
 
 RANGES = [DampingRange(), DampingRange(mapping="linear"), DampingRange(150.0, 42_000.0, "log"),
           DampingRange(333.3, 7_777.7, "linear")]
@@ -23,7 +23,7 @@ GRID = np.concatenate([np.linspace(-1.5, 1.5, 3001), [-np.inf, np.inf, -1.0, 1.0
 
 
 def reference_map(action: np.ndarray, damping_range: DampingRange) -> np.ndarray:
-    """The kernel's formula (ridegym.dynamics.control_step before the map moved out), in
+    """The kernel's formula (ridegym.physics.dynamics.control_step before the map moved out), in
     Python floats: clip, ``u = (a + 1) / 2``, ``lo * (hi / lo) ** u`` or ``lo + u (hi - lo)``."""
     lo, hi = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m
     ratio = hi / lo

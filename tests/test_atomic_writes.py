@@ -1,6 +1,6 @@
 """Result files are written whole or not at all.
 
-``ridegym.files.atomic_write_bytes`` (re-exported as ``agents.ppo.atomic_write_bytes``, where it
+``ridegym.core.files.atomic_write_bytes`` (re-exported as ``ridegym.agents.ppo.atomic_write_bytes``, where it
 lived first) writes a temp file in the target's folder, fsyncs it and renames it over the
 target. Faults are injected at each stage (the write itself mid-way, the
 fsync, the rename, a KeyboardInterrupt, a SIGKILL of the writing process); the old file must
@@ -28,11 +28,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import agents.ppo as ppo  # noqa: E402
+import ridegym.agents.ppo as ppo  # noqa: E402
 
-try:  # the one helper since 624a07b; agents.ppo re-exports it
-    import ridegym.files as files
-except ImportError:  # before: agents.ppo's own
+try:  # the one helper since 624a07b; ridegym.agents.ppo re-exports it
+    import ridegym.core.files as files
+except ImportError:  # before: ridegym.agents.ppo's own
     files = ppo
 atomic_write_bytes = files.atomic_write_bytes
 
@@ -284,8 +284,10 @@ def test_umask_probe_does_not_leak_to_other_threads(tmp_path, monkeypatch):
 # ---------------------------------------------------------------------------------- benchmark outputs
 def benchmark_frame(seed: int = 0) -> pd.DataFrame:
     """A small frame shaped like run_benchmark's: one row per (controller, delay, rate, scenario)."""
-    from agents.benchmark import benchmark_suite, delay_label
-    from ridegym.metrics import METRIC_NAMES
+    from ridegym.agents.benchmark_runs import benchmark_suite
+
+    from ridegym.physics.metrics import METRIC_NAMES
+    from ridegym.physics.settings import delay_label
 
     rng = np.random.default_rng(seed)
     rows = []
@@ -321,8 +323,8 @@ def check_outputs_whole(out: Path, df: pd.DataFrame | None = None) -> None:
 
 
 def patch_writer(monkeypatch, fn) -> None:
-    """Put ``fn`` in place of atomic_write_bytes wherever agents.benchmark may look it up."""
-    import agents.benchmark as benchmark
+    """Put ``fn`` in place of atomic_write_bytes wherever ridegym.agents.benchmark may look it up."""
+    import ridegym.agents.benchmark as benchmark
 
     for module in {benchmark, ppo, files}:
         if hasattr(module, "atomic_write_bytes"):
@@ -334,7 +336,8 @@ def old_set(tmp_path_factory) -> tuple[Path, pd.DataFrame, list[str]]:
     """One whole benchmark output set of ``benchmark_frame(0)``, written through a recording
     atomic_write_bytes: (folder, frame, names written). Drawing its eight figures takes seconds,
     so the module writes it once; a test that needs an old set on disk copies the folder."""
-    from agents.benchmark import BenchmarkConfig, write_outputs
+    from ridegym.agents.benchmark import write_outputs
+    from ridegym.agents.benchmark_runs import BenchmarkConfig
 
     written: list[str] = []
     real = atomic_write_bytes
@@ -362,7 +365,8 @@ def test_write_outputs_interrupted_leaves_each_file_old_or_new(tmp_path, monkeyp
     """A second benchmark write that dies at its n-th file: the folder keeps the whole old set
     (the new set is written beside it and moved in only when complete). The old set is the
     module's, copied."""
-    from agents.benchmark import BenchmarkConfig, write_outputs
+    from ridegym.agents.benchmark import write_outputs
+    from ridegym.agents.benchmark_runs import BenchmarkConfig
 
     out = tmp_path / "results"
     shutil.copytree(old_set[0], out)

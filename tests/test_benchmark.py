@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from agents.benchmark import POLICY_DIR, BenchmarkConfig, benchmark_suite, controller_specs, run_benchmark, write_outputs
+from ridegym.agents.benchmark import write_outputs
+from ridegym.agents.benchmark_runs import POLICY_DIR, BenchmarkConfig, benchmark_suite, controller_specs, run_benchmark
 
 FAMILIES = {"step", "random_roads", "braking", "banking", "bank_brake", "held_out"}
 

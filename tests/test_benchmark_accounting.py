@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from ridegym.agents import benchmark, benchmark_runs
+from ridegym.agents.benchmark import summarise, write_outputs, write_results_doc
+from ridegym.agents.benchmark_runs import FAILURE_RULE, BenchmarkConfig
 
-from agents import benchmark
-from agents.benchmark import FAILURE_RULE, BenchmarkConfig, summarise, write_outputs, write_results_doc
-from ridegym.observation import OBS_RATE_F
-from ridegym.scenarios import study
+from ridegym.physics.observation import OBS_RATE_F
+from ridegym.physics.scenarios import study
 
 
 class BangBang:
@@ -27,13 +28,13 @@ class BangBang:
 @pytest.fixture(scope="module")
 def frame() -> pd.DataFrame:
     suite = [("step", s) for s in study("step_sweep")[-2:]] + [("random_roads", s) for s in study("random_roads")[:2]]
-    real = benchmark._factory
+    real = benchmark_runs._factory
     patch = pytest.MonkeyPatch()
-    patch.setattr(benchmark, "_factory", lambda spec: (lambda: BangBang()) if spec["name"] == "bang_bang" else real(spec))
+    patch.setattr(benchmark_runs, "_factory", lambda spec: (lambda: BangBang()) if spec["name"] == "bang_bang" else real(spec))
     try:
         rows = []
         for name in ("passive_base", "skyhook", "bang_bang"):
-            rows += benchmark.run_job(dict(name=name, delay_ms=3, delay_model="thesis", control_hz=100), suite)
+            rows += benchmark_runs.run_job(dict(name=name, delay_ms=3, delay_model="thesis", control_hz=100), suite)
     finally:
         patch.undo()
     return pd.DataFrame(rows)
@@ -126,11 +127,11 @@ def test_ratios_to_a_failed_base_are_na_and_the_command_fails(tmp_path, monkeypa
 def test_ratios_are_unchanged_when_nothing_failed(frame: pd.DataFrame):
     rode = frame[frame.controller != "bang_bang"]
     table = summarise(rode).set_index("controller")
-    base = benchmark.scored(rode)
+    base = benchmark_runs.scored(rode)
     for family in ("step", "random_roads"):
         sky, ref = (base[(base.controller == c) & (base.family == family)].average_grip_index.mean()
                     for c in ("skyhook", "passive_base"))
         assert table.loc["skyhook", family] == sky / ref
-    from agents.benchmark_report import _cell
+    from ridegym.agents.benchmark_report import _cell
 
     assert "n/a" not in _cell(table.loc["skyhook", "all"], 0, 0)

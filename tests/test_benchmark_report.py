@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from ridegym.agents.benchmark_report import HEADLINE_LABELS, curated, family_order, seed_ratios, stats_frame
+from ridegym.agents.benchmark_runs import POLICY_DIR, BenchmarkConfig, controller_specs, policy_name
+from ridegym.agents.stats import iqm, iqm_interval
 
-from agents.benchmark import POLICY_DIR, BenchmarkConfig, controller_specs, policy_name
-from agents.benchmark_report import HEADLINE_LABELS, curated, family_order, seed_ratios, stats_frame
-from agents.stats import iqm, iqm_interval
 from ridegym.cli import main as cli
 
 # families in an order the built-in list does not have, one of them a built-in name
@@ -38,13 +38,13 @@ def test_iqm_interval_is_the_per_resample_bootstrap():
 @pytest.fixture(scope="module")
 def user_run(tmp_path_factory):
     """``ridegym benchmark`` on a user's three-family suite at 0 ms: (stdout, stderr, out folder)."""
-    import ridegym.parallel
+    import ridegym.agents.parallel
 
     tmp = tmp_path_factory.mktemp("user_suite")
     (tmp / "suite.yaml").write_text(SUITE)
     out = tmp / "out"
     patch = pytest.MonkeyPatch()
-    patch.setattr(ridegym.parallel, "_REPORTED_PID", None)  # a worker line would be due now
+    patch.setattr(ridegym.agents.parallel, "_REPORTED_PID", None)  # a worker line would be due now
     stdout, stderr = io.StringIO(), io.StringIO()
     try:
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
@@ -163,8 +163,9 @@ def test_train_then_benchmark_and_simulate_the_run_folder(tmp_path, monkeypatch,
     metrics = json.loads(capsys.readouterr().out)
     assert np.isfinite(metrics["average_grip_index"])
     # the same policy through the benchmark's job and through simulate: the same episode
-    from agents.benchmark import run_job
-    from ridegym.scenarios import make_scenario
+    from ridegym.agents.benchmark_runs import run_job
+
+    from ridegym.physics.scenarios import make_scenario
 
     rows = run_job(dict(name="ppo_0ms", delay_ms=0, delay_model="command", control_hz=100, policy=str(run)),
                    [("x", make_scenario("braking"))])
@@ -178,7 +179,8 @@ def test_the_benchmark_imports_no_matplotlib_until_it_draws():
     import sys
 
     root = Path(__file__).resolve().parent.parent
-    code = "import sys, agents.benchmark, agents.benchmark_report, ridegym.cli; print('matplotlib' in sys.modules)"
+    code = ("import sys, ridegym.agents.benchmark, ridegym.agents.benchmark_report, ridegym.cli; "
+            "print('matplotlib' in sys.modules)")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=root,
                          env=os.environ | {"PYTHONPATH": str(root)})
     assert run.returncode == 0, run.stderr

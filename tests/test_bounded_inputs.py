@@ -19,9 +19,9 @@ import time
 from pathlib import Path
 
 import pytest
+from ridegym.agents.parallel import _end_with_driver, probe_ray_address
 
-from ridegym.files import load_json_bounded
-from ridegym.parallel import _end_with_driver, probe_ray_address
+from ridegym.core.files import load_json_bounded
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -161,8 +161,8 @@ def test_a_killed_benchmark_leaves_no_process(tmp_path: Path):
 def test_training_inputs_are_read_with_the_caps(tmp_path, capsys):
     """The hyperparameter YAML and the --baselines-json file go through the bounded readers: an
     alias bomb or a deep nesting is refused naming the file, never expanded."""
-    from agents.ppo import load_hyperparams
-    from agents.train_cli import parse_args
+    from ridegym.agents.ppo import load_hyperparams
+    from ridegym.agents.train_cli import parse_args
 
     bomb = tmp_path / "ppo.yml"
     bomb.write_text("a: &a [1, 1]\nb: [*a, *a]\n")

@@ -97,9 +97,9 @@ def test_simulate_prints_metrics(capsys):
 
 
 def test_docs_flag_needs_a_checkout(capsys, monkeypatch, tmp_path):
-    import ridegym.outputs
+    import ridegym.agents.outputs
 
-    monkeypatch.setattr(ridegym.outputs, "SOURCE_ROOT", tmp_path)
+    monkeypatch.setattr(ridegym.agents.outputs, "SOURCE_ROOT", tmp_path)
     assert "source checkout" in _one_line_error(capsys, ["validate", "--docs"])
 
 
@@ -112,7 +112,7 @@ def test_argparse_is_restored(capsys):
 
 
 def test_output_folders(tmp_path, monkeypatch):
-    from ridegym.outputs import output_dir
+    from ridegym.agents.outputs import output_dir
 
     monkeypatch.chdir(tmp_path)
     assert output_dir("benchmark") == tmp_path.joinpath("results", "benchmark").relative_to(tmp_path)
@@ -210,9 +210,10 @@ def test_every_parser_in_the_tree_documents_its_flags():
 def test_simulate_runs_a_policy_folder_as_trained(capsys):
     """``simulate --policy``: the verified loader, the policy's own control rate, delay and delay
     model; the same metrics as ridegym.simulate with the loaded policy."""
+    from ridegym.agents.benchmark_runs import POLICY_DIR
+
     import ridegym
-    from agents.benchmark import POLICY_DIR
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = POLICY_DIR / "ppo_delay3ms_command_seed0"
     assert main(["simulate", "braking", "--policy", str(folder)]) == 0
@@ -224,7 +225,7 @@ def test_simulate_runs_a_policy_folder_as_trained(capsys):
 
 
 def test_simulate_refuses_damping_with_a_policy_and_a_bad_folder(capsys, tmp_path):
-    from agents.benchmark import POLICY_DIR
+    from ridegym.agents.benchmark_runs import POLICY_DIR
 
     line = _one_line_error(capsys, ["simulate", "braking", "--policy", str(POLICY_DIR / "ppo_delay0ms_seed0"),
                                     "--damping-nsmm", "1", "1", "1", "1"])

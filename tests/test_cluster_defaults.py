@@ -10,8 +10,7 @@ import sys
 import types
 
 import pytest
-
-from ridegym.parallel import AUTO_ADDRESS_WARNING, available_cpus, parallel_map
+from ridegym.agents.parallel import AUTO_ADDRESS_WARNING, available_cpus, parallel_map
 
 
 def _pid(_: int) -> int:
@@ -57,6 +56,6 @@ def test_auto_address_warns_that_it_may_join_another_users_ray(monkeypatch, caps
 
 
 def test_benchmark_defaults_to_what_the_backend_offers():
-    from agents.benchmark import BenchmarkConfig
+    from ridegym.agents.benchmark_runs import BenchmarkConfig
 
     assert BenchmarkConfig().workers is None  # parallel_map's default: the CPUs, or the Ray cluster's

@@ -1,4 +1,4 @@
-"""ISO 2631-1 Wk weighting and the weighted RMS (ridegym.comfort)."""
+"""ISO 2631-1 Wk weighting and the weighted RMS (ridegym.physics.comfort)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from ridegym.comfort import (
+from ridegym.physics.comfort import (
     box_average_gain,
     decimated_rms_inputs,
     wk_magnitude,
@@ -86,7 +86,7 @@ def test_bad_input():
 
 
 def test_filter_is_designed_once_per_rate_and_handed_out_as_copies():
-    from ridegym import comfort
+    from ridegym.physics import comfort
 
     comfort._wk_sos.cache_clear()
     a, b = wk_sos(1000.0), wk_sos(1000)
@@ -99,7 +99,7 @@ def test_filter_is_designed_once_per_rate_and_handed_out_as_copies():
 @pytest.mark.parametrize("fs_hz", [1000.0, 2000.0])
 def test_filter_held_for_1khz_is_the_design_bit_for_bit(fs_hz):
     """The 1 kHz coefficients kept as numbers are exactly what scipy.signal designs."""
-    from ridegym.comfort import design_wk_sos
+    from ridegym.physics.comfort import design_wk_sos
 
     np.testing.assert_array_equal(wk_sos(fs_hz).view(np.uint64), design_wk_sos(fs_hz).view(np.uint64))  # zeros' signs too
     assert wk_sos(fs_hz).dtype == np.float64 and wk_sos(fs_hz).shape == design_wk_sos(fs_hz).shape

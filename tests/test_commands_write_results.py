@@ -6,11 +6,11 @@ import json
 
 import pytest
 
-from agents.passive import PASSIVE_GAINS_PATH
+from ridegym.controllers.passive import PASSIVE_GAINS_PATH
 
 
 def test_optimise_writes_its_folder_not_the_gains(tmp_path, capsys):
-    from agents.optimise_cli import main
+    from ridegym.agents.optimise_cli import main
 
     before = PASSIVE_GAINS_PATH.read_bytes()
     assert main(["--scenario", "step", "--physics-hz", "2000", "--out-dir", str(tmp_path)]) == 0
@@ -21,7 +21,7 @@ def test_optimise_writes_its_folder_not_the_gains(tmp_path, capsys):
 
 
 def test_reproduction_jobs_and_bad_input():
-    from agents.reproduction import main, study_jobs
+    from ridegym.agents.reproduction import main, study_jobs
 
     jobs = study_jobs()
     assert jobs and len({j["id"] for j in jobs}) == len(jobs)
@@ -31,8 +31,9 @@ def test_reproduction_jobs_and_bad_input():
 
 
 def test_benchmark_main_writes_the_quick_folder(tmp_path, monkeypatch, capsys):
-    from agents.benchmark import SUMMARY_CAPTION, main
-    from agents.benchmark_report import HEADLINE_LABELS
+    from ridegym.agents.benchmark import main
+    from ridegym.agents.benchmark_report import HEADLINE_LABELS
+    from ridegym.agents.benchmark_runs import SUMMARY_CAPTION
 
     monkeypatch.chdir(tmp_path)
     assert main(["--quick", "--workers", "1", "--delays-ms", "0", "--control-rates-hz", "100",

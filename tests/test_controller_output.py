@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ridegym.agents.benchmark_runs import benchmark_suite, run_job
+from ridegym.agents.optimise import run_controllers
 
-from agents import registry
-from agents.benchmark import benchmark_suite, run_job
-from agents.passive import PassiveController
 from ridegym import make_scenario, simulate
-from ridegym.episodes import EnvSettings
-from ridegym.evaluation import evaluate_batch, evaluate_controllers
-from ridegym.optimise import run_controllers
+from ridegym.controllers import registry
+from ridegym.controllers.passive import PassiveController
+from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.evaluation import evaluate_batch, evaluate_controllers
 
 SHORT = make_scenario("step", duration_s=0.1)
 GOOD = [2500.0, 3000.0, 2500.0, 3000.0]

@@ -4,16 +4,16 @@ import json
 
 import numpy as np
 import pytest
+from ridegym.agents.optimise import run_controllers
 
-from agents.base import DampingController, as_damping
-from agents.lookup import ThesisLookupTable
-from agents.passive import PASSIVE_GAINS_PATH, PassiveController, load_passive_optimum
-from agents.semi_active import SEMI_ACTIVE_LAWS, make_law, passive_like_vector, settings_from_vector
 from ridegym import DampingRange, action_to_damping, make_scenario, simulate
-from ridegym.metrics import mark_failure
-from ridegym.observation import N_SENSORS
-from ridegym.optimise import run_controllers
-from ridegym.simulate import Controller
+from ridegym.controllers.base import DampingController, as_damping
+from ridegym.controllers.lookup import ThesisLookupTable
+from ridegym.controllers.passive import PASSIVE_GAINS_PATH, PassiveController, load_passive_optimum
+from ridegym.controllers.semi_active import SEMI_ACTIVE_LAWS, make_law, passive_like_vector, settings_from_vector
+from ridegym.envs.evaluation import Controller
+from ridegym.physics.metrics import mark_failure
+from ridegym.physics.observation import N_SENSORS
 
 SHORT = make_scenario("trail_braking", duration_s=0.3, brake_peak_bar=8.0, bank_peak_deg=30.0, bank_duration_s=0.3,
                       brake_ramp_s=0.1, brake_hold_s=0.1, brake_release_s=0.1)
@@ -133,8 +133,9 @@ def test_run_controllers_matches_simulate():
 
 
 def test_baseline_grip_table_is_relative_to_the_base_setting():
-    from agents import baseline_controllers
-    from agents.baselines import baseline_grip_table, format_baseline_table
+    from ridegym.agents.baselines import baseline_grip_table, format_baseline_table
+
+    from ridegym.controllers import baseline_controllers
 
     assert {"passive_base", "thesis_lookup", "skyhook", "skyhook_continuous"} <= set(baseline_controllers(3))
     table = baseline_grip_table(scenarios=[SHORT], delays_ms=(0,), semi_active_rates_hz=(500,),

@@ -1,13 +1,11 @@
-"""Quarter-car root analysis of the thesis's damper delay (ridegym.delay_stability)."""
+"""Quarter-car root analysis of the thesis's damper delay (ridegym.agents.delay_stability)."""
 
 import inspect
 import math
 
 import numpy as np
 import pytest
-
-import ridegym
-from ridegym.delay_stability import (
+from ridegym.agents.delay_stability import (
     CORNERS,
     QuarterCar,
     boundary_damping,
@@ -21,6 +19,8 @@ from ridegym.delay_stability import (
     quarter_car,
     simulate_quarter_car,
 )
+
+import ridegym
 
 
 def _integrate(qc: QuarterCar, c: float, tau_s: float, dt_s: float, duration_s: float) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Deployable from the folder alone: ``ridegym export`` of a shipped distilled policy (history and
 wheelbase preview) writes a graph, a deployment sheet and numpy feature code from which a deployer,
-using numpy and onnxruntime only, drives the bike exactly as :class:`agents.policy.PolicyController`
+using numpy and onnxruntime only, drives the bike exactly as :class:`ridegym.controllers.policy.PolicyController`
 does, in closed loop; a law-driving policy's export names its output for what it sets.
 """
 
@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.onnx_export import LAW_OUTPUT
-from agents.onnx_export import main as export_main
-from agents.policy import PolicyController
 from ridegym import simulate
+from ridegym.controllers.onnx_export import LAW_OUTPUT
+from ridegym.controllers.onnx_export import main as export_main
+from ridegym.controllers.policy import PolicyController
 
 POLICIES = Path(__file__).resolve().parent.parent / "agents" / "policies"
 DISTILLED = POLICIES / "mpc_distilled_delay3ms_command_seed0"
@@ -83,8 +83,8 @@ def test_deployer_with_numpy_and_onnxruntime_reproduces_the_controller_in_closed
 
 
 def test_card_names_the_features_and_a_changed_wheelbase_is_refused(tmp_path: Path):
-    from agents.policy_format import read_policy_folder
-    from agents.policy_graph import card_feature_recipe
+    from ridegym.controllers.policy_format import read_policy_folder
+    from ridegym.controllers.policy_graph import card_feature_recipe
 
     card = read_policy_folder(DISTILLED).card
     recipe = card_feature_recipe(card)

@@ -7,11 +7,11 @@ import shutil
 
 import numpy as np
 import pytest
+from ridegym.agents.benchmark_runs import POLICY_DIR
 
-from agents import policy_format
-from agents.benchmark import POLICY_DIR
-from agents.policy import PolicyController
-from agents.policy_format import WEIGHTS, read_policy_folder
+from ridegym.controllers import policy_format
+from ridegym.controllers.policy import PolicyController
+from ridegym.controllers.policy_format import WEIGHTS, read_policy_folder
 
 SHIPPED = sorted(p for p in POLICY_DIR.glob("mpc_distilled_delay0ms_seed*") if (p / "card.json").is_file())[0]
 

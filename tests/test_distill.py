@@ -12,12 +12,13 @@ import pytest
 
 pytest.importorskip("torch")
 
-from agents.distill import DistillConfig, distill  # noqa: E402
-from agents.policy import PolicyController
-from agents.ppo import held_out_scenarios  # noqa: E402
-from ridegym.episodes import EnvSettings  # noqa: E402
-from ridegym.evaluation import evaluate_controllers  # noqa: E402
-from ridegym.metrics import mean_score  # noqa: E402
+from ridegym.agents.distill import DistillConfig, distill  # noqa: E402
+from ridegym.agents.ppo import held_out_scenarios  # noqa: E402
+
+from ridegym.controllers.policy import PolicyController
+from ridegym.envs.episodes import EnvSettings  # noqa: E402
+from ridegym.envs.evaluation import evaluate_controllers  # noqa: E402
+from ridegym.physics.metrics import mean_score  # noqa: E402
 
 TINY = dict(episodes_per_round=2, rounds=2, duration_s=0.3, epochs=3, seeds=(0, 1), n_eval_episodes=2, workers=1, bike_spread=0.0,
             hidden=(16,), mpc_changes={"samples": 8, "iterations": 1, "horizon_steps": 4})
@@ -63,7 +64,7 @@ def test_rounds_are_reused_and_other_settings_refused(run):
 
 
 def test_bike_spread_draws_bikes_within_it():
-    from agents.distill import _bike
+    from ridegym.agents.distill import _bike
 
     rng = np.random.default_rng(0)
     config = DistillConfig(bike_spread=0.3)

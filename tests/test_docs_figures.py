@@ -6,8 +6,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from agents.benchmark_report import CONTROLLER_NOTES
-from agents.registry import CONTROLLERS, controller_names
+from ridegym.agents.benchmark_report import CONTROLLER_NOTES
+
+from ridegym.controllers.registry import CONTROLLERS, controller_names
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

@@ -1,16 +1,15 @@
 """Committed generated docs report what the code does now: each records the digest of the data and
-the stored behaviour probe it was made with (ridegym.provenance), and the stored probe matches a
-new run of it (agents.behaviour_probe): a comment changes neither, a physics change moves the probe."""
+the stored behaviour probe it was made with (ridegym.agents.provenance), and the stored probe matches a
+new run of it (ridegym.agents.behaviour_probe): a comment changes neither, a physics change moves the probe."""
 
 from __future__ import annotations
 
 import json
 
 import pytest
-
-from agents import behaviour_probe
-from agents.behaviour_probe import PROBE_FILE, compare_probes, load_probe, refresh_for, run_probe
-from ridegym.provenance import DIGEST_INPUTS, SOURCE_ROOT, inputs_digest, provenance_line, recorded_digest
+from ridegym.agents import behaviour_probe
+from ridegym.agents.behaviour_probe import PROBE_FILE, compare_probes, load_probe, refresh_for, run_probe
+from ridegym.agents.provenance import DIGEST_INPUTS, SOURCE_ROOT, inputs_digest, provenance_line, recorded_digest
 
 GENERATED_DOCS = (
     "docs/RESULTS.md", "docs/REPRODUCTION.md", "docs/validation_table.md", "docs/ppo_training.md", "docs/ABLATION.md",
@@ -44,7 +43,7 @@ def test_stored_probe_matches_the_code(probe):
 
 
 def test_probe_covers_every_controller_kind_and_delay(probe):
-    from agents.registry import controller_names
+    from ridegym.controllers.registry import controller_names
 
     rows = [dict(zip(probe["columns"], r)) for r in probe["rows"]]
     assert {r["controller"] for r in rows} == set(controller_names("benchmark"))
@@ -85,16 +84,16 @@ def test_refresh_keeps_an_agreeing_probe_and_rewrites_a_moved_one(tmp_path, monk
 
 
 def test_digest_follows_the_data_and_the_probe_not_the_code(tmp_path):
-    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "lookup_tables/a.csv",
-                "agents/policies/p/card.json", "ridegym/suite_files/s.yaml"):
+    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "ridegym.lookup_tables/a.csv",
+                "agents/policies/p/card.json", "ridegym/envs/suite_files/s.yaml"):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text("x")
     (tmp_path / "ridegym" / "dynamics.py").write_text("# a comment")
     before = inputs_digest(tmp_path)
     (tmp_path / "ridegym" / "dynamics.py").write_text("# another comment")
     assert inputs_digest(tmp_path) == before
-    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "lookup_tables/a.csv",
-                "agents/policies/p/card.json", "ridegym/suite_files/s.yaml"):
+    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "ridegym.lookup_tables/a.csv",
+                "agents/policies/p/card.json", "ridegym/envs/suite_files/s.yaml"):
         (tmp_path / rel).write_text("y")
         after = inputs_digest(tmp_path)
         assert after != before, rel
@@ -102,7 +101,7 @@ def test_digest_follows_the_data_and_the_probe_not_the_code(tmp_path):
 
 
 def test_digest_follows_the_default_settings(monkeypatch):
-    from ridegym import provenance
+    from ridegym.agents import provenance
 
     before = inputs_digest()
     monkeypatch.setattr(provenance, "default_settings_text", lambda: "{\"changed\": true}")
@@ -113,5 +112,5 @@ def test_provenance_line_round_trips():
     line = provenance_line()
     assert recorded_digest(f"# title\n\n{line}\n") == inputs_digest()
     assert recorded_digest("# a doc without one\n") is None
-    assert "docs/behaviour_probe.json" in DIGEST_INPUTS and "lookup_tables/*.csv" in DIGEST_INPUTS
+    assert "docs/behaviour_probe.json" in DIGEST_INPUTS and "ridegym.lookup_tables/*.csv" in DIGEST_INPUTS
     assert PROBE_FILE == SOURCE_ROOT / "docs" / "behaviour_probe.json"

@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ridegym import dynamics as dyn
-from ridegym.engine import RideEngine
-from ridegym.params import VehicleParams
-from ridegym.roads import ROAD_DX_M, RoadProfile
-from ridegym.scenarios import Scenario
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.roads import ROAD_DX_M, RoadProfile
+from ridegym.physics.scenarios import Scenario
 
 HZ = 10_000
 DT = 1.0 / HZ

@@ -14,8 +14,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ridegym
-from ridegym.env import Motorcycle5DOFEnv
-from ridegym.metrics import METRIC_NAMES
+from ridegym.envs.env import Motorcycle5DOFEnv
+from ridegym.physics.metrics import METRIC_NAMES
 
 ENV_ID = ridegym.ENV_ID
 
@@ -81,8 +81,8 @@ def test_make_by_id(env_id):
 
 def test_registry_entry():
     spec = gymnasium.spec(ENV_ID)
-    assert spec.entry_point == "ridegym.env:Motorcycle5DOFEnv"
-    assert spec.vector_entry_point == "ridegym.vector_env:Motorcycle5DOFVectorEnv"
+    assert spec.entry_point == "ridegym.envs.env:Motorcycle5DOFEnv"
+    assert spec.vector_entry_point == "ridegym.envs.vector_env:Motorcycle5DOFVectorEnv"
 
 
 # ---------------------------------------------------------------------------------- spaces

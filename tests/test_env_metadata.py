@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym.wrappers import EpisodeMetricsOnTruncation
+from ridegym.envs.wrappers import EpisodeMetricsOnTruncation
 
 
 @pytest.mark.parametrize("control_hz", [50, 100, 250])

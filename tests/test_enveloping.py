@@ -1,9 +1,9 @@
-"""Tyre contact enveloping: the road averaged over the contact patch (ridegym.roads.envelope_road)."""
+"""Tyre contact enveloping: the road averaged over the contact patch (ridegym.physics.roads.envelope_road)."""
 
 import numpy as np
 import pytest
 
-from ridegym.roads import ROAD_DX_M, RoadProfile, envelope_road, flat_road, iso8608_road, step_road
+from ridegym.physics.roads import ROAD_DX_M, RoadProfile, envelope_road, flat_road, iso8608_road, step_road
 
 
 def _sine(wavelength_m: float, amplitude_m: float = 0.01, length_m: float = 20.0) -> RoadProfile:

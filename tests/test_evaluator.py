@@ -6,18 +6,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ridegym.agents.optimise import run_controllers
 
-from agents.lookup import ThesisLookupTable
-from agents.passive import PassiveController
-from agents.semi_active import Skyhook
 from ridegym import make_scenario, simulate
-from ridegym.actions import DampingRange, action_to_damping
-from ridegym.engine import RideEngine
-from ridegym.episodes import EnvSettings, EpisodeBatch
-from ridegym.evaluation import controller_decider, drive, evaluate_batch, evaluate_controllers
-from ridegym.metrics import mark_failure
-from ridegym.observation import OBS_RATE_F
-from ridegym.optimise import run_controllers
+from ridegym.controllers.lookup import ThesisLookupTable
+from ridegym.controllers.passive import PassiveController
+from ridegym.controllers.semi_active import Skyhook
+from ridegym.envs.episodes import EnvSettings, EpisodeBatch
+from ridegym.envs.evaluation import controller_decider, drive, evaluate_batch, evaluate_controllers
+from ridegym.physics.actions import DampingRange, action_to_damping
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.metrics import mark_failure
+from ridegym.physics.observation import OBS_RATE_F
 
 SHORT = make_scenario("trail_braking", duration_s=0.3, brake_peak_bar=8.0, bank_peak_deg=30.0, bank_duration_s=0.3,
                       brake_ramp_s=0.1, brake_hold_s=0.1, brake_release_s=0.1)

@@ -26,7 +26,7 @@ def run(damping_n_s_per_m, **settings):
 def test_failed_episode_pays_for_the_steps_it_skips():
     # stiff dampers behind a 12 ms transport delay (the thesis's delay model) pump the wheel hop until the run fails
     ret, steps, terminated, info = run([30_000.0] * 4, damper_delay_s=0.012, delay_model="thesis")
-    assert terminated and info["failure"] in ridegym.dynamics.FAILURE_REASONS.values()
+    assert terminated and info["failure"] in ridegym.physics.dynamics.FAILURE_REASONS.values()
     left = 500 - steps
     assert left > 0
     assert info["reward_failure"] == pytest.approx(-left)

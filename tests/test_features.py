@@ -1,4 +1,4 @@
-"""Observation features (:mod:`ridegym.features`): the observation history and the wheelbase
+"""Observation features (:mod:`ridegym.envs.features`): the observation history and the wheelbase
 preview, as the env, the vector env, the evaluator and a loaded policy build them.
 
 * the env's observation: its shape, bounds, names and Gymnasium's checker;
@@ -27,14 +27,14 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.vector import AutoresetMode
 
 import ridegym
-from ridegym.actions import DampingRange
-from ridegym.episodes import EnvSettings, EpisodeBatch
-from ridegym.evaluation import evaluate_batch
-from ridegym.features import MAX_HISTORY, PREVIEW_MAX_S, PREVIEW_STEPS, feature_bounds, feature_names
-from ridegym.metrics import METRIC_NAMES
-from ridegym.observation import OBS_RATE_F, OBS_SPEED, OBS_WHEEL_VEL_F, observation_bounds, observation_names
-from ridegym.params import VehicleParams
-from ridegym.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.envs.episodes import EnvSettings, EpisodeBatch
+from ridegym.envs.evaluation import evaluate_batch
+from ridegym.envs.features import MAX_HISTORY, PREVIEW_MAX_S, PREVIEW_STEPS, feature_bounds, feature_names
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.physics.actions import DampingRange
+from ridegym.physics.metrics import METRIC_NAMES
+from ridegym.physics.observation import OBS_RATE_F, OBS_SPEED, OBS_WHEEL_VEL_F, observation_bounds, observation_names
+from ridegym.physics.params import VehicleParams
 
 ENV_ID = ridegym.ENV_ID
 BASE = 16  # entries of the "sensors" observation
@@ -331,7 +331,7 @@ FEATURE_SETTINGS = dict(scenario="training", damper_delay_s=0.0, delay_model=Env
 
 def write_feature_policy(folder: Path, seed: int = 0) -> Path:
     """A policy folder of a tiny random MLP taking the full feature vector (no training)."""
-    from agents.policy_format import policy_card_fields, write_policy_folder
+    from ridegym.controllers.policy_format import policy_card_fields, write_policy_folder
 
     settings = EnvSettings(observation_history=HISTORY, wheelbase_preview=True)
     low, high = settings.observation_bounds()
@@ -360,8 +360,8 @@ def feature_policy(tmp_path_factory) -> Path:
 
 
 def test_policy_card_names_the_features(feature_policy: Path):
-    from agents.policy import PolicyController
-    from agents.policy_format import card_observation_names
+    from ridegym.controllers.policy import PolicyController
+    from ridegym.controllers.policy_format import card_observation_names
 
     ctrl = PolicyController.load(feature_policy)
     base = observation_names("sensors")
@@ -373,7 +373,7 @@ def test_policy_card_names_the_features(feature_policy: Path):
 
 
 def test_policy_on_base_observations_equals_the_env_built_vector(feature_policy: Path):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     from_base, from_full = PolicyController.load(feature_policy), PolicyController.load(feature_policy)
     n = 3
@@ -400,7 +400,7 @@ def test_policy_on_base_observations_equals_the_env_built_vector(feature_policy:
 
 
 def test_policy_reset_forgets_the_history(feature_policy: Path):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     ctrl, fresh, full = (PolicyController.load(feature_policy) for _ in range(3))
     env = make(observation_history=HISTORY, wheelbase_preview=True, scenario="random_road")
@@ -424,7 +424,7 @@ def test_policy_reset_forgets_the_history(feature_policy: Path):
 
 
 def test_policy_refuses_other_widths(feature_policy: Path):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     ctrl = PolicyController.load(feature_policy)
     for width in (BASE + 1, BASE - 1, ctrl.obs_dim + 1, BASE * 2):
@@ -440,7 +440,7 @@ def test_policy_refuses_other_widths(feature_policy: Path):
                                           ("observation_history", 1.0), ("wheelbase_preview", "yes"),
                                           ("wheelbase_preview", 1)])
 def test_card_with_invalid_feature_settings_is_refused(feature_policy: Path, tmp_path: Path, field, value):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = tmp_path / "policy"
     shutil.copytree(feature_policy, folder)
@@ -452,7 +452,7 @@ def test_card_with_invalid_feature_settings_is_refused(feature_policy: Path, tmp
 
 
 def test_card_whose_names_omit_the_features_is_refused(feature_policy: Path, tmp_path: Path):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = tmp_path / "policy"
     shutil.copytree(feature_policy, folder)
@@ -464,8 +464,8 @@ def test_card_whose_names_omit_the_features_is_refused(feature_policy: Path, tmp
 
 
 def test_shipped_copy_of_a_feature_policy_acts_the_same(feature_policy: Path, tmp_path: Path):
-    from agents.policy import PolicyController
-    from agents.policy_format import ship_policy_folder
+    from ridegym.controllers.policy import PolicyController
+    from ridegym.controllers.policy_format import ship_policy_folder
 
     dst = ship_policy_folder(feature_policy, tmp_path / "shipped")
     a, b = PolicyController.load(feature_policy), PolicyController.load(dst)

@@ -1,6 +1,6 @@
-"""Semi-active laws run inside the kernel's control step (ridegym.laws, dynamics._law_command).
+"""Semi-active laws run inside the kernel's control step (ridegym.physics.laws, dynamics._law_command).
 
-* ``simulate(controller=law)`` runs a shared law in the kernel (:func:`ridegym.evaluation.kernel_plan`);
+* ``simulate(controller=law)`` runs a shared law in the kernel (:func:`ridegym.envs.evaluation.kernel_plan`);
   its metrics equal, bit for bit, the same law driven from Python one call per control step;
 * a subclass with its own rule falls back to Python;
 * the env's ``action_mode="law_residual"`` / ``"law_gains"``: zero actions are the law, +-1 scale
@@ -20,15 +20,15 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ridegym
-from agents.semi_active import SEMI_ACTIVE_LAWS, Skyhook
-from ridegym import dynamics as dyn
 from ridegym import make_scenario
-from ridegym.actions import DampingRange
-from ridegym.episodes import EnvSettings
-from ridegym.evaluation import KERNEL_LAW_STEP_HZ, kernel_plan
-from ridegym.metrics import METRIC_NAMES
-from ridegym.settings import RideSettings
-from ridegym.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.controllers.semi_active import SEMI_ACTIVE_LAWS, Skyhook
+from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.evaluation import KERNEL_LAW_STEP_HZ, kernel_plan
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.actions import DampingRange
+from ridegym.physics.metrics import METRIC_NAMES
+from ridegym.physics.settings import RideSettings
 
 ENV_ID = ridegym.ENV_ID
 SCENARIO = "random_road"  # 5 s
@@ -117,8 +117,8 @@ def test_law_at_physics_rate_runs_in_kernel_and_rate_matters():
 
 
 def test_kernel_law_return_is_the_one_summed_at_its_rate():
-    from ridegym.episodes import EnvSettings
-    from ridegym.evaluation import evaluate_controllers
+    from ridegym.envs.episodes import EnvSettings
+    from ridegym.envs.evaluation import evaluate_controllers
 
     law = make_law("skyhook_on_off")
     settings = EnvSettings(control_hz=1000)

@@ -1,4 +1,4 @@
-"""Inputs from a data log (``Scenario(inputs_csv=...)``, ``ridegym.inputs_log``): the kernel is
+"""Inputs from a data log (``Scenario(inputs_csv=...)``, ``ridegym.physics.inputs_log``): the kernel is
 driven by the logged brake, bank and speed, the road is sampled at the distance actually
 travelled, and bad files are refused naming file, line and column."""
 
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym import dynamics as dyn
-from ridegym.engine import RideEngine
-from ridegym.inputs_log import read_inputs_log
-from ridegym.params import VehicleParams
-from ridegym.scenarios import INPUT_DT_S, Scenario, distance_travelled_m, make_scenario
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.inputs_log import read_inputs_log
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.scenarios import INPUT_DT_S, Scenario, distance_travelled_m, make_scenario
 
 BASE = [2500.0, 3000.0, 2500.0, 3000.0]
 HEADER = "time_s,brake_pressure_bar,bank_angle_deg,speed_mps"
@@ -202,7 +202,7 @@ def test_missing_and_oversized_logs(tmp_path, monkeypatch):
         Scenario(inputs_csv=str(tmp_path / "nowhere.csv"))
     path = tmp_path / "long.csv"
     path.write_text(_rows(*GOOD))
-    import ridegym.inputs_log as inputs_log
+    import ridegym.physics.inputs_log as inputs_log
 
     monkeypatch.setattr(inputs_log, "MAX_LOG_ROWS", 2)
     with pytest.raises(ValueError, match="long.csv has 3 rows, more than 2"):
@@ -213,7 +213,7 @@ def test_missing_and_oversized_logs(tmp_path, monkeypatch):
 
 
 def test_road_csv_messages_now_name_the_line_too(tmp_path):
-    from ridegym.roads import road_from_csv
+    from ridegym.physics.roads import road_from_csv
 
     path = tmp_path / "road.csv"
     path.write_text("distance_m,height_m\n0.0,0.0\n1.0,bump\n")

@@ -2,11 +2,11 @@
 
 Covers: vehicle parameters out of range, unknown scenario / study names (env, vector env,
 simulate, make_scenario, study, reset options), bad road CSV files (through
-``Scenario(road_csv=...).build`` and ``ridegym.roads.road_from_csv`` and the env), a missing or
+``Scenario(road_csv=...).build`` and ``ridegym.physics.roads.road_from_csv`` and the env), a missing or
 corrupt policy folder (``PolicyController.load``), settings that contradict each other (damper
 delay against the physics step, control rate against the physics rate, the env's 50-1000 Hz
 control range), NaN actions (raise, nothing advanced) and out-of-range actions (clipped),
-lookup-table CSVs with missing columns or holes in the grid (``agents.lookup.load_lookup_csv``).
+lookup-table CSVs with missing columns or holes in the grid (``ridegym.controllers.lookup.load_lookup_csv``).
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym.actions import DampingRange
-from ridegym.engine import RideEngine
-from ridegym.params import VehicleParams
-from ridegym.roads import road_from_csv
-from ridegym.scenarios import Scenario
-from ridegym.settings import RideSettings
+from ridegym.physics.actions import DampingRange
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.roads import road_from_csv
+from ridegym.physics.scenarios import Scenario
+from ridegym.physics.settings import RideSettings
 
 ENV_ID = ridegym.ENV_ID
 BASE = [2500.0, 3000.0, 2500.0, 3000.0]
@@ -221,7 +221,7 @@ POLICY_FILES = ("card.json", "weights.safetensors", "normalisation.json", "polic
 
 @pytest.fixture(scope="module")
 def policy_folder() -> Path:
-    """A shipped policy folder (the layout train() writes; see agents.policy_format)."""
+    """A shipped policy folder (the layout train() writes; see ridegym.controllers.policy_format)."""
     return SHIPPED_POLICY
 
 
@@ -235,7 +235,7 @@ def _copy(src: Path, dst: Path, skip: str = "") -> Path:
 
 def _relist(folder: Path) -> None:
     """Re-hash every file in the card, so a test reaches the check after the hashes."""
-    from agents.policy_format import sha256
+    from ridegym.controllers.policy_format import sha256
 
     card = json.loads((folder / "card.json").read_text())
     card["files"] = {name: sha256((folder / name).read_bytes()) for name in card["files"]}
@@ -243,7 +243,7 @@ def _relist(folder: Path) -> None:
 
 
 def test_valid_policy_folder_loads(policy_folder):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     ctrl = PolicyController.load(policy_folder)
     c = ctrl.act(np.zeros(16, np.float32))
@@ -251,7 +251,7 @@ def test_valid_policy_folder_loads(policy_folder):
 
 
 def test_missing_policy_folder(tmp_path):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     with pytest.raises(ValueError, match="never_trained is not a folder"):
         PolicyController.load(tmp_path / "never_trained")
@@ -259,7 +259,7 @@ def test_missing_policy_folder(tmp_path):
 
 @pytest.mark.parametrize("missing", POLICY_FILES)
 def test_policy_folder_missing_a_file(tmp_path, policy_folder, missing):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p", skip=missing)
     with pytest.raises(ValueError, match=f"has no {missing}"):
@@ -286,7 +286,7 @@ CORRUPT_CASES = [
                          ids=["weights-text", "weights-truncated", "weights-empty", "norm-truncated", "onnx-truncated",
                               "card-truncated", "card-binary"])
 def test_corrupt_policy_file(tmp_path, policy_folder, name, content, message):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / name).write_bytes(content(policy_folder))
@@ -306,7 +306,7 @@ CORRUPT_AND_RELISTED = [
 @pytest.mark.parametrize(("name", "content", "message"), CORRUPT_AND_RELISTED,
                          ids=["weights", "norm-json", "norm-not-object", "norm-missing-keys", "onnx"])
 def test_corrupt_file_with_a_matching_hash(tmp_path, policy_folder, name, content, message):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / name).write_bytes(content)
@@ -318,7 +318,7 @@ def test_corrupt_file_with_a_matching_hash(tmp_path, policy_folder, name, conten
 @pytest.mark.parametrize("card", [{}, [], {"damping_range": {"min_n_s_per_m": 200.0, "max_n_s_per_m": 30000.0}}],
                          ids=["empty-object", "list", "no-settings"])
 def test_policy_card_missing_fields(tmp_path, policy_folder, card):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     (folder / "card.json").write_text(json.dumps(card))
@@ -327,7 +327,7 @@ def test_policy_card_missing_fields(tmp_path, policy_folder, card):
 
 
 def test_policy_stats_of_the_wrong_size(tmp_path, policy_folder):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     folder = _copy(policy_folder, tmp_path / "p")
     stats = {"obs_mean": [0.0] * 3, "obs_var": [1.0] * 3, "clip_obs": 10.0, "epsilon": 1e-8}
@@ -378,7 +378,7 @@ def test_env_settings(kwargs, message):
         make_env(**kwargs).reset(seed=0)
         return
     if "render_mode" in kwargs:  # gymnasium.make would wrap 'human' in HumanRendering (and warn)
-        from ridegym.env import Motorcycle5DOFEnv
+        from ridegym.envs.env import Motorcycle5DOFEnv
 
         with pytest.raises(ValueError, match=message):
             Motorcycle5DOFEnv(**kwargs)
@@ -521,10 +521,10 @@ def test_action_of_shape_2x2_is_refused():
 
 # ---------------------------------------------------------------------------------- lookup tables
 def _load_lookup_csv():
-    lookup = pytest.importorskip("agents.lookup")
+    lookup = pytest.importorskip("ridegym.controllers.lookup")
     fn = getattr(lookup, "load_lookup_csv", None)
     if fn is None:
-        pytest.skip("agents.lookup.load_lookup_csv does not exist yet (owned by another engineer)")
+        pytest.skip("ridegym.controllers.lookup.load_lookup_csv does not exist yet (owned by another engineer)")
     return fn
 
 
@@ -607,7 +607,7 @@ def test_lookup_csv_binary_file_names_the_file(tmp_path):
 
 
 # ------------------------------------------------------------- no silent coercion, one-line errors
-# (each case was accepted, coerced or raised a TypeError / OverflowError before ridegym.checks)
+# (each case was accepted, coerced or raised a TypeError / OverflowError before ridegym.core.checks)
 HUGE = 10**400  # an int no float can hold
 COERCION_CASES = [
     ("params-bool", lambda: VehicleParams(caster_angle_deg=True), "caster_angle_deg must be a number"),
@@ -742,9 +742,10 @@ def test_a_folder_given_as_an_input_file_is_named_so(tmp_path):
 
 
 def test_law_settings_and_bikes_refuse_bools_and_accept_numpy_scalars():
-    from agents.semi_active import HybridSkyhookGroundhook
-    from ridegym.delay_stability import QuarterCar
-    from ridegym.laws import law_row
+    from ridegym.agents.delay_stability import QuarterCar
+
+    from ridegym.controllers.semi_active import HybridSkyhookGroundhook
+    from ridegym.physics.laws import law_row
 
     with pytest.raises(ValueError, match="gain_n_s_per_m, off_n_s_per_m"):
         law_row("skyhook", "on_off", (True, 2000.0), (500.0, 500.0), 0.5, 200.0, 30_000.0)

@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from ridegym.lookup_tables import TABLE_DIR
 
-from agents.lookup import (
+from ridegym.controllers.lookup import (
     REGENERATED_GRID_FILES,
     THESIS_GRID_FILES,
     RegeneratedLookupTable,
@@ -15,9 +16,8 @@ from agents.lookup import (
     bank_plus_brake_damping,
     load_lookup_csv,
 )
-from agents.passive import THESIS_DAMPING_COLUMNS as DAMP
-from lookup_tables import TABLE_DIR
-from ridegym.observation import N_SENSORS, OBS_BANK, OBS_BRAKE
+from ridegym.controllers.passive import THESIS_DAMPING_COLUMNS as DAMP
+from ridegym.physics.observation import N_SENSORS, OBS_BANK, OBS_BRAKE
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -168,7 +168,7 @@ def test_regenerated_table_loads(delay_ms):
 
 
 def _load_generator():
-    from ridegym import lookup_generation
+    from ridegym.agents import lookup_generation
 
     return lookup_generation
 

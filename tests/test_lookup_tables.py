@@ -1,4 +1,4 @@
-"""Checks on the thesis tables transcribed into lookup_tables/.
+"""Checks on the thesis tables transcribed into ridegym.lookup_tables/.
 
 Spot values below were read by hand from the thesis text; the consistency tests
 use relations between tables that the thesis itself relies on (e.g. Appendix B is
@@ -10,8 +10,7 @@ import itertools
 import numpy as np
 import pandas as pd
 import pytest
-
-from lookup_tables import TABLE_DIR
+from ridegym.lookup_tables import TABLE_DIR
 
 DAMP = ["front_compression_nsmm", "front_rebound_nsmm", "rear_compression_nsmm", "rear_rebound_nsmm"]
 CHANGE = [c.replace("_nsmm", "_change_nsmm") for c in DAMP]

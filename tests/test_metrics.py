@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym import metrics
-from ridegym.metrics import GRIP_FIELDS, METRIC_NAMES, metrics_from_trace
-from ridegym.params import VehicleParams
+from ridegym.physics import metrics
+from ridegym.physics.metrics import GRIP_FIELDS, METRIC_NAMES, metrics_from_trace
+from ridegym.physics.params import VehicleParams
 
 BASE = [2500.0, 3000.0, 2500.0, 3000.0]
 

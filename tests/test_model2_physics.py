@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym import dynamics as dyn
-from ridegym.engine import RideEngine
-from ridegym.params import VehicleParams
-from ridegym.scenarios import Scenario
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.params import VehicleParams
+from ridegym.physics.scenarios import Scenario
 
 BASE = np.array([2500.0, 3000.0, 2500.0, 3000.0])
 POS = ["heave_m", "pitch_rad", "front_wheel_m", "rear_wheel_m"]
@@ -49,7 +49,7 @@ def test_command_delay_with_constant_damping_equals_no_delay(scenario):
 def test_command_delay_never_injects_energy(delay_s):
     """A damper with the command delay is passive: its power c(t - tau) v(t) v(t) <= 0 (force
     opposing the relative motion) at every substep, even when its command switches."""
-    from agents.semi_active import Skyhook  # a switching controller exercises the delay line
+    from ridegym.controllers.semi_active import Skyhook  # a switching controller exercises the delay line
 
     result = ridegym.simulate("road_step", controller=Skyhook(), damper_delay_s=delay_s, delay_model="command",
                               control_hz=1000)
@@ -170,7 +170,7 @@ def test_pro_dive_deepens_the_dive_by_f_tan_caster():
 
 def test_knock_hill_preset_fork_travel_at_12_bar():
     """The preset's calibration: 105-110 mm of fork travel (thesis 4.5, Figure 4-42) at 12 bar."""
-    from ridegym.calibration import hold_fork_travel_m
+    from ridegym.agents.calibration import hold_fork_travel_m
 
     travel = hold_fork_travel_m(VehicleParams.preset("knock_hill_2013"), 12.0)
     assert 0.105 <= travel <= 0.110
@@ -186,7 +186,7 @@ def test_delay_model_is_validated():
 def test_kernel_comfort_metric_equals_the_trace_recomputation():
     """The kernel's running ISO 2631-1 filter (1 ms box average, then Wk) gives what the same
     definition gives from the physics-rate trace."""
-    from ridegym.metrics import heave_wk_rms_from_trace
+    from ridegym.physics.metrics import heave_wk_rms_from_trace
 
     result = ridegym.simulate("road_step", damping=BASE)
     kernel = result.metrics["heave_wk_rms_mps2"]

@@ -1,21 +1,21 @@
-"""Engine slot cloning and the sampling MPC (agents.mpc): exact clones, an optimiser that improves
+"""Engine slot cloning and the sampling MPC (ridegym.agents.mpc): exact clones, an optimiser that improves
 on its own initial guess, a clairvoyant bound above the other controllers, determinism."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from ridegym.agents.benchmark_runs import POLICY_DIR
+from ridegym.agents.bounds import passive_floor
+from ridegym.agents.mpc import MPCPreview, MPCSettings, MPCState, rollout_scores, state_model_snapshot
 
-from agents.benchmark import POLICY_DIR
-from agents.bounds import passive_floor
-from agents.mpc import MPCPreview, MPCSettings, MPCState, rollout_scores, state_model_snapshot
-from agents.registry import CONTROLLERS, RunSettings, controller_names, make_controller
-from agents.semi_active import Groundhook, Skyhook
-from ridegym import dynamics as dyn
 from ridegym import make_scenario, simulate
-from ridegym.engine import BASE_DAMPING_N_S_PER_M, RideEngine
-from ridegym.roads import ROAD_DX_M
-from ridegym.settings import RideSettings
+from ridegym.controllers.registry import CONTROLLERS, RunSettings, controller_names, make_controller
+from ridegym.controllers.semi_active import Groundhook, Skyhook
+from ridegym.physics import dynamics as dyn
+from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine
+from ridegym.physics.roads import ROAD_DX_M
+from ridegym.physics.settings import RideSettings
 
 SMALL = MPCSettings(horizon_steps=8, samples=16, iterations=2)
 BOUND = SMALL.replace(horizon_steps=16)  # the bound the comparisons below hold up against the others

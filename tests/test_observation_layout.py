@@ -7,8 +7,8 @@ import re
 import numpy as np
 
 import ridegym
-from ridegym import observation as ob
-from ridegym.engine import RideEngine
+from ridegym.physics import observation as ob
+from ridegym.physics.engine import RideEngine
 
 
 def test_docstring_table_matches_the_layout():
@@ -37,7 +37,7 @@ def test_writer_puts_each_named_quantity_at_its_index():
         engine.advance()
     obs = dict(zip(ob.FULL_NAMES, engine.observe()[0].astype(float)))
     s = engine.state[0]
-    from ridegym import dynamics as dyn
+    from ridegym.physics import dynamics as dyn
 
     assert np.isclose(obs["brake_pressure_bar"], s[dyn.S_BRAKE], rtol=1e-6)
     assert np.isclose(obs["speed_mps"], s[dyn.S_SPEED], rtol=1e-6)

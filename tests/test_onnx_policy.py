@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ridegym.agents.ppo import held_out_scenarios
 
-from agents.policy import PolicyController
-from agents.ppo import held_out_scenarios
-from ridegym.actions import action_to_damping
-from ridegym.episodes import EnvSettings
-from ridegym.evaluation import evaluate_controllers
-from ridegym.scenarios import study
+from ridegym.controllers.policy import PolicyController
+from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.evaluation import evaluate_controllers
+from ridegym.physics.actions import action_to_damping
+from ridegym.physics.scenarios import study
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_command_seed0"
@@ -121,7 +121,7 @@ def test_batch_and_single_agree_and_shapes_are_checked(controller: PolicyControl
 def test_export_writes_the_graph(tmp_path: Path, controller: PolicyController):
     import onnxruntime as ort
 
-    from agents.onnx_export import main
+    from ridegym.controllers.onnx_export import main
 
     out = tmp_path / "deploy" / "bike.onnx"
     assert main([str(SHIPPED), str(out)]) == 0
@@ -135,7 +135,7 @@ def test_export_writes_the_graph(tmp_path: Path, controller: PolicyController):
 
 @pytest.mark.slow
 def test_inference_needs_no_torch_and_unpickles_nothing(tmp_path: Path):
-    """Importing agents.ppo / agents.benchmark and benchmarking a PPO policy loads neither torch nor
+    """Importing ridegym.agents.ppo / ridegym.agents.benchmark and benchmarking a PPO policy loads neither torch nor
     stable-baselines3, and loading and running the policy unpickles nothing (audit hook; the second
     run, after numba's own kernel cache is loaded, loads the policy folder afresh)."""
     code = f"""
@@ -143,8 +143,8 @@ import json, sys
 events = []
 recording = [False]
 sys.addaudithook(lambda e, a: events.append(a[:2]) if recording[0] and e == "pickle.find_class" else None)
-import agents.ppo, agents.benchmark
-from agents.benchmark import benchmark_suite, run_job
+import ridegym.agents.ppo, ridegym.agents.benchmark
+from ridegym.agents.benchmark import benchmark_suite, run_job
 suite = benchmark_suite(quick=True)[:2]
 # numba's own kernel cache (written here at compile time) is loaded with pickle: load it first
 run_job(dict(name="ppo_3ms_command", delay_ms=3, delay_model="command", control_hz=100, policy={str(SHIPPED)!r}), suite)
@@ -182,7 +182,7 @@ def test_simulate_runs_a_loaded_policy_as_trained():
     """A loaded policy knows its control rate, delay, delay model and observation layout;
     simulate(scenario, controller=policy) uses them without the caller repeating them."""
     import ridegym
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     policy = PolicyController.load(SHIPPED)
     assert policy.trained_settings["delay_model"] == "command" and policy.trained_settings["damper_delay_s"] == 0.003

@@ -5,11 +5,7 @@ import math
 
 import numpy as np
 import pytest
-
-from agents.passive import PassiveController
-from ridegym import make_scenario, simulate, simulate_batch
-from ridegym.engine import RideEngine
-from ridegym.optimise import (
+from ridegym.agents.optimise import (
     PASSIVE_BOUNDS_N_S_PER_M,
     maximise_batched,
     objective_score,
@@ -17,6 +13,10 @@ from ridegym.optimise import (
     passive_batch_width,
     tune_gains,
 )
+
+from ridegym import make_scenario, simulate, simulate_batch
+from ridegym.controllers.passive import PassiveController
+from ridegym.physics.engine import RideEngine
 
 # a small, fast case: 1 s of random road 2 at 2 kHz physics
 SMALL = make_scenario("random_road", duration_s=1.0)

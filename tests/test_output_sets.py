@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from ridegym.files import SET_MANIFEST, check_writable, output_set
+from ridegym.core.files import SET_MANIFEST, check_writable, output_set
 
 REPO = Path(__file__).resolve().parent.parent
 NAMES = [f"part{i}.json" for i in range(6)]
@@ -211,7 +211,7 @@ def test_benchmark_refuses_an_out_dir_holding_another_file(tmp_path: Path, capsy
 
 
 def test_write_policy_folder_keeps_another_file(tmp_path: Path):
-    from agents.policy_format import read_policy_folder, write_policy_folder
+    from ridegym.controllers.policy_format import read_policy_folder, write_policy_folder
 
     shipped = read_policy_folder(REPO / "agents" / "policies" / "ppo_delay3ms_command_seed0")
     dst = tmp_path / "policy"

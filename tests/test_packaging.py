@@ -30,14 +30,34 @@ def test_version_is_single_sourced():
     assert ridegym.__version__.count(".") == 2
 
 
-def test_package_data_covers_the_shipped_files():
-    data = PYPROJECT["tool"]["setuptools"]["package-data"]
+def test_one_import_name_and_the_folders_it_maps():
+    setuptools = PYPROJECT["tool"]["setuptools"]
+    assert {p.split(".")[0] for p in setuptools["packages"]} == {"ridegym"}
+    assert setuptools["package-dir"] == {"ridegym.agents": "agents", "ridegym.lookup_tables": "lookup_tables"}
+    for package in setuptools["packages"]:
+        folder = ROOT / setuptools["package-dir"].get(package, package.replace(".", "/"))
+        assert (folder / "__init__.py").is_file(), package
+
+
+def test_package_data_ships_the_registrys_policies_once_and_not_the_ablation():
+    """The wheel carries every policy folder the registry's benchmark loads, as a deployment copy
+    (card, normalisation, graph, records; no weights: each array stored once, in the graph), the
+    laws' gains and the hyperparameters; the ablation's variants stay in the repository."""
+    from ridegym.controllers.registry import CONTROLLERS
+
+    data = PYPROJECT["tool"]["setuptools"]["package-data"]["ridegym.agents"]
     agents = ROOT / "agents"
-    shipped = {p for pattern in data["agents"] for p in agents.glob(pattern)}
-    for folder in ("policies", "gains", "hyperparams"):
-        tracked = [p for p in (agents / folder).rglob("*") if p.is_file() and "checkpoints" not in p.parts
-                   and "tb" not in p.parts and "__pycache__" not in p.parts]
-        assert tracked and set(tracked) <= shipped, folder
+    shipped = {p for pattern in data for p in agents.glob(pattern)}
+    folders = {f for entry in CONTROLLERS.values() if entry.policies for f in (agents / "policies").glob(entry.policies)}
+    assert folders
+    for folder in folders:
+        files = {p for p in folder.iterdir() if p.is_file()}
+        assert {p for p in files if p.name != "weights.safetensors"} <= shipped, folder
+        assert folder / "weights.safetensors" not in shipped
+    assert not any("ablation" in p.parts for p in shipped)
+    for sub in ("gains", "hyperparams"):
+        tracked = {p for p in (agents / sub).rglob("*") if p.is_file() and "__pycache__" not in p.parts}
+        assert tracked and tracked <= shipped, sub
 
 
 def test_gymnasium_floor_has_what_the_code_uses():

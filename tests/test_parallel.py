@@ -1,4 +1,4 @@
-"""ridegym.parallel: every backend gives the same results; finished results survive a failure.
+"""ridegym.agents.parallel: every backend gives the same results; finished results survive a failure.
 
 The jobs are real ridegym work (a short simulation; lookup cells at 1 kHz on a 0.2 s scenario),
 so the comparison covers the pickling of items and results and the numba kernels in the
@@ -17,9 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from ridegym import lookup_generation
-from ridegym.parallel import numba_cache_status, parallel_map
+from ridegym.agents import lookup_generation
+from ridegym.agents.parallel import numba_cache_status, parallel_map
 
 DAMPINGS = [[1000.0 * (1.5 + 0.5 * k), 3000.0, 2500.0, 1000.0 * (2.0 + 0.25 * k)] for k in range(6)]
 
@@ -124,7 +123,7 @@ def test_a_killed_worker_loses_no_finished_cell(tmp_path, monkeypatch):
 
 
 def test_lookup_command_writes_under_results_unless_told_to_write(tmp_path, monkeypatch, capsys):
-    from lookup_tables import TABLE_DIR
+    from ridegym.lookup_tables import TABLE_DIR
 
     before = (TABLE_DIR / "ridegym_delay_3ms.csv").read_bytes()
     monkeypatch.chdir(tmp_path)

@@ -37,7 +37,7 @@ t0 = time.perf_counter()
 import numpy as np
 import gymnasium
 import ridegym
-from ridegym import dynamics as dyn
+from ridegym.physics import dynamics as dyn
 
 ready, go = sys.argv[1], sys.argv[2]
 open(ready, "w").close()

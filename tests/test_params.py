@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from ridegym.params import VehicleParams
+from ridegym.physics.params import VehicleParams
 
 P = VehicleParams()
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.policy_format import parse_policy_kwargs, read_policy_folder, sha256
+from ridegym.controllers.policy_format import parse_policy_kwargs, read_policy_folder, sha256
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "agents" / "policies" / "ppo_delay3ms_command_seed0"
@@ -50,7 +50,7 @@ def _relist(folder: Path, extra: dict[str, str] | None = None) -> None:
 
 
 def _load(folder: Path):
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     return PolicyController.load(folder)
 
@@ -142,7 +142,7 @@ def test_graph_with_a_custom_domain_is_refused(folder: Path):
     _relist(folder)
     with pytest.raises(ValueError, match="policy.onnx is not the graph ridegym builds"):
         _load(folder)
-    from agents.policy_graph import check_onnx  # and the interface check on its own refuses it too
+    from ridegym.controllers.policy_graph import check_onnx  # and the interface check on its own refuses it too
 
     with pytest.raises(ValueError, match="policy.onnx uses a non-standard operator domain"):
         check_onnx(model.SerializeToString(), 16, str(folder / "policy.onnx"))
@@ -201,7 +201,7 @@ def test_policy_kwargs_code_is_refused_not_run(tmp_path: Path, text: str):
 
 
 def test_import_without_trust_refuses_saying_it_would_run_pickle(tmp_path: Path):
-    from agents.sb3_import import import_main
+    from ridegym.agents.sb3_import import import_main
 
     marker = tmp_path / "pwned_import"
     src = tmp_path / "zoo"
@@ -216,11 +216,10 @@ def test_import_of_an_sb3_folder_converts_it(tmp_path: Path):
     """``--trust-pickle`` converts a plain SB3 folder (zip + VecNormalize pickle) to one that agrees with it."""
     pytest.importorskip("stable_baselines3")
     import torch
+    from ridegym.agents.sb3_adapter import make_sb3_vec_env
+    from ridegym.agents.sb3_import import import_main
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.sb3_adapter import make_sb3_vec_env
-    from agents.sb3_import import import_main
 
     torch.set_num_threads(1)
     src = tmp_path / "sb3"
@@ -251,7 +250,7 @@ def _backdoored_graph(folder: Path) -> tuple[bytes, float]:
     import onnx
     from onnx import helper, numpy_helper
 
-    from agents.policy import _PROBE_COUNT, _PROBE_SEED
+    from ridegym.controllers.policy import _PROBE_COUNT, _PROBE_SEED
 
     norm = json.loads((folder / "normalisation.json").read_text())
     mean, var = np.asarray(norm["obs_mean"]), np.asarray(norm["obs_var"])
@@ -301,7 +300,7 @@ def test_any_byte_changed_in_the_graph_is_refused(folder: Path, offset: float):
 
 
 def test_the_loaded_graph_is_the_exported_one(folder: Path, tmp_path: Path):
-    from agents.onnx_export import export
+    from ridegym.controllers.onnx_export import export
 
     loaded = _load(folder)
     assert loaded.folder.onnx_bytes == export(folder, tmp_path / "out.onnx").read_bytes()
@@ -333,7 +332,7 @@ def test_bad_card_settings_are_refused_naming_the_field(folder: Path, field: str
 
 
 def test_the_benchmark_reads_only_verified_cards(folder: Path):
-    from agents.benchmark import BenchmarkConfig, controller_specs
+    from ridegym.agents.benchmark_runs import BenchmarkConfig, controller_specs
 
     card = json.loads((folder / "card.json").read_text())
     card["settings"]["control_hz"] = "100"  # int("100") would have run it
@@ -360,7 +359,7 @@ def test_a_symbolic_link_in_the_folder_is_refused(folder: Path, tmp_path: Path):
 
 
 def test_a_file_over_its_cap_is_refused(folder: Path, monkeypatch):
-    from agents import policy_format
+    from ridegym.controllers import policy_format
 
     card = (folder / "card.json").read_bytes()
     (folder / "card.json").write_bytes(card + b" " * (policy_format.MAX_FILE_BYTES["card.json"] - len(card) + 1))
@@ -379,7 +378,7 @@ def test_a_memory_bomb_graph_is_refused_without_being_run(folder: Path):
     import onnx
     from onnx import helper, numpy_helper
 
-    from agents.policy_graph import check_onnx
+    from ridegym.controllers.policy_graph import check_onnx
 
     model = onnx.load_model_from_string((folder / "policy.onnx").read_bytes())
     graph = model.graph
@@ -405,7 +404,7 @@ def test_a_folder_verified_once_is_not_rebuilt_but_an_altered_one_is_refused(tmp
     """The in-process record of verified folders is keyed on the SHA-256 of the card and of each
     file: loading the same bytes again skips the rebuild, and a graph altered after a verified load
     (re-hashed in the card, so it passes the hash check) is rebuilt and refused."""
-    import agents.policy_format as policy_format
+    import ridegym.controllers.policy_format as policy_format
 
     folder = tmp_path / "p"
     shutil.copytree(SHIPPED, folder, ignore=shutil.ignore_patterns("checkpoints", "tb"))

@@ -8,12 +8,12 @@ import json
 from pathlib import Path
 
 import pytest
+from ridegym.agents.ppo import held_out_scenarios
 
-from agents.policy import PolicyController
-from agents.ppo import held_out_scenarios
-from ridegym.episodes import EnvSettings
-from ridegym.evaluation import evaluate_controllers
-from ridegym.metrics import mean_score
+from ridegym.controllers.policy import PolicyController
+from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.evaluation import evaluate_controllers
+from ridegym.physics.metrics import mean_score
 
 POLICIES = Path(__file__).resolve().parent.parent / "agents" / "policies"
 SHIPPED = sorted(p for p in [*POLICIES.glob("ppo_*"), *POLICIES.glob("ablation/*/seed*")] if (p / "card.json").is_file())

@@ -13,10 +13,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents.policy import PolicyController
-from agents.ppo import TrainConfig, held_out_scenarios, load_hyperparams, train  # noqa: E402
+from ridegym.agents.ppo import TrainConfig, held_out_scenarios, load_hyperparams, train  # noqa: E402
+
 from ridegym import simulate  # noqa: E402
-from ridegym.observation import SENSOR_NAMES  # noqa: E402
+from ridegym.controllers.policy import PolicyController
+from ridegym.physics.observation import SENSOR_NAMES  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
@@ -88,7 +89,7 @@ def test_resume_continues_to_the_same_step_count(tmp_path: Path):
 def test_training_killed_mid_run_resumes(tmp_path: Path):
     """A training process killed after its first checkpoint resumes and ends at the asked step count."""
     code = (
-        "import sys; from agents.ppo import TrainConfig, train\n"
+        "import sys; from ridegym.agents.ppo import TrainConfig, train\n"
         f"train(TrainConfig(out_dir={str(tmp_path)!r}, total_timesteps=100_000, n_envs=4, eval_freq_steps=512,"
         f" n_eval_episodes=2, checkpoint_freq_steps=256, progress_bar=False, tensorboard=False,"
         f" extra_hyperparams={SMALL!r}))\n"
@@ -150,7 +151,7 @@ def test_rl_zoo_trains_a_few_hundred_steps(tmp_path: Path):
 
 def test_training_is_reproducible_from_its_settings(tmp_path: Path, trained: Path):
     """The same settings and seed give the same policy (what a card's command relies on)."""
-    from agents.policy_format import read_policy_folder
+    from ridegym.controllers.policy_format import read_policy_folder
 
     train(_small_config(tmp_path, 512), baselines={"impossible": 1e9, "trivial": 0.0})
     a, b = read_policy_folder(trained), read_policy_folder(tmp_path)

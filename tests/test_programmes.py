@@ -1,5 +1,5 @@
 """Programmes beyond one trapezoid: breakpoint fields (``brake_points``, ``bank_points``,
-``speed_points``) of a Scenario and the constructors of ``ridegym.programmes``."""
+``speed_points``) of a Scenario and the constructors of ``ridegym.physics.programmes``."""
 
 import math
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym.programmes import (
+from ridegym.physics.programmes import (
     brake_deceleration_mps2_per_bar,
     multi_phase_braking,
     panic_stop,
@@ -15,7 +15,7 @@ from ridegym.programmes import (
     slow_onset_braking,
     speed_under_braking,
 )
-from ridegym.scenarios import INPUT_DT_S, Scenario, distance_travelled_m, make_scenario
+from ridegym.physics.scenarios import INPUT_DT_S, Scenario, distance_travelled_m, make_scenario
 
 BASE = [2500.0, 3000.0, 2500.0, 3000.0]
 THESIS_TRAPEZOID = ((0.0, 0.0), (0.75, 12.0), (2.0, 12.0), (3.5, 0.0))
@@ -63,7 +63,7 @@ def test_speed_points_size_the_road_by_the_integral():
 
 def test_constant_speed_roads_are_as_before():
     """speed x duration sizes a constant-speed road, bit for bit, and places the step."""
-    from ridegym.roads import iso8608_road, step_road
+    from ridegym.physics.roads import iso8608_road, step_road
 
     scen = make_scenario("road_step", speed_mps=23.7, duration_s=3.3, step_time_s=0.7, step_rise_time_s=0.13)
     road = scen.build(1.4).road

@@ -31,10 +31,10 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import ridegym
-from ridegym.actions import DampingRange, action_to_damping
-from ridegym.dynamics import DELAY_MODELS, FAILURE_REASONS
-from ridegym.metrics import GRIP_FIELDS, METRIC_NAMES
-from ridegym.params import BANK_MODELS, PITCH_INERTIA_MODELS, VehicleParams
+from ridegym.physics.actions import DampingRange, action_to_damping
+from ridegym.physics.dynamics import DELAY_MODELS, FAILURE_REASONS
+from ridegym.physics.metrics import GRIP_FIELDS, METRIC_NAMES
+from ridegym.physics.params import BANK_MODELS, PITCH_INERTIA_MODELS, VehicleParams
 
 ENV_ID = ridegym.ENV_ID
 KNOWN_FAILURES = frozenset(FAILURE_REASONS.values()) - {""}
@@ -314,7 +314,7 @@ def test_no_spring_force_below_zero(params, scenario, damping, delay, delay_mode
     start included; the start is in equilibrium wherever the statics have a solution."""
     import dataclasses
 
-    from ridegym.engine import RideEngine
+    from ridegym.physics.engine import RideEngine
 
     inputs = scenario.build(params.wheelbase_m)
     series = inputs.series.copy()

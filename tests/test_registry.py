@@ -7,15 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ridegym.agents.benchmark_runs import FEEDBACK, POLICY_DIR, BenchmarkConfig, _factory, controller_specs
 
-from agents import BASE, baseline_controllers, registry
-from agents.benchmark import FEEDBACK, POLICY_DIR, BenchmarkConfig, _factory, controller_specs
-from agents.lookup import RegeneratedLookupTable, ThesisLookupTable
-from agents.registry import CONTROLLERS, RunSettings, at_delay, controller_names, make_controller, register
 from ridegym import make_scenario
-from ridegym.engine import RideEngine
-from ridegym.evaluation import check_damping_output
-from ridegym.observation import N_SENSORS
+from ridegym.controllers import BASE, baseline_controllers, registry
+from ridegym.controllers.lookup import RegeneratedLookupTable, ThesisLookupTable
+from ridegym.controllers.registry import CONTROLLERS, RunSettings, at_delay, controller_names, make_controller, register
+from ridegym.envs.evaluation import check_damping_output
+from ridegym.physics.engine import RideEngine
+from ridegym.physics.observation import N_SENSORS
 
 RUNS = [RunSettings(damper_delay_ms=0, control_hz=100), RunSettings(damper_delay_ms=3, control_hz=1000)]
 
@@ -44,7 +44,7 @@ def test_every_registered_controller_constructs_and_acts(name, run):
     c = make_controller(name, run)
     assert c.registry_name == name
     c.reset()
-    if hasattr(c, "attach_plant"):  # a model-predictive controller (agents.mpc) acts on the plant's state
+    if hasattr(c, "attach_plant"):  # a model-predictive controller (ridegym.agents.mpc) acts on the plant's state
         plant = RideEngine(1, damper_delay_s=run.damper_delay_ms / 1000.0, control_hz=run.control_hz)
         plant.load(0, make_scenario("random_road", duration_s=0.2).build(plant.params.wheelbase_m))
         c.attach_plant(plant, 0)
@@ -101,7 +101,8 @@ def test_delay_variants_are_the_run_delay_entry_at_a_fixed_delay():
 
 
 def test_a_new_controller_is_one_line():
-    register("firm_passive", lambda run: registry.load("agents.passive:PassiveController")([9000.0] * 4), feedback=True)
+    passive = "ridegym.controllers.passive:PassiveController"
+    register("firm_passive", lambda run: registry.load(passive)([9000.0] * 4), feedback=True)
     try:
         specs = controller_specs(BenchmarkConfig(controllers=("firm_passive",), control_rates_hz=(100, 1000)))
         assert [(s["delay_ms"], s["delay_model"], s["control_hz"]) for s in specs] == [

@@ -14,7 +14,7 @@ import pytest
 from PIL import Image
 
 import ridegym
-from ridegym.render import VIDEO_FPS, frame_skip, record_episode, write_gif
+from ridegym.envs.render import VIDEO_FPS, frame_skip, record_episode, write_gif
 
 ROOT = Path(__file__).resolve().parent.parent
 

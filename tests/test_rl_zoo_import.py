@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ridegym.agents.sb3_import import _pair, find_zoo_run, import_main, parse_settings, read_zoo_yaml
 
-from agents.sb3_import import _pair, find_zoo_run, import_main, parse_settings, read_zoo_yaml
 from ridegym import ENV_ID
 from ridegym.cli import main as cli_main
 
@@ -127,10 +127,9 @@ def test_commands_without_their_extra_say_which_to_install(argv, missing, monkey
 @pytest.mark.filterwarnings("ignore:The number of trials is too small:UserWarning")
 def test_tune_trains_on_every_env_flag_and_writes_what_it_tuned(tmp_path: Path, monkeypatch):
     optuna = pytest.importorskip("optuna")
+    import ridegym.agents.ppo
     import yaml
-
-    import agents.ppo
-    from agents import tune
+    from ridegym.agents import tune
 
     seen = {}
 
@@ -138,7 +137,7 @@ def test_tune_trains_on_every_env_flag_and_writes_what_it_tuned(tmp_path: Path, 
         seen["config"] = config
         return {"wall_time_s": 1.0, "evaluations": [{"average_grip_index": 0.5}]}
 
-    monkeypatch.setattr(agents.ppo, "train", fake_train)
+    monkeypatch.setattr(ridegym.agents.ppo, "train", fake_train)
     args = tune.build_parser().parse_args(["--total-timesteps", "12345", "--observation-history", "3",
                                            "--wheelbase-preview", "--damper-delay-s", "0.003",
                                            "--action-mode", "law_residual", "--residual-ratio", "2.5"])
@@ -158,8 +157,8 @@ def test_tune_trains_on_every_env_flag_and_writes_what_it_tuned(tmp_path: Path, 
 
 def test_train_refuses_a_hyperparameter_file_tuned_on_another_env(tmp_path: Path):
     pytest.importorskip("stable_baselines3")
-    from agents.ppo import HYPERPARAMS_PATH, TrainConfig, load_hyperparams, train
-    from agents.tune import hyperparams_yaml
+    from ridegym.agents.ppo import HYPERPARAMS_PATH, TrainConfig, load_hyperparams, train
+    from ridegym.agents.tune import hyperparams_yaml
 
     path = tmp_path / "best.yml"
     path.write_text(hyperparams_yaml(load_hyperparams(HYPERPARAMS_PATH),
@@ -193,7 +192,7 @@ def test_rl_zoo_run_imports_with_its_settings_and_sb3s_actions(zoo_run: Path, tm
     import torch
     from stable_baselines3 import PPO
 
-    from agents.policy import PolicyController
+    from ridegym.controllers.policy import PolicyController
 
     torch.set_num_threads(1)
     out = tmp_path / "imported"

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym.roads import road_from_csv
-from ridegym.scenarios import MAX_DURATION_S, Scenario
+from ridegym.physics.roads import road_from_csv
+from ridegym.physics.scenarios import MAX_DURATION_S, Scenario
 
 
 def _csv(tmp_path: Path, text: str, name: str = "road.csv") -> Path:
@@ -30,7 +30,7 @@ def test_distance_beyond_the_longest_ride_is_refused(tmp_path: Path, rows: str):
 
 
 def test_the_longest_ride_is_allowed_by_the_cap(tmp_path: Path):
-    from ridegym.roads import _max_csv_distance_m
+    from ridegym.physics.roads import _max_csv_distance_m
 
     assert _max_csv_distance_m() >= MAX_DURATION_S * 100.0 + 1.4
 

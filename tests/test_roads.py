@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from ridegym.roads import ISO8608_CLASSES, ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
-from ridegym.scenarios import make_scenario
+from ridegym.physics.roads import ISO8608_CLASSES, ROAD_DX_M, RoadProfile, flat_road, iso8608_road, road_from_csv, step_road
+from ridegym.physics.scenarios import make_scenario
 
 # ISO 8608 geometric-mean displacement PSD at n0 = 0.1 cycle/m [m^3], written out by hand
 ISO_G0 = {"A": 16e-6, "B": 64e-6, "C": 256e-6, "D": 1024e-6}
@@ -191,7 +191,7 @@ def test_seeded_road_realisations_are_pinned(road_class, seed, end_m, n, heights
 def test_fast_lengths_are_scipys():
     from scipy import fft
 
-    from ridegym.roads import next_fast_real_len
+    from ridegym.physics.roads import next_fast_real_len
 
     for n in [*range(1, 5000), 9091, 12_300, 15_541, 65_537, 1_000_001]:
         assert next_fast_real_len(n) == fft.next_fast_len(n, real=True), n
@@ -202,7 +202,7 @@ def test_roads_made_without_scipy_equal_scipy_fft_bit_for_bit(road_class, seed, 
     """The road generator's inverse FFT (numpy's from numpy 2 on) gives exactly scipy.fft's roads."""
     from scipy import fft
 
-    from ridegym import roads
+    from ridegym.physics import roads
 
     ours = iso8608_road(road_class, seed, -3.4, end_m).heights_m
     monkeypatch.setattr(roads, "_irfft", lambda: fft.irfft)

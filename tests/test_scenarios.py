@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym.scenarios import (
+from ridegym.physics.scenarios import (
     BANK_PEAKS_DEG,
     BRAKE_PEAKS_BAR,
     INPUT_DT_S,
@@ -240,7 +240,7 @@ def test_training_sampler_rejects_ranges_partly_outside_scenario_rules():
 
 # ----------------------------------------------------------------------------- shared inputs
 def test_shared_inputs_are_built_once_read_only_and_equal_to_build():
-    from ridegym.scenarios import shared_inputs
+    from ridegym.physics.scenarios import shared_inputs
 
     scen = make_scenario("trail_braking", road_seed=7, name="shared_once")
     first, again = shared_inputs(scen, 1.4), shared_inputs(make_scenario("trail_braking", road_seed=7,
@@ -258,7 +258,7 @@ def test_shared_inputs_are_built_once_read_only_and_equal_to_build():
 
 
 def test_shared_inputs_are_keyed_on_the_whole_scenario_and_the_wheelbase():
-    from ridegym.scenarios import shared_inputs
+    from ridegym.physics.scenarios import shared_inputs
 
     base = shared_inputs(make_scenario("random_road", name="keyed"), 1.4)
     for other in (shared_inputs(make_scenario("random_road", name="keyed", road_seed=3), 1.4),
@@ -273,7 +273,7 @@ def test_shared_inputs_are_keyed_on_the_whole_scenario_and_the_wheelbase():
 
 
 def test_shared_inputs_are_bounded_by_bytes(monkeypatch):
-    from ridegym import scenarios
+    from ridegym.physics import scenarios
 
     store = scenarios._SharedInputs(max_bytes=1)
     monkeypatch.setattr(scenarios, "_SHARED", store)
@@ -285,7 +285,7 @@ def test_shared_inputs_are_bounded_by_bytes(monkeypatch):
 
 
 def test_shared_inputs_rebuild_a_scenario_read_from_a_file(tmp_path):
-    from ridegym.scenarios import shared_inputs
+    from ridegym.physics.scenarios import shared_inputs
 
     path = tmp_path / "road.csv"
     path.write_text("distance_m,height_m\n-10,0\n200,0.01\n")

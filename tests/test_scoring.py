@@ -1,4 +1,4 @@
-"""One failure rule in every evaluation: a failed episode scores 0 (ridegym.metrics.episode_score),
+"""One failure rule in every evaluation: a failed episode scores 0 (ridegym.physics.metrics.episode_score),
 and the failures behind a mean are counted; simulate() marks a failed run so that its grip
 before the failure cannot pass for a score."""
 
@@ -10,13 +10,13 @@ import math
 
 import numpy as np
 import pytest
+from ridegym.agents.ppo import HYPERPARAMS_PATH, evaluation_entry, held_out_scenarios
 
-from agents.ppo import HYPERPARAMS_PATH, evaluation_entry, held_out_scenarios
-from agents.semi_active import Groundhook
 from ridegym import simulate
-from ridegym.episodes import EnvSettings
-from ridegym.evaluation import evaluate_batch
-from ridegym.metrics import GRIP_FIELDS, episode_score, is_failed, mean_score
+from ridegym.controllers.semi_active import Groundhook
+from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.evaluation import evaluate_batch
+from ridegym.physics.metrics import GRIP_FIELDS, episode_score, is_failed, mean_score
 
 #: front dampers hard, rear soft: at the thesis's 3 ms delay every held-out episode runs away,
 #: after a stretch of grip far above any complete run's
@@ -53,9 +53,8 @@ def test_tune_objective_and_card_see_the_failures(tmp_path, monkeypatch):
     """A trial whose policy acts [1, 1, -1, -1] (every held-out episode fails at 3 ms thesis):
     the objective, the card, eval.json and the baselines passed all read 0 with 16 failures."""
     optuna = pytest.importorskip("optuna")
+    from ridegym.agents import tune
     from stable_baselines3.common.policies import BasePolicy
-
-    from agents import tune
 
     monkeypatch.setattr(BasePolicy, "predict", lambda self, obs, state=None, episode_start=None,
                         deterministic=False: (_constant(obs), None))
@@ -63,7 +62,7 @@ def test_tune_objective_and_card_see_the_failures(tmp_path, monkeypatch):
     args = argparse.Namespace(n_envs=2, seed=0, total_timesteps=128, control_hz=100, eval_freq_steps=128,
                               n_eval_episodes=16, hyperparams_path=HYPERPARAMS_PATH, action_mode="damping",
                               inner_law="skyhook_on_off", inner_law_hz=1000, scenario="training", **THESIS_3MS)
-    from agents.ppo import TrainConfig
+    from ridegym.agents.ppo import TrainConfig
 
     for name in tune.ENV_FIELDS:  # every env flag of `ridegym tune` not set above: its default
         if not hasattr(args, name):

@@ -11,8 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agents.passive import PassiveController
-from agents.semi_active import (
+from ridegym import Scenario, VehicleParams, make_scenario, simulate
+from ridegym.controllers.passive import PassiveController
+from ridegym.controllers.semi_active import (
     SEMI_ACTIVE_GAINS_PATH,
     SEMI_ACTIVE_LAWS,
     AccelerationDrivenDamper,
@@ -21,8 +22,15 @@ from agents.semi_active import (
     Skyhook,
     corner_signals,
 )
-from ridegym import Scenario, VehicleParams, make_scenario, simulate
-from ridegym.observation import N_SENSORS, OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
+from ridegym.physics.observation import (
+    N_SENSORS,
+    OBS_ACCEL_F,
+    OBS_ACCEL_R,
+    OBS_RATE_F,
+    OBS_RATE_R,
+    OBS_WHEEL_VEL_F,
+    OBS_WHEEL_VEL_R,
+)
 
 C_MIN = 200.0
 QUARTER_CAR = VehicleParams(pitch_inertia_model="point_masses")

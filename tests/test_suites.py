@@ -1,20 +1,20 @@
-"""Scenario suites (``ridegym.suites``): the built-in benchmark families as a file, users' own
+"""Scenario suites (``ridegym.envs.suites``): the built-in benchmark families as a file, users' own
 suites of named, parameterised, logged-ride, study and held-out entries, and their errors."""
 
 from pathlib import Path
 
 import numpy as np
 import pytest
+from ridegym.agents.benchmark_runs import BENCHMARK_SEED, BenchmarkConfig, benchmark_suite
 
-from agents.benchmark import BENCHMARK_SEED, BenchmarkConfig, benchmark_suite
-from ridegym.scenarios import Scenario, TrainingSampler, make_scenario, study
-from ridegym.suites import BUILTIN_SUITE, load_suite, quick_selection
+from ridegym.envs.suites import BUILTIN_SUITE, load_suite, quick_selection
+from ridegym.physics.scenarios import Scenario, TrainingSampler, make_scenario, study
 
 LOG = "time_s,brake_pressure_bar,bank_angle_deg,speed_mps\n0.0,0.0,0.0,20.0\n0.5,6.0,10.0,18.0\n1.0,0.0,0.0,17.0\n"
 
 
 def legacy_benchmark_suite(quick: bool = False, held_out_count: int = 32) -> list[tuple[str, Scenario]]:
-    """agents.benchmark.benchmark_suite as it was written in code before the suite file."""
+    """ridegym.agents.benchmark.benchmark_suite as it was written in code before the suite file."""
     rng = np.random.default_rng(8_608)
     sampler = TrainingSampler(split="held_out")
     families = {
@@ -105,7 +105,7 @@ families:
 
 
 def test_the_suite_runs_in_the_benchmark(tmp_path):
-    from agents.benchmark import run_benchmark
+    from ridegym.agents.benchmark_runs import run_benchmark
 
     (tmp_path / "ride.csv").write_text(LOG)
     path = _suite(tmp_path, "families:\n  logged:\n    - log: ride.csv\n  short:\n"
@@ -182,7 +182,7 @@ def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
 
 
 def test_yaml_nesting_is_capped(tmp_path):
-    from ridegym.suites import MAX_SUITE_DEPTH
+    from ridegym.envs.suites import MAX_SUITE_DEPTH
 
     deep = _suite(tmp_path, "families:\n  a:\n    - named: braking\n      brake_points: "
                   + "[" * 5000 + "]" * 5000 + "\n", "deep.yaml")

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from agents.ppo import TrainConfig
-from agents.sweep import parse_seeds, seed_configs, train_seeds
+from ridegym.agents.ppo import TrainConfig
+from ridegym.agents.sweep import parse_seeds, seed_configs, train_seeds
 
 
 @pytest.mark.parametrize("text, seeds", [("0-9", list(range(10))), ("0,2,5", [0, 2, 5]), ("3", [3]),

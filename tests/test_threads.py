@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ridegym.threads import FasterOfTwo
-from ridegym.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.core.threads import FasterOfTwo
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
 
 
 class FakeClock:

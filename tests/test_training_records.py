@@ -21,7 +21,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents.ppo import RUNS_DIR, TrainConfig, default_run_dir, train  # noqa: E402
+from ridegym.agents.ppo import RUNS_DIR, TrainConfig, default_run_dir, train  # noqa: E402
 
 SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
 #: the runs' control rate [Hz]: a held-out evaluation (every 256 steps here) costs one policy call per
@@ -176,7 +176,7 @@ def test_policy_kwargs_from_yaml_is_never_evaluated(tmp_path: Path):
 
 
 def test_train_command_reports_a_refusal(tmp_path: Path, capsys):
-    from agents.train_cli import main
+    from ridegym.agents.train_cli import main
 
     hp = tmp_path / "ppo.yml"
     hp.write_text("ridegym/Motorcycle5DOF-v0:\n  n_timesteps: 512\n  policy_kwargs: \"dict(a=open('x'))\"\n")

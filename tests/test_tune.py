@@ -1,8 +1,8 @@
 """ridegym tune: workers sharing one journal, resuming a study, dead workers' trials, the YAML.
 
-Two ``python -m agents.tune`` processes run at once on one journal file with tiny trials
+Two ``python -m ridegym.agents.tune`` processes run at once on one journal file with tiny trials
 (512 timesteps, 2 envs, 2 held-out scenarios); then a third run resumes the study to a higher
-trial count. The best trial's file must read back through ``agents.ppo.load_hyperparams``
+trial count. The best trial's file must read back through ``ridegym.agents.ppo.load_hyperparams``
 with the keys of the shipped ``ppo.yml``.
 """
 
@@ -20,8 +20,8 @@ import yaml
 
 optuna = pytest.importorskip("optuna")
 
-from agents.ppo import HYPERPARAMS_PATH, load_hyperparams  # noqa: E402
-from agents.tune import hyperparams_yaml, mark_dead_trials, open_storage, sample_ppo_params  # noqa: E402
+from ridegym.agents.ppo import HYPERPARAMS_PATH, load_hyperparams  # noqa: E402
+from ridegym.agents.tune import hyperparams_yaml, mark_dead_trials, open_storage, sample_ppo_params  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--total-timesteps", "512", "--n-envs", "2", "--n-eval-episodes", "2", "--eval-freq-steps", "256"]
@@ -30,7 +30,7 @@ TINY = ["--total-timesteps", "512", "--n-envs", "2", "--n-eval-episodes", "2", "
 def _tune(journal: Path, out: Path, n_trials: int) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
                OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "agents.tune", "--study-name", "shared", "--storage", str(journal),
+    cmd = [sys.executable, "-m", "ridegym.agents.tune", "--study-name", "shared", "--storage", str(journal),
            "--out-dir", str(out), "--n-trials", str(n_trials), *TINY]
     return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 

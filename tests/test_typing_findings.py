@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from ridegym.agents.optimise import maximise_batched
+from ridegym.agents.ppo import TrainConfig, default_run_dir
+from ridegym.agents.sweep import seed_configs
 
-from agents.lookup import RegeneratedLookupTable
-from agents.ppo import TrainConfig, default_run_dir
-from agents.sweep import seed_configs
-from ridegym.optimise import maximise_batched
+from ridegym.controllers.lookup import RegeneratedLookupTable
 
 
 def test_maximise_batched_refuses_an_objective_with_no_finite_value():

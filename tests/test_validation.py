@@ -1,12 +1,11 @@
-"""ridegym.validation: every check is a function returning its rows; the table records its
+"""ridegym.agents.validation: every check is a function returning its rows; the table records its
 provenance; the command writes under its output folder, never the tracked docs by default."""
 
 from __future__ import annotations
 
 import pytest
-
-from ridegym.provenance import inputs_digest, recorded_digest
-from ridegym.validation import CHECKS, ValidationConfig, main, run_validation, validation_markdown
+from ridegym.agents.provenance import inputs_digest, recorded_digest
+from ridegym.agents.validation import CHECKS, ValidationConfig, main, run_validation, validation_markdown
 
 VERDICTS = {"reproduced", "not reproduced", "n.a."}
 
@@ -44,7 +43,7 @@ def test_markdown_records_provenance(run):
 
 
 def test_check_function_alone():
-    from ridegym.validation import _Run, check_static_equilibrium
+    from ridegym.agents.validation import _Run, check_static_equilibrium
 
     state = _Run(ValidationConfig(show_progress=False))
     rows = check_static_equilibrium(state)

@@ -9,12 +9,12 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
+from ridegym.agents.sb3_adapter import SB3VecEnvAdapter, make_sb3_vec_env
 
 import ridegym
-from agents.sb3_adapter import SB3VecEnvAdapter, make_sb3_vec_env
-from ridegym.actions import action_to_damping
-from ridegym.metrics import METRIC_NAMES, episode_score
-from ridegym.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.physics.actions import action_to_damping
+from ridegym.physics.metrics import METRIC_NAMES, episode_score
 
 ENV_ID = ridegym.ENV_ID
 SHORT = ridegym.make_scenario("random_road", duration_s=0.1).replace(name="short")  # 10 steps at 100 Hz

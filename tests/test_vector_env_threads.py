@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import ridegym
-from ridegym.episodes import EnvSettings, EpisodeBatch
-from ridegym.metrics import METRIC_NAMES
-from ridegym.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.envs.episodes import EnvSettings, EpisodeBatch
+from ridegym.envs.vector_env import Motorcycle5DOFVectorEnv
+from ridegym.physics.metrics import METRIC_NAMES
 
 needs_two_threads = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba allows one thread here")
 

@@ -37,12 +37,12 @@ def _run(cmd: list[str], cwd: Path, env: dict, timeout: float = 300) -> subproce
 def _copy_kernel_cache(installed: Path) -> None:
     """Give the installed kernels the checkout's numba cache (same sources, same mtimes), so the
     run does not compile them again; without it the test is only slower."""
-    for nb_file in (ROOT / "ridegym" / "__pycache__").glob("*.nb[ic]"):
-        target = installed / "ridegym" / "__pycache__" / nb_file.name
-        target.parent.mkdir(exist_ok=True)
+    for nb_file in (ROOT / "ridegym").rglob("__pycache__/*.nb[ic]"):
+        target = installed / nb_file.relative_to(ROOT)
+        target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(nb_file, target)
-    for source in (ROOT / "ridegym").glob("*.py"):
-        copy = installed / "ridegym" / source.name
+    for source in (ROOT / "ridegym").rglob("*.py"):
+        copy = installed / source.relative_to(ROOT)
         if copy.is_file() and copy.stat().st_size == source.stat().st_size:
             stat = source.stat()
             os.utime(copy, ns=(stat.st_atime_ns, stat.st_mtime_ns))
@@ -79,11 +79,32 @@ def wheel_venv(tmp_path_factory):
 def test_ridegym_is_the_wheels_copy(wheel_venv):
     venv, purelib, env, work = wheel_venv
     out = _run([str(venv / "bin" / "python"), "-c",
-                "import ridegym, agents, lookup_tables; print(ridegym.__file__, agents.__file__, lookup_tables.__file__)"],
+                "import ridegym, ridegym.agents, ridegym.lookup_tables; "
+                "print(ridegym.__file__, ridegym.agents.__file__, ridegym.lookup_tables.__file__)"],
                cwd=work, env=env).stdout.split()
     assert all(Path(p).is_relative_to(purelib) for p in out), out
     assert not (purelib / "scripts").exists()
     assert (purelib / "ridegym" / "py.typed").is_file()
+
+
+def test_the_wheel_installs_one_import_name_within_its_size(wheel_venv):
+    """One top-level package (the lab and the tables inside it), the registry's policies as
+    deployment copies without their weights, no ablation variants; the wheel under 10 MB."""
+    venv, purelib, env, work = wheel_venv
+    (wheel,) = (purelib.parents[3] / "dist").glob("ridegym-*.whl")  # tmp/venv/lib/python3.x/site-packages
+    assert wheel.stat().st_size <= 10 * 2**20, wheel.stat().st_size
+    import zipfile
+
+    names = zipfile.ZipFile(wheel).namelist()
+    top = {n.split("/")[0] for n in names if not n.split("/")[0].endswith((".dist-info", ".data"))}
+    assert top == {"ridegym"}, top
+    assert any(n.startswith("ridegym/agents/policies/") and n.endswith("policy.onnx") for n in names)
+    assert not any(n.endswith("weights.safetensors") or "/ablation/" in n for n in names)
+    out = _run([str(venv / "bin" / "python"), "-c",
+                "from ridegym.controllers.policy import PolicyController; from ridegym.agents.benchmark import POLICY_DIR; "
+                "p = PolicyController.load(sorted(POLICY_DIR.glob('mpc_distilled_delay0ms_seed*'))[0]); "
+                "print(p.folder.weights is None)"], cwd=work, env=env).stdout.split()
+    assert out == ["True"]
 
 
 HELP_ALL = """

@@ -1,0 +1,1 @@
+"""Bottom layer: number and input checks, whole-file writes and bounded readers, threads, the extras' hints."""
