@@ -79,7 +79,7 @@ def numba_cache_status() -> str:
     """One line on the state of ridegym's numba kernels in this process.
 
     ``loaded``: compiled in this process already (e.g. inherited through ``fork``); ``warm``:
-    the on-disk cache (``NUMBA_CACHE_DIR`` or ``ridegym/__pycache__``) has a current index for
+    the on-disk cache (``NUMBA_CACHE_DIR`` or ``ridegym/physics/__pycache__``) has a current index for
     every kernel, so the first call loads instead of compiling; otherwise the kernels missing
     from the cache are named and the worker will compile them. The check reads numba's cache
     index (``*.nbi``) through numba's own cache object; an index whose source stamp no longer

@@ -66,3 +66,19 @@ def test_gymnasium_floor_has_what_the_code_uses():
     # gymnasium.vector.AutoresetMode (the native vector env's autoreset modes) arrived in 1.1
     assert tuple(int(x) for x in deps["gymnasium"].split(".")[:2]) >= (1, 1)
     from gymnasium.vector import AutoresetMode  # noqa: F401
+
+
+def test_the_lab_and_the_tables_import_under_ridegym_only(tmp_path):
+    """From another folder, as installed (here: editable): ``ridegym.agents`` and
+    ``ridegym.lookup_tables`` import (the checkout's top-level folders, or the wheel's copies),
+    ``agents`` and ``lookup_tables`` do not (a checkout's root on ``sys.path`` would expose them)."""
+    import subprocess
+    import sys
+
+    code = ("import importlib.util, ridegym.agents, ridegym.lookup_tables; "
+            "print(ridegym.agents.__name__, ridegym.lookup_tables.TABLE_DIR.name, "
+            "importlib.util.find_spec('agents'), importlib.util.find_spec('lookup_tables'))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                         env={"PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["ridegym.agents", "lookup_tables", "None", "None"]
