@@ -42,17 +42,19 @@ def test_array_map_is_bit_identical_to_the_reference(damping_range):
     assert got.min() == lo and got.max() == hi  # clipped at both ends, exactly the bounds
 
 
+@nb.njit
+def _inlined(a, lo, hi, log_map, out):
+    """As the kernel calls the map: inlined into another njit function, the range given at run
+    time (compiled once for every range below)."""
+    for k in range(a.size):
+        out[k] = action_to_damping_scalar(a[k], lo, hi, log_map)
+
+
 @pytest.mark.parametrize("damping_range", RANGES, ids=lambda r: f"{r.mapping}-{r.min_n_s_per_m:g}")
 def test_scalar_map_from_python_and_numba_agree(damping_range):
     lo, hi, log_map = damping_range.min_n_s_per_m, damping_range.max_n_s_per_m, damping_range.mapping == "log"
-
-    @nb.njit
-    def inlined(a, out):  # as the kernel calls it: inlined into another njit function
-        for k in range(a.size):
-            out[k] = action_to_damping_scalar(a[k], lo, hi, log_map)
-
     out = np.empty(GRID.size)
-    inlined(GRID, out)
+    _inlined(GRID, float(lo), float(hi), log_map, out)
     python = np.array([action_to_damping_scalar.py_func(float(a), lo, hi, log_map) for a in GRID])
     np.testing.assert_array_equal(out, reference_map(GRID, damping_range))
     np.testing.assert_array_equal(python, out)
