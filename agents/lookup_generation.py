@@ -11,7 +11,7 @@ the order the workers finish in.
 Outputs, in the Appendix B format (damping in N s/mm) with a commented provenance header that
 :func:`ridegym.controllers.lookup.load_lookup_csv` reads: ``ridegym_no_delay.csv`` and
 ``ridegym_delay_3ms.csv`` in ``--out-dir`` (default ``results/lookup/``); ``--write`` puts them
-in ``ridegym.lookup_tables/`` instead, replacing the tracked tables the controllers load.
+in ``lookup_tables/`` instead, replacing the tracked tables the controllers load.
 
 The cells go through :func:`ridegym.agents.parallel.parallel_map` (``--backend process`` with
 ``--workers`` processes by default, ``--backend ray --address HOST:PORT`` on a Ray cluster) with a
@@ -22,7 +22,7 @@ losing cells, and the partial file is removed once its table is complete.
     ridegym lookup                                  # both tables, every CPU -> results/lookup/
     ridegym lookup --delay-ms 3 --workers 1
     ridegym lookup --backend ray --address HEAD:6379  # on a Ray cluster (docs/CLUSTER.md)
-    ridegym lookup --write                          # update ridegym.lookup_tables/ridegym_*.csv
+    ridegym lookup --write                          # update lookup_tables/ridegym_*.csv
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from pathlib import Path
 __all__ = ["DIGEST_INPUTS", "SOURCE_ROOT", "git_commit", "inputs_digest", "provenance_line", "recorded_digest"]
 
 SOURCE_ROOT = Path(__file__).resolve().parent.parent
-"""The folder holding ``ridegym/``, ``agents/`` and ``ridegym.lookup_tables/`` (a checkout or site-packages)."""
+"""The folder holding ``ridegym/``, ``agents/`` and ``lookup_tables/`` (a checkout or site-packages)."""
 
 DIGEST_INPUTS: tuple[str, ...] = (
     "docs/behaviour_probe.json",
@@ -30,7 +30,7 @@ DIGEST_INPUTS: tuple[str, ...] = (
     "agents/policies/*/*",
     "agents/policies/ablation/*/*/*",
     "agents/gains/*.json",
-    "ridegym.lookup_tables/*.csv",
+    "lookup_tables/*.csv",
 )
 """Glob patterns (relative to :data:`SOURCE_ROOT`) of the data files a generated result depends
 on, and the stored behaviour probe (the code's part, measured)."""

@@ -84,7 +84,7 @@ def test_refresh_keeps_an_agreeing_probe_and_rewrites_a_moved_one(tmp_path, monk
 
 
 def test_digest_follows_the_data_and_the_probe_not_the_code(tmp_path):
-    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "ridegym.lookup_tables/a.csv",
+    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "lookup_tables/a.csv",
                 "agents/policies/p/card.json", "ridegym/envs/suite_files/s.yaml"):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text("x")
@@ -92,7 +92,7 @@ def test_digest_follows_the_data_and_the_probe_not_the_code(tmp_path):
     before = inputs_digest(tmp_path)
     (tmp_path / "ridegym" / "dynamics.py").write_text("# another comment")
     assert inputs_digest(tmp_path) == before
-    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "ridegym.lookup_tables/a.csv",
+    for rel in ("docs/behaviour_probe.json", "agents/gains/passive.json", "lookup_tables/a.csv",
                 "agents/policies/p/card.json", "ridegym/envs/suite_files/s.yaml"):
         (tmp_path / rel).write_text("y")
         after = inputs_digest(tmp_path)
@@ -112,5 +112,15 @@ def test_provenance_line_round_trips():
     line = provenance_line()
     assert recorded_digest(f"# title\n\n{line}\n") == inputs_digest()
     assert recorded_digest("# a doc without one\n") is None
-    assert "docs/behaviour_probe.json" in DIGEST_INPUTS and "ridegym.lookup_tables/*.csv" in DIGEST_INPUTS
+    assert "docs/behaviour_probe.json" in DIGEST_INPUTS and "lookup_tables/*.csv" in DIGEST_INPUTS
     assert PROBE_FILE == SOURCE_ROOT / "docs" / "behaviour_probe.json"
+
+
+def test_every_digest_pattern_finds_its_files():
+    """Each pattern of the digest matches files of this checkout (a pattern that matches nothing
+    would leave its data out of every provenance line unnoticed)."""
+    from ridegym.core.paths import LAB_DIR, TABLE_DIR
+
+    for pattern in DIGEST_INPUTS:
+        assert list(SOURCE_ROOT.glob(pattern)), pattern
+    assert (TABLE_DIR / "thesis_table_4_1.csv").is_file() and (LAB_DIR / "gains" / "semi_active.json").is_file()

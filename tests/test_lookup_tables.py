@@ -1,4 +1,4 @@
-"""Checks on the thesis tables transcribed into ridegym.lookup_tables/.
+"""Checks on the thesis tables transcribed into lookup_tables/.
 
 Spot values below were read by hand from the thesis text; the consistency tests
 use relations between tables that the thesis itself relies on (e.g. Appendix B is

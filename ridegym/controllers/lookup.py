@@ -13,7 +13,7 @@ brake 0-14 bar by 1. :class:`ThesisLookupTable` does that in two ways:
   nodes this reproduces the appendix to within the tables' print rounding (<= 0.002 N s/mm).
 
 :class:`RegeneratedLookupTable` is the same controller on a table that ridegym regenerated on
-its own model (``ridegym.lookup_tables/ridegym_*.csv``, written by ``ridegym lookup --write``).
+its own model (``lookup_tables/ridegym_*.csv``, written by ``ridegym lookup --write``).
 
 All tables hold damping in N s/mm as the thesis prints it; it is converted to N s/m once, in
 :func:`load_lookup_csv`. A table file may start with ``#`` comment lines; lines of the form
@@ -314,10 +314,10 @@ class ThesisLookupTable(_GridController):
 
 
 class RegeneratedLookupTable(_GridController):
-    """A lookup table regenerated on ridegym's model (``ridegym.lookup_tables/ridegym_*.csv``).
+    """A lookup table regenerated on ridegym's model (``lookup_tables/ridegym_*.csv``).
 
     :param source: a path to a table in the Appendix B format, or a delay [ms] (0 or 3) to pick
-        ``ridegym_no_delay.csv`` / ``ridegym_delay_3ms.csv`` in ``ridegym.lookup_tables/``.
+        ``ridegym_no_delay.csv`` / ``ridegym_delay_3ms.csv`` in ``lookup_tables/``.
     """
 
     name = "regenerated_lookup"

@@ -10,7 +10,7 @@ Presets:
   every later road-2 study starts from. Table 4-18's 0 deg row (6.834 / 6.397 / 5.334 / 4.926)
   is the banking study's upright case; it has the same grip (1.612) and nearly the same numbers
   with compression and rebound swapped, as Table 4-9 also prints them (see
-  ridegym.lookup_tables/README.md: which table has the labels right is not known). Table 4-7's order
+  lookup_tables/README.md: which table has the labels right is not known). Table 4-7's order
   keeps rebound above compression at both ends, as in the base setting; ``source="table_4_18"``
   gives the other reading.
 * :meth:`PassiveController.ridegym_optimum`: the optimum of ridegym's own model for a named

@@ -1,7 +1,7 @@
 """Where the package's data folders are, in a source checkout and in an installed wheel.
 
 The wheel installs one import package, ``ridegym``: the lab (the repository's ``agents/``
-folder) as ``ridegym.agents`` and the thesis's tables (``ridegym.lookup_tables/``) as
+folder) as ``ridegym.agents`` and the thesis's tables (``lookup_tables/``) as
 ``ridegym.lookup_tables``, real folders inside ``ridegym/``. A checkout keeps them beside
 ``ridegym/`` (the top-level folders of the repository), and ``ridegym/__init__.py`` maps the two
 import names onto them. Data that the library reads from the lab's folders (the tuned gains of
@@ -28,5 +28,5 @@ def checkout_folder(name: str) -> Path:
 LAB_DIR = checkout_folder("agents")
 """The lab's folder (``ridegym.agents``): policies, gains, hyperparameters."""
 
-TABLE_DIR = checkout_folder("ridegym.lookup_tables")
+TABLE_DIR = checkout_folder("lookup_tables")
 """The thesis's tables (``ridegym.lookup_tables``)."""
