@@ -7,6 +7,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "soak.py"
 
 
@@ -17,6 +19,7 @@ def load_soak():
     return module
 
 
+@pytest.mark.slow  # a long run by design (about 1,500 episode resets): fewer steps would see only larger leaks
 def test_quick_soak_is_sound_and_memory_flat():
     soak = load_soak()
     lines: list[str] = []
