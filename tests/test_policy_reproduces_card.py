@@ -19,12 +19,12 @@ SHIPPED = sorted(p for p in [*POLICIES.glob("ppo_*"), *POLICIES.glob("ablation/*
 
 
 def _case(folder: Path):
-    """Each check is a full 16-episode evaluation (about half a second). The registry's policies
-    (``ppo_*``) and the first seed of each ablation variant (its observation features, action mode
-    and network: the code paths the variant exercises) run in the default layer; the other seeds
-    of a variant (the same code, other weights) in the slow layer."""
+    """Each check is a full evaluation on the card's 16 held-out episodes (a third to most of a
+    second, nearly all of it the physics: evaluating five policies in one engine saved about a
+    tenth). The registry's policies (``ppo_*``) run in the default layer, the ablation's variants
+    in the slow layer."""
     rel = folder.relative_to(POLICIES)
-    slow = rel.parts[0] == "ablation" and folder.name != "seed0"
+    slow = rel.parts[0] == "ablation"
     return pytest.param(folder, id=str(rel), marks=[pytest.mark.slow] if slow else [])
 
 
