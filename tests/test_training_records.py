@@ -23,19 +23,27 @@ pytest.importorskip("stable_baselines3")
 
 from agents.ppo import RUNS_DIR, TrainConfig, default_run_dir, train  # noqa: E402
 
-SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
-#: the runs' control rate [Hz]: a held-out evaluation (every 256 steps here) costs one policy call per
-#: control step, and these tests are about the run's records, not the rate (25 Hz: a quarter of 100 Hz's calls)
-CONTROL_HZ = 25.0
+#: the runs' time line [env steps]: one unit is a rollout (4 envs x 16 steps) and the interval of
+#: the held-out evaluations and of the checkpoints; a run goes to 4 units. These tests are about
+#: the run's records, not its learning, so the unit is short and the control rate low (a held-out
+#: evaluation costs one policy call per control step: 25 per 5 s episode at 5 Hz)
+UNIT = 64
+SMALL = dict(n_steps=UNIT // 4, batch_size=UNIT, n_epochs=1)
+CONTROL_HZ = 5.0
+
+
+def ckpt(k: int) -> str:
+    """The name of the checkpoint folder written after ``k`` units."""
+    return f"step_{k * UNIT:09d}"
 
 
 class Stop(Exception):
     pass
 
 
-def _config(out: Path, total: int = 1024, **kw) -> TrainConfig:
+def _config(out: Path, total: int = 4 * UNIT, **kw) -> TrainConfig:
     return TrainConfig(**dict(out_dir=str(out), total_timesteps=total, n_envs=4, control_hz=CONTROL_HZ,
-                              eval_freq_steps=256, n_eval_episodes=2, checkpoint_freq_steps=256, progress_bar=False,
+                              eval_freq_steps=UNIT, n_eval_episodes=2, checkpoint_freq_steps=UNIT, progress_bar=False,
                               tensorboard=False, extra_hyperparams=SMALL) | kw)
 
 
@@ -49,18 +57,18 @@ def _stop_at(limit: int):
 
 @pytest.fixture(scope="module")
 def interrupted(tmp_path_factory) -> Path:
-    """A run stopped (by its evaluation hook) at 768 steps: checkpoints at 256 and 512, evaluations to 768."""
+    """A run stopped (by its evaluation hook) at 3 units: checkpoints at 1 and 2, evaluations to 3."""
     out = tmp_path_factory.mktemp("interrupted") / "run"
     seen: list[tuple[int, float]] = []
 
     def hook(steps: int, grip: float) -> None:
         seen.append((steps, grip))
-        _stop_at(768)(steps, grip)
+        _stop_at(3 * UNIT)(steps, grip)
 
     with pytest.raises(Stop):
         train(_config(out), on_evaluation=hook)
-    assert [s for s, _ in seen] == [256, 512, 768] and all(g > 0 for _, g in seen)
-    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_000000256", "step_000000512"]
+    assert [s for s, _ in seen] == [UNIT, 2 * UNIT, 3 * UNIT] and all(g > 0 for _, g in seen)
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [ckpt(1), ckpt(2)]
     assert not (out / "card.json").exists()
     return out
 
@@ -104,10 +112,11 @@ def test_resume_with_another_configuration_refuses(tmp_path: Path, interrupted: 
 def test_finished_run_is_never_overwritten(tmp_path: Path, interrupted: Path):
     run = _copy(interrupted, tmp_path)
     card = train(_config(run))
-    assert card["timesteps"] == 1024 and card["resumed_from_timesteps"] == 512 and card["skipped_checkpoints"] == []
-    assert [e["timesteps"] for e in card["evaluations"]] == [256, 512, 768, 1024]
+    assert card["timesteps"] == 4 * UNIT and card["resumed_from_timesteps"] == 2 * UNIT
+    assert card["skipped_checkpoints"] == []
+    assert [e["timesteps"] for e in card["evaluations"]] == [UNIT, 2 * UNIT, 3 * UNIT, 4 * UNIT]
     before = _digest(run)
-    for total in (1024, 2048):
+    for total in (4 * UNIT, 8 * UNIT):
         with pytest.raises(ValueError, match="finished run"):
             train(_config(run, total))
     assert _digest(run) == before
@@ -115,27 +124,28 @@ def test_finished_run_is_never_overwritten(tmp_path: Path, interrupted: Path):
 
 def test_truncated_newest_checkpoint_falls_back_naming_it(tmp_path: Path, interrupted: Path, capfd):
     run = _copy(interrupted, tmp_path)
-    model = run / "checkpoints" / "step_000000512" / "model.pt"
+    model = run / "checkpoints" / ckpt(2) / "model.pt"
     model.write_bytes(model.read_bytes()[:1000])
     card = train(_config(run))
-    assert card["resumed_from_timesteps"] == 256 and card["timesteps"] == 1024
-    assert len(card["skipped_checkpoints"]) == 1 and "step_000000512/model.pt" in card["skipped_checkpoints"][0]
-    assert "skipped checkpoint step_000000512" in capfd.readouterr().err
-    assert [e["timesteps"] for e in card["evaluations"]] == [256, 512, 768, 1024]  # 512, 768 re-run after 256
+    assert card["resumed_from_timesteps"] == UNIT and card["timesteps"] == 4 * UNIT
+    assert len(card["skipped_checkpoints"]) == 1 and f"{ckpt(2)}/model.pt" in card["skipped_checkpoints"][0]
+    assert f"skipped checkpoint {ckpt(2)}" in capfd.readouterr().err
+    # the evaluations after unit 1 run again
+    assert [e["timesteps"] for e in card["evaluations"]] == [UNIT, 2 * UNIT, 3 * UNIT, 4 * UNIT]
 
 
 def test_stray_and_unknown_files_are_ignored_incomplete_ones_skipped(tmp_path: Path, interrupted: Path):
     run = _copy(interrupted, tmp_path)
-    ckpt = run / "checkpoints"
-    (ckpt / "ppo_old_512_steps.zip").write_bytes(b"PK\x03\x04 junk")
-    (ckpt / "ppo_vecnormalize_999_steps.pkl").write_bytes(b"\x80junk")
-    (ckpt / "notes.txt").write_text("hello")
-    (ckpt / "step_12").mkdir()
-    (ckpt / ".step_000000768.abc.tmp").mkdir()  # a writer killed before its rename
-    (ckpt / "step_000000768").mkdir()  # a folder with no manifest (not written by train)
+    folder = run / "checkpoints"
+    (folder / "ppo_old_512_steps.zip").write_bytes(b"PK\x03\x04 junk")
+    (folder / "ppo_vecnormalize_999_steps.pkl").write_bytes(b"\x80junk")
+    (folder / "notes.txt").write_text("hello")
+    (folder / "step_12").mkdir()
+    (folder / f".{ckpt(3)}.abc.tmp").mkdir()  # a writer killed before its rename
+    (folder / ckpt(3)).mkdir()  # a folder with no manifest (not written by train)
     card = train(_config(run))
-    assert card["resumed_from_timesteps"] == 512
-    assert len(card["skipped_checkpoints"]) == 1 and "step_000000768" in card["skipped_checkpoints"][0]
+    assert card["resumed_from_timesteps"] == 2 * UNIT
+    assert len(card["skipped_checkpoints"]) == 1 and ckpt(3) in card["skipped_checkpoints"][0]
 
 
 class _Payload:
@@ -154,14 +164,14 @@ def test_planted_pickle_in_a_checkpoint_is_not_run(tmp_path: Path, interrupted: 
     marker = tmp_path / "pwned_ckpt"
     buf = io.BytesIO()
     torch.save({"policy": _Payload(marker)}, buf, _use_new_zipfile_serialization=True, pickle_module=pickle)
-    folder = run / "checkpoints" / "step_000000512"
+    folder = run / "checkpoints" / ckpt(2)
     (folder / "model.pt").write_bytes(buf.getvalue())
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["files"]["model.pt"] = hashlib.sha256(buf.getvalue()).hexdigest()
     (folder / "manifest.json").write_text(json.dumps(manifest))
     card = train(_config(run))
     assert not marker.exists()
-    assert card["resumed_from_timesteps"] == 256 and "cannot read the checkpoint" in card["skipped_checkpoints"][0]
+    assert card["resumed_from_timesteps"] == UNIT and "cannot read the checkpoint" in card["skipped_checkpoints"][0]
 
 
 def test_policy_kwargs_from_yaml_is_never_evaluated(tmp_path: Path):
@@ -191,7 +201,7 @@ def test_checkpoint_of_another_shape_falls_back(tmp_path: Path, interrupted: Pat
     import torch
 
     run = _copy(interrupted, tmp_path)
-    folder = run / "checkpoints" / "step_000000512"
+    folder = run / "checkpoints" / ckpt(2)
     tensors = torch.load(folder / "model.pt", weights_only=True)
     name = next(k for k, v in tensors["policy"].items() if v.ndim == 2)
     tensors["policy"][name] = torch.zeros(tensors["policy"][name].shape[0] + 1, tensors["policy"][name].shape[1])
@@ -202,7 +212,7 @@ def test_checkpoint_of_another_shape_falls_back(tmp_path: Path, interrupted: Pat
     manifest["files"]["model.pt"] = hashlib.sha256(buf.getvalue()).hexdigest()
     (folder / "manifest.json").write_text(json.dumps(manifest))
     card = train(_config(run))
-    assert card["resumed_from_timesteps"] == 256 and card["timesteps"] == 1024
+    assert card["resumed_from_timesteps"] == UNIT and card["timesteps"] == 4 * UNIT
     assert len(card["skipped_checkpoints"]) == 1 and f"{name} is [" in card["skipped_checkpoints"][0]
     assert "does not fit this run" in capfd.readouterr().err
 
@@ -211,23 +221,23 @@ def test_a_bad_checkpoint_is_replaced_when_training_passes_its_step(tmp_path: Pa
     """A corrupt checkpoint folder of ridegym's own names (as an earlier version wrote them, with no
     list of its files) is replaced by the new checkpoint at that step; anything else there is refused."""
     run = _copy(interrupted, tmp_path)
-    bad = run / "checkpoints" / "step_000000768"
+    bad = run / "checkpoints" / ckpt(3)
     bad.mkdir()
     (bad / "model.pt").write_bytes(b"truncated")
     card = train(_config(run))
-    assert card["resumed_from_timesteps"] == 512 and "step_000000768" in card["skipped_checkpoints"][0]
-    assert json.loads((bad / "manifest.json").read_text())["timesteps"] == 768
+    assert card["resumed_from_timesteps"] == 2 * UNIT and ckpt(3) in card["skipped_checkpoints"][0]
+    assert json.loads((bad / "manifest.json").read_text())["timesteps"] == 3 * UNIT
     run2 = _copy(interrupted, tmp_path / "second")
-    (run2 / "checkpoints" / "step_000000768").mkdir()
-    (run2 / "checkpoints" / "step_000000768" / "notes.txt").write_text("keep")
-    with pytest.raises(ValueError, match=r"step_000000768 holds notes\.txt"):
+    (run2 / "checkpoints" / ckpt(3)).mkdir()
+    (run2 / "checkpoints" / ckpt(3) / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match=rf"{ckpt(3)} holds notes\.txt"):
         train(_config(run2))
-    assert (run2 / "checkpoints" / "step_000000768" / "notes.txt").read_text() == "keep"
+    assert (run2 / "checkpoints" / ckpt(3) / "notes.txt").read_text() == "keep"
 
 
 def test_a_deeply_nested_checkpoint_manifest_falls_back(tmp_path: Path, interrupted: Path):
     """A manifest nested 100,000 deep raised a RecursionError out of the resume."""
     run = _copy(interrupted, tmp_path)
-    (run / "checkpoints" / "step_000000512" / "manifest.json").write_text("[" * 100_000 + "]" * 100_000)
+    (run / "checkpoints" / ckpt(2) / "manifest.json").write_text("[" * 100_000 + "]" * 100_000)
     card = train(_config(run))
-    assert card["resumed_from_timesteps"] == 256 and "nested deeper than" in card["skipped_checkpoints"][0]
+    assert card["resumed_from_timesteps"] == UNIT and "nested deeper than" in card["skipped_checkpoints"][0]
