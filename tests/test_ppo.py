@@ -22,9 +22,9 @@ SMALL = dict(n_steps=64, batch_size=128, n_epochs=1)
 
 
 def _small_config(out: Path, total: int, **kw) -> TrainConfig:
-    kw = dict(eval_freq_steps=512, checkpoint_freq_steps=256) | kw
-    return TrainConfig(out_dir=str(out), total_timesteps=total, n_envs=4, n_eval_episodes=2, progress_bar=False,
-                       tensorboard=False, extra_hyperparams=SMALL, **kw)
+    return TrainConfig(**dict(out_dir=str(out), total_timesteps=total, n_envs=4, n_eval_episodes=2, progress_bar=False,
+                              tensorboard=False, extra_hyperparams=SMALL, eval_freq_steps=512,
+                              checkpoint_freq_steps=256) | kw)
 
 
 @pytest.fixture(scope="module")
@@ -67,20 +67,25 @@ class Stop(Exception):
 
 
 def test_resume_continues_to_the_same_step_count(tmp_path: Path):
-    def stop_at_768(steps: int, grip: float) -> None:
-        if steps >= 768:
+    # a time line of 64-step units (a rollout of 4 envs x 16 steps; an evaluation every unit, a
+    # checkpoint every two) at 5 Hz control (a held-out evaluation: one policy call per control
+    # step): what a resume keeps does not depend on the lengths
+    unit = 64
+    kw = dict(eval_freq_steps=unit, checkpoint_freq_steps=2 * unit, control_hz=5.0,
+              extra_hyperparams=dict(n_steps=unit // 4, batch_size=unit, n_epochs=1))
+
+    def stop_at_3_units(steps: int, grip: float) -> None:
+        if steps >= 3 * unit:
             raise Stop
 
-    # 25 Hz control: a quarter of the policy calls of each held-out evaluation (five here); the rate
-    # plays no part in what a resume keeps
-    kw = dict(eval_freq_steps=256, checkpoint_freq_steps=512, control_hz=25.0)
     with pytest.raises(Stop):
-        train(_small_config(tmp_path, 1024, **kw), on_evaluation=stop_at_768)
-    assert (tmp_path / "checkpoints" / "step_000000512").is_dir()
-    card = train(_small_config(tmp_path, 1024, **kw))  # from step 512
-    assert card["timesteps"] == 1024 and card["resumed_from_timesteps"] == 512
+        train(_small_config(tmp_path, 4 * unit, **kw), on_evaluation=stop_at_3_units)
+    assert (tmp_path / "checkpoints" / f"step_{2 * unit:09d}").is_dir()
+    card = train(_small_config(tmp_path, 4 * unit, **kw))  # from unit 2
+    assert card["timesteps"] == 4 * unit and card["resumed_from_timesteps"] == 2 * unit
     history = json.loads((tmp_path / "eval.json").read_text())["history"]
-    assert [h["timesteps"] for h in history] == [256, 512, 768, 1024]  # the first run's evaluations up to 512 kept
+    # the first run's evaluations up to unit 2 kept, the one at unit 3 made again
+    assert [h["timesteps"] for h in history] == [unit, 2 * unit, 3 * unit, 4 * unit]
 
 
 @pytest.mark.slow
