@@ -19,14 +19,17 @@ from ridegym.settings import RideSettings
 
 SMALL = MPCSettings(horizon_steps=8, samples=16, iterations=2)
 BOUND = SMALL.replace(horizon_steps=16)  # the bound the comparisons below hold up against the others
+#: the comparisons' scenarios are shortened to this [s]: the bound stays 20 % or more above every
+#: other controller on each (as at 0.8 s), and its verification costs the square of the length
+BOUND_S = 0.5
 _bounds: dict[str, dict] = {}
 
 
 def preview_bound(name: str) -> dict:
-    """The metrics of mpc_preview (:data:`BOUND`) on ``name`` shortened to 0.8 s. Deterministic for
-    its seed (tested below), so run once per scenario for the module's comparisons."""
+    """The metrics of mpc_preview (:data:`BOUND`) on ``name`` shortened to :data:`BOUND_S`.
+    Deterministic for its seed (tested below), so run once per scenario for the module's comparisons."""
     if name not in _bounds:
-        scenario = make_scenario(name, duration_s=0.8)
+        scenario = make_scenario(name, duration_s=BOUND_S)
         _bounds[name] = simulate(scenario, controller=MPCPreview(BOUND), record_trace=False).metrics
     return _bounds[name]
 
@@ -93,7 +96,7 @@ def test_mpc_improves_on_its_initial_guess() -> None:
 
 @pytest.mark.parametrize("name", ["random_road", "braking", "trail_braking"])
 def test_preview_bound_is_above_the_other_controllers(name: str) -> None:
-    scenario = make_scenario(name, duration_s=0.8)
+    scenario = make_scenario(name, duration_s=BOUND_S)
     grip = {
         "passive_base": simulate(scenario, damping=BASE_DAMPING_N_S_PER_M, record_trace=False).metrics,
         "skyhook_1khz": simulate(scenario, controller=Skyhook(), control_hz=1000, record_trace=False).metrics,
@@ -168,7 +171,7 @@ def test_mpcs_are_registered_as_bounds_only() -> None:
 def test_preview_bound_is_above_every_benchmark_controller() -> None:
     """Every controller of the default benchmark (feedback laws at 1 kHz, tables, one shipped PPO
     policy at its own rate) on one short scenario at 0 ms."""
-    scenario = make_scenario("random_road", duration_s=0.8)
+    scenario = make_scenario("random_road", duration_s=BOUND_S)
     bound = preview_bound("random_road")
     assert bound["failure"] == ""
     for name in controller_names("benchmark"):
