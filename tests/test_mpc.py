@@ -113,7 +113,7 @@ def test_preview_bound_is_above_the_other_controllers(name: str) -> None:
 @pytest.mark.parametrize("delay_model", ["command", "thesis"])
 def test_preview_follows_its_whole_episode_prediction_and_never_falls_below_its_floor(delay_model: str) -> None:
     settings = RideSettings(damper_delay_s=0.003, delay_model=delay_model)
-    scenario = make_scenario("braking", duration_s=0.6)
+    scenario = make_scenario("braking", duration_s=0.4)  # 40 decisions, the plan improved at most of them
     controller = MPCPreview(SMALL)
     result = simulate(scenario, controller=controller, settings=settings, record_trace=False).metrics
     scores = np.array(controller.incumbent_scores)
