@@ -19,8 +19,9 @@ QUICK = ValidationConfig(physics_hz=2000.0, grid_points=3, freq_points=2, show_p
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    return run_validation(QUICK, figdir=tmp_path_factory.mktemp("val") / "figures")
+def run():
+    """Every check, no figures (drawing them is two thirds of the run: the slow layer's test)."""
+    return run_validation(QUICK)
 
 
 def test_each_check_returns_its_rows(run):
@@ -33,7 +34,9 @@ def test_each_check_returns_its_rows(run):
         assert set(r) == {"check", "thesis", "ours", "verdict", "note"} and all(r.values())
 
 
-def test_figures_written(run):
+@pytest.mark.slow  # the six figures take some 7 s to draw, twice the checks' time
+def test_figures_written(tmp_path):
+    run = run_validation(QUICK, figdir=tmp_path / "figures")
     assert len(list(run.figdir.glob("*.png"))) == 6
 
 
