@@ -282,7 +282,14 @@ def test_umask_probe_does_not_leak_to_other_threads(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------------------------- benchmark outputs
-def benchmark_frame(seed: int = 0) -> pd.DataFrame:
+#: the delay configurations of a quick benchmark run (scripts/benchmark.py --quick)
+ALL_DELAYS = ((0, "command"), (3, "thesis"), (3, "command"))
+#: the frames written here: one delay configuration, so four figures per set (every kind of file
+#: of a set, and each figure costs a fraction of a second to draw)
+ONE_DELAY = ((0, "command"),)
+
+
+def benchmark_frame(seed: int = 0, delays: tuple = ONE_DELAY) -> pd.DataFrame:
     """A small frame shaped like run_benchmark's: one row per (controller, delay, rate, scenario)."""
     from agents.benchmark import benchmark_suite, delay_label
     from ridegym.metrics import METRIC_NAMES
@@ -290,7 +297,7 @@ def benchmark_frame(seed: int = 0) -> pd.DataFrame:
     rng = np.random.default_rng(seed)
     rows = []
     for controller in ("passive_base", "thesis_lookup_0ms"):
-        for delay, model in ((0, "command"), (3, "thesis"), (3, "command")):
+        for delay, model in delays:
             for family, scenario in benchmark_suite(quick=True, held_out_count=2):
                 row = {"controller": controller, "policy": "", "delay": delay_label(delay, model), "delay_ms": delay,
                        "delay_model": model, "control_hz": 100, "family": family, "scenario": scenario.name}
@@ -302,13 +309,17 @@ def benchmark_frame(seed: int = 0) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-EXPECTED_OUTPUTS = {"benchmark.csv", "summary.md", "grip_vs_rise_time.png", "appendix_all_controllers.png"} | {
-    f"{kind}_delay{d}.png" for kind in ("bars", "grip_vs_brake") for d in ("0ms", "3ms_thesis", "3ms_command")}
+def expected_outputs(delays: tuple = ONE_DELAY) -> set[str]:
+    """The files of a benchmark output set over ``delays`` (a 0 ms figure's name has no delay model)."""
+    names = {f"{ms}ms" if ms == 0 else f"{ms}ms_{model}" for ms, model in delays}
+    return {"benchmark.csv", "summary.md", "grip_vs_rise_time.png", "appendix_all_controllers.png"} | {
+        f"{kind}_delay{d}.png" for kind in ("bars", "grip_vs_brake") for d in names}
 
 
-def check_outputs_whole(out: Path, df: pd.DataFrame | None = None) -> None:
+def check_outputs_whole(out: Path, df: pd.DataFrame | None = None, delays: tuple = ONE_DELAY) -> None:
     names = {p.name for p in out.iterdir()} - {getattr(files, "SET_MANIFEST", "")}
-    assert names == EXPECTED_OUTPUTS, names ^ EXPECTED_OUTPUTS
+    expected = expected_outputs(delays)
+    assert names == expected, names ^ expected
     csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
     if df is not None:
         assert len(csv) == len(df)
@@ -354,7 +365,7 @@ def old_set(tmp_path_factory) -> tuple[Path, pd.DataFrame, list[str]]:
 def test_write_outputs_writes_every_file_through_atomic_write(old_set):
     out, df, written = old_set
     check_outputs_whole(out, df)
-    assert sorted(written) == sorted(EXPECTED_OUTPUTS)  # each file written once, all through it
+    assert sorted(written) == sorted(expected_outputs())  # each file written once, all through it
 
 
 @pytest.mark.parametrize("fail_at", [1, 2, 4])
@@ -402,7 +413,7 @@ def test_benchmark_script_quick_run_writes_whole_files(tmp_path):
         cwd=REPO, env=env, capture_output=True, text=True, timeout=300,
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    check_outputs_whole(out)
+    check_outputs_whole(out, delays=ALL_DELAYS)
     csv = pd.read_csv(out / "benchmark.csv", keep_default_na=False)
     assert set(csv["controller"]) == {"passive_base", "thesis_lookup_0ms"}
     assert set(csv["delay_ms"]) == {0, 3} and set(csv["delay"]) == {"0 ms", "3 ms thesis", "3 ms command"}
