@@ -90,12 +90,14 @@ def test_resume_continues_to_the_same_step_count(tmp_path: Path):
 
 @pytest.mark.slow
 def test_training_killed_mid_run_resumes(tmp_path: Path):
-    """A training process killed after its first checkpoint resumes and ends at the asked step count."""
+    """A training process killed after its first checkpoint resumes and ends at the asked step count.
+    At 5 Hz control: a held-out evaluation costs a policy call per control step, and the rate plays
+    no part in a resume."""
     code = (
         "import sys; from agents.ppo import TrainConfig, train\n"
         f"train(TrainConfig(out_dir={str(tmp_path)!r}, total_timesteps=100_000, n_envs=4, eval_freq_steps=512,"
         f" n_eval_episodes=2, checkpoint_freq_steps=256, progress_bar=False, tensorboard=False,"
-        f" extra_hyperparams={SMALL!r}))\n"
+        f" control_hz=5.0, extra_hyperparams={SMALL!r}))\n"
     )
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
     proc = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=REPO)
@@ -113,7 +115,7 @@ def test_training_killed_mid_run_resumes(tmp_path: Path):
         proc.kill()
         proc.wait()
     assert not (tmp_path / "card.json").exists(), "the run should have been killed before it finished"
-    card = train(_small_config(tmp_path, 2048))
+    card = train(_small_config(tmp_path, 2048, control_hz=5.0))
     assert card["timesteps"] == 2048
 
 
