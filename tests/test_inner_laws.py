@@ -104,12 +104,13 @@ def test_kernel_law_equals_python_law_under_thesis_delay_model():
 
 
 def test_law_at_physics_rate_runs_in_kernel_and_rate_matters():
-    fast = run(kernel_only("skyhook_on_off"), control_hz=10_000)
-    slow = run(kernel_only("skyhook_on_off"), control_hz=1000)
+    road = make_scenario(SCENARIO, duration_s=0.5)  # 5000 control steps at 10 kHz, one Python call each
+    fast = run(kernel_only("skyhook_on_off"), road, control_hz=10_000)
+    slow = run(kernel_only("skyhook_on_off"), road, control_hz=1000)
     for m in (fast, slow):
         assert m["failure"] == "" and all(math.isfinite(m[k]) for k in METRIC_NAMES)
     assert fast["average_grip_index"] != slow["average_grip_index"]
-    assert_same_metrics(fast, run(PythonOnly(make_law("skyhook_on_off")), control_hz=10_000))
+    assert_same_metrics(fast, run(PythonOnly(make_law("skyhook_on_off")), road, control_hz=10_000))
     # the engine steps at KERNEL_LAW_STEP_HZ and the law updates every substep
     settings, action_map, _, reward_scale = kernel_plan([make_law("skyhook_on_off")], RideSettings(control_hz=10_000))
     assert settings.control_hz == KERNEL_LAW_STEP_HZ and action_map[0] == dyn.MAP_LAW_RESIDUAL and action_map[2] == 1
