@@ -20,8 +20,8 @@ SHIPPED = sorted(p for p in [*POLICIES.glob("ppo_*"), *POLICIES.glob("ablation/*
 
 def _case(folder: Path):
     """Each check is a full evaluation on the card's 16 held-out episodes (a third to most of a
-    second, nearly all of it the physics: evaluating five policies in one engine saved about a
-    tenth). The registry's policies (``ppo_*``) run in the default layer, the ablation's variants
+    second, nearly all of it the physics: evaluating five policies in one engine saved 3-14 %).
+    The registry's policies (``ppo_*``) run in the default layer, the ablation's variants
     in the slow layer."""
     rel = folder.relative_to(POLICIES)
     slow = rel.parts[0] == "ablation"

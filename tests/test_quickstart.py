@@ -19,7 +19,7 @@ def test_readme_has_python_blocks():
     assert len(BLOCKS) >= 2
 
 
-@pytest.mark.slow  # a fresh interpreter per block: its imports and kernel loads are most of its seconds
+@pytest.mark.slow  # a fresh interpreter per block (imports and kernel loads each time): seconds apiece
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_block_runs_alone_from_another_folder(index, tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
