@@ -7,8 +7,8 @@ law at 100 Hz and 1 kHz, the lookup tables, the passive settings) at each delay 
 (0 ms, 3 ms thesis, 3 ms command) and the first seed of each shipped policy kind at the delay
 configuration it was trained at, on four short
 scenarios (a road step, a braking stop, a random road, trail braking at 40 deg) through the
-benchmark's own job (:func:`ridegym.agents.benchmark.run_job`), and scores the episodes with the
-benchmark's rule (:func:`ridegym.agents.benchmark.scored`). Physics, the controllers, the
+benchmark's own job (:func:`ridegym.agents.benchmark_runs.run_job`), and scores the episodes with the
+benchmark's rule (:func:`ridegym.agents.benchmark_runs.scored`). Physics, the controllers, the
 observation and feature pipeline, the delay models, the metrics and the failure rule all show in
 its numbers.
 
@@ -59,7 +59,7 @@ def probe_suite() -> list[tuple[str, Scenario]]:
 
 
 def probe_specs() -> list[dict]:
-    """The probe's jobs, as :func:`ridegym.agents.benchmark.run_job` takes them."""
+    """The probe's jobs, as :func:`ridegym.agents.benchmark_runs.run_job` takes them."""
     from ridegym.agents.benchmark_runs import POLICY_DIR, _policy_folders
 
     from ridegym.controllers.policy_format import read_policy_folder

@@ -1,7 +1,7 @@
 """The benchmark's report: the headline, the summary table, the figures and their captions.
 
-Everything here reads the per-episode rows of :func:`ridegym.agents.benchmark.run_benchmark` (scored by
-:func:`ridegym.agents.benchmark.scored`: a failed episode scores 0) and is drawn from one grouped frame
+Everything here reads the per-episode rows of :func:`ridegym.agents.benchmark_runs.run_benchmark` (scored by
+:func:`ridegym.agents.benchmark_runs.scored`: a failed episode scores 0) and is drawn from one grouped frame
 (:func:`seed_ratios` and :func:`stats_frame`, computed once). Scores are relative to the passive
 base at the same delay configuration (1.000 = passive base); ``all`` is the mean of the
 families. Learned controllers have one policy per seed: their value is the mean over seeds (as
@@ -63,7 +63,7 @@ def family_order(df: pd.DataFrame, order: list[str] | tuple[str, ...] | None = N
 
 def seed_ratios(df: pd.DataFrame, families: list[str]) -> pd.DataFrame:
     """One row per (delay, controller, control rate, policy, family): the ratio to the passive
-    base (:func:`ridegym.agents.benchmark.ratios_to_passive`), with family ``"all"``: the policy's mean
+    base (:func:`ridegym.agents.benchmark_runs.ratios_to_passive`), with family ``"all"``: the policy's mean
     over ``families``."""
     per = ratios_to_passive(df, ["controller", "policy", "delay", "control_hz", "family"])
     per = per[per.family.isin(families)]

@@ -144,7 +144,7 @@ events = []
 recording = [False]
 sys.addaudithook(lambda e, a: events.append(a[:2]) if recording[0] and e == "pickle.find_class" else None)
 import ridegym.agents.ppo, ridegym.agents.benchmark
-from ridegym.agents.benchmark import benchmark_suite, run_job
+from ridegym.agents.benchmark_runs import benchmark_suite, run_job
 suite = benchmark_suite(quick=True)[:2]
 # numba's own kernel cache (written here at compile time) is loaded with pickle: load it first
 run_job(dict(name="ppo_3ms_command", delay_ms=3, delay_model="command", control_hz=100, policy={str(SHIPPED)!r}), suite)

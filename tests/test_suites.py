@@ -14,7 +14,7 @@ LOG = "time_s,brake_pressure_bar,bank_angle_deg,speed_mps\n0.0,0.0,0.0,20.0\n0.5
 
 
 def legacy_benchmark_suite(quick: bool = False, held_out_count: int = 32) -> list[tuple[str, Scenario]]:
-    """ridegym.agents.benchmark.benchmark_suite as it was written in code before the suite file."""
+    """ridegym.agents.benchmark_runs.benchmark_suite as it was written in code before the suite file."""
     rng = np.random.default_rng(8_608)
     sampler = TrainingSampler(split="held_out")
     families = {

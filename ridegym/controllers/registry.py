@@ -2,7 +2,7 @@
 
 A factory takes the run's settings (:class:`RunSettings`: damper delay, control rate and, for a
 trained policy, its folder) and returns a controller (``reset`` / ``act`` -> damping [N s/m],
-optionally ``act_batch``). The benchmark (:func:`ridegym.agents.benchmark.controller_specs`), the
+optionally ``act_batch``). The benchmark (:func:`ridegym.agents.benchmark_runs.controller_specs`), the
 baseline table (:func:`ridegym.agents.baselines.baseline_grip_table`) and the policy report all read this table.
 
 A new controller is one file (its class, e.g. ``agents/my_law.py``) and one line here::
