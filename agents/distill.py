@@ -34,6 +34,7 @@ from ridegym.core.files import atomic_write_bytes
 from ridegym.envs.episodes import EnvSettings
 from ridegym.envs.features import ObservationFeatures
 from ridegym.physics.actions import DampingRange, damping_to_action
+from ridegym.physics.observation import observation_names
 from ridegym.physics.params import VehicleParams
 from ridegym.physics.scenarios import TrainingSampler
 
@@ -45,7 +46,7 @@ if TYPE_CHECKING:
 
 __all__ = ["DistillConfig", "collect_round", "fit_policy", "distill"]
 
-SENSOR_DIM = 16
+SENSOR_DIM = len(observation_names("sensors"))  # the sensors layout the clone observes
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from ridegym.agents.baselines import baseline_grip_table, format_baseline_table  # noqa: E402
 from ridegym.agents.optimise import PASSIVE_BOUNDS_N_S_PER_M, optimise_passive, passive_batch_width, run_provenance  # noqa: E402,E501
 from ridegym.agents.outputs import docs_dir, output_dir  # noqa: E402
-from ridegym.agents.parallel import available_cpus  # noqa: E402
+from ridegym.agents.parallel import BACKENDS, available_cpus  # noqa: E402
 from ridegym.agents.provenance import provenance_line  # noqa: E402
 from ridegym.lookup_tables import TABLE_DIR  # noqa: E402
 
@@ -624,7 +624,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes / Ray tasks in flight (None: what the backend offers: this "
                              "process's CPUs; on a Ray cluster, the cluster's)")
-    parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
+    parser.add_argument("--backend", default="process", choices=BACKENDS,
                         help="ridegym.agents.parallel backend of the optimisations")
     parser.add_argument("--address", default=None,
                         help="Ray only: your head's HOST:PORT (or ray://HOST:PORT); default: a private local Ray")

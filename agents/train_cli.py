@@ -55,6 +55,7 @@ FIELD_HELP = {
 
 
 def build_parser():
+    from ridegym.agents.parallel import BACKENDS
     from ridegym.agents.ppo import TrainConfig
 
     class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -78,7 +79,7 @@ def build_parser():
     parser.add_argument("--baselines-json", default=None,
                         help="JSON file {name: mean average grip index on the held-out set} to time PPO against")
     parser.add_argument("--seeds", default=None, help="a seed sweep, e.g. 0-9 or 0,2,5: one run folder per seed")
-    parser.add_argument("--backend", default="process", choices=("serial", "process", "ray"),
+    parser.add_argument("--backend", default="process", choices=BACKENDS,
                         help="seed sweep: ridegym.agents.parallel backend")
     parser.add_argument("--workers", type=int, default=None, help="seed sweep: trainings at once (None: one per core)")
     parser.add_argument("--address", default=None, help="seed sweep on Ray: your head's HOST:PORT (or ray://HOST:PORT)")

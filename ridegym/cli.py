@@ -47,7 +47,8 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     the settings it was trained at unless a flag says otherwise), over one named scenario; metrics
     as JSON."""
     from ridegym import SCENARIO_NAMES, simulate
-    from ridegym.physics.params import VehicleParams
+    from ridegym.physics.params import PRESETS, VehicleParams
+    from ridegym.physics.settings import DELAY_MODELS
 
     parser = argparse.ArgumentParser(prog="ridegym simulate",
                                      description="one scenario with fixed damping or a policy folder",
@@ -64,9 +65,9 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
                         help="integration rate [Hz]; None: the policy's, else 10000")
     parser.add_argument("--damper-delay-s", type=float, default=None,
                         help="damper delay [s]; None: the policy's, else 0")
-    parser.add_argument("--delay-model", default=None, choices=("command", "thesis", "hydraulic"),
+    parser.add_argument("--delay-model", default=None, choices=DELAY_MODELS,
                         help="how the delay acts (docs/MODEL.md section 4); None: the policy's, else command")
-    parser.add_argument("--preset", default="thesis", choices=("thesis", "knock_hill_2013"),
+    parser.add_argument("--preset", default="thesis", choices=tuple(PRESETS),
                         help="vehicle parameter preset (docs/MODEL.md section 11)")
     parser.add_argument("--trace-csv", default=None, help="write the trace to this CSV file")
     args = parser.parse_args(argv)
