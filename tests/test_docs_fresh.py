@@ -119,7 +119,9 @@ def test_provenance_line_round_trips():
 def test_every_digest_pattern_finds_its_files():
     """Each pattern of the digest matches files of this checkout (a pattern that matches nothing
     would leave its data out of every provenance line unnoticed)."""
-    from ridegym.core.paths import LAB_DIR, TABLE_DIR
+    from ridegym.lookup_tables import TABLE_DIR
+
+    from ridegym.core.paths import LAB_DIR
 
     for pattern in DIGEST_INPUTS:
         assert list(SOURCE_ROOT.glob(pattern)), pattern

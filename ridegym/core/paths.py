@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["LAB_DIR", "PACKAGE_DIR", "TABLE_DIR", "checkout_folder"]
+__all__ = ["LAB_DIR", "PACKAGE_DIR", "checkout_folder"]
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 """The ``ridegym/`` package folder."""
@@ -26,7 +26,5 @@ def checkout_folder(name: str) -> Path:
 
 
 LAB_DIR = checkout_folder("agents")
-"""The lab's folder (``ridegym.agents``): policies, gains, hyperparameters."""
-
-TABLE_DIR = checkout_folder("lookup_tables")
-"""The thesis's tables (``ridegym.lookup_tables``)."""
+"""The lab's folder (``ridegym.agents``): policies, gains, hyperparameters. (The tables' folder is
+``ridegym.lookup_tables.TABLE_DIR``: a data package, imported by the controllers that read it.)"""
