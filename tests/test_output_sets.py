@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from ridegym.core.files import SET_MANIFEST, check_writable, output_set
+from ridegym.core.files import SET_MANIFEST, check_output_folder, check_writable, output_set
 
 REPO = Path(__file__).resolve().parent.parent
 NAMES = [f"part{i}.json" for i in range(6)]
@@ -125,9 +125,10 @@ def test_two_concurrent_runs_never_leave_a_mixed_set(tmp_path: Path):
     finally:
         stop.set()
         reader.join()
-        for p in procs:
+        for p in procs:  # a failed writer leaves the other running: end and reap it here
             if p.poll() is None:
                 p.kill()
+            p.wait()
     mixed = [ids for ids in seen if len(ids) != 1]
     assert seen and not mixed, mixed[:3]
     assert _names(final) == NAMES
@@ -167,6 +168,33 @@ def test_a_file_added_during_the_work_is_refused_at_the_replace(tmp_path: Path):
     assert (final / "draft.md").is_file()
     assert {json.loads((final / n).read_text())["run"] for n in NAMES} == {"old"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_a_set_replaced_while_it_is_checked_is_looked_at_again(tmp_path: Path):
+    """Another writer swaps its set in between reading the old set's index and listing the folder:
+    the listing is of the new set, so the check looks again instead of refusing the new manifest."""
+    final = tmp_path / "results"
+    _write_set(final, "a")
+    _write_set(tmp_path / "incoming", "b")
+    swaps = []
+
+    def index_then_swap(folder: Path) -> set[str]:
+        listed = {SET_MANIFEST, *json.loads((folder / SET_MANIFEST).read_text())["files"]}
+        if not swaps:  # the first look: the old set leaves and the other writer's set arrives
+            os.rename(final, tmp_path / "aside")
+            os.rename(tmp_path / "incoming", final)
+            (final / "extra_of_b.json").write_text("{}")  # b's own file, unknown to a's index
+            manifest = json.loads((final / SET_MANIFEST).read_text())
+            (final / SET_MANIFEST).write_text(json.dumps({**manifest, "files": [*manifest["files"], "extra_of_b.json"]}))
+            swaps.append(True)
+            return {n for n in listed if n != SET_MANIFEST}  # as read from a set moved away mid-read
+        return listed
+
+    check_output_folder(final, index_then_swap)  # no error: the second look reads b's own index
+    assert swaps == [True]
+    (final / "stray.txt").write_text("by hand")
+    with pytest.raises(ValueError, match="holds stray.txt"):  # a stable folder is still refused
+        check_output_folder(final, index_then_swap)
 
 
 def test_a_set_inside_a_set_is_kept(tmp_path: Path):

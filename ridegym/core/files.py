@@ -260,13 +260,34 @@ def check_output_folder(final_dir: str | Path, index: Index | None = None) -> No
     :raises ValueError: naming the folder and one foreign entry, or when ``final_dir`` is a file.
     """
     final = Path(final_dir)
-    try:  # one stat: a concurrent writer may move the folder aside between two checks
-        is_dir = stat.S_ISDIR(final.stat().st_mode)
-    except (FileNotFoundError, NotADirectoryError):  # absent, or under a file (check_writable says so)
-        return
-    if not is_dir:
-        raise ValueError(f"output folder {final} is a file")
-    listed = set((index or _manifest_index)(final))
+    for _ in range(100):
+        try:  # one stat: a concurrent writer may move the folder aside between two checks
+            before = final.stat()
+        except (FileNotFoundError, NotADirectoryError):  # absent, or under a file (check_writable says so)
+            return
+        if not stat.S_ISDIR(before.st_mode):
+            raise ValueError(f"output folder {final} is a file")
+        foreign = _first_foreign_entry(final, set((index or _manifest_index)(final)))
+        if foreign is None:
+            return
+        try:
+            after = final.stat()
+        except FileNotFoundError:
+            continue  # moved aside meanwhile: the index and the listing may be of two sets
+        if _same_folder(before, after):
+            raise ValueError(f"output folder {final} holds {foreign}, which ridegym did not write: refused "
+                             "(move it away or choose another folder)")
+        # replaced by a concurrent writer's set between reading its index and listing it: look again
+    raise RuntimeError(f"output folder {final} kept being replaced while it was checked")
+
+
+def _same_folder(a: os.stat_result, b: os.stat_result) -> bool:
+    """Whether two stats are of one folder that was not renamed or replaced in between."""
+    return (a.st_dev, a.st_ino, a.st_ctime_ns) == (b.st_dev, b.st_ino, b.st_ctime_ns)
+
+
+def _first_foreign_entry(final: Path, listed: set[str]) -> str | None:
+    """The first file under ``final`` that is neither listed, in another set, nor an empty folder."""
     stack = [""]
     while stack:
         rel = stack.pop()
@@ -285,8 +306,8 @@ def check_output_folder(final_dir: str | Path, index: Index | None = None) -> No
             elif folder:
                 stack.append(name)  # empty folders are fine (nothing to lose); name a file in it
             else:
-                raise ValueError(f"output folder {final} holds {name}, which ridegym did not write: refused "
-                                 "(move it away or choose another folder)")
+                return name
+    return None
 
 
 def _write_manifest(folder: Path) -> None:
