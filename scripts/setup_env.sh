@@ -24,18 +24,40 @@ case "${1:-}" in
 esac
 wheels="${RIDEGYM_WHEELS:-/opt/wheels}"  # torch's CPU wheel lies here on the project's machines
 [ -x .venv/bin/python ] || python3 -m venv .venv
+# the main lock first (a subset of the dev lock, at the same versions and hashes), so with --dev the
+# numba kernels compile while the rest (torch, the training and cluster extras) is installed
+install() {  # install LOCK: every package at its locked version and hash, then the project, editable
+    if [ "$installer" = uv ]; then
+        "${uv[@]}" --require-hashes --compile-bytecode -r "$1"
+        "${uv[@]}" --no-build-isolation -e .  # with the locked setuptools (no build environment to resolve)
+    else
+        .venv/bin/python -m pip install --quiet --require-hashes --no-deps -r "$1"
+        .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+    fi
+}
+installer=pip
 if [ "${RIDEGYM_INSTALLER:-uv}" = uv ] \
         && .venv/bin/python -m pip install --quiet --require-hashes --no-deps -r requirements/tools.lock; then
+    installer=uv
     links=()
     [ -d "$wheels" ] && links=(--find-links "$wheels")
     uv=(.venv/bin/uv pip install --quiet --python .venv/bin/python --no-deps "${links[@]}")
-    "${uv[@]}" --require-hashes --compile-bytecode -r "$lock"
-    # the project itself, editable, with the locked setuptools (no build environment to resolve)
-    "${uv[@]}" --no-build-isolation -e .
-else
-    .venv/bin/python -m pip install --quiet --require-hashes --no-deps -r "$lock"
-    .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
 fi
-.venv/bin/python -m pip check
+install requirements/main.lock
 .venv/bin/python -m compileall -q -j 0 ridegym agents lookup_tables  # the project's own bytecode
-OMP_NUM_THREADS=1 .venv/bin/python -m ridegym.warmup
+OMP_NUM_THREADS=1 .venv/bin/python -m ridegym.warmup &
+warmup=$!
+if [ "$lock" != requirements/main.lock ]; then
+    install "$lock" || { kill "$warmup" 2>/dev/null; exit 1; }
+fi
+.venv/bin/python -m pip check || { kill "$warmup" 2>/dev/null; exit 1; }
+if [ "$lock" != requirements/main.lock ]; then
+    # the tests' bytecode too, while the kernels compile: pytest rewrites the assertions of every
+    # test module (and of its plugins' packages) on import, and where PYTHONDONTWRITEBYTECODE is
+    # set it would do so again in every worker of every run; collecting once here writes the
+    # rewritten modules to __pycache__, which pytest reads whatever that variable says
+    env -u PYTHONDONTWRITEBYTECODE OMP_NUM_THREADS=1 .venv/bin/python -m pytest --collect-only -q -n 0 \
+        -m "slow or heavy or not slow" -p no:cacheprovider >/dev/null \
+        || { kill "$warmup" 2>/dev/null; echo "set-up: the tests do not collect" >&2; exit 1; }
+fi
+wait "$warmup"

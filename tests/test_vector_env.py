@@ -483,6 +483,7 @@ def test_soak_vector_env_1khz_bang_bang():
 
 
 # ---------------------------------------------------------------------------------- PPO
+@pytest.mark.slow  # about 8 s on a busy machine: SB3's whole loop; tests/test_ppo.py covers training in the default layer
 def test_ppo_learns_on_native_vector_env():
     import torch
     from stable_baselines3 import PPO
