@@ -206,7 +206,9 @@ def max_root_real_part_hydraulic(qc: QuarterCar, damping_n_s_per_m: float, lag_s
     damper in series with the compliance ``k = c / tau``), so ``det A(s) (1 + s tau) + c s P(s) = 0``.
 
     A spring, a damper and masses in any arrangement are passive, so this is negative for every
-    ``c > 0`` and ``tau >= 0``: the hydraulic form has no critical damping (tests check it).
+    ``c > 0`` and ``tau >= 0``: the hydraulic form has no critical damping (tests check it). The
+    kernel's hydraulic model fixes the series stiffness ``k_s`` instead (docs/MODEL.md section 4):
+    a constant ``c`` there is this model with ``tau = c / k_s``.
     """
     from numpy.polynomial import polynomial as npoly
 

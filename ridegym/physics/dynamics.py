@@ -15,8 +15,9 @@ Per substep (semi-implicit Euler, fixed ``dt``):
   is ``C v`` with ``C`` the compression or rebound coefficient by the sign of ``v`` (MODEL.md
   section 2), under one of three delay models (MODEL.md section 10): ``"thesis"`` (``v`` the travel
   rate ``damper_delay`` earlier, thesis 4.9), ``"command"`` (``C`` the coefficient commanded
-  ``damper_delay`` earlier, ``v`` the present rate) or ``"hydraulic"`` (the force relaxes to
-  ``C v`` with time constant ``damper_delay``);
+  ``damper_delay`` earlier, ``v`` the present rate) or ``"hydraulic"`` (a Maxwell element: the
+  valve's ``C`` in series with a fixed stiffness ``k_s``, :func:`maxwell_force`, passive for any
+  command);
 * tyre force = ``max(0, K_t defl k_bank + C_t defl_rate)`` while in contact, else 0
   (:func:`_tyre_force`);
 * brake load transfer ``F_bf h / L`` down at the front, up at the rear (Eq 4-48, 4-49), and
@@ -53,6 +54,7 @@ __all__ = [
     "write_observations",
     "static_offsets",
     "DELAY_MODELS",
+    "maxwell_force",
 ]
 
 # LLVM may fuse multiply-adds and ignore the sign of zero; NaN and inf keep their IEEE meaning,
@@ -70,7 +72,7 @@ S_UF, S_UR = 18, 19  # last road heights under the wheels [m]
 S_AIRF, S_AIRR = 20, 21  # continuous time in the air [s]
 S_STEP = 22  # substeps taken this episode
 S_BRAKE, S_BANK, S_SPEED = 23, 24, 25  # inputs at the current time
-S_HYDF, S_HYDR = 26, 27  # damper forces of the hydraulic-lag delay model [N]
+S_HYDF, S_HYDR = 26, 27  # forces of the hydraulic model's Maxwell elements [N] (its series springs' state)
 STATE_SIZE = 28
 
 # damper delay models (MODEL.md section 10); the kernel takes the index
@@ -78,7 +80,7 @@ DELAY_MODELS = ("thesis", "command", "hydraulic")
 DELAY_THESIS, DELAY_COMMAND, DELAY_HYDRAULIC = 0, 1, 2
 
 # ----------------------------------------------------------------------------- timing layout
-T_ROAD_DX, T_SERIES_DT, T_DT, T_VALVE_ALPHA, T_DELAY_MODE, T_HYD_ALPHA, T_WK_EVERY = range(7)
+T_ROAD_DX, T_SERIES_DT, T_DT, T_VALVE_ALPHA, T_DELAY_MODE, T_HYD_KDT, T_WK_EVERY = range(7)
 TIMING_SIZE = 7
 
 # ----------------------------------------------------------------------------- params layout
@@ -216,6 +218,27 @@ def _damper_force(c_comp, c_reb, rate):
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def maxwell_force(force, rate, c_comp, c_reb, k_dt):
+    """The hydraulic delay model's damper force [N] after one step (MODEL.md section 4): the valve's
+    coefficient ``C`` in series with the fixed stiffness ``k_s`` of the oil and mounts (a Maxwell
+    element), ``force`` its force a step ago, ``rate`` the present travel rate, ``k_dt = k_s dt``.
+
+    Backward Euler in the series spring's deflection ``e = F / k_s`` with the travel increment
+    ``rate dt``: ``e' = e + rate dt - dt F' / C``, so ``F' = C (F + k_dt rate) / (C + k_dt)``; ``C``
+    is the compression coefficient when the element is pushed (``F + k_dt rate > 0``, the sign of
+    ``F'`` and of the valve's flow), else the rebound one. The step is passive for any sequence of
+    ``C >= 0``: with ``W = F' rate dt`` the work the damper absorbs in the step and
+    ``E = F^2 / (2 k_s)`` the energy in its spring,
+    ``W = E' - E + (F' - F)^2 / (2 k_s) + dt F'^2 / C >= E' - E``, so the work absorbed since a start
+    at ``F = 0`` is never negative (``C = 0``: ``F' = 0``, ``W = 0``, the spring's energy lost in the
+    open valve).
+    """
+    x = force + k_dt * rate
+    c = c_comp if x > 0.0 else c_reb
+    return c * x / (c + k_dt)
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
 def _stop_force(travel, rate, lim_c, lim_r, k_bs, c_bs):
     """Bump stop beyond ``lim_c`` of compression, top-out beyond ``lim_r`` of rebound [N]: a soft
     spring with large damping that pushes and never holds (thesis section 5)."""
@@ -305,8 +328,9 @@ def advance(state, command, params, road, road_start, series, end_step, timing, 
     :param end_step: (N,) int64, the substep count at which each episode ends: never passed.
     :param timing: (TIMING_SIZE,) the scalars (``T_*``): road grid step [m], input sample step
         [s], physics step [s], the valve's per-substep lag factor (1.0: no lag), the delay model
-        (``DELAY_THESIS``, ``DELAY_COMMAND``, ``DELAY_HYDRAULIC``), the hydraulic-lag relaxation
-        factor, and the substeps per comfort sample.
+        (``DELAY_THESIS``, ``DELAY_COMMAND``, ``DELAY_HYDRAULIC``), the hydraulic model's series
+        stiffness times the physics step ``k_s dt`` [N s/m] (0: no series compliance, a plain
+        damper), and the substeps per comfort sample.
     :param delay_buf: (N, D, 4) ring buffer of the delay (D = 0: no delay): past travel rates
         (thesis model, columns 0-1) or past commanded coefficients (command model).
     :param wk_sos: (S, 6) second-order sections of the comfort weighting at the rate of one
@@ -315,7 +339,7 @@ def advance(state, command, params, road, road_start, series, end_step, timing, 
     :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
     :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
     """
-    if delay_buf.shape[1] > 0 or int(timing[T_DELAY_MODE]) == DELAY_HYDRAULIC:
+    if delay_buf.shape[1] > 0 or (int(timing[T_DELAY_MODE]) == DELAY_HYDRAULIC and timing[T_HYD_KDT] > 0.0):
         _advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
                  wk_state, acc, block, status, trace, n_sub, i0, i1, True)
     else:
@@ -329,7 +353,7 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
     """The loop of :func:`advance`; ``with_delay`` is a compile-time constant (False: every delay
     branch folds away)."""
     road_dx, series_dt, dt = timing[T_ROAD_DX], timing[T_SERIES_DT], timing[T_DT]
-    valve_alpha, hyd_alpha = timing[T_VALVE_ALPHA], timing[T_HYD_ALPHA]
+    valve_alpha, hyd_kdt = timing[T_VALVE_ALPHA], timing[T_HYD_KDT]
     delay_mode, wk_every = int(timing[T_DELAY_MODE]), int(timing[T_WK_EVERY])
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
     a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
@@ -349,7 +373,7 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
     n_delay = delay_buf.shape[1]
     rate_delay = with_delay and n_delay > 0 and delay_mode == DELAY_THESIS
     command_delay = with_delay and n_delay > 0 and delay_mode == DELAY_COMMAND
-    hydraulic = with_delay and delay_mode == DELAY_HYDRAULIC
+    hydraulic = with_delay and delay_mode == DELAY_HYDRAULIC and hyd_kdt > 0.0
     n_wk = wk_sos.shape[0]
     n_trace = trace.shape[1]
     rad2deg = 180.0 / math.pi
@@ -374,6 +398,7 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
         x, step = state[i, S_X], state[i, S_STEP]
         cfc, cfr, crc, crr = state[i, S_CFC], state[i, S_CFR], state[i, S_CRC], state[i, S_CRR]
         air_f, air_r = state[i, S_AIRF], state[i, S_AIRR]
+        hyd_f, hyd_r = state[i, S_HYDF], state[i, S_HYDR]
         az, ath, ft_f, ft_r, uf, ur = (state[i, S_AZ], state[i, S_APITCH], state[i, S_FTF], state[i, S_FTR],
                                        state[i, S_UF], state[i, S_UR])
         # caster projection applies to the fork only; the rear shock's command is the wheel rate
@@ -473,12 +498,12 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
 
                 fs_f = _spring_force(kf, sagf, travel_f, k_scale, spring_floor)
                 fs_r = _spring_force(kr, sagr, travel_r, k_scale, spring_floor)
-                fd_f = _damper_force(cfc, cfr, vd_f)
-                fd_r = _damper_force(crc, crr, vd_r)
-                if hydraulic:  # the force relaxes to C v through the oil's series compliance
-                    fd_f = state[i, S_HYDF] + hyd_alpha * (fd_f - state[i, S_HYDF])
-                    fd_r = state[i, S_HYDR] + hyd_alpha * (fd_r - state[i, S_HYDR])
-                    state[i, S_HYDF], state[i, S_HYDR] = fd_f, fd_r
+                if hydraulic:  # the valve in series with the oil's and mounts' fixed compliance
+                    fd_f = maxwell_force(hyd_f, vd_f, cfc, cfr, hyd_kdt)
+                    fd_r = maxwell_force(hyd_r, vd_r, crc, crr, hyd_kdt)
+                else:
+                    fd_f = _damper_force(cfc, cfr, vd_f)
+                    fd_r = _damper_force(crc, crr, vd_r)
                 fb_f = _stop_force(travel_f, rate_f, lfc, lfr, kbs, cbs)
                 fb_r = _stop_force(travel_r, rate_r, lrc, lrr, kbs, cbs)
                 ft_f = _tyre_force(dtf, uf, duf, zfu, vfu, ktf, ctf, k_scale)
@@ -589,6 +614,8 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
 
                 z, th, zfu, zru, vz, vth, vfu, vru = nz, nth, nzfu, nzru, nvz, nvth, nvfu, nvru
                 air_f, air_r = nair_f, nair_r
+                if hydraulic:
+                    hyd_f, hyd_r = fd_f, fd_r
                 x += speed * dt
                 step += 1.0
             if failed:
@@ -612,6 +639,7 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
         state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
         state[i, S_UF], state[i, S_UR] = uf, ur
         state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
+        state[i, S_HYDF], state[i, S_HYDR] = hyd_f, hyd_r
         delay_pos[i] = pos
         wk_state[i, WK_BOX] = wk_box
         wk_state[i, WK_COUNT] = wk_every - wk_left

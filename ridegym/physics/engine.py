@@ -130,7 +130,9 @@ class RideEngine:
         self.wk_state = np.zeros((n, dyn.WK_Z + 2 * self.wk_sos.shape[0]))
         self.timing = np.zeros(dyn.TIMING_SIZE)
         self.timing[dyn.T_ROAD_DX], self.timing[dyn.T_SERIES_DT], self.timing[dyn.T_DT] = ROAD_DX_M, INPUT_DT_S, self.dt_s
-        self.timing[dyn.T_VALVE_ALPHA], self.timing[dyn.T_HYD_ALPHA] = self.valve_alpha, s.hydraulic_alpha
+        k_s = s.hydraulic_series_stiffness_n_per_m  # inf: no series compliance (0 in the kernel's slot)
+        self.timing[dyn.T_VALVE_ALPHA] = self.valve_alpha
+        self.timing[dyn.T_HYD_KDT] = k_s * self.dt_s if math.isfinite(k_s) else 0.0
         self.timing[dyn.T_DELAY_MODE], self.timing[dyn.T_WK_EVERY] = DELAY_INDEX[s.delay_model], self.wk_every
         self.road = np.zeros((n, 2))
         self.road_start = np.zeros(n)

@@ -23,9 +23,12 @@ Delay models (docs/MODEL.md section 10): ``"thesis"`` feeds the damper the trave
 ``damper_delay_s`` ago (the thesis's form, which injects energy above a critical damping and is
 kept to reproduce the thesis); ``"command"`` applies a commanded coefficient ``damper_delay_s``
 late while the force uses the present travel rate (a real semi-active valve: a constant damping
-is unchanged by any delay); ``"hydraulic"`` lets the damper force relax to ``C v`` with time
-constant ``damper_delay_s`` (oil compliance in series). The default is ``"command"``: it is the
-physical form, and a control design on the thesis's form learns to exploit its energy injection.
+is unchanged by any delay); ``"hydraulic"`` puts the valve's coefficient ``C`` in series with a
+fixed stiffness ``k_s`` (the oil's and the mounts' compliance, a Maxwell element, passive for any
+command): its time constant ``C / k_s`` is ``damper_delay_s`` at
+:data:`HYDRAULIC_REFERENCE_DAMPING_N_S_PER_M` (:attr:`RideSettings.hydraulic_series_stiffness_n_per_m`),
+longer for harder damping. The default is ``"command"``: it is the physical form, and a control
+design on the thesis's form learns to exploit its energy injection.
 """
 
 from __future__ import annotations
@@ -39,9 +42,13 @@ from ridegym.physics.actions import DampingRange
 from ridegym.physics.dynamics import DELAY_MODELS
 from ridegym.physics.params import VehicleParams
 
-__all__ = ["delay_label", "parse_delay_label", "RideSettings", "DELAY_MODELS", "DEFAULT_DELAY_MODEL", "is_number"]
+__all__ = ["delay_label", "parse_delay_label", "RideSettings", "DELAY_MODELS", "DEFAULT_DELAY_MODEL", "is_number",
+           "HYDRAULIC_REFERENCE_DAMPING_N_S_PER_M"]
 
 DEFAULT_DELAY_MODEL = "command"
+# the damping at which the hydraulic model's time constant C / k_s is the configured delay: the mean
+# of the thesis's base compression and rebound coefficients (2500 / 3000 N s/m, thesis 4.1)
+HYDRAULIC_REFERENCE_DAMPING_N_S_PER_M = 2750.0
 OBSERVATIONS = ("sensors", "full")
 
 
@@ -110,11 +117,14 @@ class RideSettings:
         return 1.0 if self.valve_lag_s == 0 else 1.0 - math.exp(-self.dt_s / self.valve_lag_s)
 
     @property
-    def hydraulic_alpha(self) -> float:
-        """Per-substep relaxation factor of the hydraulic-lag damper force (1: none)."""
+    def hydraulic_series_stiffness_n_per_m(self) -> float:
+        """The hydraulic model's fixed series stiffness ``k_s`` [N/m] (a wheel rate, both corners):
+        :data:`HYDRAULIC_REFERENCE_DAMPING_N_S_PER_M` over ``damper_delay_s``, so the time constant
+        ``C / k_s`` is the delay at the reference damping (917 kN/m at 3 ms); ``inf`` (no series
+        compliance) for no delay or another delay model."""
         if self.delay_model != "hydraulic" or self.damper_delay_s == 0:
-            return 1.0
-        return 1.0 - math.exp(-self.dt_s / self.damper_delay_s)
+            return math.inf
+        return HYDRAULIC_REFERENCE_DAMPING_N_S_PER_M / self.damper_delay_s
 
     @property
     def delay_label(self) -> str:
