@@ -46,3 +46,22 @@ def test_writer_puts_each_named_quantity_at_its_index():
     assert np.isclose(obs["time_s"], s[dyn.S_T], rtol=1e-6)
     layout = ob.observation_layout("full")
     assert [f["name"] for f in layout] == list(ob.FULL_NAMES) and layout[0]["unit"] == "bar"
+
+
+def test_reset_observation_reads_the_solved_start_state():
+    """A braked and banked start: the reset's tyre loads are those of the start the kernel solved
+    (the first trace row), not the unbraked static loads (1073.5 / 819.8 N)."""
+    from ridegym.envs.env import Motorcycle5DOFEnv
+    from ridegym.physics.scenarios import Scenario
+
+    held = ((0.0, 8.0), (1.0, 8.0))
+    scenario = Scenario(name="held_8bar", duration_s=0.05, brake_points=held, bank_points=((0.0, 20.0), (1.0, 20.0)))
+    env = Motorcycle5DOFEnv(observation="full", scenario=scenario)
+    obs = dict(zip(ob.FULL_NAMES, env.reset(seed=0)[0].astype(float)))
+    first = ridegym.simulate(scenario, damping=[2500.0, 3000.0, 2500.0, 3000.0]).trace.iloc[0]
+    for name in ("front_tyre_force_n", "rear_tyre_force_n"):
+        assert np.isclose(obs[name], first[name], rtol=1e-6), (name, obs[name], first[name])
+    p = env.settings.params
+    assert obs["front_tyre_force_n"] > p.front_static_tyre_load_n + 300.0  # 8 bar: 318 N of load transfer
+    assert np.isclose(obs["front_tyre_force_n"] + obs["rear_tyre_force_n"],
+                      p.front_static_tyre_load_n + p.rear_static_tyre_load_n, rtol=1e-6)

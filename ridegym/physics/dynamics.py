@@ -51,6 +51,7 @@ __all__ = [
     "control_step",
     "control_step_threaded",
     "static_residual",
+    "write_start_readings",
     "write_observations",
     "static_offsets",
     "DELAY_MODELS",
@@ -893,6 +894,32 @@ def static_residual(q, params, brake_bar, cos_bank, road_front_m, road_rear_m):
     out[2] = ft_f - susp_f - params[P_MFU] * g_eff
     out[3] = ft_r - fs_r - params[P_MRU] * g_eff
     return out
+
+
+@nb.njit(cache=True)
+def write_start_readings(state, params, road, road_start, series, timing, i):
+    """Slot ``i``'s readings at its (solved) start state, as the kernel's first substep computes
+    them: the road heights under both wheels (``S_UF``, ``S_UR``) and the tyre contact forces
+    (``S_FTF``, ``S_FTR``) at the state's positions and velocities, under the inputs of the
+    state's time (bank scaling as the kernel's). So the observation of a reset reads the start
+    state the episode starts from, through the same writer as a step's."""
+    s = state[i]
+    a, b = params[P_A], params[P_B]
+    _, _, speed, cb, _ = _interp_series(series, i, s[S_T], timing[T_SERIES_DT])
+    if params[P_BANKMODEL] > 0.5:
+        k_scale, r_scale = 1.0, cb
+    else:
+        k_scale, r_scale = cb, 1.0
+    inv_dx = 1.0 / timing[T_ROAD_DX]
+    uf, sf = _road_at(road, i, road_start[i], inv_dx, s[S_X])
+    ur, sr = _road_at(road, i, road_start[i], inv_dx, s[S_X] - (a + b))
+    uf *= r_scale
+    ur *= r_scale
+    s[S_UF], s[S_UR] = uf, ur
+    s[S_FTF] = _tyre_force(params[P_DTF], uf, sf * speed * r_scale, s[S_ZFU], s[S_VFU], params[P_KTF], params[P_CTF],
+                           k_scale)
+    s[S_FTR] = _tyre_force(params[P_DTR], ur, sr * speed * r_scale, s[S_ZRU], s[S_VRU], params[P_KTR], params[P_CTR],
+                           k_scale)
 
 
 def _linear_static_offsets(params: VehicleParams, bank_rad: float, road_front_m: float, road_rear_m: float,

@@ -187,7 +187,6 @@ class RideEngine:
         s[:] = 0.0
         s[dyn.S_Z:dyn.S_ZRU + 1] = q
         s[dyn.S_BRAKE], s[dyn.S_BANK], s[dyn.S_SPEED] = brake, bank, speed
-        s[dyn.S_FTF], s[dyn.S_FTR] = self.params.front_static_tyre_load_n, self.params.rear_static_tyre_load_n
         damping = BASE_DAMPING_N_S_PER_M if initial_damping_n_s_per_m is None else initial_damping_n_s_per_m
         applied = np.asarray(damping, dtype=np.float64).copy()
         applied[:2] *= self.packed[dyn.P_DAMPSCALE]  # caster projection: fork only
@@ -203,6 +202,9 @@ class RideEngine:
         self.delay_pos[i] = 0
         self.wk_state[i] = 0.0
         self.total_substeps[i] = int(round(inputs.duration_s * self.physics_hz))
+        # tyre loads and road heights of the solved start (braked, banked, on the road's start), as
+        # the kernel reads them, so a reset's observation shows the state the episode starts from
+        dyn.write_start_readings(self.state, self.packed, self.road, self.road_start, self.series, self.timing, i)
         if self.trace.shape[1]:
             self.trace[i] = 0.0
 
