@@ -150,7 +150,9 @@ def fmt(x: float, digits: int = 3) -> str:
 
 
 def check_static_equilibrium(run: _Run) -> list[dict]:
-    """1. static equilibrium."""
+    """1. static equilibrium: the engine's solved start state (``RideEngine.load``, by
+    ``dynamics.static_offsets``) carries the weight on its tyres, read at the start itself (the
+    loads the reset's observation reports), and nothing moves from it over 5 s."""
     BASE = run.BASE
     P = run.P
     add = run.add
@@ -168,27 +170,30 @@ def check_static_equilibrium(run: _Run) -> list[dict]:
         eng = RideEngine(1, P, hz, hz)
         eng.load(0, inputs, BASE)
         q0 = eng.state[0, dyn.S_Z:dyn.S_ZRU + 1].copy()
-        n_total = int(round(5.0 * hz))
-        eng.advance(substeps=1)
-        load_sum_start = eng.state[0, dyn.S_FTF] + eng.state[0, dyn.S_FTR]
-        eng.advance(substeps=n_total - 1)
-        load_sum_end = eng.state[0, dyn.S_FTF] + eng.state[0, dyn.S_FTR]
+        # the tyre loads of the solved start, before any step (what a reset observes)
+        loads_start = (float(eng.state[0, dyn.S_FTF]), float(eng.state[0, dyn.S_FTR]))
+        eng.advance(substeps=int(round(5.0 * hz)))
+        loads_end = (float(eng.state[0, dyn.S_FTF]), float(eng.state[0, dyn.S_FTR]))
+        load_sum_start, load_sum_end = sum(loads_start), sum(loads_end)
         q1 = eng.state[0, dyn.S_Z:dyn.S_ZRU + 1]
         drift = float(np.max(np.abs(q1 - q0)))
         vel = float(np.max(np.abs(eng.state[0, dyn.S_VZ:dyn.S_VRU + 1])))
-        static_results.append((bank_deg, load_sum_start, load_sum_end, drift, vel, q0))
-        ok = abs(load_sum_end - weight) < 1e-6 * weight and drift < 1e-9 and vel < 1e-9
+        static_results.append(dict(bank_deg=bank_deg, loads_start_n=loads_start, loads_end_n=loads_end,
+                                   drift=drift, velocity=vel, q0=q0))
+        ok = (abs(load_sum_start - weight) < 1e-6 * weight and abs(load_sum_end - weight) < 1e-6 * weight
+              and drift < 1e-9 and vel < 1e-9)
         add(
             f"1{'ab'[int(bank_deg > 0)]} static equilibrium, {bank_deg:g} deg bank held",
             f"tyre loads sum to the weight {weight:.2f} N; no drift at rest",
-            f"sum {load_sum_end:.6f} N (error {load_sum_end - weight:+.1e} N); max |q(5 s) - q(0)| = {drift:.1e} "
+            f"sum at the start {load_sum_start:.6f} N (error {load_sum_start - weight:+.1e} N), after 5 s "
+            f"{load_sum_end:.6f} N (error {load_sum_end - weight:+.1e} N); max |q(5 s) - q(0)| = {drift:.1e} "
             f"m or rad, max |v| = {vel:.1e}",
             "reproduced" if ok else "not reproduced",
-            "flat road, base damping, 5 s; start state from dynamics.static_offsets"
-            + ("" if bank_deg == 0 else f" (body sinks z = {q0[0] * 1000:.2f} mm: springs scaled by cos(bank))"),
+            "flat road, base damping, 5 s; start state from dynamics.static_offsets, its tyre loads read before the "
+            "first step" + ("" if bank_deg == 0 else f" (body sinks z = {q0[0] * 1000:.2f} mm: springs scaled by cos(bank))"),
         )
     progress("1 static equilibrium")
-    run.data.update(weight=weight)
+    run.data.update(weight=weight, static_equilibrium=static_results)
     return run.rows[first:]
 
 

@@ -57,3 +57,22 @@ def test_bad_settings_exit_2(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--physics-hz", "0"])
     assert exc.value.code == 2
+
+
+def test_static_check_reads_the_solved_start_and_can_fail(monkeypatch):
+    """Check 1 judges the start state the engine solved: a solver that puts the front wheel 1 mm
+    too high (400 N off its tyre) fails it, and the start loads it reports are that state's."""
+    import numpy as np
+
+    from ridegym.agents.validation import _Run, check_static_equilibrium
+    from ridegym.physics import dynamics as dyn
+
+    solve = dyn.static_offsets
+    monkeypatch.setattr(dyn, "static_offsets", lambda *a, **k: solve(*a, **k) + np.array([0.0, 0.0, 1e-3, 0.0]))
+    run = _Run(ValidationConfig(physics_hz=2000.0, show_progress=False))
+    rows = check_static_equilibrium(run)
+    assert [r["verdict"] for r in rows] == ["not reproduced"] * 2
+    weight = run.data["weight"]
+    for result in run.data["static_equilibrium"]:
+        start_error = sum(result["loads_start_n"]) - weight
+        assert start_error == pytest.approx(-400.0 * np.cos(np.radians(result["bank_deg"])), rel=1e-3)
