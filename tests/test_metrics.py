@@ -44,10 +44,11 @@ def test_comfort_index_is_5_minus_inverse_rms(rms, expected):
 def _check_trace_metrics(result, params=None, dt=1e-4):
     recomputed = metrics_from_trace(result.trace, params or VehicleParams(), dt)
     for name in METRIC_NAMES:
-        if result.metrics["failed"] and name in GRIP_FIELDS:  # a failed run's grip is no score: NaN
-            assert math.isnan(result.metrics[name]), name
-            continue
-        assert recomputed[name] == pytest.approx(result.metrics[name], rel=1e-9, abs=1e-12), name
+        reported = result.metrics[name]
+        if result.metrics["failed"] and name in GRIP_FIELDS:  # a failed run's grip scores 0; its raw figure kept
+            assert reported == 0.0, name
+            reported = result.metrics[name + "_before_failure"]
+        assert recomputed[name] == pytest.approx(reported, rel=1e-9, abs=1e-12), name
     return recomputed
 
 

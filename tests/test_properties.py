@@ -156,11 +156,11 @@ env_settings = st.fixed_dictionaries({
 # ---------------------------------------------------------------------------------- helpers
 def assert_finite_metrics(m: dict) -> None:
     """Every metric finite; a failed episode as ``simulate()`` marks it (the one failure rule:
-    ``failed``, ``score`` 0, NaN grip indexes) is finite everywhere else."""
-    marked = m.get("failed") is True
-    if marked:
-        assert m["score"] == 0.0 and all(np.isnan(m[k]) for k in GRIP_FIELDS), m
-    bad = {k: m[k] for k in METRIC_NAMES if not (marked and k in GRIP_FIELDS) and not np.isfinite(m[k])}
+    ``failed``, ``score`` 0, grip indexes 0 and their raw figures ``*_before_failure``) too."""
+    if m.get("failed") is True:
+        assert m["score"] == 0.0 and all(m[k] == 0.0 for k in GRIP_FIELDS), m
+        assert all(np.isfinite(m[k + "_before_failure"]) for k in GRIP_FIELDS), m
+    bad = {k: m[k] for k in METRIC_NAMES if not np.isfinite(m[k])}
     assert not bad, f"non-finite metrics {bad}"
 
 

@@ -16,7 +16,7 @@ from ridegym import simulate
 from ridegym.controllers.semi_active import Groundhook
 from ridegym.envs.episodes import EnvSettings
 from ridegym.envs.evaluation import evaluate_batch
-from ridegym.physics.metrics import GRIP_FIELDS, episode_score, is_failed, mean_score
+from ridegym.physics.metrics import BEFORE_FAILURE, GRIP_FIELDS, episode_score, is_failed, mean_score
 
 #: front dampers hard, rear soft: at the thesis's 3 ms delay every held-out episode runs away,
 #: after a stretch of grip far above any complete run's
@@ -87,7 +87,12 @@ def test_simulate_marks_a_runaway_groundhook_failed():
                  record_trace=False).metrics
     assert m["failed"] is True and m["failure"] != "" and m["duration_s"] < 5.0
     assert m["score"] == 0.0 == episode_score(m) and is_failed(m)
-    assert all(math.isnan(m[name]) for name in GRIP_FIELDS)  # a mean over them is NaN, never a score
+    # the grip indexes are scored by the rule (a mean over them is the score); the figures of the
+    # calm stretch before the runaway are kept, named as such
+    assert all(m[name] == 0.0 for name in GRIP_FIELDS)
+    before = [m[name + BEFORE_FAILURE] for name in GRIP_FIELDS]
+    assert all(math.isfinite(g) and g > 0.0 for g in before)
+    assert before[2] == pytest.approx(0.5 * (before[0] + before[1]), rel=1e-12)
     ok = simulate("random_road", controller=Groundhook(), control_hz=1000, **THESIS_3MS, record_trace=False).metrics
     assert ok["failed"] is False and ok["failure"] == ""
     assert ok["score"] == ok["average_grip_index"] == episode_score(ok) and np.isfinite(ok["score"])

@@ -85,9 +85,13 @@ def simulate(
 
     The metrics (:mod:`ridegym.physics.metrics`) carry ``failed`` (bool), ``failure`` (the reason, ``""``
     for a run that completed) and ``score``, the episode's score by the one rule every evaluation
-    uses (:func:`ridegym.physics.metrics.episode_score`: the average grip index, 0.0 for a failed run). A
-    failed run's grip indexes (``front_grip_index``, ``rear_grip_index``, ``average_grip_index``)
-    are NaN: what they measured before the failure is no score (the trace still holds the forces).
+    uses (:func:`ridegym.physics.metrics.episode_score`: the average grip index, 0.0 for a failed run).
+    A failed run's grip indexes (``front_grip_index``, ``rear_grip_index``, ``average_grip_index``)
+    are scored by that rule too, 0.0, so a mean over them is the score; what they measured before
+    the failure, often a calm stretch, is kept as ``front_grip_index_before_failure``,
+    ``rear_grip_index_before_failure`` and ``average_grip_index_before_failure`` (present only
+    then; :func:`ridegym.physics.metrics.mark_failure`). The other metrics cover the time before
+    the failure (``duration_s``).
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")

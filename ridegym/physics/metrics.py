@@ -32,7 +32,7 @@ from ridegym.physics import dynamics as dyn
 from ridegym.physics.params import VehicleParams
 
 __all__ = ["grip_index", "comfort_index", "rms_about_mean", "metrics_from_sums", "metrics_from_trace", "METRIC_NAMES",
-           "GRIP_FIELDS", "Score", "is_failed", "episode_score", "mean_score", "mark_failure"]
+           "GRIP_FIELDS", "BEFORE_FAILURE", "Score", "is_failed", "episode_score", "mean_score", "mark_failure"]
 
 RMS_FLOOR = 1e-9
 
@@ -154,8 +154,10 @@ def heave_wk_rms_from_trace(heave_accel_mps2: np.ndarray, dt_s: float) -> float:
 
 # ----------------------------------------------------------------------------- the score
 
-#: the grip indexes :func:`mark_failure` replaces by NaN in a failed episode's metrics
+#: the grip indexes :func:`mark_failure` scores by the failure rule (0 in a failed episode's metrics)
 GRIP_FIELDS = ("front_grip_index", "rear_grip_index", "average_grip_index")
+#: the suffix under which :func:`mark_failure` keeps a failed episode's raw grip indexes
+BEFORE_FAILURE = "_before_failure"
 
 
 class Score(NamedTuple):
@@ -178,9 +180,12 @@ def is_failed(metrics: Mapping[str, Any]) -> bool:
     return isinstance(reason, str) and reason != ""
 
 
-def episode_score(metrics: Mapping[str, Any]) -> float:
-    """The score of one episode: its average grip index, 0.0 when it failed (:func:`is_failed`)."""
-    return 0.0 if is_failed(metrics) else float(metrics["average_grip_index"])
+def episode_score(metrics: Mapping[str, Any], index: str = "average_grip_index") -> float:
+    """The score of one episode: its average grip index (or the grip ``index`` named, one of
+    :data:`GRIP_FIELDS`), 0.0 when it failed (:func:`is_failed`)."""
+    if index not in GRIP_FIELDS:
+        raise ValueError(f"index must be one of {GRIP_FIELDS}, got {index!r}")
+    return 0.0 if is_failed(metrics) else float(metrics[index])
 
 
 def mean_score(results: Iterable[Mapping[str, Any]]) -> Score:
@@ -197,12 +202,18 @@ def mean_score(results: Iterable[Mapping[str, Any]]) -> Score:
 
 
 def mark_failure(metrics: dict[str, Any]) -> dict[str, Any]:
-    """``metrics`` with ``failed`` (bool) and ``score`` (:func:`episode_score`); a failed episode's
-    grip indexes (:data:`GRIP_FIELDS`) become NaN, so a mean over them cannot pass for a score."""
+    """``metrics`` with ``failed`` (bool) and ``score`` (:func:`episode_score`), and the grip
+    indexes (:data:`GRIP_FIELDS`) scored by the same rule: a failed episode's are 0.0, so any
+    mean over them is the score, and what they measured before the failure (often a calm
+    stretch) is kept under ``<name>_before_failure`` (e.g. ``average_grip_index_before_failure``),
+    present only in a failed episode's metrics. The other metrics stay those of the time before
+    the failure (``duration_s`` says how long)."""
     out = dict(metrics)
     failed = is_failed(out)
     out["failed"] = failed
     out["score"] = episode_score(out)
-    if failed:
-        out.update({name: math.nan for name in GRIP_FIELDS})
+    for name in GRIP_FIELDS:
+        if failed:
+            out[name + BEFORE_FAILURE] = out[name]
+        out[name] = episode_score(metrics, name)
     return out
