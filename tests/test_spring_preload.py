@@ -42,7 +42,7 @@ def test_preloaded_spring_force_is_nonzero_inside_the_travel(front, rear, bank_d
 
 def test_default_springs_leave_their_seats_inside_the_travel():
     packed = dyn.pack_params(VehicleParams())
-    for name, k, sag, topout, limit in CORNERS:
+    for name, k, sag, topout, _ in CORNERS:
         unseated = -packed[topout] + 0.5 * (packed[topout] - packed[sag])  # between the free length and the top-out
         assert dyn._spring_force(packed[k], packed[sag], unseated, 1.0, 0.0) == 0.0, name
     p = VehicleParams()

@@ -63,8 +63,8 @@ def test_static_check_reads_the_solved_start_and_can_fail(monkeypatch):
     """Check 1 judges the start state the engine solved: a solver that puts the front wheel 1 mm
     too high (400 N off its tyre) fails it, and the start loads it reports are that state's."""
     import numpy as np
-
     from ridegym.agents.validation import _Run, check_static_equilibrium
+
     from ridegym.physics import dynamics as dyn
 
     solve = dyn.static_offsets
