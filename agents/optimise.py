@@ -50,6 +50,7 @@ __all__ = [
     "objective_score",
     "optimise_passive",
     "maximise_batched",
+    "worst_if_nan",
     "run_controllers",
     "tune_gains",
     "passive_batch_width",
@@ -135,6 +136,13 @@ class PassiveOptimum:
         }
 
 
+def worst_if_nan(values: object) -> np.ndarray:
+    """``values`` as float64 with NaN (a run that gave no number) replaced by ``-inf``, the worst
+    value: ``np.argmax`` and ``max`` would otherwise let a NaN win, or hide the best."""
+    v = np.asarray(values, dtype=np.float64)
+    return np.where(np.isnan(v), -np.inf, v)
+
+
 def maximise_batched(
     evaluate: Callable[[np.ndarray], np.ndarray],
     lower: np.ndarray,
@@ -164,7 +172,7 @@ def maximise_batched(
 
     def run(points: np.ndarray) -> np.ndarray:
         nonlocal best_x, best_f
-        values = np.asarray(evaluate(points), dtype=np.float64)
+        values = worst_if_nan(evaluate(points))
         counters["evaluations"] += points.shape[0]
         counters["calls"] += 1
         k = int(np.argmax(values))
@@ -413,7 +421,7 @@ def tune_gains(
         xs = np.atleast_2d(np.asarray(x_columns, dtype=np.float64).T)
         metrics = run_controllers(scen, [make_controller(x) for x in xs], params, physics_hz, control_hz,
                                        damper_delay_s, valve_lag_s, damping_range, delay_model=delay_model)
-        scores = np.array([objective_score(m, objective, duration_s) for m in metrics])
+        scores = worst_if_nan([objective_score(m, objective, duration_s) for m in metrics])
         evaluated.extend((float(s), x.copy(), m) for s, x, m in zip(scores, xs, metrics, strict=True))
         return -scores
 

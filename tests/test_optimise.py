@@ -12,6 +12,7 @@ from ridegym.agents.optimise import (
     optimise_passive,
     passive_batch_width,
     tune_gains,
+    worst_if_nan,
 )
 
 from ridegym import make_scenario, simulate, simulate_batch
@@ -55,6 +56,23 @@ def test_maximise_batched_is_deterministic():
     a = maximise_batched(f, -np.ones(3), np.ones(3), n_screen=8, seed=4)
     b = maximise_batched(f, -np.ones(3), np.ones(3), n_screen=8, seed=4)
     assert a[0].tobytes() == b[0].tobytes() and a[1] == b[1]
+
+
+def test_a_nan_value_never_wins_the_batch():
+    """A point whose evaluation gives NaN (a run that produced no number) counts as the worst:
+    it neither wins the batch's argmax nor hides the batch's best finite value."""
+    seen = []
+
+    def evaluate(x):
+        values = np.where(x[:, 0] < 0.0, np.nan, 1.0 - (x[:, 0] - 0.5) ** 2)
+        seen.append(values)
+        return values
+
+    x, value, _ = maximise_batched(evaluate, np.array([-1.0]), np.array([1.0]), starts=np.array([[-0.9]]),
+                                   n_screen=8, local_starts=0)
+    finite = np.concatenate(seen)
+    assert np.isnan(finite[0]) and value == np.nanmax(finite) and x[0] >= 0.0
+    assert worst_if_nan([np.nan, 1.0]).tolist() == [-np.inf, 1.0]
 
 
 @pytest.fixture(scope="module")
