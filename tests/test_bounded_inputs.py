@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 from ridegym.agents.parallel import _end_with_driver, probe_ray_address
 
-from ridegym.core.files import load_json_bounded
+from ridegym.core.files import load_json_bounded, read_capped
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -43,7 +43,7 @@ def test_deep_json_is_refused_naming_the_file(tmp_path: Path):
             load_json_bounded(card)
         assert "\n" not in str(info.value)
     card.write_text('{"a": "' + "x" * 100 + '"}')
-    with pytest.raises(ValueError, match=r"card\.json is larger than 50 bytes"):
+    with pytest.raises(ValueError, match=r"card\.json is \d+ bytes, over the cap of 50 bytes: refused"):
         load_json_bounded(card, max_bytes=50)
 
 
@@ -175,3 +175,20 @@ def test_training_inputs_are_read_with_the_caps(tmp_path, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "--baselines-json" in err and "deeper than" in err
+
+
+def test_the_capped_reader_refuses_a_fifo_and_a_link_in_one_line(tmp_path: Path):
+    """One reader for every capped file: a FIFO is refused without blocking on it, a symbolic
+    link where links are not allowed (a policy folder's files), each message one line naming the file."""
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match=r"pipe\.json is not a regular file: refused"):
+        read_capped(fifo, 100)
+    target = tmp_path / "real.json"
+    target.write_text("{}")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    assert read_capped(link, 100) == b"{}"
+    with pytest.raises(ValueError, match=r"link\.json is a symbolic link: refused") as info:
+        read_capped(link, 100, follow_links=False)
+    assert "\n" not in str(info.value)

@@ -208,7 +208,7 @@ def test_missing_and_oversized_logs(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="long.csv has 3 rows, more than 2"):
         read_inputs_log(path)
     monkeypatch.setattr(inputs_log, "MAX_LOG_BYTES", 10)
-    with pytest.raises(ValueError, match="long.csv is larger than 10 bytes"):
+    with pytest.raises(ValueError, match=r"long.csv is \d+ bytes, over the cap of 10 bytes: refused"):
         read_inputs_log(path)
 
 

@@ -363,7 +363,7 @@ def test_a_file_over_its_cap_is_refused(folder: Path, monkeypatch):
 
     card = (folder / "card.json").read_bytes()
     (folder / "card.json").write_bytes(card + b" " * (policy_format.MAX_FILE_BYTES["card.json"] - len(card) + 1))
-    with pytest.raises(ValueError, match=r"card.json is \d+ bytes, over the cap of 4194304: refused"):
+    with pytest.raises(ValueError, match=r"card.json is \d+ bytes, over the cap of 4194304 bytes: refused"):
         _load(folder)
     (folder / "card.json").write_bytes(card)
     monkeypatch.setitem(policy_format.MAX_FILE_BYTES, "policy.onnx", (folder / "policy.onnx").stat().st_size - 1)

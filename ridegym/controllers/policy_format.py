@@ -23,8 +23,6 @@ import ast
 import hashlib
 import json
 import math
-import os
-import stat
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -33,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ridegym.controllers.policy_graph import WEIGHTS, actor_layers, build_onnx, card_feature_recipe, check_onnx, verified_graph
-from ridegym.core.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
+from ridegym.core.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded, read_capped
 from ridegym.core.paths import LAB_DIR
 from ridegym.envs.features import MAX_HISTORY, feature_names
 from ridegym.physics.actions import DampingRange
@@ -255,27 +253,6 @@ def _check_settings(card: dict[str, Any], where: Path) -> None:
                          f"{card['observation'].get('kind')!r}")
 
 
-def _read_file(path: Path, cap: int) -> bytes:
-    """The bytes of the regular file ``path`` (not a symbolic link), read once, at most ``cap``."""
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)  # a FIFO must not block
-    if path.is_symlink():
-        raise ValueError(f"{path} is a symbolic link: refused (a policy folder's files must be its own)")
-    try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise ValueError(f"{path} cannot be read ({exc.strerror}): refused") from exc
-    with os.fdopen(fd, "rb") as f:
-        info = os.fstat(f.fileno())
-        if not stat.S_ISREG(info.st_mode):
-            raise ValueError(f"{path} is not a regular file: refused")
-        if info.st_size > cap:
-            raise ValueError(f"{path} is {info.st_size} bytes, over the cap of {cap}: refused")
-        data = f.read(cap + 1)
-    if len(data) > cap:  # grew while being read
-        raise ValueError(f"{path} is over the cap of {cap} bytes: refused")
-    return data
-
-
 def read_policy_folder(path: str | Path) -> PolicyFolder:
     """Read and verify a policy folder; no file is unpickled or evaluated.
 
@@ -306,7 +283,7 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
                          "(a policy folder's files must be its own)")
     if not card_path.is_file():
         raise ValueError(f"policy folder {folder} has no {CARD}")
-    card_bytes = _read_file(card_path, MAX_FILE_BYTES[CARD])
+    card_bytes = read_capped(card_path, MAX_FILE_BYTES[CARD], follow_links=False)
     card = parse_json_bounded(card_bytes, card_path)
     _check_card(card, card_path)
     _check_settings(card, card_path)
@@ -331,7 +308,7 @@ def read_policy_folder(path: str | Path) -> PolicyFolder:
             continue
         if not f.is_file():
             raise ValueError(f"policy folder {folder} has no {name} (listed in {CARD})")
-        data[name] = _read_file(f, MAX_FILE_BYTES[name])
+        data[name] = read_capped(f, MAX_FILE_BYTES[name], follow_links=False)
         if sha256(data[name]) != digest:
             raise ValueError(f"{f} does not match its SHA-256 in {CARD}: altered or corrupt, refused")
     norm = parse_json_bounded(data[NORMALISATION], folder / NORMALISATION)

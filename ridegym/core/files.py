@@ -151,18 +151,32 @@ def parse_json_bounded(data: bytes | str, where: str | Path, *, max_depth: int =
     return obj
 
 
-def read_capped(path: Path, max_bytes: int) -> bytes:
-    """The bytes of a user's file, read once and at most ``max_bytes`` of them.
+def read_capped(path: str | Path, max_bytes: int, *, follow_links: bool = True) -> bytes:
+    """The bytes of a user's regular file, read once and at most ``max_bytes`` of them (the one
+    capped reader: the JSON / YAML loaders, the CSV reader and the policy folders use it).
 
-    :raises ValueError: one line naming the file (unreadable, or larger than ``max_bytes``).
+    A FIFO or device is refused without blocking on it; ``follow_links=False`` refuses a symbolic
+    link too (a policy folder's files must be its own).
+
+    :raises ValueError: one line naming the file (a link, unreadable, not a regular file, or over
+        the cap, with the cap).
     """
+    path = Path(path)
+    if not follow_links and path.is_symlink():
+        raise ValueError(f"{path} is a symbolic link: refused")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | (0 if follow_links else getattr(os, "O_NOFOLLOW", 0))
     try:
-        with open(path, "rb") as f:
-            data = f.read(max_bytes + 1)
+        fd = os.open(path, flags)
     except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    if len(data) > max_bytes:
-        raise ValueError(f"{path} is larger than {max_bytes} bytes: refused")
+        raise ValueError(f"{path} cannot be read ({exc.strerror or exc}): refused") from exc
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError(f"{path} is not a regular file: refused")
+        size = info.st_size
+        data = f.read(max_bytes + 1) if size <= max_bytes else b""
+    if size > max_bytes or len(data) > max_bytes:  # too large, or grew while being read
+        raise ValueError(f"{path} is {max(size, len(data))} bytes, over the cap of {max_bytes} bytes: refused")
     return data
 
 

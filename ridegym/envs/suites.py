@@ -136,8 +136,6 @@ def load_suite(path: str | Path = BUILTIN_SUITE, held_out_count: int | None = No
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"suite {path} " + ("is a folder, not a file" if path.is_dir() else "does not exist"))
-    if path.stat().st_size > MAX_SUITE_BYTES:
-        raise ValueError(f"suite {path} is larger than {MAX_SUITE_BYTES} bytes")
     try:
         data = load_yaml_bounded(path, max_bytes=MAX_SUITE_BYTES, max_depth=MAX_SUITE_DEPTH)
     except ValueError as exc:

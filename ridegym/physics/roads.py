@@ -11,12 +11,15 @@ their sum, and profiles read from a CSV file of distance against height.
 from __future__ import annotations
 
 import functools
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from ridegym.core.files import read_capped
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -321,10 +324,14 @@ def read_csv_columns(
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{what} {path} " + ("is a folder, not a file" if path.is_dir() else "does not exist"))
-    if max_bytes is not None and path.stat().st_size > max_bytes:
-        raise ValueError(f"{what} {path} is larger than {max_bytes} bytes ({path.stat().st_size})")
+    source: Path | io.BytesIO = path
+    if max_bytes is not None:  # read once, within the cap, and parsed from those bytes
+        try:
+            source = io.BytesIO(read_capped(path, max_bytes))
+        except ValueError as exc:
+            raise ValueError(f"{what} {exc}") from None
     try:
-        frame = pd.read_csv(path)
+        frame = pd.read_csv(source)
     except pd.errors.EmptyDataError as exc:
         raise ValueError(f"{what} {path} is empty") from exc
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
