@@ -27,14 +27,14 @@ import numpy as np
 
 from ridegym.envs.features import MAX_HISTORY, ObservationFeatures, feature_bounds, feature_names
 from ridegym.physics import dynamics as dyn
-from ridegym.physics.actions import check_real_array
+from ridegym.physics.actions import DampingRange, check_real_array
 from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from ridegym.physics.laws import LAW_KEYS, LAW_SIZE, law_row_of
 from ridegym.physics.observation import observation_bounds, observation_names
 from ridegym.physics.scenarios import Scenario, ScenarioInputs, TrainingSampler, resolve_scenario, shared_inputs
 from ridegym.physics.settings import RideSettings, is_number
 
-__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "ACTION_MODES", "LAW_FIELDS"]
+__all__ = ["EnvSettings", "EpisodeBatch", "OBJECTIVES", "ACTION_MODES", "LAW_FIELDS", "episode_steps", "kernel_episode"]
 
 
 ACTION_MODES = ("damping", "law_gains", "law_residual")
@@ -53,6 +53,27 @@ def _initial_damping(value: object) -> np.ndarray:
     if c is None or not np.all(np.isfinite(c)) or np.any(c <= 0):
         raise ValueError(f"initial_damping_n_s_per_m must be 4 positive numbers, got {value!r}")
     return c
+
+
+def episode_steps(engine: RideEngine, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
+    """Control steps of the episodes loaded in ``slots`` (default: every slot) of ``engine``: the
+    scenario's duration in control steps, a last partial step counted (int64)."""
+    total = engine.total_substeps if slots is None else engine.total_substeps[slots]
+    return np.ceil(total / engine.substeps - 1e-9).astype(np.int64)
+
+
+def kernel_episode(damping_range: DampingRange, action_map: tuple[int, np.ndarray, int, float], weights: np.ndarray,
+                   steps: np.ndarray, max_steps: np.ndarray, reward: np.ndarray, q: np.ndarray,
+                   terminated: np.ndarray, truncated: np.ndarray, obs: np.ndarray) -> tuple:
+    """The ``episode`` argument of the kernel's control step
+    (:func:`ridegym.physics.dynamics.control_step`): the damping range, the action map of
+    :meth:`EnvSettings.law_arrays`, the reward weights ``(w_front, w_rear, w_comfort, w_failure)``
+    and the per-slot arrays the step reads (``steps``, ``max_steps``) and overwrites (``steps``,
+    ``reward``, ``q`` (n, 4), ``terminated``, ``truncated``, ``obs``), all kept by reference."""
+    mode, law, law_every, log_residual = action_map
+    return (float(damping_range.min_n_s_per_m), float(damping_range.max_n_s_per_m), mode, weights, steps,
+            max_steps, reward, q, terminated, truncated, obs, np.ascontiguousarray(law, dtype=np.float64),
+            int(law_every), float(log_residual))
 
 
 @dataclass(frozen=True)
@@ -218,13 +239,9 @@ class EpisodeBatch:
         self._truncated = np.zeros(n, dtype=np.bool_)
         self.features = settings.make_features(n)
         self._obs = self.engine.obs
-        rng = settings.damping_range
-        mode, law, law_every, log_residual = settings.law_arrays(n)
-        self._episode = (
-            float(rng.min_n_s_per_m), float(rng.max_n_s_per_m), mode, self.weights, self.steps,
-            self.max_steps, self._reward, self._q, self._terminated, self._truncated, self.engine.obs,
-            law, law_every, log_residual,
-        )
+        self._episode = kernel_episode(settings.damping_range, settings.law_arrays(n), self.weights, self.steps,
+                                       self.max_steps, self._reward, self._q, self._terminated, self._truncated,
+                                       self.engine.obs)
 
     # ------------------------------------------------------------------ reset
     def reset_slot(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
@@ -257,7 +274,7 @@ class EpisodeBatch:
             self.engine.load(i, built[k], initial)
             self.scenarios[i] = scenario
             self.steps[i] = 0
-            self.max_steps[i] = int(math.ceil(self.engine.total_substeps[i] / self.engine.substeps - 1e-9))
+        self.max_steps[slots] = episode_steps(self.engine, slots)
         if self.features.active:
             self.features.reset(slots, self.engine.observe())
 

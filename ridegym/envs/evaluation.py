@@ -25,7 +25,6 @@ left, so it equals what the env's step would have summed.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import fields as dc_fields
 from dataclasses import replace
@@ -33,7 +32,7 @@ from typing import Generic, NamedTuple, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from ridegym.envs.episodes import EnvSettings, EpisodeBatch
+from ridegym.envs.episodes import EnvSettings, EpisodeBatch, episode_steps, kernel_episode
 from ridegym.physics import dynamics as dyn
 from ridegym.physics.actions import DampingRange, check_damping
 from ridegym.physics.engine import RideEngine
@@ -223,8 +222,7 @@ def drive(
     :returns: each slot's return (zeros without ``weights``).
     """
     n = engine.n_envs
-    if max_steps is None:
-        max_steps = np.array([math.ceil(t / engine.substeps - 1e-9) for t in engine.total_substeps], dtype=np.int64)
+    max_steps = episode_steps(engine) if max_steps is None else np.asarray(max_steps, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
     returns = np.zeros(n)
     reward, q = np.zeros(n), np.zeros((n, 4))
@@ -233,11 +231,9 @@ def drive(
     # failure forfeit as the env's (no second copy of them here)
     if action_map is None:
         action_map = (dyn.MAP_DAMPING, np.zeros((n, LAW_SIZE)), engine.substeps, 0.0)
-    mode, law, law_every, log_residual = action_map
-    episode = (float(damping_range.min_n_s_per_m), float(damping_range.max_n_s_per_m), mode,
-               np.zeros(4) if weights is None else np.asarray(weights, dtype=np.float64), steps,
-               np.asarray(max_steps, dtype=np.int64), reward, q, terminated, truncated, engine.obs,
-               np.ascontiguousarray(law, dtype=np.float64), int(law_every), float(log_residual))
+    episode = kernel_episode(damping_range, action_map,
+                             np.zeros(4) if weights is None else np.asarray(weights, dtype=np.float64), steps,
+                             max_steps, reward, q, terminated, truncated, engine.obs)
     running = (engine.status == 0) & (steps < max_steps)
     obs = engine.observe()
     while running.any():
