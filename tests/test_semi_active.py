@@ -146,6 +146,37 @@ def test_defaults_come_from_the_gains_file():
         assert c.off_n_s_per_m == pytest.approx(tuple(entry["off_n_s_per_m"]))
 
 
+@pytest.mark.parametrize("key", sorted(SEMI_ACTIVE_LAWS))
+def test_act_runs_the_compiled_law_equal_to_the_python_formula_bit_for_bit(key):
+    """``act`` of a law here calls the kernel's compiled law; it gives what the Python formula
+    (:meth:`corner_damping`, which ``act_batch`` and subclasses run) gives, to the bit, on random
+    signals, at r = 0 (the continuous forms' ceiling) and with zero signals."""
+    cls, form = SEMI_ACTIVE_LAWS[key]
+    law = cls(form=form)
+    assert law._codes is not None and WrongSignSkyhook(1000.0, C_MIN)._codes is None
+    observations = np.vstack([random_obs(500, seed=3).astype(np.float32), np.zeros((1, N_SENSORS), np.float32),
+                              obs_with(rate_f=0.0, wheel_f=0.7, accel_f=-3.0, rate_r=0.0, wheel_r=-0.4, accel_r=2.0)])
+    for o in observations:
+        expected = []
+        for corner in (0, 1):
+            r, v_w, v_b, a_b = corner_signals(o, corner)
+            expected.append(min(max(law.corner_damping(r, v_w, v_b, a_b, corner), law._lo), law._hi))
+        assert law.act(o).tobytes() == np.array([expected[0], expected[0], expected[1], expected[1]]).tobytes()
+
+
+def test_the_kernel_row_and_the_controller_share_one_default_rule():
+    """``law_row_of`` (the env's inner law) and the controller resolve defaults alike: all tuned,
+    a gain alone (off: the range's floor), and a hybrid without alpha (the tuned alpha)."""
+    from ridegym.controllers.semi_active import make_law
+    from ridegym.physics.laws import law_row_of
+
+    lo, hi = 200.0, 30_000.0
+    for key, (cls, form) in SEMI_ACTIVE_LAWS.items():
+        assert law_row_of(key, None, lo, hi).tobytes() == cls(form=form).kernel_law().tobytes()
+        given = {"gain_n_s_per_m": [1500.0, 900.0]}
+        assert law_row_of(key, given, lo, hi).tobytes() == make_law(key, given).kernel_law().tobytes()
+
+
 # ------------------------------------------------------------------ quarter-car cases
 def _front_body_accel_rms(result):
     t = result.trace

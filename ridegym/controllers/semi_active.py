@@ -55,9 +55,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ridegym.controllers.base import DampingController, DampingRange
-from ridegym.core.checks import is_number
-from ridegym.physics.laws import LAW_KEYS, SEMI_ACTIVE_GAINS_PATH, law_row, load_gains
-from ridegym.physics.laws import corner_pair as _pair
+from ridegym.physics.dynamics import law_corner_damping
+from ridegym.physics.laws import FORM_CODES, LAW_CODES, LAW_KEYS, SEMI_ACTIVE_GAINS_PATH, law_row, law_settings, load_gains
 from ridegym.physics.observation import OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
 
 __all__ = [
@@ -138,23 +137,21 @@ class SemiActiveController(DampingController):
     forms: tuple[str, ...] = FORMS
 
     def __init__(self, gain_n_s_per_m: object = None, off_n_s_per_m: object = None, form: str = "on_off",
-                 damping_range: DampingRange | None = None, gains_path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> None:
+                 damping_range: DampingRange | None = None, gains_path: str | Path = SEMI_ACTIVE_GAINS_PATH,
+                 alpha: float | None = None) -> None:
         super().__init__(damping_range)
         if form not in self.forms:
             raise ValueError(f"{type(self).__name__} form must be one of {self.forms}, got {form!r}")
         self.form = form
-        self.defaults: dict = {}
-        if gain_n_s_per_m is None:
-            self.defaults = load_gains(self.key, gains_path)
-            gain_n_s_per_m = self.defaults["gain_n_s_per_m"]
-            if off_n_s_per_m is None:
-                off_n_s_per_m = self.defaults["off_n_s_per_m"]
-        if off_n_s_per_m is None:
-            off_n_s_per_m = self.damping_range.min_n_s_per_m
-        self.gain_n_s_per_m = _pair(gain_n_s_per_m, "gain_n_s_per_m")
-        self.off_n_s_per_m = _pair(off_n_s_per_m, "off_n_s_per_m")
         self._lo = self.damping_range.min_n_s_per_m
         self._hi = self.damping_range.max_n_s_per_m
+        # the defaults follow the kernel rows' rule (one rule, ridegym.physics.laws.law_settings)
+        self.gain_n_s_per_m, self.off_n_s_per_m, alpha = law_settings(
+            self.key, gain_n_s_per_m, off_n_s_per_m, alpha, self._lo, gains_path)
+        if self.law == "hybrid":
+            self.alpha = alpha
+        # a law of this module runs the kernel's compiled form (ridegym.physics.dynamics.law_corner_damping)
+        self._codes = (LAW_CODES[self.law], FORM_CODES[self.form]) if type(self) in _KERNEL_CLASSES else None
 
     @property
     def key(self) -> str:
@@ -185,9 +182,19 @@ class SemiActiveController(DampingController):
         raise ValueError(f"{type(self).__name__} has no continuous form")
 
     def act(self, observation: np.ndarray) -> np.ndarray:
+        """``[c_f, c_f, c_r, c_r]`` [N s/m] from one observation: a law of this module through the
+        kernel's compiled law (the very function the kernel runs; equal to :meth:`corner_damping`
+        bit for bit, tested), a subclass of another law through its own :meth:`corner_damping`."""
         front, rear = _all_signals(observation)
-        c_f = min(max(self.corner_damping(*front, 0), self._lo), self._hi)
-        c_r = min(max(self.corner_damping(*rear, 1), self._lo), self._hi)
+        if self._codes is not None:
+            code, form = self._codes
+            alpha = float(getattr(self, "alpha", 1.0))
+            (g_f, g_r), (o_f, o_r), lo, hi = self.gain_n_s_per_m, self.off_n_s_per_m, self._lo, self._hi
+            c_f = law_corner_damping(code, form, g_f, o_f, alpha, lo, hi, front[0], front[1], front[3])
+            c_r = law_corner_damping(code, form, g_r, o_r, alpha, lo, hi, rear[0], rear[1], rear[3])
+        else:
+            c_f = min(max(self.corner_damping(*front, 0), self._lo), self._hi)
+            c_r = min(max(self.corner_damping(*rear, 1), self._lo), self._hi)
         return np.array([c_f, c_f, c_r, c_r])
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
@@ -250,12 +257,7 @@ class HybridSkyhookGroundhook(SemiActiveController):
     def __init__(self, gain_n_s_per_m: object = None, off_n_s_per_m: object = None, form: str = "on_off",
                  alpha: float | None = None, damping_range: DampingRange | None = None,
                  gains_path: str | Path = SEMI_ACTIVE_GAINS_PATH) -> None:
-        super().__init__(gain_n_s_per_m, off_n_s_per_m, form, damping_range, gains_path)
-        if alpha is None:
-            alpha = self.defaults["alpha"] if self.defaults else load_gains(self.key, gains_path)["alpha"]
-        if not (is_number(alpha) and 0.0 <= alpha <= 1.0):
-            raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
-        self.alpha = float(alpha)
+        super().__init__(gain_n_s_per_m, off_n_s_per_m, form, damping_range, gains_path, alpha)
 
     @staticmethod
     def sky_on(v_w: Signal, v_b: Signal) -> Condition:

@@ -55,6 +55,7 @@ __all__ = [
     "corner_pair",
     "law_row",
     "law_row_of",
+    "law_settings",
     "load_gains",
 ]
 
@@ -101,19 +102,51 @@ def corner_pair(value: object, name: str) -> tuple[float, float]:
     return float(values[0]), float(values[1])
 
 
+def law_settings(key: str, gain_n_s_per_m: object = None, off_n_s_per_m: object = None, alpha: object = None,
+                 lo_n_s_per_m: float = 200.0, gains_path: str | Path = SEMI_ACTIVE_GAINS_PATH,
+                 ) -> tuple[tuple[float, float], tuple[float, float], float]:
+    """``(gain, off, alpha)`` law ``key`` runs with: the one default rule of the kernel's rows and
+    the Python controllers of :mod:`ridegym.controllers.semi_active`.
+
+    ``gain_n_s_per_m`` None: the tuned gain of ``key`` (:func:`load_gains` of ``gains_path``) and,
+    with ``off_n_s_per_m`` None too, its tuned off value; ``off_n_s_per_m`` None otherwise:
+    ``lo_n_s_per_m``. ``alpha`` is the hybrids' (None: the tuned one) and 1.0 for the other laws.
+    Gains and off values are a scalar or ``(front, rear)`` [N s/m]; ValueError naming a bad one.
+    """
+    tuned: dict = {}
+
+    def default(name: str) -> object:
+        if not tuned:
+            tuned.update(load_gains(key, gains_path))
+        return tuned[name]
+
+    if gain_n_s_per_m is None:
+        gain_n_s_per_m = default("gain_n_s_per_m")
+        if off_n_s_per_m is None:
+            off_n_s_per_m = default("off_n_s_per_m")
+    if off_n_s_per_m is None:
+        off_n_s_per_m = lo_n_s_per_m
+    gain = corner_pair(gain_n_s_per_m, "gain_n_s_per_m")
+    off = corner_pair(off_n_s_per_m, "off_n_s_per_m")
+    if LAW_KEYS.get(key, ("",))[0] != "hybrid":
+        return gain, off, 1.0
+    if alpha is None:
+        alpha = default("alpha")
+    if not (is_number(alpha) and 0.0 <= alpha <= 1.0):  # type: ignore[operator]  # a number once is_number holds
+        raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
+    return gain, off, float(alpha)  # type: ignore[arg-type]
+
+
 def law_row_of(key: str, settings: dict | None, lo_n_s_per_m: float, hi_n_s_per_m: float) -> np.ndarray:
     """The kernel row of law ``key`` (:data:`LAW_KEYS`) with ``settings`` (``gain_n_s_per_m``,
-    ``off_n_s_per_m``, hybrids ``alpha``), or its tuned settings (:func:`load_gains`) for None,
-    saturated to ``[lo, hi]``: the row its controller in :mod:`ridegym.controllers.semi_active` runs."""
+    ``off_n_s_per_m``, hybrids ``alpha``; None: the tuned ones), saturated to ``[lo, hi]``: the
+    row its controller in :mod:`ridegym.controllers.semi_active` runs (defaults by :func:`law_settings`)."""
     if key not in LAW_KEYS:
         raise ValueError(f"unknown law {key!r}; known: {sorted(LAW_KEYS)}")
     law, form = LAW_KEYS[key]
-    given = load_gains(key) if settings is None else settings
-    gain = corner_pair(given["gain_n_s_per_m"], "gain_n_s_per_m")
-    off = corner_pair(given.get("off_n_s_per_m", lo_n_s_per_m), "off_n_s_per_m")
-    alpha = 1.0
-    if law == "hybrid":
-        alpha = float(given["alpha"] if "alpha" in given else load_gains(key)["alpha"])
+    given = settings or {}
+    gain, off, alpha = law_settings(key, given.get("gain_n_s_per_m"), given.get("off_n_s_per_m"), given.get("alpha"),
+                                    lo_n_s_per_m)
     return law_row(law, form, gain, off, alpha, lo_n_s_per_m, hi_n_s_per_m)
 
 
