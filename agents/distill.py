@@ -29,14 +29,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from ridegym.agents.ppo import CARD_SETTINGS, card_settings
 
+from ridegym.core.field_flags import fields_dataclass
 from ridegym.core.files import atomic_write_bytes
-from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.episodes import LAW_FIELDS, EnvSettings
 from ridegym.envs.features import ObservationFeatures
 from ridegym.physics.actions import DampingRange, damping_to_action
 from ridegym.physics.observation import observation_names
 from ridegym.physics.params import VehicleParams
 from ridegym.physics.scenarios import TrainingSampler
+from ridegym.physics.settings import RideSettings
 
 if TYPE_CHECKING:
     from ridegym.agents.mpc import SamplingMPC
@@ -44,25 +47,32 @@ if TYPE_CHECKING:
     from ridegym.controllers.policy import PolicyController
     from ridegym.physics.engine import RideEngine
 
-__all__ = ["DistillConfig", "collect_round", "fit_policy", "distill"]
+__all__ = ["DistillConfig", "DistillEnv", "FIXED_SETTINGS", "collect_round", "fit_policy", "distill"]
 
 SENSOR_DIM = len(observation_names("sensors"))  # the sensors layout the clone observes
 
 
+#: the env settings a distillation fixes (the clone observes the sensors, sets the damping, and
+#: learns from the training sampler's scenarios for the average grip)
+FIXED_SETTINGS = {"scenario": "training", "objective": "average", "observation": "sensors"}
+#: the others, as fields: every EnvSettings field a command line can give but the law modes'
+#: (the MPC labels damping) and the fixed ones, at a distillation's defaults
+DistillEnv = fields_dataclass("DistillEnv", EnvSettings, exclude=(*FIXED_SETTINGS, *LAW_FIELDS), frozen=True,
+                              defaults={"damper_delay_s": 0.003, "control_hz": 100.0, "observation_history": 3,
+                                        "wheelbase_preview": True})
+
+
 @dataclass(frozen=True)
-class DistillConfig:
-    """Everything a distillation depends on (kept in ``config.json``; another run's folder is refused)."""
+class DistillConfig(DistillEnv):  # type: ignore[misc, valid-type]  # its env fields are made from EnvSettings's
+    """Everything a distillation depends on (kept in ``config.json``; another run's folder is
+    refused): the env's settings (the fields of :data:`DistillEnv` and :data:`FIXED_SETTINGS`)
+    and the distillation's own."""
 
     out_dir: str = "runs/distill/mpc_state_3ms_command"
-    damper_delay_s: float = 0.003
-    delay_model: str = "command"
-    control_hz: float = 100.0
     episodes_per_round: int = 60
     rounds: int = 3  # round 0: the MPC rides; then DAgger rounds
     duration_s: float = 3.0  # of the sampled training scenarios
     sampler_seed: int = 7
-    observation_history: int = 3
-    wheelbase_preview: bool = True
     hidden: tuple[int, ...] = (256, 256)
     epochs: int = 80
     batch_size: int = 256
@@ -74,11 +84,18 @@ class DistillConfig:
     bike_spread: float = 0.3  # > 0: each episode's bike drawn around the thesis's (see _bike); 0: the thesis's bike
     mpc_changes: dict[str, Any] = field(default_factory=dict)  # MPCSettings overrides
 
+    def __getattr__(self, name: str) -> Any:
+        if name in FIXED_SETTINGS:
+            return FIXED_SETTINGS[name]
+        raise AttributeError(name)
+
     def env_settings(self) -> dict[str, Any]:
-        """The settings the policy runs at (its card's)."""
-        return dict(scenario="training", damper_delay_s=self.damper_delay_s, delay_model=self.delay_model,
-                    control_hz=self.control_hz, physics_hz=10_000, objective="average", observation="sensors",
-                    observation_history=self.observation_history, wheelbase_preview=self.wheelbase_preview)
+        """The settings the policy runs at (its card's: :func:`ridegym.agents.ppo.card_settings`)."""
+        return card_settings(self, CARD_SETTINGS + ("observation_history", "wheelbase_preview"))
+
+    def ride_settings(self, params: VehicleParams) -> RideSettings:
+        """The simulation settings of an episode on the bike ``params``."""
+        return EnvSettings(**self.env_settings(), params=params).ride_settings()
 
 
 class _Recorder:
@@ -143,8 +160,7 @@ def _episode(job: tuple[dict[str, Any], int, int, str | None]) -> tuple[np.ndarr
     mpc = make_mpc("state", config.control_hz, **config.mpc_changes)
     policy = PolicyController.load(policy_folder) if policy_folder else None
     recorder = _Recorder(mpc, policy)
-    result = simulate(scenario, controller=recorder, damper_delay_s=config.damper_delay_s,
-                      delay_model=config.delay_model, control_hz=config.control_hz, record_trace=False, params=bike)
+    result = simulate(scenario, controller=recorder, record_trace=False, settings=config.ride_settings(bike))
     grip = result.metrics["score"]  # the average grip index, 0 for a failed episode (ridegym.physics.metrics.episode_score)
     return np.array(recorder.observations), np.array(recorder.labels), grip, bike.sprung_mass_kg
 

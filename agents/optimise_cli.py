@@ -49,9 +49,11 @@ from ridegym.controllers.semi_active import (
     settings_from_vector,
     tuning_bounds,
 )
+from ridegym.core.field_flags import add_field_flags
 from ridegym.core.files import atomic_write_text
+from ridegym.envs.episodes import EnvSettings
 from ridegym.physics.engine import RideEngine
-from ridegym.physics.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
+from ridegym.physics.settings import DEFAULT_DELAY_MODEL
 
 __all__ = ["main", "run_passive", "run_semi_active"]
 
@@ -156,17 +158,16 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--scenario", action="append", choices=SCENARIO_NAMES,
                         help="scenario to optimise (repeatable); None: all named scenarios")
-    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES),
-                        help="grip the optimum maximises: average | front | rear")
+    add_field_flags(parser, EnvSettings, names=("objective",), helps={"objective": "grip the optimum maximises"})
     parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0], help="damper delay(s) [ms]")
-    parser.add_argument("--delay-model", default=DEFAULT_DELAY_MODEL, choices=list(DELAY_MODELS),
-                        help="delay model of a non-zero delay (docs/MODEL.md section 4)")
-    parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
+    add_field_flags(parser, EnvSettings, names=("delay_model", "physics_hz"),
+                    helps={"delay_model": "delay model of a non-zero delay (docs/MODEL.md section 4)"})
     parser.add_argument("--seed", type=int, default=0, help="seed of the optimiser (differential evolution)")
     parser.add_argument("--write", action="store_true", help="also store the results in agents/gains/ (tracked)")
     parser.add_argument("--out-dir", default=None, help="output folder; None: results/optimise/")
     parser.add_argument("--semi-active", action="store_true", help="tune the semi-active laws instead")
-    parser.add_argument("--control-hz", type=float, default=1_000, help="control rate for --semi-active [Hz]")
+    add_field_flags(parser, EnvSettings, names=("control_hz",), defaults={"control_hz": 1_000},
+                    helps={"control_hz": "control rate for --semi-active [Hz]"})
     parser.add_argument("--popsize", type=int, default=5, help="differential evolution: population per parameter")
     parser.add_argument("--maxiter", type=int, default=12, help="differential evolution: generations")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (None: this process's CPUs)")

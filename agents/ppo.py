@@ -20,7 +20,7 @@ import re
 import sys
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -38,13 +38,13 @@ from ridegym.controllers.policy_format import (
     write_policy_files,
 )
 from ridegym.controllers.policy_format import RUN as RUN_FILE
+from ridegym.core.field_flags import fields_dataclass, flag_fields
 from ridegym.core.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded
-from ridegym.envs.episodes import EnvSettings
+from ridegym.envs.episodes import LAW_FIELDS, EnvSettings
 from ridegym.physics.scenarios import Scenario, TrainingSampler
-from ridegym.physics.settings import DEFAULT_DELAY_MODEL
 
-__all__ = ["TrainConfig", "train", "load_hyperparams", "held_out_scenarios", "default_run_dir",
-           "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
+__all__ = ["TrainConfig", "TrainEnv", "ENV_FIELDS", "CARD_SETTINGS", "card_settings", "train", "load_hyperparams",
+           "held_out_scenarios", "default_run_dir", "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
@@ -53,7 +53,6 @@ CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
 CHECKPOINT_MANIFEST = "manifest.json"
-# the env's own default; "thesis" (the delay model of the earlier code) when the env has no such setting
 
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
@@ -94,9 +93,37 @@ def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+#: the env settings of a training run: every :class:`~ridegym.envs.episodes.EnvSettings` field a
+#: command line can give, at the env's defaults (a field added there is a training setting here)
+TrainEnv = fields_dataclass("TrainEnv", EnvSettings)
+ENV_FIELDS = tuple(f.name for f in fields(TrainEnv))
+#: the env settings every card and run record holds; the others only where they differ from the env's default
+CARD_SETTINGS = ("scenario", "damper_delay_s", "delay_model", "control_hz", "physics_hz", "objective", "observation")
+_ENV_DEFAULTS = {f.name: f.default for f in fields(TrainEnv)}
+
+
+def card_settings(config: object, always: tuple[str, ...] = CARD_SETTINGS) -> dict[str, Any]:
+    """The env's keyword settings of a configuration holding them as fields (:data:`TrainEnv`'s,
+    or some of them): ``always`` each, then every other one the configuration has that differs
+    from the env's default, and the law fields all when ``action_mode`` is a law's (what the
+    actions mean: part of the policy, kept on its card). The one rule of the cards' ``settings``."""
+    source = getattr(type(config), "FIELD_SOURCE", EnvSettings)  # the class its fields were made from
+    env_defaults = {f.name: f.default for f in flag_fields(source)}
+    settings = {name: getattr(config, name) for name in always}
+    law_mode = getattr(config, "action_mode", "damping") != "damping"
+    rest = [n for n in env_defaults if n not in always and hasattr(config, n)]
+    for name in sorted(rest, key=lambda n: n in LAW_FIELDS):  # the law's last, as the cards have them
+        value = getattr(config, name)
+        if value != env_defaults[name] or (law_mode and name in LAW_FIELDS):
+            settings[name] = value
+    return settings
+
+
 @dataclass
-class TrainConfig:
-    """Everything a training run depends on (saved in the run's ``run.json`` and the policy card).
+class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields are made from EnvSettings's
+    """Everything a training run depends on (saved in the run's ``run.json`` and the policy card):
+    the env's settings (the fields of :data:`TrainEnv`, one per setting of
+    :class:`~ridegym.envs.episodes.EnvSettings`) and the run's own.
 
     ``out_dir`` None: ``runs/ppo/<name from the settings>`` (see :func:`default_run_dir`).
     """
@@ -105,19 +132,6 @@ class TrainConfig:
     seed: int = 0
     total_timesteps: int | None = None  # default: the YAML's n_timesteps
     n_envs: int | None = None  # default: the YAML's n_envs
-    damper_delay_s: float = 0.0
-    delay_model: str = DEFAULT_DELAY_MODEL
-    control_hz: float = 100
-    physics_hz: float = 10_000
-    objective: str = "average"
-    observation: str = "sensors"
-    scenario: str = "training"
-    action_mode: str = "damping"  # "law_gains" / "law_residual": the actions drive inner_law (ridegym.physics.laws)
-    inner_law: str = "skyhook_on_off"
-    inner_law_hz: float = 1000
-    residual_ratio: float = 4.0
-    observation_history: int = 0  # past observations appended (ridegym.envs.features)
-    wheelbase_preview: bool = False  # the front's passage over the rear's road ahead (ridegym.envs.features)
     eval_freq_steps: int = 50_000
     n_eval_episodes: int = 16
     checkpoint_freq_steps: int = 50_000
@@ -127,25 +141,28 @@ class TrainConfig:
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
 
     def env_settings(self) -> dict[str, Any]:
-        """The env's keyword settings."""
-        settings = dict(scenario=self.scenario, damper_delay_s=self.damper_delay_s, delay_model=self.delay_model,
-                        control_hz=self.control_hz, physics_hz=self.physics_hz, objective=self.objective,
-                        observation=self.observation)
-        if self.observation_history:
-            settings["observation_history"] = self.observation_history
-        if self.wheelbase_preview:
-            settings["wheelbase_preview"] = True
-        if self.action_mode != "damping":  # what the actions mean: part of the policy, kept on its card
-            settings |= dict(action_mode=self.action_mode, inner_law=self.inner_law, inner_law_hz=self.inner_law_hz,
-                             residual_ratio=self.residual_ratio)
-        return settings
+        """The env's keyword settings (:func:`card_settings`)."""
+        return card_settings(self)
 
     def run_dir(self) -> Path:
         return Path(self.out_dir) if self.out_dir else default_run_dir(self)
 
 
+def _flag_words(settings: dict[str, Any]) -> str:
+    """``settings`` as the command line's flags (``--name value``; a flag alone for True)."""
+    words = []
+    for name, value in settings.items():
+        flag = "--" + name.replace("_", "-")
+        if isinstance(value, bool):
+            words.append(flag if value else "--no-" + flag[2:])
+        else:
+            words.append(f"{flag} {value:g}" if isinstance(value, float) or name.endswith("_hz") else f"{flag} {value}")
+    return " ".join(words)
+
+
 def default_run_dir(config: TrainConfig) -> Path:
-    """``runs/ppo/delay3ms_command_100hz_seed0`` (plus the objective / observation when not the default)."""
+    """``runs/ppo/delay3ms_command_100hz_seed0`` (plus the objective / observation when not the
+    default, and every other setting that is not the env's default)."""
     name = f"delay{config.damper_delay_s * 1000:g}ms_{config.delay_model}_{config.control_hz:g}hz"
     if config.objective != "average":
         name += f"_{config.objective}"
@@ -159,6 +176,11 @@ def default_run_dir(config: TrainConfig) -> Path:
         name += f"_history{config.observation_history}"
     if config.wheelbase_preview:
         name += "_preview"
+    named = {"damper_delay_s", "delay_model", "control_hz", "physics_hz", "objective", "observation", "scenario",
+             "observation_history", "wheelbase_preview", *LAW_FIELDS}
+    for key, value in config.env_settings().items():
+        if key not in named and value != _ENV_DEFAULTS[key]:
+            name += f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
     return RUNS_DIR / f"{name}_seed{config.seed}"
 
 
@@ -530,12 +552,9 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
             "command": f"python scripts/train.py --out-dir {out} --seed {config.seed} "
                        f"--damper-delay-s {config.damper_delay_s} --delay-model {config.delay_model} "
                        f"--control-hz {config.control_hz} --total-timesteps {total}"
-                       + (f" --scenario {config.scenario}" if config.scenario != "training" else "")
-                       + (f" --action-mode {config.action_mode} --inner-law {config.inner_law} --inner-law-hz "
-                          f"{config.inner_law_hz:g} --residual-ratio {config.residual_ratio:g}"
-                          if config.action_mode != "damping" else "")
-                       + (f" --observation-history {config.observation_history}" if config.observation_history else "")
-                       + (" --wheelbase-preview" if config.wheelbase_preview else ""),
+                       + "".join(f" {_flag_words({k: v})}" for k, v in config.env_settings().items()
+                                 if k not in ("damper_delay_s", "delay_model", "control_hz")
+                                 and (v != _ENV_DEFAULTS[k] or k in LAW_FIELDS)),
         }
         card["architecture"]["log_std_init"] = pk.get("log_std_init")
         weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}

@@ -20,31 +20,19 @@ import argparse
 import json
 import os
 import sys
-from dataclasses import fields
 
+from ridegym.core.field_flags import add_field_flags
 from ridegym.core.files import load_json_bounded
 
 __all__ = ["build_parser", "parse_args", "main", "FIELD_HELP"]
 
-#: help of each TrainConfig field's flag (every field has one: tests/test_cli.py)
+#: help of the flags of the run's own TrainConfig fields; an env setting's flag has the help its
+#: EnvSettings docstring gives it (ridegym.core.field_flags), so a new setting needs no edit here
 FIELD_HELP = {
     "out_dir": "run folder (None: runs/ppo/<name from the settings>, e.g. runs/ppo/delay3ms_command_100hz_seed0)",
     "seed": "seed of the training (PPO, the env's scenario draws)",
     "total_timesteps": "environment steps to train for (None: the YAML's n_timesteps)",
     "n_envs": "parallel envs of the native vector env (None: the YAML's n_envs)",
-    "damper_delay_s": "damper delay trained at [s]",
-    "delay_model": "how the delay acts: command | thesis | hydraulic (docs/MODEL.md section 10)",
-    "control_hz": "control rate of the policy [Hz]",
-    "physics_hz": "integration rate [Hz]",
-    "objective": "grip the reward weighs: average | front | rear",
-    "observation": "what the policy sees: sensors | full (the whole state)",
-    "scenario": "training scenarios: 'training' (the randomised sampler) or a named scenario",
-    "action_mode": "what an action sets: damping | law_gains | law_residual (the inner law's settings)",
-    "inner_law": "the law the law modes drive (a key of agents/gains/semi_active.json)",
-    "inner_law_hz": "rate of the inner law in the kernel [Hz] (law modes)",
-    "residual_ratio": "law_residual: the factor range [1/ratio, ratio] on each law coefficient",
-    "observation_history": "past observations appended to each observation (ridegym.envs.features)",
-    "wheelbase_preview": "append the road the rear wheel meets next, as the front read it (ridegym.envs.features)",
     "eval_freq_steps": "steps between held-out evaluations",
     "n_eval_episodes": "held-out scenarios of each evaluation",
     "checkpoint_freq_steps": "steps between checkpoints (resume points)",
@@ -62,18 +50,7 @@ def build_parser():
         pass
 
     parser = argparse.ArgumentParser(prog="ridegym train", description=__doc__, formatter_class=Formatter)
-    defaults = TrainConfig()
-    for f in fields(TrainConfig):
-        if f.name == "extra_hyperparams":
-            continue
-        value = getattr(defaults, f.name)
-        flag = "--" + f.name.replace("_", "-")
-        text = FIELD_HELP[f.name]  # a new field needs its help here
-        if isinstance(value, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=text)
-        else:
-            kind = int if f.name in ("total_timesteps", "n_envs") else type(value) if value is not None else str
-            parser.add_argument(flag, type=kind, default=value, help=text)
+    add_field_flags(parser, TrainConfig, helps=FIELD_HELP)  # one flag per field, the env's settings included
     parser.add_argument("--hyperparam", action="append", default=[], metavar="KEY=JSON",
                         help="override one YAML hyperparameter, e.g. --hyperparam gamma=0.99")
     parser.add_argument("--baselines-json", default=None,

@@ -39,8 +39,9 @@ from typing import Any
 
 import numpy as np
 from ridegym.agents.parallel import process_alive
-from ridegym.agents.ppo import HYPERPARAMS_PATH, TrainConfig, load_hyperparams
+from ridegym.agents.ppo import ENV_FIELDS, HYPERPARAMS_PATH, TrainConfig, load_hyperparams
 
+from ridegym.core.field_flags import add_field_flags
 from ridegym.core.files import atomic_write_bytes, atomic_write_text
 
 __all__ = ["main", "sample_ppo_params", "open_storage", "mark_dead_trials", "write_report", "hyperparams_yaml",
@@ -57,11 +58,6 @@ N_EPOCHS = (3, 5, 10, 20)
 CLIP_RANGES = (0.1, 0.2, 0.3)
 NET_WIDTHS = (64, 128, 256)
 NET_DEPTHS = (1, 2, 3)
-# the TrainConfig fields that set the env (one flag each, as ``ridegym train`` has)
-ENV_FIELDS = ("damper_delay_s", "delay_model", "control_hz", "physics_hz", "objective", "observation", "scenario",
-              "action_mode", "inner_law", "inner_law_hz", "residual_ratio", "observation_history", "wheelbase_preview")
-# help of each env flag: the train command's, so both commands describe a setting the same way
-from ridegym.agents.train_cli import FIELD_HELP as ENV_HELP  # noqa: E402
 
 
 def _optuna():
@@ -362,14 +358,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="steps between held-out evaluations; None: a quarter of --total-timesteps")
     parser.add_argument("--n-eval-episodes", type=int, default=16, help="held-out scenarios per evaluation")
     parser.add_argument("--out-dir", type=Path, default=None, help="default runs/tune/<study>")
-    defaults = TrainConfig()
-    for name in ENV_FIELDS:  # every env setting of a training run: the trials train on the winner's features
-        value, flag = getattr(defaults, name), "--" + name.replace("_", "-")
-        if isinstance(value, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=ENV_HELP[name])
-        else:
-            kind = int if name == "observation_history" else float if isinstance(value, (int, float)) else str
-            parser.add_argument(flag, type=kind, default=value, help=ENV_HELP[name])
+    # every env setting of a training run (the trials train on the winner's features): one flag each
+    add_field_flags(parser, TrainConfig, names=ENV_FIELDS)
     parser.add_argument("--hyperparams-path", type=Path, default=HYPERPARAMS_PATH,
                         help="base settings (keys not tuned come from here)")
     parser.add_argument("--seed", type=int, default=0, help="trial k trains with seed + k; seeds the sampler")

@@ -47,8 +47,9 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     the settings it was trained at unless a flag says otherwise), over one named scenario; metrics
     as JSON."""
     from ridegym import SCENARIO_NAMES, simulate
+    from ridegym.core.field_flags import add_field_flags, flag_values
     from ridegym.physics.params import PRESETS, VehicleParams
-    from ridegym.physics.settings import DELAY_MODELS
+    from ridegym.physics.settings import RideSettings
 
     parser = argparse.ArgumentParser(prog="ridegym simulate",
                                      description="one scenario with fixed damping or a policy folder",
@@ -61,12 +62,12 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--policy", default=None, metavar="PATH",
                         help="run this policy folder (shipped, imported or a `ridegym train` run folder), "
                              "verified as the benchmark loads it")
-    parser.add_argument("--physics-hz", type=float, default=None,
-                        help="integration rate [Hz]; None: the policy's, else 10000")
-    parser.add_argument("--damper-delay-s", type=float, default=None,
-                        help="damper delay [s]; None: the policy's, else 0")
-    parser.add_argument("--delay-model", default=None, choices=DELAY_MODELS,
-                        help="how the delay acts (docs/MODEL.md section 4); None: the policy's, else command")
+    overridden = add_field_flags(parser, RideSettings, names=("physics_hz", "damper_delay_s", "delay_model"),
+                                 optional=True, helps={
+                                     "physics_hz": "integration rate [Hz]; None: the policy's, else 10000",
+                                     "damper_delay_s": "damper delay [s]; None: the policy's, else 0",
+                                     "delay_model": "how the delay acts (docs/MODEL.md section 4); None: the "
+                                                    "policy's, else command"})
     parser.add_argument("--preset", default="thesis", choices=tuple(PRESETS),
                         help="vehicle parameter preset (docs/MODEL.md section 11)")
     parser.add_argument("--trace-csv", default=None, help="write the trace to this CSV file")
@@ -85,8 +86,7 @@ def simulate_main(argv: Sequence[str] | None = None) -> int:
             controller = PolicyController.load(args.policy)
         else:
             damping = [1000.0 * c for c in (args.damping_nsmm or (2.5, 3.0, 2.5, 3.0))]
-        overrides = {k: v for k, v in (("physics_hz", args.physics_hz), ("damper_delay_s", args.damper_delay_s),
-                                       ("delay_model", args.delay_model)) if v is not None}
+        overrides = {k: v for k, v in flag_values(args, overridden).items() if v is not None}
         result = simulate(args.scenario, damping=damping, controller=controller,
                           params=VehicleParams.preset(args.preset), record_trace=args.trace_csv is not None,
                           **overrides)

@@ -34,7 +34,7 @@ import pstats
 import statistics
 import sys
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import gymnasium
 import numpy as np
@@ -74,18 +74,11 @@ class Args:
 
 
 def parse_args() -> Args:
-    from _field_help import field_docs
+    from ridegym.core.field_flags import add_field_flags
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    docs = field_docs(Args)
-    for f in fields(Args):
-        kind = f.type if not isinstance(f.type, str) else {"int": int, "float": float, "str": str, "bool": bool}[f.type]
-        flag = "--" + f.name.replace("_", "-")
-        if kind is bool:
-            parser.add_argument(flag, action="store_true", default=f.default, help=docs[f.name])
-        else:
-            parser.add_argument(flag, type=kind, default=f.default, help=docs[f.name])
+    add_field_flags(parser, Args)  # help: the string under each field
     return Args(**vars(parser.parse_args()))
 
 

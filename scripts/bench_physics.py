@@ -23,7 +23,7 @@ import math
 import os
 import platform
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
@@ -50,14 +50,11 @@ class Args:
 
 
 def parse_args() -> Args:
-    from _field_help import field_docs
+    from ridegym.core.field_flags import add_field_flags
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    docs = field_docs(Args)
-    for f in fields(Args):
-        kind = {"int": int, "float": float, "str": str}[f.type if isinstance(f.type, str) else f.type.__name__]
-        parser.add_argument("--" + f.name.replace("_", "-"), type=kind, default=f.default, help=docs[f.name])
+    add_field_flags(parser, Args)  # help: the string under each field
     return Args(**vars(parser.parse_args()))
 
 

@@ -8,23 +8,21 @@ from __future__ import annotations
 
 import argparse
 import os
-from dataclasses import fields
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from ridegym.agents.distill import DistillConfig, distill  # noqa: E402
 
+from ridegym.core.field_flags import add_field_flags, flag_values  # noqa: E402
+
+#: help of the distillation's own fields (an env setting's flag has its EnvSettings help)
 HELP = {
     "out_dir": "run folder (its config.json must match; another run's folder is refused)",
-    "damper_delay_s": "damper delay [s]",
-    "delay_model": "how the delay acts: command | thesis | hydraulic",
     "control_hz": "control rate of the policy and the MPC [Hz]",
     "episodes_per_round": "episodes recorded in each round",
     "rounds": "round 0: the MPC rides; then DAgger rounds (the policy rides, the MPC labels)",
     "duration_s": "length of the sampled training scenarios [s]",
     "sampler_seed": "seed of the training scenario draws",
-    "observation_history": "past observations appended to each observation",
-    "wheelbase_preview": "append the road the rear wheel meets next, as the front read it",
     "hidden": "hidden layer widths of the policy network",
     "epochs": "training epochs per round",
     "batch_size": "minibatch size",
@@ -44,20 +42,8 @@ class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaults
 
 def parse_args() -> DistillConfig:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=_Formatter)
-    defaults = DistillConfig()
-    for f in fields(DistillConfig):
-        value = getattr(defaults, f.name)
-        if isinstance(value, (dict,)):
-            continue
-        flag = "--" + f.name.replace("_", "-")
-        if isinstance(value, bool):
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=value, help=HELP[f.name])
-        elif isinstance(value, tuple):
-            p.add_argument(flag, type=int, nargs="+", default=list(value), help=HELP[f.name])
-        else:
-            p.add_argument(flag, type=type(value), default=value, help=HELP[f.name])
-    args = vars(p.parse_args())
-    return DistillConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in args.items()})
+    names = add_field_flags(p, DistillConfig, helps=HELP)
+    return DistillConfig(**flag_values(p.parse_args(), names))
 
 
 if __name__ == "__main__":

@@ -20,8 +20,8 @@ without it ending an episode early would raise the return.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -105,6 +105,9 @@ class EnvSettings(RideSettings):
     :param inner_law_settings: the law's ``(gain_f, gain_r, off_f, off_r, alpha)`` [N s/m, -];
         None: the tuned defaults of ``agents/gains/semi_active.json``.
     """
+
+    FIELD_CHOICES: ClassVar[dict[str, tuple[str, ...]]] = RideSettings.FIELD_CHOICES | {
+        "objective": tuple(OBJECTIVES), "action_mode": ACTION_MODES, "inner_law": tuple(LAW_KEYS)}
 
     scenario: str | Scenario | TrainingSampler = "training"  # a name is resolved at construction
     objective: str = "average"
@@ -192,7 +195,7 @@ class EnvSettings(RideSettings):
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvSettings:
-        known = set(cls.__dataclass_fields__)
+        known = {f.name for f in fields(cls)}
         unknown = set(kwargs) - known
         if unknown:
             raise ValueError(f"unknown setting(s) {sorted(unknown)}; known: {sorted(known)}")

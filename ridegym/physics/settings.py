@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Self
+from typing import Any, ClassVar, Self
 
 from ridegym.core.checks import is_number
 from ridegym.physics.actions import DampingRange
@@ -49,6 +49,8 @@ OBSERVATIONS = ("sensors", "full")
 class RideSettings:
     """Simulation settings (module table); invalid values raise ValueError naming the field."""
 
+    #: the allowed values of the fields that have a fixed set (command-line choices, :mod:`ridegym.core.field_flags`)
+    FIELD_CHOICES: ClassVar[dict[str, tuple[str, ...]]] = {"delay_model": DELAY_MODELS, "observation": OBSERVATIONS}
     params: VehicleParams = field(default_factory=VehicleParams)
     physics_hz: float = 10_000
     control_hz: float = 100
