@@ -46,3 +46,17 @@ def test_writer_puts_each_named_quantity_at_its_index():
     assert np.isclose(obs["time_s"], s[dyn.S_T], rtol=1e-6)
     layout = ob.observation_layout("full")
     assert [f["name"] for f in layout] == list(ob.FULL_NAMES) and layout[0]["unit"] == "bar"
+
+
+def test_the_writer_is_written_from_the_kernels_rows(monkeypatch):
+    """A row added to the kernel's sources is a line of the writer, at its index, with no edit of
+    the writer; the layout's names are the rows' names in order."""
+    from ridegym.physics import dynamics as dyn
+    from ridegym.physics.observation import FULL_NAMES
+
+    assert tuple(r[0] for r in dyn.FULL_OBS_SOURCES) == FULL_NAMES
+    extra = ("front_contact_distance_m", dyn.OBS_STATE, dyn.S_X, 0, 0, 0.0)
+    monkeypatch.setattr(dyn, "FULL_OBS_SOURCES", dyn.FULL_OBS_SOURCES + (extra,))
+    source = dyn._observation_writer_source()
+    assert source.splitlines()[-1] == f"            o[{len(FULL_NAMES)}] = s[{dyn.S_X}]"
+    assert "        o[8] = min(max(s[14] + a * s[15], -490.5), 490.5)" in source.splitlines()

@@ -637,45 +637,85 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
         state[i, S_BRAKE], state[i, S_BANK], state[i, S_SPEED] = brake, bank, speed
 
 
-@nb.njit(cache=True)
-def write_observations(state, params, obs, i0, i1):
-    """Fill rows ``i0:i1`` of ``obs`` (N, 16 or 26) float32 from the kernel state (layout:
-    :mod:`ridegym.physics.observation`)."""
-    a, b = params[P_A], params[P_B]
-    acc_max = ACCEL_RANGE_MPS2  # accelerometer full scale (+-50 g)
-    for i in range(i0, i1):
-        s = state[i]
-        o = obs[i]
-        o[0] = s[S_BRAKE]
-        o[1] = s[S_BANK] * (180.0 / np.pi)
-        o[2] = s[S_SPEED]
-        o[3] = s[S_ZFU] - (s[S_Z] + a * s[S_PITCH])
-        o[4] = s[S_ZRU] - (s[S_Z] - b * s[S_PITCH])
-        o[5] = s[S_VFU] - (s[S_VZ] + a * s[S_VPITCH])
-        o[6] = s[S_VRU] - (s[S_VZ] - b * s[S_VPITCH])
-        o[7] = s[S_VPITCH]
-        o[8] = min(max(s[S_AZ] + a * s[S_APITCH], -acc_max), acc_max)
-        o[9] = min(max(s[S_AZ] - b * s[S_APITCH], -acc_max), acc_max)
-        o[10] = s[S_VFU]
-        o[11] = s[S_VRU]
-        o[12] = s[S_CFC]
-        o[13] = s[S_CFR]
-        o[14] = s[S_CRC]
-        o[15] = s[S_CRR]
-        if obs.shape[1] > N_SENSOR_OBS:
-            o[16] = s[S_Z]
-            o[17] = s[S_PITCH]
-            o[18] = s[S_ZFU]
-            o[19] = s[S_ZRU]
-            o[20] = s[S_VZ]
-            o[21] = min(s[S_FTF], TYRE_FORCE_RANGE_N)
-            o[22] = min(s[S_FTR], TYRE_FORCE_RANGE_N)
-            o[23] = s[S_UF]
-            o[24] = s[S_UR]
-            o[25] = s[S_T]
+# ----------------------------------------------------------------------------- observations
+# How the kernel computes each observation entry from the state, in the layout's order
+# (ridegym.physics.observation names, units and bounds the entries, and checks its names against
+# these): a row ``(name, how, x, y, z, value)``. ``how`` is one of
+#   OBS_STATE     s[x]
+#   OBS_SCALED    s[x] * value
+#   OBS_CAPPED    min(s[x], value)
+#   OBS_FRONT / OBS_REAR          s[x] - (s[y] + a s[z]) / s[x] - (s[y] - b s[z]): a wheel relative
+#                                 to the body's point above the axle
+#   OBS_FRONT_CLIP / OBS_REAR_CLIP  (s[y] + a s[z]) / (s[y] - b s[z]), clipped to +-value
+# so a new entry is one row here (and its name, unit and bound in the layout); the writer follows.
+OBS_STATE, OBS_SCALED, OBS_CAPPED, OBS_FRONT, OBS_REAR, OBS_FRONT_CLIP, OBS_REAR_CLIP = range(7)
+SENSOR_OBS_SOURCES = (
+    ("brake_pressure_bar", OBS_STATE, S_BRAKE, 0, 0, 0.0),
+    ("bank_angle_deg", OBS_SCALED, S_BANK, 0, 0, 180.0 / np.pi),
+    ("speed_mps", OBS_STATE, S_SPEED, 0, 0, 0.0),
+    ("front_travel_m", OBS_FRONT, S_ZFU, S_Z, S_PITCH, 0.0),
+    ("rear_travel_m", OBS_REAR, S_ZRU, S_Z, S_PITCH, 0.0),
+    ("front_travel_rate_mps", OBS_FRONT, S_VFU, S_VZ, S_VPITCH, 0.0),
+    ("rear_travel_rate_mps", OBS_REAR, S_VRU, S_VZ, S_VPITCH, 0.0),
+    ("pitch_rate_radps", OBS_STATE, S_VPITCH, 0, 0, 0.0),
+    ("front_body_accel_mps2", OBS_FRONT_CLIP, 0, S_AZ, S_APITCH, ACCEL_RANGE_MPS2),
+    ("rear_body_accel_mps2", OBS_REAR_CLIP, 0, S_AZ, S_APITCH, ACCEL_RANGE_MPS2),
+    ("front_wheel_velocity_mps", OBS_STATE, S_VFU, 0, 0, 0.0),
+    ("rear_wheel_velocity_mps", OBS_STATE, S_VRU, 0, 0, 0.0),
+    ("front_compression_damping_nspm", OBS_STATE, S_CFC, 0, 0, 0.0),
+    ("front_rebound_damping_nspm", OBS_STATE, S_CFR, 0, 0, 0.0),
+    ("rear_compression_damping_nspm", OBS_STATE, S_CRC, 0, 0, 0.0),
+    ("rear_rebound_damping_nspm", OBS_STATE, S_CRR, 0, 0, 0.0),
+)
+FULL_OBS_SOURCES = SENSOR_OBS_SOURCES + (
+    ("heave_m", OBS_STATE, S_Z, 0, 0, 0.0),
+    ("pitch_rad", OBS_STATE, S_PITCH, 0, 0, 0.0),
+    ("front_wheel_m", OBS_STATE, S_ZFU, 0, 0, 0.0),
+    ("rear_wheel_m", OBS_STATE, S_ZRU, 0, 0, 0.0),
+    ("heave_rate_mps", OBS_STATE, S_VZ, 0, 0, 0.0),
+    ("front_tyre_force_n", OBS_CAPPED, S_FTF, 0, 0, TYRE_FORCE_RANGE_N),
+    ("rear_tyre_force_n", OBS_CAPPED, S_FTR, 0, 0, TYRE_FORCE_RANGE_N),
+    ("road_front_m", OBS_STATE, S_UF, 0, 0, 0.0),
+    ("road_rear_m", OBS_STATE, S_UR, 0, 0, 0.0),
+    ("time_s", OBS_STATE, S_T, 0, 0, 0.0),
+)
+N_SENSOR_OBS = len(SENSOR_OBS_SOURCES)  # entries of the "sensors" observation; "full" appends the model state
+N_FULL_OBS = len(FULL_OBS_SOURCES)
+# each row as the writer's line (``s``: the slot's state row, ``a``, ``b``: CoG to the front / rear axle)
+_OBS_EXPRESSIONS = {
+    OBS_STATE: "s[{x}]", OBS_SCALED: "s[{x}] * {value!r}", OBS_CAPPED: "min(s[{x}], {value!r})",
+    OBS_FRONT: "s[{x}] - (s[{y}] + a * s[{z}])", OBS_REAR: "s[{x}] - (s[{y}] - b * s[{z}])",
+    OBS_FRONT_CLIP: "min(max(s[{y}] + a * s[{z}], -{value!r}), {value!r})",
+    OBS_REAR_CLIP: "min(max(s[{y}] - b * s[{z}], -{value!r}), {value!r})",
+}
 
 
-N_SENSOR_OBS = 16  # entries of the "sensors" observation; "full" appends the model state
+def _observation_writer_source() -> str:
+    """The writer's code, one line per row of :data:`FULL_OBS_SOURCES` with its indices and values
+    written in (a float's repr is the same float): straight code, as fast as a writer by hand."""
+    lines = ["def write_observations(state, params, obs, i0, i1):",
+             "    a, b = params[P_A], params[P_B]",
+             f"    full = obs.shape[1] > {N_SENSOR_OBS}",
+             "    for i in range(i0, i1):",
+             "        s = state[i]",
+             "        o = obs[i]"]
+    for e, (_, how, x, y, z, value) in enumerate(FULL_OBS_SOURCES):
+        if e == N_SENSOR_OBS:
+            lines.append("        if full:")
+        indent = " " * (8 if e < N_SENSOR_OBS else 12)
+        lines.append(f"{indent}o[{e}] = " + _OBS_EXPRESSIONS[how].format(x=x, y=y, z=z, value=value))
+    return "\n".join(lines) + "\n"
+
+
+# compiled with this file as its source, so numba's cache of it (and of the kernels that call it)
+# follows this file, where the rows are
+exec(compile(_observation_writer_source(), __file__, "exec"), globals())  # noqa: S102  # our own rows, no input
+write_observations = nb.njit(cache=True)(write_observations)  # type: ignore[name-defined]  # noqa: F821
+write_observations.__doc__ = (
+    """Fill rows ``i0:i1`` of ``obs`` (N, 16 or 26) float32 from the kernel state, each entry as its row
+    of :data:`FULL_OBS_SOURCES` says (layout: :mod:`ridegym.physics.observation`).""")
+
+
 # how control_step reads its commands: actions in [-1, 1] mapped linearly or in ratio (the env),
 # damping [N s/m] as they are (a controller, ridegym.envs.evaluation.drive), or the settings of a
 # semi-active law run inside the step (ridegym.physics.laws: its gains, or residual factors on its output)

@@ -53,9 +53,10 @@ __all__ = [
     "write_observations",
 ]
 
-# The layout, written once: (name, unit, meaning). Names, indices, bounds, the docstring table
-# (checked by tests/test_observation_layout.py) and the kernel's writer
-# (:func:`ridegym.physics.dynamics.write_observations`, which reads these indices) all follow from it.
+# The layout, written once: (name, unit, meaning). Names, indices, bounds and the docstring table
+# (checked by tests/test_observation_layout.py) follow from it; how the kernel computes each entry
+# is its row of :data:`ridegym.physics.dynamics.FULL_OBS_SOURCES` (beside the kernel: numba's cache
+# follows one source file), which :func:`~ridegym.physics.dynamics.write_observations` reads.
 SENSOR_FIELDS: tuple[tuple[str, str, str], ...] = (
     ("brake_pressure_bar", "bar", "front brake line pressure"),
     ("bank_angle_deg", "deg", "bank (roll) angle"),
@@ -88,13 +89,19 @@ FULL_FIELDS: tuple[tuple[str, str, str], ...] = SENSOR_FIELDS + (
 )
 SENSOR_NAMES = tuple(f[0] for f in SENSOR_FIELDS)
 FULL_NAMES = tuple(f[0] for f in FULL_FIELDS)
+# the indices of the entries controllers read, from the layout (an entry added before them moves them)
 (OBS_BRAKE, OBS_BANK, OBS_SPEED, OBS_TRAVEL_F, OBS_TRAVEL_R, OBS_RATE_F, OBS_RATE_R, OBS_PITCH_RATE,
- OBS_ACCEL_F, OBS_ACCEL_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R) = range(12)
+ OBS_ACCEL_F, OBS_ACCEL_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R) = (SENSOR_NAMES.index(name) for name in (
+    "brake_pressure_bar", "bank_angle_deg", "speed_mps", "front_travel_m", "rear_travel_m", "front_travel_rate_mps",
+    "rear_travel_rate_mps", "pitch_rate_radps", "front_body_accel_mps2", "rear_body_accel_mps2",
+    "front_wheel_velocity_mps", "rear_wheel_velocity_mps"))
 OBS_DAMPING = slice(SENSOR_NAMES.index("front_compression_damping_nspm"), SENSOR_NAMES.index("rear_rebound_damping_nspm") + 1)
 N_SENSORS = len(SENSOR_NAMES)
 N_FULL = len(FULL_NAMES)
 ACCEL_RANGE_MPS2 = dyn.ACCEL_RANGE_MPS2  # accelerometer full scale
-assert N_SENSORS == dyn.N_SENSOR_OBS, "the kernel's writer and the layout disagree"
+# the kernel writes each entry as its row of dyn.FULL_OBS_SOURCES says: the same names, in the same order
+assert SENSOR_NAMES == tuple(r[0] for r in dyn.SENSOR_OBS_SOURCES), "the kernel's sources and the layout disagree"
+assert FULL_NAMES == tuple(r[0] for r in dyn.FULL_OBS_SOURCES), "the kernel's sources and the layout disagree"
 
 
 def observation_names(kind: str = "sensors") -> tuple[str, ...]:
