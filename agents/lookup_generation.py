@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
-from ridegym.agents.optimise import OBJECTIVES, optimise_passive, passive_batch_width, run_provenance
+from ridegym.agents.optimise import optimise_passive, passive_batch_width, run_provenance
 from ridegym.agents.parallel import BACKENDS, parallel_map
 from ridegym.lookup_tables import TABLE_DIR
 
@@ -44,7 +44,9 @@ from ridegym.controllers.lookup import (
     read_table_with_provenance,
 )
 from ridegym.controllers.passive import N_S_PER_M_PER_N_S_PER_MM, THESIS_DAMPING_COLUMNS
+from ridegym.core.field_flags import add_field_flags
 from ridegym.core.files import atomic_write_text
+from ridegym.envs.episodes import EnvSettings
 from ridegym.physics.engine import RideEngine
 from ridegym.physics.scenarios import BANK_PEAKS_DEG, BRAKE_PEAKS_BAR, make_scenario
 
@@ -218,9 +220,7 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0, 3.0], choices=[0.0, 3.0],
                         help="damper delays to make a table for [ms] (under the thesis's delay model)")
-    parser.add_argument("--objective", default="average", choices=sorted(OBJECTIVES),
-                        help="grip the optimum maximises: average | front | rear")
-    parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
+    add_field_flags(parser, EnvSettings, names=("objective", "physics_hz"), helps={"objective": "grip the optimum maximises"})
     parser.add_argument("--seed", type=int, default=0, help="seed of the optimiser")
     parser.add_argument("--bank-angles-deg", type=float, nargs="+", default=list(BANK_PEAKS_DEG),
                         help="bank angles of the grid [deg] (a reduced grid for a quick look; the thesis's 0-50 deg)")
