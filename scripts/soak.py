@@ -217,8 +217,10 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
     p.add_argument("--steps", type=int, default=1_000_000, help="env steps (vector steps x sub-envs)")
     p.add_argument("--num-envs", type=int, default=64, help="sub-envs of the native vector env")
-    p.add_argument("--damper-delay-s", type=float, default=0.003, help="damper delay [s]")
-    p.add_argument("--control-hz", type=float, default=100, help="control rate [Hz]")
+    from ridegym.core.field_flags import add_field_flags
+    from ridegym.envs.episodes import EnvSettings
+
+    add_field_flags(p, EnvSettings, names=("damper_delay_s", "control_hz"), defaults={"damper_delay_s": 0.003})
     p.add_argument("--sample-every", type=int, default=50_000, help="env steps between RSS samples")
     p.add_argument("--warmup", type=int, default=100_000, help="env steps before the memory baseline")
     p.add_argument("--max-growth", type=float, default=0.05, help="allowed RSS growth after warm-up (fraction)")
