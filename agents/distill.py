@@ -69,20 +69,36 @@ class DistillConfig(DistillEnv):  # type: ignore[misc, valid-type]  # its env fi
     and the distillation's own."""
 
     out_dir: str = "runs/distill/mpc_state_3ms_command"
+    """run folder (its config.json must match; another run's folder is refused)"""
     episodes_per_round: int = 60
-    rounds: int = 3  # round 0: the MPC rides; then DAgger rounds
-    duration_s: float = 3.0  # of the sampled training scenarios
+    """episodes recorded in each round"""
+    rounds: int = 3
+    """round 0: the MPC rides; then DAgger rounds (the policy rides, the MPC labels)"""
+    duration_s: float = 3.0
+    """length of the sampled training scenarios [s]"""
     sampler_seed: int = 7
+    """seed of the training scenario draws"""
     hidden: tuple[int, ...] = (256, 256)
+    """hidden layer widths of the policy network"""
     epochs: int = 80
+    """training epochs per round"""
     batch_size: int = 256
+    """minibatch size"""
     learning_rate: float = 1e-3
+    """AdamW learning rate"""
     weight_decay: float = 1e-4
+    """AdamW weight decay"""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    """seeds of the policies trained on the recorded data (one policy folder each)"""
     workers: int = 2
+    """worker processes recording episodes"""
     n_eval_episodes: int = 16
-    bike_spread: float = 0.3  # > 0: each episode's bike drawn around the thesis's (see _bike); 0: the thesis's bike
-    mpc_changes: dict[str, Any] = field(default_factory=dict)  # MPCSettings overrides
+    """held-out episodes of each policy's evaluation"""
+    bike_spread: float = 0.3
+    """s > 0: each episode's sprung mass, spring and tyre rates scaled by factors drawn in [1 - s, 1 + s] (0: the
+    thesis's bike)"""
+    mpc_changes: dict[str, Any] = field(default_factory=dict)
+    """MPCSettings overrides (not a flag)"""
 
     def __getattr__(self, name: str) -> Any:
         if name in FIXED_SETTINGS:

@@ -125,19 +125,29 @@ class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields
     the env's settings (the fields of :data:`TrainEnv`, one per setting of
     :class:`~ridegym.envs.episodes.EnvSettings`) and the run's own.
 
-    ``out_dir`` None: ``runs/ppo/<name from the settings>`` (see :func:`default_run_dir`).
+    The string under each of the run's own fields is its flag's help (``ridegym train``).
     """
 
     out_dir: str | None = None
+    """run folder (None: runs/ppo/<name from the settings>, e.g. runs/ppo/delay3ms_command_100hz_seed0)"""
     seed: int = 0
-    total_timesteps: int | None = None  # default: the YAML's n_timesteps
-    n_envs: int | None = None  # default: the YAML's n_envs
+    """seed of the training (PPO, the env's scenario draws)"""
+    total_timesteps: int | None = None
+    """environment steps to train for (None: the YAML's n_timesteps)"""
+    n_envs: int | None = None
+    """parallel envs of the native vector env (None: the YAML's n_envs)"""
     eval_freq_steps: int = 50_000
+    """steps between held-out evaluations"""
     n_eval_episodes: int = 16
+    """held-out scenarios of each evaluation"""
     checkpoint_freq_steps: int = 50_000
+    """steps between checkpoints (resume points)"""
     progress_bar: bool = True
+    """show SB3's progress bar (stderr)"""
     tensorboard: bool = True
+    """write tensorboard logs into <run folder>/tb"""
     hyperparams_path: str = str(HYPERPARAMS_PATH)
+    """RL Zoo YAML of the hyperparameters"""
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
 
     def env_settings(self) -> dict[str, Any]:

@@ -24,23 +24,7 @@ import sys
 from ridegym.core.field_flags import add_field_flags
 from ridegym.core.files import load_json_bounded
 
-__all__ = ["build_parser", "parse_args", "main", "FIELD_HELP"]
-
-#: help of the flags of the run's own TrainConfig fields; an env setting's flag has the help its
-#: EnvSettings docstring gives it (ridegym.core.field_flags), so a new setting needs no edit here
-FIELD_HELP = {
-    "out_dir": "run folder (None: runs/ppo/<name from the settings>, e.g. runs/ppo/delay3ms_command_100hz_seed0)",
-    "seed": "seed of the training (PPO, the env's scenario draws)",
-    "total_timesteps": "environment steps to train for (None: the YAML's n_timesteps)",
-    "n_envs": "parallel envs of the native vector env (None: the YAML's n_envs)",
-    "eval_freq_steps": "steps between held-out evaluations",
-    "n_eval_episodes": "held-out scenarios of each evaluation",
-    "checkpoint_freq_steps": "steps between checkpoints (resume points)",
-    "progress_bar": "show SB3's progress bar (stderr)",
-    "tensorboard": "write tensorboard logs into <run folder>/tb",
-    "hyperparams_path": "RL Zoo YAML of the hyperparameters",
-}
-
+__all__ = ["build_parser", "parse_args", "main"]
 
 def build_parser():
     from ridegym.agents.parallel import BACKENDS
@@ -50,7 +34,8 @@ def build_parser():
         pass
 
     parser = argparse.ArgumentParser(prog="ridegym train", description=__doc__, formatter_class=Formatter)
-    add_field_flags(parser, TrainConfig, helps=FIELD_HELP)  # one flag per field, the env's settings included
+    # one flag per field, the env's settings included; the help is each field's docstring
+    add_field_flags(parser, TrainConfig)
     parser.add_argument("--hyperparam", action="append", default=[], metavar="KEY=JSON",
                         help="override one YAML hyperparameter, e.g. --hyperparam gamma=0.99")
     parser.add_argument("--baselines-json", default=None,

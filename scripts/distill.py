@@ -15,26 +15,6 @@ from ridegym.agents.distill import DistillConfig, distill  # noqa: E402
 
 from ridegym.core.field_flags import add_field_flags, flag_values  # noqa: E402
 
-#: help of the distillation's own fields (an env setting's flag has its EnvSettings help)
-HELP = {
-    "out_dir": "run folder (its config.json must match; another run's folder is refused)",
-    "control_hz": "control rate of the policy and the MPC [Hz]",
-    "episodes_per_round": "episodes recorded in each round",
-    "rounds": "round 0: the MPC rides; then DAgger rounds (the policy rides, the MPC labels)",
-    "duration_s": "length of the sampled training scenarios [s]",
-    "sampler_seed": "seed of the training scenario draws",
-    "hidden": "hidden layer widths of the policy network",
-    "epochs": "training epochs per round",
-    "batch_size": "minibatch size",
-    "learning_rate": "AdamW learning rate",
-    "weight_decay": "AdamW weight decay",
-    "seeds": "seeds of the policies trained on the recorded data (one policy folder each)",
-    "workers": "worker processes recording episodes",
-    "n_eval_episodes": "held-out episodes of each policy's evaluation",
-    "bike_spread": "s > 0: each episode's sprung mass, spring and tyre rates scaled by factors drawn in "
-                   "[1 - s, 1 + s] (0: the thesis's bike)",
-}
-
 
 class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
     pass
@@ -42,7 +22,7 @@ class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaults
 
 def parse_args() -> DistillConfig:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=_Formatter)
-    names = add_field_flags(p, DistillConfig, helps=HELP)
+    names = add_field_flags(p, DistillConfig)  # the help: the string under each field
     return DistillConfig(**flag_values(p.parse_args(), names))
 
 
