@@ -60,3 +60,19 @@ def test_the_writer_is_written_from_the_kernels_rows(monkeypatch):
     source = dyn._observation_writer_source()
     assert source.splitlines()[-1] == f"            o[{len(FULL_NAMES)}] = s[{dyn.S_X}]"
     assert "        o[8] = min(max(s[14] + a * s[15], -490.5), 490.5)" in source.splitlines()
+
+
+def test_the_laws_signals_are_the_observations_entries():
+    """The kernel's laws read their signals through the same rows as the writer (one definition
+    of each entry): entry by entry, ``observation_entry`` rounded to float32 is what the writer wrote."""
+    from ridegym.physics import dynamics as dyn
+
+    state = np.random.default_rng(5).normal(0.0, 300.0, (3, dyn.STATE_SIZE))
+    params = dyn.pack_params(ridegym.VehicleParams())
+    obs = np.zeros((3, len(dyn.FULL_OBS_SOURCES)), dtype=np.float32)
+    dyn.write_observations(state, params, obs, 0, 3)
+    a, b = params[dyn.P_A], params[dyn.P_B]
+    for i in range(3):
+        entries = [np.float32(dyn.observation_entry(state[i], a, b, e)) for e in range(obs.shape[1])]
+        assert np.array(entries, dtype=np.float32).tobytes() == obs[i].tobytes()
+    assert dyn.E_RATE_F == ob.OBS_RATE_F and dyn.E_ACCEL_R == ob.OBS_ACCEL_R

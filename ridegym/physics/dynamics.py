@@ -690,6 +690,17 @@ _OBS_EXPRESSIONS = {
 }
 
 
+def _observation_entry_source() -> str:
+    """An inline function of entry ``e`` of the observation, one branch per row: called with a
+    constant ``e`` (the law's signals), it compiles to that row's expression alone."""
+    lines = ["def observation_entry(s, a, b, e):"]
+    for e, (_, how, x, y, z, value) in enumerate(FULL_OBS_SOURCES):
+        lines.append(f"    if e == {e}:")
+        lines.append("        return " + _OBS_EXPRESSIONS[how].format(x=x, y=y, z=z, value=value))
+    lines.append("    return np.nan")
+    return "\n".join(lines) + "\n"
+
+
 def _observation_writer_source() -> str:
     """The writer's code, one line per row of :data:`FULL_OBS_SOURCES` with its indices and values
     written in (a float's repr is the same float): straight code, as fast as a writer by hand."""
@@ -709,8 +720,15 @@ def _observation_writer_source() -> str:
 
 # compiled with this file as its source, so numba's cache of it (and of the kernels that call it)
 # follows this file, where the rows are
-exec(compile(_observation_writer_source(), __file__, "exec"), globals())  # noqa: S102  # our own rows, no input
+exec(compile(_observation_writer_source() + _observation_entry_source(), __file__, "exec"), globals())  # noqa: S102
 write_observations = nb.njit(cache=True)(write_observations)  # type: ignore[name-defined]  # noqa: F821
+observation_entry = nb.njit(cache=True, inline="always")(observation_entry)  # type: ignore[name-defined]  # noqa: F821
+_OBS_INDEX = {row[0]: e for e, row in enumerate(FULL_OBS_SOURCES)}
+# the signals the laws read (ridegym.physics.laws), as the observation gives them
+E_RATE_F, E_WHEEL_F, E_ACCEL_F = (_OBS_INDEX[n] for n in ("front_travel_rate_mps", "front_wheel_velocity_mps",
+                                                           "front_body_accel_mps2"))
+E_RATE_R, E_WHEEL_R, E_ACCEL_R = (_OBS_INDEX[n] for n in ("rear_travel_rate_mps", "rear_wheel_velocity_mps",
+                                                           "rear_body_accel_mps2"))
 write_observations.__doc__ = (
     """Fill rows ``i0:i1`` of ``obs`` (N, 16 or 26) float32 from the kernel state, each entry as its row
     of :data:`FULL_OBS_SOURCES` says (layout: :mod:`ridegym.physics.observation`).""")
@@ -769,16 +787,15 @@ def _law_command(state, params, command, law, actions, lo, hi, map_mode, log_res
     row = law[i]
     code, form, alpha = int(row[L_CODE]), int(row[L_FORM]), row[L_ALPHA]
     law_lo, law_hi = row[L_LO], row[L_HI]
-    acc_max = ACCEL_RANGE_MPS2
     for corner in range(2):
-        if corner == 0:
-            r = np.float64(np.float32(s[S_VFU] - (s[S_VZ] + a_len * s[S_VPITCH])))
-            v_w = np.float64(np.float32(s[S_VFU]))
-            a_b = np.float64(np.float32(min(max(s[S_AZ] + a_len * s[S_APITCH], -acc_max), acc_max)))
+        if corner == 0:  # the observation's entries (its rows), rounded as the observation rounds them
+            r = np.float64(np.float32(observation_entry(s, a_len, b_len, E_RATE_F)))
+            v_w = np.float64(np.float32(observation_entry(s, a_len, b_len, E_WHEEL_F)))
+            a_b = np.float64(np.float32(observation_entry(s, a_len, b_len, E_ACCEL_F)))
         else:
-            r = np.float64(np.float32(s[S_VRU] - (s[S_VZ] - b_len * s[S_VPITCH])))
-            v_w = np.float64(np.float32(s[S_VRU]))
-            a_b = np.float64(np.float32(min(max(s[S_AZ] - b_len * s[S_APITCH], -acc_max), acc_max)))
+            r = np.float64(np.float32(observation_entry(s, a_len, b_len, E_RATE_R)))
+            v_w = np.float64(np.float32(observation_entry(s, a_len, b_len, E_WHEEL_R)))
+            a_b = np.float64(np.float32(observation_entry(s, a_len, b_len, E_ACCEL_R)))
         gain, off = row[L_GAIN_F + corner], row[L_OFF_F + corner]
         if map_mode == MAP_LAW_GAINS:  # the actions scale this step's gain and off value of each corner
             gain = min(max(gain * math.exp(min(max(actions[i, 2 * corner], -1.0), 1.0) * log_residual), lo), hi)
