@@ -65,3 +65,33 @@ def test_reset_observation_reads_the_solved_start_state():
     assert obs["front_tyre_force_n"] > p.front_static_tyre_load_n + 300.0  # 8 bar: 318 N of load transfer
     assert np.isclose(obs["front_tyre_force_n"] + obs["rear_tyre_force_n"],
                       p.front_static_tyre_load_n + p.rear_static_tyre_load_n, rtol=1e-6)
+
+
+def test_the_writer_is_written_from_the_kernels_rows(monkeypatch):
+    """A row added to the kernel's sources is a line of the writer, at its index, with no edit of
+    the writer; the layout's names are the rows' names in order."""
+    from ridegym.physics import dynamics as dyn
+    from ridegym.physics.observation import FULL_NAMES
+
+    assert tuple(r[0] for r in dyn.FULL_OBS_SOURCES) == FULL_NAMES
+    extra = ("front_contact_distance_m", dyn.OBS_STATE, dyn.S_X, 0, 0, 0.0)
+    monkeypatch.setattr(dyn, "FULL_OBS_SOURCES", dyn.FULL_OBS_SOURCES + (extra,))
+    source = dyn._observation_writer_source()
+    assert source.splitlines()[-1] == f"            o[{len(FULL_NAMES)}] = s[{dyn.S_X}]"
+    assert "        o[8] = min(max(s[14] + a * s[15], -490.5), 490.5)" in source.splitlines()
+
+
+def test_the_laws_signals_are_the_observations_entries():
+    """The kernel's laws read their signals through the same rows as the writer (one definition
+    of each entry): entry by entry, ``observation_entry`` rounded to float32 is what the writer wrote."""
+    from ridegym.physics import dynamics as dyn
+
+    state = np.random.default_rng(5).normal(0.0, 300.0, (3, dyn.STATE_SIZE))
+    params = dyn.pack_params(ridegym.VehicleParams())
+    obs = np.zeros((3, len(dyn.FULL_OBS_SOURCES)), dtype=np.float32)
+    dyn.write_observations(state, params, obs, 0, 3)
+    a, b = params[dyn.P_A], params[dyn.P_B]
+    for i in range(3):
+        entries = [np.float32(dyn.observation_entry(state[i], a, b, e)) for e in range(obs.shape[1])]
+        assert np.array(entries, dtype=np.float32).tobytes() == obs[i].tobytes()
+    assert dyn.E_RATE_F == ob.OBS_RATE_F and dyn.E_ACCEL_R == ob.OBS_ACCEL_R
