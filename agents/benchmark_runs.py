@@ -95,12 +95,15 @@ def learned_name(kind: str, delay_ms: float, delay_model: str) -> str:
 
 def policy_name(card: dict) -> str:
     """The controller name of a policy from its card: its kind (``ppo``, ``ppo_residual``,
-    ``ppo_gains``, ``mpc_distilled`` for a distilled one) and the delay configuration it was
+    ``ppo_gains``, ``mpc_distilled`` for a distilled one, ``ppo_finetuned`` for PPO started from a
+    policy folder) and the delay configuration it was
     trained at, as the registry names them (``ppo_3ms_command``, :func:`learned_name`)."""
     settings = card.get("settings", {})
     mode = settings.get("action_mode", "damping")
     if str(card.get("algo", "")).startswith("BC"):  # behaviour cloning (agents/distill.py)
         kind = "mpc_distilled"
+    elif card.get("initialisation") and mode == "damping":  # PPO started from a policy folder (agents/finetune.py)
+        kind = "ppo_finetuned"
     else:
         kind = {"damping": "ppo", "law_residual": "ppo_residual", "law_gains": "ppo_gains"}.get(mode, f"ppo_{mode}")
     delay_ms = 1000.0 * float(settings.get("damper_delay_s", 0.0))

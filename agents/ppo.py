@@ -34,6 +34,7 @@ from ridegym.controllers.policy_format import (
     check_normalisation,
     parse_policy_kwargs,
     policy_card_fields,
+    read_policy_folder,
     sha256,
     write_policy_files,
 )
@@ -43,8 +44,8 @@ from ridegym.core.files import atomic_write_bytes, load_json_bounded, output_set
 from ridegym.envs.episodes import LAW_FIELDS, EnvSettings
 from ridegym.physics.scenarios import Scenario, TrainingSampler
 
-__all__ = ["TrainConfig", "TrainEnv", "ENV_FIELDS", "CARD_SETTINGS", "card_settings", "train", "load_hyperparams",
-           "held_out_scenarios", "default_run_dir", "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
+__all__ = ["TrainConfig", "finetune_config", "TrainEnv", "ENV_FIELDS", "CARD_SETTINGS", "card_settings", "train",
+           "load_hyperparams", "held_out_scenarios", "default_run_dir", "evaluation_entry", "HYPERPARAMS_PATH", "RUNS_DIR"]
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
@@ -149,6 +150,12 @@ class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields
     hyperparams_path: str = str(HYPERPARAMS_PATH)
     """RL Zoo YAML of the hyperparameters"""
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
+    init_from: str | None = None
+    """policy folder to start from: its actor and its observation normalisation (frozen) are copied,
+    its env settings and the fine-tuning hyperparameters used (agents/finetune.py); None: from scratch"""
+    critic_warmup_steps: int | None = None
+    """with --init-from: environment steps during which only the critic learns, before the actor moves
+    (None: agents/finetune.py's DEFAULT_CRITIC_WARMUP_STEPS)"""
 
     def env_settings(self) -> dict[str, Any]:
         """The env's keyword settings (:func:`card_settings`)."""
@@ -156,6 +163,33 @@ class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields
 
     def run_dir(self) -> Path:
         return Path(self.out_dir) if self.out_dir else default_run_dir(self)
+
+
+def finetune_config(folder: str | Path, critic_warmup_steps: int | None = None, **overrides: Any) -> TrainConfig:
+    """A :class:`TrainConfig` that fine-tunes the policy folder (:mod:`ridegym.agents.finetune`):
+    its env settings (observation, features, delay, rates), its hidden layers and activation for
+    the actor and a critic as wide, the hyperparameters of
+    :data:`~ridegym.agents.finetune.FINETUNE_HYPERPARAMS_PATH`; ``overrides`` replace any field
+    (``extra_hyperparams`` are merged over the folder's architecture).
+
+    :raises ValueError: naming the folder when it has no weights or its card holds a setting a
+        training run does not have."""
+    from ridegym.agents.finetune import FINETUNE_HYPERPARAMS_PATH, actor_settings
+
+    actor = actor_settings(folder)
+    torch_name = {v: k for k, v in ACTIVATIONS.items()}[actor["activation"]]
+    yaml_kwargs = _policy_kwargs(load_hyperparams(FINETUNE_HYPERPARAMS_PATH))  # its log_std_init, say
+    architecture = {"policy_kwargs": yaml_kwargs | {"activation_fn": torch_name,
+                                                    "net_arch": {"pi": actor["hidden"], "vf": actor["hidden"]}}}
+    extra = architecture | dict(overrides.pop("extra_hyperparams", {}))
+    fields = {f for f in TrainConfig.__dataclass_fields__}
+    settings = dict(actor["settings"])
+    unknown = sorted(set(settings) - fields)
+    if unknown:  # a setting the run could not reproduce would train the actor on another env
+        raise ValueError(f"policy folder {folder}: its card's settings {unknown} are not training settings")
+    return TrainConfig(**(settings | dict(init_from=str(Path(folder)), critic_warmup_steps=critic_warmup_steps,
+                                          hyperparams_path=str(FINETUNE_HYPERPARAMS_PATH),
+                                          extra_hyperparams=extra) | overrides))
 
 
 def _flag_words(settings: dict[str, Any]) -> str:
@@ -212,6 +246,9 @@ def _run_identity(config: TrainConfig, hp: dict[str, Any], n_envs: int) -> dict[
         "settings": config.env_settings(), "seed": config.seed, "n_envs": n_envs,
         "hyperparams": {k: v for k, v in hp.items() if k != "n_timesteps"},
         "eval_freq_steps": config.eval_freq_steps, "n_eval_episodes": config.n_eval_episodes,
+        # a fine-tuning run is also the policy it starts from (by its weights' hash) and its warm-up
+        **({"init_from": {"policy": config.init_from, "files": read_policy_folder(config.init_from).card["files"]},
+            "critic_warmup_steps": config.critic_warmup_steps} if config.init_from else {}),
     }, default=str))
 
 
@@ -463,6 +500,15 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     try:
         model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)
+        initialisation: dict[str, Any] | None = None
+        freeze = None
+        if config.init_from:
+            from ridegym.agents.finetune import ActorFreeze, initialise_from_folder, warmup_steps
+
+            # copied before a checkpoint is looked for: the checkpoint then replaces the weights, and
+            # the folder's normalisation stays frozen either way
+            initialisation = initialise_from_folder(model, venv, config.init_from)
+            freeze = ActorFreeze(warmup_steps(config.critic_warmup_steps))
         resume, skipped = _latest_checkpoint(ckpt_dir, identity_sha, model, venv)
         history: list[dict[str, Any]] = []
         resumed_from = 0
@@ -497,8 +543,12 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
                 self.next_ckpt = (self.num_timesteps // config.checkpoint_freq_steps + 1) * config.checkpoint_freq_steps
                 self.wall_offset = history[-1]["wall_time_s"] if history else 0.0
                 self.t0 = time.perf_counter()
+                if initialisation is not None and not history:
+                    self.evaluate()  # step 0: the policy it starts from, as copied
 
             def _on_rollout_start(self) -> None:
+                if freeze is not None:  # the update after this rollout: the critic alone during the warm-up
+                    freeze.apply(self.model)
                 if self.num_timesteps >= self.next_ckpt:
                     _write_checkpoint(ckpt_dir, self.model, venv, identity_sha)
                     self.next_ckpt = (self.num_timesteps // config.checkpoint_freq_steps + 1) * config.checkpoint_freq_steps
@@ -566,6 +616,12 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
                                  if k not in ("damper_delay_s", "delay_model", "control_hz")
                                  and (v != _ENV_DEFAULTS[k] or k in LAW_FIELDS)),
         }
+        if initialisation is not None:
+            card["initialisation"] = initialisation
+            from ridegym.agents.finetune import warmup_steps
+
+            card["critic_warmup_steps"] = warmup_steps(config.critic_warmup_steps)
+            card["command"] += f" --init-from {config.init_from} --critic-warmup-steps {card['critic_warmup_steps']}"
         card["architecture"]["log_std_init"] = pk.get("log_std_init")
         weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
         return write_policy_files(out, card, weights, stats, {EVAL: eval_json, RUN_FILE: (out / RUN_FILE).read_bytes()})

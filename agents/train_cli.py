@@ -9,6 +9,11 @@ checkpoints and tensorboard logs beside them. A finished run is never overwritte
 another configuration in the folder is refused. Needs the ``train`` extra.
 Hyperparameters: agents/hyperparams/ppo.yml (the RL Zoo file).
 
+Fine-tuning: ``ridegym train --init-from agents/policies/mpc_distilled_delay0ms_seed0`` starts PPO
+from that folder's actor and observation normalisation (frozen), on its env settings, with
+agents/hyperparams/finetune.yml; the critic learns alone for --critic-warmup-steps first
+(agents/finetune.py). Settings given on the command line replace the folder's.
+
 The run folder is a policy folder: ``ridegym benchmark --policy <run folder>`` benchmarks it
 (named from its card, e.g. ppo_3ms_command) and ``ridegym simulate SCENARIO --policy <run folder>``
 rides one scenario with it.
@@ -71,6 +76,18 @@ def parse_args(argv: list[str] | None = None, sweep: dict | None = None):
             baselines = load_json_bounded(baselines_path)
         except (OSError, ValueError) as exc:
             parser.error(f"--baselines-json: {' '.join(str(exc).split())}")
+    if args.get("init_from"):  # fine-tuning: the folder's settings and architecture, but what was given
+        from dataclasses import fields
+
+        from ridegym.agents.ppo import finetune_config
+
+        defaults = {f.name: f.default for f in fields(TrainConfig)}
+        folder = args.pop("init_from")
+        given = {k: v for k, v in args.items() if v != defaults.get(k)}
+        try:
+            return finetune_config(folder, **given, extra_hyperparams=extra), baselines
+        except ValueError as exc:
+            parser.error(f"--init-from: {' '.join(str(exc).split())}")
     return TrainConfig(**args, extra_hyperparams=extra), baselines
 
 

@@ -30,7 +30,7 @@ def test_reproduction_jobs_and_bad_input():
     assert exc.value.code == 2
 
 
-@pytest.mark.slow  # about 7 s on a busy machine (the plots' first matplotlib import); the folder's parts are tested in the default layer
+@pytest.mark.slow  # about 7 s on a busy machine (the plots' first matplotlib import); its parts are tested in the default layer
 def test_benchmark_main_writes_the_quick_folder(tmp_path, monkeypatch, capsys):
     from ridegym.agents.benchmark import main
     from ridegym.agents.benchmark_report import HEADLINE_LABELS

@@ -103,7 +103,7 @@ def _snapshot(final: Path) -> set[str] | None:
         os.close(fd)
 
 
-@pytest.mark.slow  # two writer processes, about 10 s; the race it found is tested directly by test_a_set_replaced_while_it_is_checked_is_looked_at_again
+@pytest.mark.slow  # two writer processes, about 10 s; the race it found: test_a_set_replaced_while_it_is_checked_...
 def test_two_concurrent_runs_never_leave_a_mixed_set(tmp_path: Path):
     final = tmp_path / "results"
     env = dict(os.environ, PYTHONPATH=str(REPO))
