@@ -39,13 +39,14 @@ from ridegym.agents.bounds import bound_scenarios
 from ridegym.agents.stats import iqm_interval
 
 from ridegym.controllers.policy_format import read_policy_folder
+from ridegym.controllers.registry import RunSettings
 from ridegym.envs.suites import BUILTIN_SUITE, load_suite
 from ridegym.physics.params import VehicleParams
 from ridegym.physics.scenarios import Scenario
 from ridegym.physics.settings import delay_label
 
 __all__ = ["Variant", "VARIANTS", "BIKES", "EVALUATIONS", "CLASSIC_LAWS", "CLASSIC_RATES_HZ", "OOD_SUITE",
-           "ablation_jobs", "run_ablation", "family_ratios", "summary", "markdown"]
+           "reference_controllers", "ablation_jobs", "run_ablation", "family_ratios", "summary", "markdown"]
 
 ABLATION_DIR = POLICY_DIR / "ablation"
 OOD_SUITE = BUILTIN_SUITE.parent / "ood.yaml"
@@ -140,6 +141,21 @@ def _suite(name: str) -> tuple[tuple[str, Scenario], ...]:
     raise ValueError(f"unknown ablation suite {name!r}")
 
 
+def reference_controllers(suite: str, delay_ms: int, delay_model: str,
+                          classic_rates_hz: Sequence[int] = CLASSIC_RATES_HZ) -> list[dict]:
+    """What every learned policy is measured against in an evaluation: the passive base, the
+    thesis's and the regenerated tables, the classic laws at each rate, and on the ``bounds``
+    suite the MPC bounds (job dicts: registry ``name``, ``control_hz``, ``key``)."""
+    thesis_table, regenerated_table = RunSettings(damper_delay_ms=delay_ms, delay_model=delay_model).table_names
+    controllers = [dict(name="passive_base", control_hz=100, key="passive_base"),
+                   dict(name=regenerated_table, control_hz=100, key="regenerated_table"),
+                   dict(name=thesis_table, control_hz=100, key="thesis_table")]
+    controllers += [dict(name=law, control_hz=hz, key=f"{law}@{hz}") for law in CLASSIC_LAWS for hz in classic_rates_hz]
+    if suite == "bounds":
+        controllers += [dict(name=b, control_hz=100, key=b) for b in BOUNDS]
+    return controllers
+
+
 def ablation_jobs(variants: Sequence[Variant] = VARIANTS,
                   evaluations: Sequence[tuple[str, str, int, str]] = EVALUATIONS,
                   policy_dir: Path = POLICY_DIR, classic_rates_hz: Sequence[int] = CLASSIC_RATES_HZ) -> list[dict]:
@@ -147,13 +163,7 @@ def ablation_jobs(variants: Sequence[Variant] = VARIANTS,
     and every policy folder of every variant evaluated there; a variant without folders is skipped."""
     jobs = []
     for suite, bike, ms, model in evaluations:
-        regen_ms = 3 if (ms == 3 and model == "thesis") else 0  # constant damping: the command delay changes nothing
-        controllers = [dict(name="passive_base", control_hz=100, key="passive_base"),
-                       dict(name=f"regenerated_lookup_{regen_ms}ms", control_hz=100, key="regenerated_table"),
-                       dict(name=f"thesis_lookup_{3 if ms == 3 else 0}ms", control_hz=100, key="thesis_table")]
-        controllers += [dict(name=law, control_hz=hz, key=f"{law}@{hz}") for law in CLASSIC_LAWS for hz in classic_rates_hz]
-        if suite == "bounds":
-            controllers += [dict(name=b, control_hz=100, key=b) for b in BOUNDS]
+        controllers = reference_controllers(suite, ms, model, classic_rates_hz)
         for v in variants:
             pattern = _folders_at(v, ms, model)
             for folder in ([] if pattern is None else variant_folders(replace(v, folders=pattern), policy_dir)):

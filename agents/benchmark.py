@@ -61,7 +61,7 @@ from ridegym.agents.benchmark_runs import (
 from ridegym.agents.parallel import BACKENDS
 from ridegym.agents.provenance import provenance_line
 
-from ridegym.controllers.registry import CONTROLLERS, controller_names
+from ridegym.controllers.registry import CONTROLLERS, RunSettings, controller_names
 from ridegym.core.files import atomic_write_bytes, check_output_folder, check_writable, output_set
 from ridegym.physics.settings import DELAY_MODELS, parse_delay_label
 
@@ -190,7 +190,9 @@ def target_report(df: pd.DataFrame, delay: str) -> str:
 
     per = ratios_to_passive(df[df.delay == delay], ["controller", "policy", "control_hz", "family"], context=())
     ms, model = parse_delay_label(delay)
-    regen_ms = 3 if (ms == 3 and model == "thesis") else 0  # constant damping: the command delay changes nothing
+    run = RunSettings(damper_delay_ms=ms, delay_model=model)  # which tables serve this delay: the registry's rule
+    regen_ms = run.regenerated_table_delay_ms
+    thesis_table, regenerated_table = run.table_names
     ref = per[per.policy == ""].set_index(["controller", "family"])["ratio"]
     laws = per[per.controller.isin(FEEDBACK)]
     best = laws.loc[laws.groupby("family")["ratio"].idxmax()].set_index("family")
@@ -208,8 +210,7 @@ def target_report(df: pd.DataFrame, delay: str) -> str:
         for f in families:
             seeds = mine[mine.family == f].ratio.to_numpy()
             cells = []
-            for denom in (ref.get((f"regenerated_lookup_{regen_ms}ms", f)),
-                          ref.get((f"thesis_lookup_{3 if ms == 3 else 0}ms", f)),
+            for denom in (ref.get((regenerated_table, f)), ref.get((thesis_table, f)),
                           best.loc[f, "ratio"]):
                 if denom is None or not denom > 0:
                     cells.append("- (every episode failed)")

@@ -103,9 +103,10 @@ def _suffix(delay: str) -> str:
 
 def _tables(delay: str) -> tuple[str, str]:
     """The thesis's table and the regenerated table made for ``delay`` (registry names)."""
+    from ridegym.controllers.registry import RunSettings
+
     ms, model = parse_delay_label(delay)
-    regen = 3 if (ms == 3 and model == "thesis") else 0  # constant damping: the command delay changes nothing
-    return f"thesis_lookup_{3 if ms == 3 else 0}ms", f"regenerated_lookup_{regen}ms"
+    return RunSettings(damper_delay_ms=ms, delay_model=model).table_names
 
 
 def _learned(df: pd.DataFrame) -> list[str]:

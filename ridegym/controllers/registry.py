@@ -73,6 +73,11 @@ class RunSettings:
         so its optimum is the no-delay one)."""
         return 3 if (self.damper_delay_ms == 3 and self.delay_model == "thesis") else 0
 
+    @property
+    def table_names(self) -> tuple[str, str]:
+        """The registry names of the thesis's table and of the regenerated table that serve this run."""
+        return f"thesis_lookup_{self.table_delay_ms}ms", f"regenerated_lookup_{self.regenerated_table_delay_ms}ms"
+
 
 class RegisteredController(Controller, Protocol):
     """What a factory makes: a controller (``reset`` / ``act``) that can carry its registry name."""
