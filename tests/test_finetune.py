@@ -41,6 +41,7 @@ def warmed(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow  # trains (about 10-20 s with the first torch import)
 def test_first_evaluation_is_the_folders_policy(warmed: Path):
     card = json.loads((warmed / "card.json").read_text())
     first = card["evaluations"][0]
@@ -51,6 +52,7 @@ def test_first_evaluation_is_the_folders_policy(warmed: Path):
     assert first["average_grip_index"] == pytest.approx(reference, rel=2e-3)
 
 
+@pytest.mark.slow  # trains (about 10-20 s with the first torch import)
 def test_the_critic_learns_alone_during_the_warm_up(warmed: Path):
     clone = read_policy_folder(CLONE).weights
     tuned = read_policy_folder(warmed).weights
@@ -68,6 +70,7 @@ def test_the_critic_learns_alone_during_the_warm_up(warmed: Path):
         np.testing.assert_array_equal(np.asarray(stored[key]), np.asarray(read_policy_folder(CLONE).normalisation[key]))
 
 
+@pytest.mark.slow  # trains (about 10-20 s with the first torch import)
 def test_after_the_warm_up_the_actor_moves_and_the_folder_reproduces(tmp_path: Path):
     out = tmp_path / "tuned"
     train(_config(out, 128, warmup=64))
