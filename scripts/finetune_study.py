@@ -18,7 +18,7 @@ import argparse
 import glob
 import os
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -35,6 +35,7 @@ from ridegym.agents.benchmark_runs import learned_name  # noqa: E402
 from ridegym.agents.stats import iqm_interval  # noqa: E402
 
 from ridegym.controllers.policy_format import read_policy_folder  # noqa: E402
+from ridegym.core.field_flags import add_field_flags  # noqa: E402
 from ridegym.core.files import atomic_write_bytes  # noqa: E402
 from ridegym.physics.settings import delay_label  # noqa: E402
 
@@ -85,10 +86,11 @@ def _pairs(clones: list[str], tuned: list[str]) -> list[tuple[str, str]]:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for f in fields(Args):
-        kind = int if f.type in ("int", int) else str
-        p.add_argument("--" + f.name.replace("_", "-"), type=kind, default=f.default, help=f"{f.name} (default {f.default})")
+    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
+    add_field_flags(p, Args)  # a flag per field, its help the string under it
     args = Args(**vars(p.parse_args()))
     clones, tuned = _folders(args.clones), _folders(args.finetuned)
     pairs = _pairs(clones, tuned)

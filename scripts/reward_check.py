@@ -22,12 +22,17 @@ import pandas as pd
 from ridegym.agents.benchmark_runs import scored
 from scipy.stats import spearmanr
 
+from ridegym.core.field_flags import add_field_flags
+
 
 @dataclass
 class Args:
     csv: str = "docs/benchmark_results.csv"
+    """the benchmark's per-episode rows"""
     control_hz: int = 100
+    """the control rate whose runs are ranked [Hz]"""
     lowest: int = 3
+    """scenarios listed with the lowest correlation"""
 
 
 def correlations(df: pd.DataFrame, control_hz: int) -> pd.DataFrame:
@@ -58,10 +63,11 @@ def markdown(r: pd.DataFrame, lowest: int) -> str:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--csv", default=Args.csv, help="the benchmark's per-episode rows")
-    p.add_argument("--control-hz", type=int, default=Args.control_hz, help="the control rate whose runs are ranked")
-    p.add_argument("--lowest", type=int, default=Args.lowest, help="scenarios listed with the lowest correlation")
+    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+        pass
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
+    add_field_flags(p, Args)  # a flag per field, its help the string under it
     args = Args(**vars(p.parse_args()))
     df = pd.read_csv(args.csv, dtype={"policy": str}, keep_default_na=False, na_values={"return": [""]})
     print(markdown(correlations(df, args.control_hz), args.lowest), end="")
