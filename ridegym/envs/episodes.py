@@ -13,6 +13,11 @@ acceleration in g. It is the per-step share of the variance behind the thesis's 
 failure ends the episode with ``failure_penalty_per_step`` times the control steps left (default
 1.0, the per-step penalty of both tyres unloaded): the per-step rewards are never positive, so
 without it ending an episode early would raise the return.
+Under ``grip_measure="capacity"`` the grip terms ``q_f``, ``q_r`` are instead the mean force
+capacity each tyre lost over the step, ``1 - c`` with ``c`` its capacity relative to its static
+capacity (docs/MODEL.md section 8), so the return over an episode of equal steps is ``-n_steps (1
+- average_grip_capacity)`` (tested), and the failure penalty of 1.0 per step is again both tyres
+unloaded (``c = 0``).
 ``objective="average"`` weighs front and rear equally (the thesis's average grip index),
 ``"front"`` uses the front alone (its braking objective), ``"rear"`` the rear.
 """

@@ -70,6 +70,7 @@ def simulate(
     seed: int | None = None,
     *,
     delay_model: str | None = None,
+    grip_measure: str | None = None,
     settings: RideSettings | None = None,
 ) -> SimulationResult:
     """Simulate ``scenario`` (a name, a :class:`Scenario`, or ``"training"`` drawn with ``seed``).
@@ -88,12 +89,15 @@ def simulate(
     uses (:func:`ridegym.physics.metrics.episode_score`: the average grip index, 0.0 for a failed run). A
     failed run's grip indexes (``front_grip_index``, ``rear_grip_index``, ``average_grip_index``)
     are NaN: what they measured before the failure is no score (the trace still holds the forces).
+    With ``grip_measure="capacity"`` the metrics add the capacity figures and ``grip_measure``, the
+    score is ``average_grip_capacity``, and a failed run's capacity figures are NaN too.
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
     s = _settings_for(controller, settings, dict(
         params=params, physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
-        valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model))
+        valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model,
+        grip_measure=grip_measure))
     scen = _scenario(scenario, seed)
     assert scen.duration_s is not None  # resolved at construction
     plan = None
@@ -128,6 +132,7 @@ def simulate_batch(
     engine: RideEngine | None = None,
     *,
     delay_model: str | None = None,
+    grip_measure: str | None = None,
     settings: RideSettings | None = None,
 ) -> list[dict]:
     """Metrics of ``scenario`` for each row of ``dampings`` (N, 4) [N s/m], in one kernel call.
@@ -141,7 +146,7 @@ def simulate_batch(
     c = check_damping(d, (d.shape[0], 4))
     n = c.shape[0]
     overrides = dict(params=params, physics_hz=physics_hz, damper_delay_s=damper_delay_s, valve_lag_s=valve_lag_s,
-                     delay_model=delay_model)
+                     delay_model=delay_model, grip_measure=grip_measure)
     if engine is not None:
         # the engine's own settings rule; contradicting arguments are an error, not ignored
         for name, value in overrides.items():

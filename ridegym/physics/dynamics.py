@@ -23,7 +23,11 @@ Per substep (semi-implicit Euler, fixed ``dt``):
   optionally the pro-dive force ``F_bf tan(caster)`` along the fork;
 * bank: ``k_bank = cos(bank)`` on the spring terms (thesis) or load factor ``1 / cos(bank)`` on
   gravity with the road projected by ``cos(bank)`` (``bank_model="load_factor"``);
-* optional first-order valve lag on the commanded coefficients.
+* optional first-order valve lag on the commanded coefficients;
+* with the ``"capacity"`` grip measure, the force capacity each tyre keeps: its load relaxed in
+  travelled distance (:func:`relaxation_factor`) through the load-sensitive friction
+  (:func:`capacity_ratio`). It feeds the episode sums and the reward alone, never the motion: the
+  vertical load acts on the wheel at once, what lags is the horizontal force the tyre builds.
 
 All arrays are batched over environments (first axis). Nothing here imports gymnasium.
 """
@@ -53,6 +57,10 @@ __all__ = [
     "write_observations",
     "static_offsets",
     "DELAY_MODELS",
+    "GRIP_MEASURES",
+    "friction_ratio",
+    "capacity_ratio",
+    "relaxation_factor",
 ]
 
 # LLVM may fuse multiply-adds and ignore the sign of zero; NaN and inf keep their IEEE meaning,
@@ -71,15 +79,26 @@ S_AIRF, S_AIRR = 20, 21  # continuous time in the air [s]
 S_STEP = 22  # substeps taken this episode
 S_BRAKE, S_BANK, S_SPEED = 23, 24, 25  # inputs at the current time
 S_HYDF, S_HYDR = 26, 27  # damper forces of the hydraulic-lag delay model [N]
-STATE_SIZE = 28
+S_RELF, S_RELR = 28, 29  # relaxed tyre loads of the grip capacity measure [N] (MODEL.md section 3)
+STATE_SIZE = 30
 
 # damper delay models (MODEL.md section 10); the kernel takes the index
 DELAY_MODELS = ("thesis", "command", "hydraulic")
 DELAY_THESIS, DELAY_COMMAND, DELAY_HYDRAULIC = 0, 1, 2
 
+# grip measures (MODEL.md section 8): what the episode sums and the reward's grip terms measure
+GRIP_MEASURES = ("thesis", "capacity")
+GRIP_THESIS, GRIP_CAPACITY = 0, 1
+# the capacity measure's distribution: a histogram of the capacity ratio per wheel, CAP_BINS bins
+# of CAP_BIN_WIDTH from 0 (the last bin holds everything above), for its worst-1 % figure
+CAP_BINS = 400
+CAP_BIN_WIDTH = 0.005
+# load-sensitive friction: mu(Fz) / mu0 never falls below this fraction (the law stays positive)
+MU_FLOOR_FRACTION = 0.1
+
 # ----------------------------------------------------------------------------- timing layout
-T_ROAD_DX, T_SERIES_DT, T_DT, T_VALVE_ALPHA, T_DELAY_MODE, T_HYD_ALPHA, T_WK_EVERY = range(7)
-TIMING_SIZE = 7
+T_ROAD_DX, T_SERIES_DT, T_DT, T_VALVE_ALPHA, T_DELAY_MODE, T_HYD_ALPHA, T_WK_EVERY, T_GRIP = range(8)
+TIMING_SIZE = 8
 
 # ----------------------------------------------------------------------------- params layout
 (
@@ -89,9 +108,9 @@ TIMING_SIZE = 7
     P_LFC, P_LFR, P_LRC, P_LRR, P_KBS, P_CBS,
     P_BRAKE, P_BANKMODEL, P_DAMPSCALE,
     P_MAX_TRAVEL, P_MAX_PITCH, P_MAX_RATE, P_MAX_AIR, P_MAX_PITCH_RATE,
-    P_SEATED, P_PRODIVE, P_FORKCOS,
-) = range(37)
-PARAMS_SIZE = 37
+    P_SEATED, P_PRODIVE, P_FORKCOS, P_RELAX, P_KMU,
+) = range(39)
+PARAMS_SIZE = 39
 
 # runaway limits: beyond them the episode ends with a reason (never a NaN)
 MAX_TRAVEL_M = 0.35  # |suspension travel| [m]: the stops hold well inside this
@@ -106,9 +125,12 @@ TYRE_FORCE_RANGE_N = 100_000.0  # tyre-force full scale in the 'full' observatio
 (
     A_N, A_SF1, A_SF2, A_SR1, A_SR2, A_SAZ1, A_SAZ2, A_SAP1, A_SAP2,
     A_LIFTF, A_LIFTR, A_BUMPF, A_BUMPR, A_MAXCF, A_MAXRF, A_MAXCR, A_MAXRR,
-    A_WK1, A_WK2, A_WKN,
-) = range(20)
-ACC_SIZE = 20
+    A_WK1, A_WK2, A_WKN, A_CAPF, A_CAPR,
+) = range(22)
+# the capacity histograms (front, then rear) follow the sums
+A_CAPHF = 22
+A_CAPHR = A_CAPHF + CAP_BINS
+ACC_SIZE = A_CAPHR + CAP_BINS
 # comfort filter state per slot: box sum, box count, then two states per second-order section
 WK_BOX, WK_COUNT, WK_Z = 0, 1, 2
 B_N, B_DLCF, B_DLCR, B_AZ2 = range(4)
@@ -162,6 +184,8 @@ def pack_params(p: VehicleParams) -> np.ndarray:
     out[P_SEATED] = 1.0 if p.spring_model == "seated" else 0.0
     out[P_PRODIVE] = p.pro_dive_factor
     out[P_FORKCOS] = math.cos(math.radians(p.caster_angle_deg))
+    out[P_RELAX] = p.tyre_relaxation_length_m
+    out[P_KMU] = p.tyre_friction_load_sensitivity
     return out
 
 
@@ -243,6 +267,29 @@ def _tyre_force(defl0, road, road_rate, z_u, v_u, k_tyre, c_tyre, k_scale):
         if tyre < 0.0:
             tyre = 0.0
     return tyre
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def friction_ratio(load_n, static_load_n, k_mu):
+    """Load-sensitive friction ``mu(Fz) / mu0 = 1 + k_mu (Fz - Fz0) / Fz0`` with ``Fz0`` the wheel's
+    static load (Pacejka's pDy2 form, MODEL.md section 3), held at or above ``MU_FLOOR_FRACTION``."""
+    return max(1.0 + k_mu * (load_n - static_load_n) / static_load_n, MU_FLOOR_FRACTION)
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def capacity_ratio(relaxed_load_n, static_load_n, k_mu):
+    """The force capacity ``mu(Fz) Fz`` of a tyre carrying ``relaxed_load_n``, relative to its static
+    capacity ``mu0 Fz0`` (1 at the static load)."""
+    return friction_ratio(relaxed_load_n, static_load_n, k_mu) * relaxed_load_n / static_load_n
+
+
+@nb.njit(cache=True, inline="always", fastmath=FASTMATH)
+def relaxation_factor(speed_mps, dt_s, relaxation_length_m):
+    """Per-substep factor of the tyre's first-order lag in travelled distance,
+    ``1 - exp(-v dt / sigma)`` (1 for ``sigma = 0``: the point contact)."""
+    if relaxation_length_m <= 0.0:
+        return 1.0
+    return -math.expm1(-abs(speed_mps) * dt_s / relaxation_length_m)
 
 
 @nb.njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -331,6 +378,9 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
     road_dx, series_dt, dt = timing[T_ROAD_DX], timing[T_SERIES_DT], timing[T_DT]
     valve_alpha, hyd_alpha = timing[T_VALVE_ALPHA], timing[T_HYD_ALPHA]
     delay_mode, wk_every = int(timing[T_DELAY_MODE]), int(timing[T_WK_EVERY])
+    capacity = int(timing[T_GRIP]) == GRIP_CAPACITY
+    sigma, k_mu = params[P_RELAX], params[P_KMU]
+    inv_bin = 1.0 / CAP_BIN_WIDTH
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
     a, b, h, iyy, g = params[P_A], params[P_B], params[P_H], params[P_IYY], params[P_G]
     wheelbase = a + b
@@ -388,6 +438,8 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
         lift_f = lift_r = bump_f = bump_r = 0.0
         maxcf, maxrf, maxcr, maxrr = acc[i, A_MAXCF], acc[i, A_MAXRF], acc[i, A_MAXCR], acc[i, A_MAXRR]
         blk_f = blk_r = blk_c = 0.0
+        cap_f = cap_r = 0.0
+        rel_f, rel_r = state[i, S_RELF], state[i, S_RELR]
         road_start_i = road_start[i]
         pos = delay_pos[i]
         wk_box = wk_state[i, WK_BOX]
@@ -578,12 +630,28 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
                 # ISO 2631-1 comfort: the heave acceleration averaged over each comfort sample
                 # interval (a box filter before decimation), then weighted
                 wk_box += az
-                # reward sums: dynamic load about the quasi-static load (static + brake transfer)
-                load_factor = g_eff * inv_g
-                q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
-                q_r = (ft_r - (wr * load_factor - transfer)) * inv_wr
-                blk_f += q_f * q_f
-                blk_r += q_r * q_r
+                if capacity:
+                    # the force capacity the tyres keep (MODEL.md section 3): the load relaxed in
+                    # travelled distance, through the load-sensitive friction, over the static capacity;
+                    # the reward's grip terms are the capacity lost
+                    relax = relaxation_factor(speed, dt, sigma)
+                    rel_f += relax * (ft_f - rel_f)
+                    rel_r += relax * (ft_r - rel_r)
+                    c_f = capacity_ratio(rel_f, wf, k_mu)
+                    c_r = capacity_ratio(rel_r, wr, k_mu)
+                    cap_f += c_f
+                    cap_r += c_r
+                    acc[i, A_CAPHF + min(int(c_f * inv_bin), CAP_BINS - 1)] += 1.0
+                    acc[i, A_CAPHR + min(int(c_r * inv_bin), CAP_BINS - 1)] += 1.0
+                    blk_f += 1.0 - c_f
+                    blk_r += 1.0 - c_r
+                else:
+                    # reward sums: dynamic load about the quasi-static load (static + brake transfer)
+                    load_factor = g_eff * inv_g
+                    q_f = (ft_f - (wf * load_factor + transfer)) * inv_wf
+                    q_r = (ft_r - (wr * load_factor - transfer)) * inv_wr
+                    blk_f += q_f * q_f
+                    blk_r += q_r * q_r
                 az_g = az * inv_g
                 blk_c += az_g * az_g
 
@@ -612,6 +680,10 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
         state[i, S_FTF], state[i, S_FTR] = ft_f, ft_r
         state[i, S_UF], state[i, S_UR] = uf, ur
         state[i, S_AIRF], state[i, S_AIRR] = air_f, air_r
+        if capacity:
+            state[i, S_RELF], state[i, S_RELR] = rel_f, rel_r
+            acc[i, A_CAPF] += cap_f
+            acc[i, A_CAPR] += cap_r
         delay_pos[i] = pos
         wk_state[i, WK_BOX] = wk_box
         wk_state[i, WK_COUNT] = wk_every - wk_left
@@ -855,8 +927,7 @@ def static_residual(q, params, brake_bar, cos_bank, road_front_m, road_rear_m):
             + _stop_force(travel_f, 0.0, params[P_LFC], params[P_LFR], params[P_KBS], params[P_CBS]))
     fs_r = (_spring_force(params[P_KR], params[P_SAGR], travel_r, k_scale, floor)
             + _stop_force(travel_r, 0.0, params[P_LRC], params[P_LRR], params[P_KBS], params[P_CBS]))
-    ft_f = _tyre_force(params[P_DTF], road_front_m * r_scale, 0.0, zfu, 0.0, params[P_KTF], 0.0, k_scale)
-    ft_r = _tyre_force(params[P_DTR], road_rear_m * r_scale, 0.0, zru, 0.0, params[P_KTR], 0.0, k_scale)
+    ft_f, ft_r = static_tyre_loads(q, params, cos_bank, road_front_m, road_rear_m)
     brake_force = brake_bar * params[P_BRAKE]
     susp_f = fs_f - brake_force * params[P_PRODIVE]
     out = np.empty(4)
@@ -865,6 +936,19 @@ def static_residual(q, params, brake_bar, cos_bank, road_front_m, road_rear_m):
     out[2] = ft_f - susp_f - params[P_MFU] * g_eff
     out[3] = ft_r - fs_r - params[P_MRU] * g_eff
     return out
+
+
+@nb.njit(cache=True)
+def static_tyre_loads(q, params, cos_bank, road_front_m, road_rear_m):
+    """Front and rear contact forces [N] at rest at ``q = [z, theta, z_fu, z_ru]`` (the tyre force law
+    without its damper), by the bank model's scaling."""
+    if params[P_BANKMODEL] > 0.5:
+        k_scale, r_scale = 1.0, cos_bank
+    else:
+        k_scale, r_scale = cos_bank, 1.0
+    ft_f = _tyre_force(params[P_DTF], road_front_m * r_scale, 0.0, q[2], 0.0, params[P_KTF], 0.0, k_scale)
+    ft_r = _tyre_force(params[P_DTR], road_rear_m * r_scale, 0.0, q[3], 0.0, params[P_KTR], 0.0, k_scale)
+    return ft_f, ft_r
 
 
 def _linear_static_offsets(params: VehicleParams, bank_rad: float, road_front_m: float, road_rear_m: float,

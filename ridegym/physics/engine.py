@@ -26,6 +26,7 @@ from ridegym.physics.settings import RideSettings
 __all__ = ["RideEngine", "SlotState", "check_num_threads", "BASE_DAMPING_N_S_PER_M"]
 
 DELAY_INDEX = {name: i for i, name in enumerate(dyn.DELAY_MODELS)}
+GRIP_INDEX = {name: i for i, name in enumerate(dyn.GRIP_MEASURES)}
 
 
 def check_num_threads(num_threads: object) -> int:
@@ -132,6 +133,7 @@ class RideEngine:
         self.timing[dyn.T_ROAD_DX], self.timing[dyn.T_SERIES_DT], self.timing[dyn.T_DT] = ROAD_DX_M, INPUT_DT_S, self.dt_s
         self.timing[dyn.T_VALVE_ALPHA], self.timing[dyn.T_HYD_ALPHA] = self.valve_alpha, s.hydraulic_alpha
         self.timing[dyn.T_DELAY_MODE], self.timing[dyn.T_WK_EVERY] = DELAY_INDEX[s.delay_model], self.wk_every
+        self.timing[dyn.T_GRIP] = GRIP_INDEX[s.grip_measure]
         self.road = np.zeros((n, 2))
         self.road_start = np.zeros(n)
         self.series = np.zeros((n, 2, SERIES_COLUMNS))
@@ -186,6 +188,8 @@ class RideEngine:
         s[dyn.S_Z:dyn.S_ZRU + 1] = q
         s[dyn.S_BRAKE], s[dyn.S_BANK], s[dyn.S_SPEED] = brake, bank, speed
         s[dyn.S_FTF], s[dyn.S_FTR] = self.params.front_static_tyre_load_n, self.params.rear_static_tyre_load_n
+        # the capacity measure's relaxed loads start at the start's loads: the tyres have rolled at them
+        s[dyn.S_RELF], s[dyn.S_RELR] = dyn.static_tyre_loads(q, self.packed, math.cos(bank), u_front, u_rear)
         damping = BASE_DAMPING_N_S_PER_M if initial_damping_n_s_per_m is None else initial_damping_n_s_per_m
         applied = np.asarray(damping, dtype=np.float64).copy()
         applied[:2] *= self.packed[dyn.P_DAMPSCALE]  # caster projection: fork only
@@ -314,8 +318,9 @@ class RideEngine:
 
     # ------------------------------------------------------------------ read-out
     def metrics(self, i: int) -> dict[str, float | str]:
-        """Thesis indexes and ride metrics of slot ``i`` over the episode so far."""
-        m = metrics_from_sums(self.acc[i], self.params, self.dt_s)
+        """Thesis indexes and ride metrics of slot ``i`` over the episode so far (and the figures of
+        the settings' grip measure)."""
+        m = metrics_from_sums(self.acc[i], self.params, self.dt_s, self.settings.grip_measure)
         return m | {"failure": dyn.FAILURE_REASONS[int(self.status[i])]}
 
     def trace_frame(self, i: int):

@@ -8,12 +8,18 @@
   accelerations, whatever the prose says); plain RMS values are reported beside them;
 * ``heave_wk_rms_mps2``: the ISO 2631-1 frequency-weighted (Wk) RMS of the heave acceleration
   at the CoG, the standard's comfort measure (:mod:`ridegym.physics.comfort`);
+* with the ``"capacity"`` grip measure (``RideSettings.grip_measure``), also the force capacity
+  each tyre keeps, relative to its static capacity (docs/MODEL.md section 8):
+  ``front_grip_capacity``, ``rear_grip_capacity`` (means over the ride), ``average_grip_capacity``
+  (their mean), the ``*_worst_1pct`` figures (the capacity exceeded 99 % of the time, from the
+  kernel's histogram, to a bin of ``CAP_BIN_WIDTH``) and ``grip_measure``.
 
 Indexes compare only runs of equal duration and sample rate (the rest period raises them).
 An RMS below ``RMS_FLOOR`` is taken as the floor, so an undisturbed run gives a large, finite
 index rather than infinity.
 
-The score of an episode (:func:`episode_score`) is its average grip index, and 0.0 for an episode
+The score of an episode (:func:`episode_score`) is its average grip figure of the measure its
+metrics name (:func:`score_key`: the average grip index, or ``average_grip_capacity``), and 0.0 for an episode
 that failed (a non-empty ``failure``): the indexes of a failed run cover only the part before the
 failure, often its calmest, so they never count. Every evaluation (the training callback, the
 tuner, the distillation, the benchmark, the ablation, the policy report) scores by this one rule,
@@ -32,7 +38,11 @@ from ridegym.physics import dynamics as dyn
 from ridegym.physics.params import VehicleParams
 
 __all__ = ["grip_index", "comfort_index", "rms_about_mean", "metrics_from_sums", "metrics_from_trace", "METRIC_NAMES",
-           "GRIP_FIELDS", "Score", "is_failed", "episode_score", "mean_score", "mark_failure"]
+           "GRIP_FIELDS", "Score", "is_failed", "episode_score", "mean_score", "mark_failure", "GRIP_MEASURES",
+           "grip_key", "score_key", "grip_fields", "measure_of", "CAPACITY_NAMES"]
+
+GRIP_MEASURES = dyn.GRIP_MEASURES
+WORST_FRACTION = 0.01  # the capacity measure's second figure: its worst 1 % of the ride
 
 RMS_FLOOR = 1e-9
 
@@ -95,14 +105,46 @@ def _assemble(params: VehicleParams, rms_f: float, rms_r: float, rms_az: float, 
     }
 
 
-def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float) -> dict[str, float]:
-    """Metrics from the kernel's episode accumulators (one row of ``RideEngine.acc``)."""
+CAPACITY_NAMES = (
+    "front_grip_capacity", "rear_grip_capacity", "average_grip_capacity", "front_grip_capacity_worst_1pct",
+    "rear_grip_capacity_worst_1pct", "average_grip_capacity_worst_1pct",
+)
+"""The figures the ``"capacity"`` grip measure adds to the metrics."""
+
+
+def _worst_quantile(histogram: np.ndarray, fraction: float) -> float:
+    """The capacity ratio below which ``fraction`` of the samples of ``histogram`` (the kernel's
+    bins of ``dyn.CAP_BIN_WIDTH``) lie, linear within its bin; 0.0 for no samples."""
+    total = float(histogram.sum())
+    if total <= 0:
+        return 0.0
+    below = np.cumsum(histogram)
+    k = int(np.searchsorted(below, fraction * total))  # the first bin that reaches the fraction
+    before = below[k - 1] if k > 0 else 0.0
+    inside = (fraction * total - before) / histogram[k] if histogram[k] > 0 else 0.0
+    return float((k + inside) * dyn.CAP_BIN_WIDTH)
+
+
+def _capacity_metrics(acc: np.ndarray, n: float) -> dict[str, float]:
+    """The capacity measure's figures (:data:`CAPACITY_NAMES`) from the episode accumulators."""
+    front = acc[dyn.A_CAPF] / n if n > 0 else 0.0
+    rear = acc[dyn.A_CAPR] / n if n > 0 else 0.0
+    worst_f = _worst_quantile(acc[dyn.A_CAPHF:dyn.A_CAPHF + dyn.CAP_BINS], WORST_FRACTION)
+    worst_r = _worst_quantile(acc[dyn.A_CAPHR:dyn.A_CAPHR + dyn.CAP_BINS], WORST_FRACTION)
+    values = (float(front), float(rear), 0.5 * float(front + rear), worst_f, worst_r, 0.5 * (worst_f + worst_r))
+    return dict(zip(CAPACITY_NAMES, values))
+
+
+def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float,
+                      grip_measure: str = "thesis") -> dict[str, float | str]:
+    """Metrics from the kernel's episode accumulators (one row of ``RideEngine.acc``); with the
+    ``"capacity"`` grip measure also its figures and ``grip_measure``."""
     n = acc[dyn.A_N]
     counts = dict(
         lift_f=acc[dyn.A_LIFTF], lift_r=acc[dyn.A_LIFTR], bump_f=acc[dyn.A_BUMPF], bump_r=acc[dyn.A_BUMPR],
         maxc_f=acc[dyn.A_MAXCF], maxr_f=acc[dyn.A_MAXRF], maxc_r=acc[dyn.A_MAXCR], maxr_r=acc[dyn.A_MAXRR],
     )
-    return _assemble(
+    out: dict[str, float | str] = dict(_assemble(
         params,
         _rms_from_sums(n, acc[dyn.A_SF1], acc[dyn.A_SF2]),
         _rms_from_sums(n, acc[dyn.A_SR1], acc[dyn.A_SR2]),
@@ -112,11 +154,18 @@ def metrics_from_sums(acc: np.ndarray, params: VehicleParams, dt_s: float) -> di
         dt_s,
         float(n),
         _rms_from_sums(acc[dyn.A_WKN], acc[dyn.A_WK1], acc[dyn.A_WK2]),
-    )
+    ))
+    if grip_measure == "capacity":
+        out |= _capacity_metrics(acc, float(n))
+        out["grip_measure"] = grip_measure
+    elif grip_measure != "thesis":
+        raise ValueError(f"grip_measure must be one of {GRIP_MEASURES}, got {grip_measure!r}")
+    return out
 
 
 def metrics_from_trace(trace, params: VehicleParams, dt_s: float) -> dict[str, float]:
-    """The same metrics recomputed from a physics-rate trace DataFrame (``simulate().trace``)."""
+    """The same metrics recomputed from a physics-rate trace DataFrame (``simulate().trace``); the
+    thesis's alone (the trace holds no relaxed loads)."""
     ff = trace["front_tyre_force_n"].to_numpy()
     fr = trace["rear_tyre_force_n"].to_numpy()
     tf = trace["front_travel_m"].to_numpy()
@@ -156,6 +205,38 @@ def heave_wk_rms_from_trace(heave_accel_mps2: np.ndarray, dt_s: float) -> float:
 
 #: the grip indexes :func:`mark_failure` replaces by NaN in a failed episode's metrics
 GRIP_FIELDS = ("front_grip_index", "rear_grip_index", "average_grip_index")
+_GRIP_KEYS = {"thesis": "{}_grip_index", "capacity": "{}_grip_capacity"}
+
+
+def _check_measure(grip_measure: object) -> str:
+    if not isinstance(grip_measure, str) or grip_measure not in GRIP_MEASURES:
+        raise ValueError(f"grip_measure must be one of {GRIP_MEASURES}, got {grip_measure!r}")
+    return grip_measure
+
+
+def grip_key(objective: str, grip_measure: str = "thesis") -> str:
+    """The metric of ``objective`` (``"average"``, ``"front"``, ``"rear"``) under ``grip_measure``:
+    ``"front_grip_index"``, ``"average_grip_capacity"``..."""
+    if objective not in ("average", "front", "rear"):
+        raise ValueError(f"objective must be one of ('average', 'front', 'rear'), got {objective!r}")
+    return _GRIP_KEYS[_check_measure(grip_measure)].format(objective)
+
+
+def score_key(grip_measure: str = "thesis") -> str:
+    """The metric an episode is scored by under ``grip_measure``."""
+    return grip_key("average", grip_measure)
+
+
+def grip_fields(grip_measure: str = "thesis") -> tuple[str, ...]:
+    """The grip figures a failed episode's metrics hold as NaN under ``grip_measure``."""
+    return GRIP_FIELDS + (CAPACITY_NAMES if _check_measure(grip_measure) == "capacity" else ())
+
+
+def measure_of(metrics: Mapping[str, Any]) -> str:
+    """The grip measure ``metrics`` were made with: their ``grip_measure``, the thesis's where they
+    name none (a missing value read back from a table, NaN, counts as none)."""
+    measure = metrics.get("grip_measure")
+    return _check_measure(measure) if isinstance(measure, str) else "thesis"
 
 
 class Score(NamedTuple):
@@ -179,8 +260,9 @@ def is_failed(metrics: Mapping[str, Any]) -> bool:
 
 
 def episode_score(metrics: Mapping[str, Any]) -> float:
-    """The score of one episode: its average grip index, 0.0 when it failed (:func:`is_failed`)."""
-    return 0.0 if is_failed(metrics) else float(metrics["average_grip_index"])
+    """The score of one episode: its average grip figure under the measure it names
+    (:func:`measure_of`, :func:`score_key`), 0.0 when it failed (:func:`is_failed`)."""
+    return 0.0 if is_failed(metrics) else float(metrics[score_key(measure_of(metrics))])
 
 
 def mean_score(results: Iterable[Mapping[str, Any]]) -> Score:
@@ -198,11 +280,12 @@ def mean_score(results: Iterable[Mapping[str, Any]]) -> Score:
 
 def mark_failure(metrics: dict[str, Any]) -> dict[str, Any]:
     """``metrics`` with ``failed`` (bool) and ``score`` (:func:`episode_score`); a failed episode's
-    grip indexes (:data:`GRIP_FIELDS`) become NaN, so a mean over them cannot pass for a score."""
+    grip figures (:func:`grip_fields` of its measure) become NaN, so a mean over them cannot pass for
+    a score."""
     out = dict(metrics)
     failed = is_failed(out)
     out["failed"] = failed
     out["score"] = episode_score(out)
     if failed:
-        out.update({name: math.nan for name in GRIP_FIELDS})
+        out.update({name: math.nan for name in grip_fields(measure_of(out))})
     return out

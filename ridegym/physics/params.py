@@ -24,6 +24,9 @@ Options documented in ``docs/MODEL.md``:
   in wheel-travel terms, compresses the fork (absent from the thesis).
 * ``tyre_contact``: ``"point"`` (the thesis) or ``"enveloping"`` (the road seen through a
   contact patch of ``tyre_contact_length_m``, :func:`ridegym.physics.roads.envelope_road`).
+* ``tyre_relaxation_length_m``, ``tyre_friction_load_sensitivity``: the tyre's relaxation length
+  and the load sensitivity of its friction, read by the ``"capacity"`` grip measure alone
+  (:mod:`ridegym.physics.metrics`); the motion does not depend on them.
 
 :meth:`VehicleParams.preset` gives named parameter sets: ``"thesis"`` (the defaults) and
 ``"knock_hill_2013"`` (calibrated to the thesis's logged brake dive, docs/MODEL.md section 11).
@@ -104,6 +107,14 @@ class VehicleParams:
     # contact patch length along the road [m] for tyre_contact="enveloping": a sport tyre at its
     # static load carries a patch of roughly 0.08-0.12 m (docs/MODEL.md section 12)
     tyre_contact_length_m: float = 0.1
+    # --- tyre grip (docs/MODEL.md section 3): read by the "capacity" grip measure alone, never by
+    # the motion. Relaxation length sigma of the force the tyre builds after a load change [m]: a
+    # typical figure for a sport motorcycle tyre (0.1-0.3 m in the textbooks), not a measurement of
+    # this tyre; 0: the capacity follows the load at once (the point contact)
+    tyre_relaxation_length_m: float = 0.2
+    # load sensitivity k_mu of the friction, mu = mu0 (1 + k_mu (Fz - Fz0) / Fz0) with Fz0 the
+    # wheel's static load (Pacejka's pDy2 / pDy1 form; typical -0.05 to -0.2); 0: constant friction
+    tyre_friction_load_sensitivity: float = -0.1
 
     # --- brakes (thesis Eq 4-52) ---
     brake_piston_diameters_m: tuple[float, ...] = (0.027, 0.027)  # dp1, dp2 [m]
@@ -133,11 +144,12 @@ class VehicleParams:
         non_negative = (
             "bump_stop_stiffness_n_per_m", "bump_stop_damping_n_s_per_m",
             "front_tyre_damping_n_s_per_m", "rear_tyre_damping_n_s_per_m",
-            "brake_pad_offset_m", "road_friction_coefficient",
+            "brake_pad_offset_m", "road_friction_coefficient", "tyre_relaxation_length_m",
         )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in positive or f.name in non_negative or f.name == "caster_angle_deg":
+            if (f.name in positive or f.name in non_negative
+                    or f.name in ("caster_angle_deg", "tyre_friction_load_sensitivity")):
                 if not is_real(value):
                     raise ValueError(f"{f.name} must be a number, got {value!r}")
                 if not is_number(value):
@@ -148,6 +160,11 @@ class VehicleParams:
                     raise ValueError(f"{f.name} must be >= 0, got {value!r}")
         if not 0.0 <= self.caster_angle_deg < 60.0:
             raise ValueError(f"caster_angle_deg must be in [0, 60), got {self.caster_angle_deg!r}")
+        if self.tyre_relaxation_length_m > 2.0:
+            raise ValueError(f"tyre_relaxation_length_m must be in [0, 2] m, got {self.tyre_relaxation_length_m!r}")
+        if not -0.5 <= self.tyre_friction_load_sensitivity <= 0.0:
+            raise ValueError("tyre_friction_load_sensitivity must be in [-0.5, 0] (friction falls with load), "
+                             f"got {self.tyre_friction_load_sensitivity!r}")
         if self.pitch_inertia_model not in PITCH_INERTIA_MODELS:
             raise ValueError(
                 f"pitch_inertia_model must be one of {PITCH_INERTIA_MODELS}, "

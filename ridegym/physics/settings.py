@@ -17,6 +17,7 @@ delay_model    ``"command"`` (default), ``"thesis"`` or ``"hydraulic"``         
 valve_lag_s    first-order time constant of the damping valve [s] (0: none)      [0, 0.1]
 damping_range  :class:`~ridegym.physics.actions.DampingRange` of the command              -
 observation    ``"sensors"`` or ``"full"`` (:mod:`ridegym.physics.observation`)          -
+grip_measure   ``"thesis"`` (default, the grip index of 4.6.1) or ``"capacity"``   MODEL.md 8
 ============== ================================================================= ==============
 
 Delay models (docs/MODEL.md section 10): ``"thesis"`` feeds the damper the travel rate of
@@ -26,6 +27,12 @@ late while the force uses the present travel rate (a real semi-active valve: a c
 is unchanged by any delay); ``"hydraulic"`` lets the damper force relax to ``C v`` with time
 constant ``damper_delay_s`` (oil compliance in series). The default is ``"command"``: it is the
 physical form, and a control design on the thesis's form learns to exploit its energy injection.
+
+Grip measures (docs/MODEL.md section 8): ``"thesis"`` is the grip index of thesis 4.6.1 (the RMS of
+the point-contact load about its mean); ``"capacity"`` the force capacity the tyres keep (their load
+relaxed in travelled distance, through the load-sensitive friction) relative to their static
+capacity, averaged over the ride, with its worst 1 % beside it. The measure sets the episode
+metrics, the env's reward terms, the score and what the optimiser maximises; every output names it.
 """
 
 from __future__ import annotations
@@ -36,12 +43,14 @@ from typing import Any, Self
 
 from ridegym.core.checks import is_number
 from ridegym.physics.actions import DampingRange
-from ridegym.physics.dynamics import DELAY_MODELS
+from ridegym.physics.dynamics import DELAY_MODELS, GRIP_MEASURES
 from ridegym.physics.params import VehicleParams
 
-__all__ = ["delay_label", "parse_delay_label", "RideSettings", "DELAY_MODELS", "DEFAULT_DELAY_MODEL", "is_number"]
+__all__ = ["delay_label", "parse_delay_label", "RideSettings", "DELAY_MODELS", "DEFAULT_DELAY_MODEL", "is_number",
+           "GRIP_MEASURES", "DEFAULT_GRIP_MEASURE"]
 
 DEFAULT_DELAY_MODEL = "command"
+DEFAULT_GRIP_MEASURE = "thesis"
 OBSERVATIONS = ("sensors", "full")
 
 
@@ -57,6 +66,7 @@ class RideSettings:
     valve_lag_s: float = 0.0
     damping_range: DampingRange = field(default_factory=DampingRange)
     observation: str = "sensors"
+    grip_measure: str = DEFAULT_GRIP_MEASURE
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, VehicleParams):
@@ -87,6 +97,8 @@ class RideSettings:
             raise ValueError(f"valve_lag_s must be in [0, 0.1] s, got {self.valve_lag_s!r}")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
+        if not isinstance(self.grip_measure, str) or self.grip_measure not in GRIP_MEASURES:
+            raise ValueError(f"grip_measure must be one of {GRIP_MEASURES}, got {self.grip_measure!r}")
 
     # ------------------------------------------------------------------ derived
     @property
