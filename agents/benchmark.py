@@ -57,13 +57,14 @@ from ridegym.agents.benchmark_runs import (
     ratios_to_passive,
     run_benchmark,
     scored,
+    summary_caption,
 )
 from ridegym.agents.parallel import BACKENDS
 from ridegym.agents.provenance import provenance_line
 
 from ridegym.controllers.registry import CONTROLLERS, controller_names
 from ridegym.core.files import atomic_write_bytes, check_output_folder, check_writable, output_set
-from ridegym.physics.settings import DELAY_MODELS, parse_delay_label
+from ridegym.physics.settings import DELAY_MODELS, GRIP_MEASURES, parse_delay_label
 
 __all__ = ["BenchmarkConfig", "benchmark_suite", "controller_specs", "run_benchmark", "summarise", "scored",
            "ratios_to_passive", "FAILURE_RULE", "policy_name", "SUMMARY_CAPTION",
@@ -163,7 +164,7 @@ def write_outputs(df: pd.DataFrame, config: BenchmarkConfig, wall_s: float,
         atomic_write_bytes(out / "benchmark.csv", df.to_csv(index=False).encode())
         captions = write_figures(df, out, families)
         text = "\n".join([
-            "# Benchmark summary", "", SUMMARY_CAPTION, "",
+            "# Benchmark summary", "", summary_caption(config.grip_measure), "",
             "Headline (on `all`; a learned controller's value is the mean over its seeds, as in the table, and "
             "`[low, high]` the 95 % bootstrap interval of the IQM over them):", "",
             *[f"- {line}" for line in lines], "",
@@ -290,7 +291,7 @@ def write_results_doc(table_md: str, config: BenchmarkConfig, wall_s: float, n_e
            *[f"- {line}" for line in headline], ""] if headline else []),
         "## All controllers",
         "",
-        SUMMARY_CAPTION,
+        summary_caption(config.grip_measure),
         "",
         table_md,
         notes,
@@ -351,6 +352,9 @@ def main(argv: list[str] | None = None) -> int:
                         "folder), named from its card (e.g. ppo_3ms_command); it replaces the shipped folders "
                         "of that name")
     p.add_argument("--controllers", nargs="*", default=[], help="only these controllers (none given: all of the benchmark's)")
+    p.add_argument("--grip-measure", default=d.grip_measure, choices=list(GRIP_MEASURES),
+                   help="what an episode is scored by: the thesis's grip index, or the tyres' force capacity "
+                        "(docs/MODEL.md section 8)")
     p.add_argument("--docs", action="store_true", help="also write docs/RESULTS.md and docs/figures/results_*.png")
     a = p.parse_args(argv)
     if ((a.workers is not None and a.workers < 1) or (a.held_out_count is not None and a.held_out_count < 1)
@@ -389,7 +393,8 @@ def main(argv: list[str] | None = None) -> int:
                              delay_models=tuple(a.delay_models), control_rates_hz=tuple(a.control_rates_hz),
                              held_out_count=a.held_out_count, workers=a.workers, backend=a.backend,
                              address=a.address, policy_dir=str(policy_dir),
-                             controllers=tuple(a.controllers), suite=a.suite, policies=tuple(a.policy))
+                             controllers=tuple(a.controllers), suite=a.suite, policies=tuple(a.policy),
+                             grip_measure=a.grip_measure)
     from ridegym.agents.parallel import numba_cache_status
 
     # one line on stderr from here, none from each worker: the progress bar alone shares stderr

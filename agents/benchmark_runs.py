@@ -25,13 +25,13 @@ from ridegym.controllers.registry import CONTROLLERS, RegisteredController, RunS
 from ridegym.envs.episodes import EnvSettings
 from ridegym.envs.evaluation import evaluate_controllers
 from ridegym.envs.suites import BUILTIN_SUITE, load_suite, quick_selection
-from ridegym.physics.metrics import episode_score, is_failed
+from ridegym.physics.metrics import CAPACITY_NAMES, episode_score, is_failed
 from ridegym.physics.scenarios import Scenario
-from ridegym.physics.settings import DEFAULT_DELAY_MODEL, delay_label
+from ridegym.physics.settings import DEFAULT_DELAY_MODEL, DEFAULT_GRIP_MEASURE, RideSettings, delay_label
 
 __all__ = ["POLICY_DIR", "BENCHMARK_SEED", "FEEDBACK", "BenchmarkConfig", "delay_configs", "benchmark_suite",
            "LEARNED_KINDS", "learned_name", "policy_name", "controller_specs", "run_job", "run_benchmark",
-           "SUMMARY_CAPTION", "FAILURE_RULE", "scored", "ratios_to_passive"]
+           "SUMMARY_CAPTION", "summary_caption", "FAILURE_RULE", "scored", "ratios_to_passive"]
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
 
@@ -58,6 +58,10 @@ class BenchmarkConfig:
     controllers: tuple[str, ...] = field(default_factory=tuple)  # empty: all
     suite: str | None = None  # suite file (ridegym.envs.suites); None: the built-in families
     policies: tuple[str, ...] = field(default_factory=tuple)  # policy folders run besides (named from their cards)
+    grip_measure: str = DEFAULT_GRIP_MEASURE  # what an episode is scored by (RideSettings.grip_measure)
+
+    def __post_init__(self) -> None:
+        RideSettings(grip_measure=self.grip_measure)  # validated where the setting is defined
 
 
 def delay_configs(config: BenchmarkConfig) -> list[tuple[int, str]]:
@@ -130,7 +134,7 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
         raise ValueError(f"unknown controller(s) {unknown}; the benchmark's controllers: {', '.join(runnable)}")
     if config.controllers:
         names = [n for n in runnable if n in config.controllers]
-    specs = []
+    specs: list[dict] = []
     policy_dir = Path(config.policy_dir)
     given = _policy_specs(config.policies)
     replaced = {name for name, _, _ in given}  # a name given by --policy runs those folders only
@@ -149,6 +153,8 @@ def controller_specs(config: BenchmarkConfig) -> list[dict]:
                                   policy=str(folder)))
         specs += [dict(name=name, delay_ms=delay, delay_model=model, control_hz=hz, policy=folder)
                   for name, folder, hz in given]
+    if config.grip_measure != DEFAULT_GRIP_MEASURE:
+        specs = [spec | {"grip_measure": config.grip_measure} for spec in specs]
     return specs
 
 
@@ -172,12 +178,15 @@ def _factory(spec: dict) -> Callable[[], RegisteredController]:
 def run_job(spec: dict, suite: list[tuple[str, Scenario]]) -> list[dict]:
     """Evaluate one controller spec over the suite; rows of metrics (``failure`` non-empty for an
     episode that failed: it scores 0 in the summary, see :data:`FAILURE_RULE`). ``spec["params"]``
-    (optional): the bike's :class:`~ridegym.physics.params.VehicleParams`, default the thesis's."""
+    (optional): the bike's :class:`~ridegym.physics.params.VehicleParams`, default the thesis's;
+    ``spec["grip_measure"]`` (optional): the grip measure, default the thesis's (the rows then carry
+    its figures and a ``grip_measure`` column)."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     model = spec.get("delay_model", DEFAULT_DELAY_MODEL)
     settings = EnvSettings(damper_delay_s=spec["delay_ms"] / 1000.0, delay_model=model, control_hz=spec["control_hz"],
+                           grip_measure=spec.get("grip_measure", DEFAULT_GRIP_MEASURE),
                            **({"params": spec["params"]} if spec.get("params") is not None else {}))
     t0 = time.perf_counter()
     # scenarios of unequal duration run in separate batches so each batch ends together
@@ -222,13 +231,26 @@ def run_benchmark(config: BenchmarkConfig, progress: bool | None = True) -> pd.D
     return df.sort_values(["controller", "policy", "delay", "control_hz", "family", "scenario"]).reset_index(drop=True)
 
 
-SUMMARY_CAPTION = (
-    "Average grip index relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same damper "
-    "delay and delay model, by scenario family (1.000 = passive base; a failed episode scores 0; `all` = mean "
-    "of the families). Rows of learned policies average their seeds (`seeds`); `held-out spread` = their "
-    "max - min on the held-out family (`-`: no seeds or no held-out family)."
-)
-"""The caption above the summary table (summary.md, docs/RESULTS.md)."""
+_MEASURE_TITLES = {
+    "thesis": "Average grip index",
+    "capacity": "Average grip capacity (grip measure `capacity`: the tyres' relaxed, load-sensitive force capacity "
+                "over their static capacity)",
+}
+
+
+def summary_caption(grip_measure: str = DEFAULT_GRIP_MEASURE) -> str:
+    """The caption above the summary table (summary.md, docs/RESULTS.md), naming the grip measure
+    the scores are of."""
+    return (
+        f"{_MEASURE_TITLES[grip_measure]} relative to the thesis's base passive setting (2.5 / 3.0 N s/mm) at the same "
+        "damper delay and delay model, by scenario family (1.000 = passive base; a failed episode scores 0; `all` = "
+        "mean of the families). Rows of learned policies average their seeds (`seeds`); `held-out spread` = their "
+        "max - min on the held-out family (`-`: no seeds or no held-out family)."
+    )
+
+
+SUMMARY_CAPTION = summary_caption()
+"""The caption above the summary table of the thesis's grip index (the default measure)."""
 
 
 FAILURE_RULE = (
@@ -240,9 +262,12 @@ FAILURE_RULE = (
 
 def scored(df: pd.DataFrame) -> pd.DataFrame:
     """``df`` with ``failed`` (bool) and ``score`` (:func:`ridegym.physics.metrics.episode_score`: the
-    average grip index, 0 for a failed episode)."""
+    average grip figure of the measure a row names in ``grip_measure``, the thesis's grip index where
+    it names none; 0 for a failed episode)."""
     failure = df["failure"] if "failure" in df else pd.Series("", index=df.index)
-    rows = pd.DataFrame({"failure": failure, "average_grip_index": df["average_grip_index"]}).to_dict("records")
+    columns = {"failure": failure, "average_grip_index": df["average_grip_index"]}
+    columns |= {name: df[name] for name in ("grip_measure", *CAPACITY_NAMES) if name in df}
+    rows = pd.DataFrame(columns).to_dict("records")
     return df.assign(failed=np.array([is_failed(m) for m in rows], dtype=bool),
                      score=np.array([episode_score(m) for m in rows], dtype=float))
 

@@ -39,8 +39,10 @@ from ridegym.envs.evaluation import Controller, attach_plant, controller_decider
 from ridegym.envs.simulate import simulate_batch
 from ridegym.physics.actions import DampingRange
 from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine
+from ridegym.physics.metrics import grip_key, measure_of
 from ridegym.physics.params import VehicleParams
 from ridegym.physics.scenarios import Scenario, TrainingSampler, resolve_scenario, shared_inputs
+from ridegym.physics.settings import RideSettings
 
 __all__ = [
     "OBJECTIVES",
@@ -56,7 +58,8 @@ __all__ = [
     "run_provenance",
 ]
 
-#: objective name -> metric maximised (thesis 4.6.1-4.6.3)
+#: objective name -> metric maximised under the thesis's grip measure (thesis 4.6.1-4.6.3); under
+#: another measure, :func:`ridegym.physics.metrics.grip_key` names it
 OBJECTIVES = {"average": "average_grip_index", "front": "front_grip_index", "rear": "rear_grip_index"}
 #: the thesis optimiser's search range, 0.2-30 N s/mm (docs/MODEL.md section 11) [N s/m]
 PASSIVE_BOUNDS_N_S_PER_M = (200.0, 30_000.0)
@@ -69,13 +72,14 @@ def passive_batch_width(n_parameters: int = N_DAMPERS) -> int:
 
 
 def objective_score(metrics: dict, objective: str, duration_s: float) -> float:
-    """The value maximised: the objective's index for a completed run, else
-    ``completed_fraction - 1`` (< 0, below any completed run)."""
+    """The value maximised: the objective's figure under the grip measure the metrics name
+    (:func:`ridegym.physics.metrics.grip_key`; the thesis's index by default) for a completed run,
+    else ``completed_fraction - 1`` (< 0, below any completed run)."""
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
     if metrics.get("failure"):
         return min(float(metrics["duration_s"]) / duration_s, 1.0) - 1.0 - 1e-9
-    return float(metrics[OBJECTIVES[objective]])
+    return float(metrics[grip_key(objective, measure_of(metrics))])
 
 
 def _as_scenario(scenario: object, scenario_seed: int | None) -> Scenario:
@@ -89,10 +93,10 @@ def _as_scenario(scenario: object, scenario_seed: int | None) -> Scenario:
 class PassiveOptimum:
     """Result of :func:`optimise_passive`.
 
-    ``index`` is the objective's grip index at ``damping_n_s_per_m`` [N s/m] (``score`` equals it
-    for a completed run); ``metrics`` are all metrics there; ``base_index`` is the objective with
-    the thesis base setting (2.5 / 3.0 N s/mm) on the optimised dampers; ``time_s`` the wall
-    time taken.
+    ``index`` is the objective's grip figure under ``grip_measure`` (the thesis's grip index by
+    default) at ``damping_n_s_per_m`` [N s/m] (``score`` equals it for a completed run); ``metrics``
+    are all metrics there; ``base_index`` is the objective with the thesis base setting (2.5 / 3.0
+    N s/mm) on the optimised dampers; ``time_s`` the wall time taken.
     """
 
     scenario: str
@@ -110,6 +114,7 @@ class PassiveOptimum:
     message: str = ""
     settings: dict = field(default_factory=dict)
     delay_model: str = "command"
+    grip_measure: str = "thesis"
 
     def to_dict(self) -> dict:
         """JSON-ready summary (damping in N s/m and, for reading, N s/mm)."""
@@ -121,6 +126,7 @@ class PassiveOptimum:
             "physics_hz": self.physics_hz,
             "damping_n_s_per_m": [round(float(c), 3) for c in self.damping_n_s_per_m],
             "damping_n_s_per_mm": [round(float(c) / 1000.0, 4) for c in self.damping_n_s_per_m],
+            "grip_measure": self.grip_measure,
             "index": self.index,
             "base_index": self.base_index,
             "failure": self.metrics.get("failure", ""),
@@ -223,12 +229,15 @@ def optimise_passive(
     free_dampers: Sequence[int] | None = None,
     fixed_n_s_per_m: Sequence[float] | None = None,
     delay_model: str | None = None,
+    grip_measure: str | None = None,
 ) -> PassiveOptimum:
     """Optimise the four passive coefficients for ``scenario`` and ``objective``.
 
     :param scenario: a name, a :class:`~ridegym.physics.scenarios.Scenario` or a sampler (drawn with
         ``scenario_seed``).
-    :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip index (thesis 4.6.1).
+    :param objective: ``"average"``, ``"front"`` or ``"rear"`` grip (thesis 4.6.1), as the grip
+        measure ``grip_measure`` has it (default the thesis's index; ``"capacity"``: the tyres' force
+        capacity, docs/MODEL.md section 8; with ``engine``, the engine's).
     :param engine: a reusable engine (``n_envs`` = :func:`passive_batch_width`, its physics rate,
         damper delay and delay model are used); built here when None (default 10 kHz, no delay).
     :param starts_n_s_per_m: extra start points [N s/m] screened with the base setting.
@@ -251,7 +260,8 @@ def optimise_passive(
     if engine is None:
         engine = RideEngine(width, params, 10_000 if physics_hz is None else physics_hz,
                             10_000 if physics_hz is None else physics_hz,
-                            0.0 if damper_delay_s is None else damper_delay_s, valve_lag_s, delay_model=delay_model)
+                            0.0 if damper_delay_s is None else damper_delay_s, valve_lag_s, delay_model=delay_model,
+                            settings=None if grip_measure is None else RideSettings(grip_measure=grip_measure))
     else:
         for name, asked, have in (("physics_hz", physics_hz, engine.physics_hz),
                                   ("damper_delay_s", damper_delay_s, engine.damper_delay_s)):
@@ -259,6 +269,8 @@ def optimise_passive(
                 raise ValueError(f"{name}={asked!r} differs from the engine's {have!r}")
         if delay_model is not None and delay_model != engine.delay_model:
             raise ValueError(f"delay_model={delay_model!r} differs from the engine's {engine.delay_model!r}")
+        if grip_measure is not None and grip_measure != engine.settings.grip_measure:
+            raise ValueError(f"grip_measure={grip_measure!r} differs from the engine's {engine.settings.grip_measure!r}")
         if params is not None and params != engine.params:
             raise ValueError("params differ from the engine's params")
     chunk = engine.n_envs
@@ -295,20 +307,22 @@ def optimise_passive(
     base_metrics = metrics_of[start_points[0].tobytes()]
     best_metrics = metrics_of[x.tobytes()]
     damping = full(x[None, :])[0]
+    key = grip_key(objective, engine.settings.grip_measure)
     return PassiveOptimum(
         scenario=scen.name,
         objective=objective,
         damping_n_s_per_m=damping,
-        index=float(best_metrics[OBJECTIVES[objective]]),
+        index=float(best_metrics[key]),
         score=f,
         metrics=best_metrics,
-        base_index=float(base_metrics[OBJECTIVES[objective]]),
+        base_index=float(base_metrics[key]),
         evaluations=info["evaluations"],
         kernel_calls=info["calls"],
         time_s=time.perf_counter() - t0,
         physics_hz=engine.physics_hz,
         damper_delay_s=engine.damper_delay_s,
         delay_model=engine.delay_model,
+        grip_measure=engine.settings.grip_measure,
         message=info["message"],
         settings={"n_screen": n_screen, "seed": seed, "local_starts": local_starts,
                   "free_dampers": free.tolist(), "fixed_n_s_per_m": fixed.tolist(),

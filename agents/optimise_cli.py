@@ -51,7 +51,8 @@ from ridegym.controllers.semi_active import (
 )
 from ridegym.core.files import atomic_write_text
 from ridegym.physics.engine import RideEngine
-from ridegym.physics.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS
+from ridegym.physics.metrics import grip_key
+from ridegym.physics.settings import DEFAULT_DELAY_MODEL, DELAY_MODELS, GRIP_MEASURES, RideSettings
 
 __all__ = ["main", "run_passive", "run_semi_active"]
 
@@ -64,14 +65,16 @@ def _write_json(path: Path, data: dict) -> None:
 
 
 def run_passive(scenarios: list[str], objective: str, delays_ms: list[float], physics_hz: float,
-                seed: int, delay_model: str = DEFAULT_DELAY_MODEL) -> list[dict]:
-    """Optimise each scenario at each delay; print one line each; return the summaries."""
+                seed: int, delay_model: str = DEFAULT_DELAY_MODEL, grip_measure: str = "thesis") -> list[dict]:
+    """Optimise each scenario at each delay for ``objective`` under ``grip_measure``; print one line
+    each (naming the figure maximised); return the summaries."""
     rows = []
     print("Passive optimum per scenario: damping front comp / reb, rear comp / reb [N s/mm], the optimised index, "
           "the thesis base setting's index and their ratio", flush=True)
     for delay_ms in delays_ms:
         engine = RideEngine(passive_batch_width(), physics_hz=physics_hz, control_hz=physics_hz,
-                            damper_delay_s=delay_ms / 1e3, delay_model=delay_model)
+                            damper_delay_s=delay_ms / 1e3, delay_model=delay_model,
+                            settings=RideSettings(grip_measure=grip_measure))
         optimise_passive(make_scenario("step", duration_s=0.1), objective, engine=engine, n_screen=0,
                          max_iterations=1)  # numba warm-up (cached kernel load), not timed
         for name in scenarios:
@@ -80,7 +83,7 @@ def run_passive(scenarios: list[str], objective: str, delays_ms: list[float], ph
             rows.append(row)
             c = ", ".join(f"{v:6.3f}" for v in row["damping_n_s_per_mm"])
             duration = make_scenario(name).duration_s
-            print(f"{name:14s} delay {delay_ms:4.1f} ms  [{c}] N s/mm  {OBJECTIVES[objective]} "
+            print(f"{name:14s} delay {delay_ms:4.1f} ms  [{c}] N s/mm  {grip_key(objective, grip_measure)} "
                   f"{result.index:.4f} (base {result.base_index:.4f}, x{result.index / result.base_index:.3f})  "
                   f"{result.evaluations:4d} runs of {duration:g} s in {result.time_s:.2f} s"
                   + (f"  FAILURE: {row['failure']}" if row["failure"] else ""), flush=True)
@@ -161,6 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--delay-ms", type=float, nargs="+", default=[0.0], help="damper delay(s) [ms]")
     parser.add_argument("--delay-model", default=DEFAULT_DELAY_MODEL, choices=list(DELAY_MODELS),
                         help="delay model of a non-zero delay (docs/MODEL.md section 4)")
+    parser.add_argument("--grip-measure", default="thesis", choices=list(GRIP_MEASURES),
+                        help="what the passive optimum maximises: the thesis's grip index or the tyres' force "
+                             "capacity (docs/MODEL.md section 8; --semi-active tunes for the thesis's index)")
     parser.add_argument("--physics-hz", type=float, default=10_000, help="integration rate [Hz]")
     parser.add_argument("--seed", type=int, default=0, help="seed of the optimiser (differential evolution)")
     parser.add_argument("--write", action="store_true", help="also store the results in agents/gains/ (tracked)")
@@ -175,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
         args.workers = available_cpus()
     if args.workers < 1 or args.popsize < 1 or args.maxiter < 1 or args.physics_hz <= 0 or args.control_hz <= 0:
         parser.error("--workers, --popsize, --maxiter must be >= 1 and the rates > 0")
+    if args.write and args.grip_measure != "thesis":
+        parser.error("--write stores the thesis's optima (what the passive controllers read): not with --grip-measure")
     out = output_dir("optimise", out_dir=args.out_dir)
 
     if args.semi_active:
@@ -188,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     scenarios = args.scenario or list(SCENARIO_NAMES)
-    rows = run_passive(scenarios, args.objective, args.delay_ms, args.physics_hz, args.seed, args.delay_model)
+    rows = run_passive(scenarios, args.objective, args.delay_ms, args.physics_hz, args.seed, args.delay_model,
+                       args.grip_measure)
     _write_json(out / PASSIVE_GAINS_PATH.name, {"provenance": run_provenance(physics_hz=args.physics_hz, seed=args.seed),
                                                 "optima": rows})
     print(f"wrote {out / PASSIVE_GAINS_PATH.name}")
