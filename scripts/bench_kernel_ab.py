@@ -45,7 +45,8 @@ def load_base_kernel(revision: str, folder: Path):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--base", default="HEAD", help="git revision of the earlier kernel")
     parser.add_argument("--rounds", type=int, default=7, help="timed rounds of each kernel, taken in turn")
     parser.add_argument("--scenario", default="random_road", help="named scenario (5 s)")
