@@ -127,3 +127,27 @@ def test_optimiser_maximises_the_measure_it_is_given():
     assert r.index >= r.base_index
     thesis = optimise_passive(step, "average", physics_hz=2_000, n_screen=2, max_iterations=2)
     assert thesis.to_dict()["grip_measure"] == "thesis" and thesis.index == thesis.metrics["average_grip_index"]
+
+
+def test_the_default_measure_reproduces_the_committed_probe():
+    """The default settings reproduce the committed behaviour probe's rows of the passive base
+    (docs/behaviour_probe.json), every column, to the probe's tolerance."""
+    from ridegym.agents.behaviour_probe import RELATIVE_TOLERANCE, load_probe, probe_suite
+    from ridegym.agents.benchmark_runs import run_job, scored
+
+    stored = load_probe()
+    if stored is None:
+        pytest.skip("no stored probe in this tree")
+    rows = [dict(zip(stored["columns"], r)) for r in stored["rows"]]
+    mine = [r for r in rows if r["controller"] == "passive_base" and r["delay"] == "0 ms"]
+    assert len(mine) == len(probe_suite())
+    spec = dict(name="passive_base", delay_ms=0, delay_model="thesis", control_hz=100)
+    now = scored(pd.DataFrame(run_job(spec, probe_suite())).drop(columns="job_time_s"))
+    assert list(now.columns) == stored["columns"]
+    for want in mine:
+        got = now[now.scenario == want["scenario"]].iloc[0].to_dict()
+        for column, value in want.items():
+            if isinstance(value, float):
+                assert got[column] == pytest.approx(value, rel=RELATIVE_TOLERANCE, abs=1e-12), column
+            elif value is not None:
+                assert got[column] == value, column
