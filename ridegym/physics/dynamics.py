@@ -336,9 +336,9 @@ def advance(state, command, params, road, road_start, series, end_step, timing, 
             wk_state, acc, block, status, trace, n_sub, i0, i1):
     """Advance the active slots ``i0:i1`` ``n_sub`` substeps of ``dt`` with ``command`` held.
 
-    Two compiled copies of one loop (:func:`_advance`): without any damper delay (the common
-    case, whose loop then holds no delay code at all) and with one, so the delay models cost
-    nothing where they are not used.
+    Two compiled copies of one loop (:func:`_advance`): without any damper delay or the capacity
+    grip measure (the common case, whose loop then holds no code of either) and with them, so the
+    delay models and the capacity measure cost nothing where they are not used.
 
     The arguments before ``n_sub`` are :attr:`ridegym.physics.engine.RideEngine.kernel_args`, in that
     order (the engine is the one caller of the kernel, so the list is spelled out there alone).
@@ -362,7 +362,10 @@ def advance(state, command, params, road, road_start, series, end_step, timing, 
     :param status: (N,) int64, 0 while healthy; set to a ``FAILURE_REASONS`` code, then frozen.
     :param trace: (N, T, TRACE_SIZE); rows written at the substep index when T > 0.
     """
-    if delay_buf.shape[1] > 0 or int(timing[T_DELAY_MODE]) == DELAY_HYDRAULIC:
+    # the capacity grip measure runs in the copy with the delay code, whose loop tests each option
+    # at run time, so the default loop holds none of its code either
+    if (delay_buf.shape[1] > 0 or int(timing[T_DELAY_MODE]) == DELAY_HYDRAULIC
+            or int(timing[T_GRIP]) == GRIP_CAPACITY):
         _advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
                  wk_state, acc, block, status, trace, n_sub, i0, i1, True)
     else:
@@ -374,11 +377,11 @@ def advance(state, command, params, road, road_start, series, end_step, timing, 
 def _advance(state, command, params, road, road_start, series, end_step, timing, delay_buf, delay_pos, wk_sos,
              wk_state, acc, block, status, trace, n_sub, i0, i1, with_delay):
     """The loop of :func:`advance`; ``with_delay`` is a compile-time constant (False: every delay
-    branch folds away)."""
+    branch and the capacity measure's fold away)."""
     road_dx, series_dt, dt = timing[T_ROAD_DX], timing[T_SERIES_DT], timing[T_DT]
     valve_alpha, hyd_alpha = timing[T_VALVE_ALPHA], timing[T_HYD_ALPHA]
     delay_mode, wk_every = int(timing[T_DELAY_MODE]), int(timing[T_WK_EVERY])
-    capacity = int(timing[T_GRIP]) == GRIP_CAPACITY
+    capacity = with_delay and int(timing[T_GRIP]) == GRIP_CAPACITY
     sigma, k_mu = params[P_RELAX], params[P_KMU]
     inv_bin = 1.0 / CAP_BIN_WIDTH
     ms, mfu, mru = params[P_MS], params[P_MFU], params[P_MRU]
