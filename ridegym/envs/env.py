@@ -89,6 +89,9 @@ class Motorcycle5DOFEnv(gym.Env):
     ``info["reward_front"]``, ``info["reward_rear"]``, ``info["reward_comfort"]``. A failure
     costs ``failure_penalty_per_step`` (default 1.0) per control step left, in
     ``info["reward_failure"]`` at the end, so crashing never beats riding on.
+    With ``grip_measure="capacity"`` the grip terms are instead the mean force capacity each tyre
+    lost over the step, ``1 - c`` (docs/MODEL.md section 8), and the episode metrics carry the
+    capacity figures and ``grip_measure``.
 
     ## Starting State
 
