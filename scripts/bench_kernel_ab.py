@@ -64,7 +64,8 @@ def main() -> int:
             n_total = int(round(scen.duration_s * engine.physics_hz))
             command = np.tile(BASE_DAMPING_N_S_PER_M, (n, 1))
 
-            def run(kernel, per_call: int) -> tuple[float, np.ndarray, np.ndarray]:
+            def run(kernel, per_call: int, engine=engine, inputs=inputs, command=command, n=n,
+                    n_total=n_total) -> tuple[float, np.ndarray, np.ndarray]:
                 for i in range(n):
                     engine.load(i, inputs)
                 args_ = engine.kernel_args

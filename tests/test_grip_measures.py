@@ -15,8 +15,15 @@ import ridegym
 from ridegym import damping_to_action, simulate
 from ridegym.envs.episodes import EnvSettings
 from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M
-from ridegym.physics.metrics import (CAPACITY_NAMES, episode_score, grip_key, mark_failure, measure_of,
-                                     metrics_from_sums, score_key)
+from ridegym.physics.metrics import (
+    CAPACITY_NAMES,
+    episode_score,
+    grip_key,
+    mark_failure,
+    measure_of,
+    metrics_from_sums,
+    score_key,
+)
 from ridegym.physics.scenarios import make_scenario
 from ridegym.physics.settings import RideSettings
 

@@ -919,10 +919,10 @@ def static_residual(q, params, brake_bar, cos_bank, road_front_m, road_rear_m):
     pro-dive): zero at static equilibrium."""
     z, th, zfu, zru = q[0], q[1], q[2], q[3]
     a, b, h, g = params[P_A], params[P_B], params[P_H], params[P_G]
-    if params[P_BANKMODEL] > 0.5:
-        k_scale, g_eff, r_scale = 1.0, g / cos_bank, cos_bank
+    if params[P_BANKMODEL] > 0.5:  # the road's projection is the tyres' (static_tyre_loads)
+        k_scale, g_eff = 1.0, g / cos_bank
     else:
-        k_scale, g_eff, r_scale = cos_bank, g, 1.0
+        k_scale, g_eff = cos_bank, g
     floor = 0.0 if params[P_SEATED] > 0.5 else -math.inf
     travel_f = zfu - (z + a * th)
     travel_r = zru - (z - b * th)
