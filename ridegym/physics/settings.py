@@ -17,7 +17,7 @@ delay_model    ``"command"`` (default), ``"thesis"`` or ``"hydraulic"``         
 valve_lag_s    first-order time constant of the damping valve [s] (0: none)      [0, 0.1]
 damping_range  :class:`~ridegym.physics.actions.DampingRange` of the command              -
 observation    ``"sensors"`` or ``"full"`` (:mod:`ridegym.physics.observation`)          -
-grip_measure   ``"thesis"`` (default, the grip index of 4.6.1) or ``"capacity"``   MODEL.md 8
+grip_measure   ``"thesis"`` (default: the index of 4.6.1) or ``"capacity"``      MODEL.md 8
 ============== ================================================================= ==============
 
 Delay models (docs/MODEL.md section 10): ``"thesis"`` feeds the damper the travel rate of
