@@ -9,7 +9,9 @@ CPU time (``time.thread_time``), so the time the process waits for a core on a s
 does not count (what other processes do to the caches still does). It prints the throughput of
 each and their ratio, and checks that both end in the same state and sums bit for bit (the
 earlier kernel reads only the slots it knows: new slots go at the end of the state, parameter,
-timing and accumulator layouts). Default settings only.
+timing and accumulator layouts). Default settings, or ``--grip-measure capacity``: the working
+tree's kernel then runs the capacity measure, which an earlier kernel ignores, so the ratio is that
+measure's cost (the motion and the thesis's sums still agree bit for bit).
 
 Usage: ``python scripts/bench_kernel_ab.py [--base HEAD] [--rounds 7]`` from the checkout's root.
 """
@@ -30,6 +32,7 @@ from ridegym import make_scenario
 from ridegym.physics import dynamics as dyn
 from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M, RideEngine
 from ridegym.physics.scenarios import shared_inputs
+from ridegym.physics.settings import GRIP_MEASURES, RideSettings
 
 KERNEL = "ridegym/physics/dynamics.py"
 
@@ -60,14 +63,16 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=7, help="timed rounds of each kernel, taken in turn")
     parser.add_argument("--scenario", default="random_road", help="named scenario (5 s)")
     parser.add_argument("--sizes", default="1,64", help="batch sizes, comma-separated")
+    parser.add_argument("--grip-measure", default="thesis", choices=list(GRIP_MEASURES),
+                        help="the engine's grip measure (capacity: the working tree's kernel runs it)")
     args = parser.parse_args()
     base = load_base_kernel(args.base)
     scen = make_scenario(args.scenario)
     print(f"kernel of {args.base} ('base') against the working tree's ('now'), {args.scenario}, "
-          f"best of {args.rounds} interleaved rounds; substeps per second")
+          f"grip measure {args.grip_measure!r}, best of {args.rounds} interleaved rounds; substeps per second")
     print(f"{'N':>4} {'mode':>14} {'base':>10} {'now':>10} {'now / base':>11}  bit-identical")
     for n in [int(s) for s in args.sizes.split(",")]:
-        engine = RideEngine(n)
+        engine = RideEngine(n, settings=RideSettings(grip_measure=args.grip_measure))
         inputs = shared_inputs(scen, engine.params.wheelbase_m)
         n_total = int(round(scen.duration_s * engine.physics_hz))
         command = np.tile(BASE_DAMPING_N_S_PER_M, (n, 1))

@@ -443,6 +443,7 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
         blk_f = blk_r = blk_c = 0.0
         cap_f = cap_r = 0.0
         rel_f, rel_r = state[i, S_RELF], state[i, S_RELR]
+        relax_speed, relax = math.nan, 1.0  # the relaxation factor, worked out again when the speed changes
         road_start_i = road_start[i]
         pos = delay_pos[i]
         wk_box = wk_state[i, WK_BOX]
@@ -637,7 +638,8 @@ def _advance(state, command, params, road, road_start, series, end_step, timing,
                     # the force capacity the tyres keep (MODEL.md section 3): the load relaxed in
                     # travelled distance, through the load-sensitive friction, over the static capacity;
                     # the reward's grip terms are the capacity lost
-                    relax = relaxation_factor(speed, dt, sigma)
+                    if speed != relax_speed:
+                        relax_speed, relax = speed, relaxation_factor(speed, dt, sigma)
                     rel_f += relax * (ft_f - rel_f)
                     rel_r += relax * (ft_r - rel_r)
                     c_f = capacity_ratio(rel_f, wf, k_mu)
