@@ -70,6 +70,7 @@ def simulate(
     seed: int | None = None,
     *,
     delay_model: str | None = None,
+    grip_measure: str | None = None,
     settings: RideSettings | None = None,
 ) -> SimulationResult:
     """Simulate ``scenario`` (a name, a :class:`Scenario`, or ``"training"`` drawn with ``seed``).
@@ -92,12 +93,16 @@ def simulate(
     ``rear_grip_index_before_failure`` and ``average_grip_index_before_failure`` (present only
     then; :func:`ridegym.physics.metrics.mark_failure`). The other metrics cover the time before
     the failure (``duration_s``).
+    With ``grip_measure="capacity"`` the metrics add the capacity figures and ``grip_measure``, the
+    score is ``average_grip_capacity``, and a failed run's capacity figures are scored by the
+    same rule (0.0, the figures before the failure kept beside them).
     """
     if (damping is None) == (controller is None):
         raise ValueError("give exactly one of damping= or controller=")
     s = _settings_for(controller, settings, dict(
         params=params, physics_hz=physics_hz, control_hz=control_hz, damper_delay_s=damper_delay_s,
-        valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model))
+        valve_lag_s=valve_lag_s, damping_range=damping_range, observation=observation, delay_model=delay_model,
+        grip_measure=grip_measure))
     scen = _scenario(scenario, seed)
     assert scen.duration_s is not None  # resolved at construction
     plan = None
@@ -132,6 +137,7 @@ def simulate_batch(
     engine: RideEngine | None = None,
     *,
     delay_model: str | None = None,
+    grip_measure: str | None = None,
     settings: RideSettings | None = None,
 ) -> list[dict]:
     """Metrics of ``scenario`` for each row of ``dampings`` (N, 4) [N s/m], in one kernel call.
@@ -145,7 +151,7 @@ def simulate_batch(
     c = check_damping(d, (d.shape[0], 4))
     n = c.shape[0]
     overrides = dict(params=params, physics_hz=physics_hz, damper_delay_s=damper_delay_s, valve_lag_s=valve_lag_s,
-                     delay_model=delay_model)
+                     delay_model=delay_model, grip_measure=grip_measure)
     if engine is not None:
         # the engine's own settings rule; contradicting arguments are an error, not ignored
         for name, value in overrides.items():
