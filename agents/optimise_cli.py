@@ -29,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 from ridegym.agents.optimise import (
-    OBJECTIVES,
     optimise_passive,
     passive_batch_width,
     run_controllers,
@@ -54,7 +53,7 @@ from ridegym.core.files import atomic_write_text
 from ridegym.envs.episodes import EnvSettings
 from ridegym.physics.engine import RideEngine
 from ridegym.physics.metrics import grip_key
-from ridegym.physics.settings import DEFAULT_DELAY_MODEL, GRIP_MEASURES
+from ridegym.physics.settings import DEFAULT_DELAY_MODEL, GRIP_MEASURES, RideSettings
 
 __all__ = ["main", "run_passive", "run_semi_active"]
 

@@ -70,7 +70,9 @@ def test_the_score_and_a_failure_follow_the_measure():
     assert 0.0 < m["average_grip_capacity_worst_1pct"] < m["average_grip_capacity"] < 1.0
     raw = {k: v for k, v in m.items() if k not in ("failed", "score")}
     failed = mark_failure(raw | {"failure": "velocity runaway"})
-    assert failed["score"] == 0.0 and all(math.isnan(failed[k]) for k in CAPACITY_NAMES)
+    # the one failure rule: every capacity figure scores 0, what it was before the failure kept beside it
+    assert failed["score"] == 0.0 and all(failed[k] == 0.0 for k in CAPACITY_NAMES)
+    assert all(failed[k + "_before_failure"] == m[k] for k in CAPACITY_NAMES)
     assert episode_score(raw) == m["average_grip_capacity"]
 
 

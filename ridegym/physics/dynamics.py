@@ -1055,6 +1055,7 @@ def write_start_readings(state, params, road, road_start, series, timing, i):
                            k_scale)
 
 
+@nb.njit(cache=True)
 def static_tyre_loads(q, params, cos_bank, road_front_m, road_rear_m):
     """Front and rear contact forces [N] at rest at ``q = [z, theta, z_fu, z_ru]`` (the tyre force law
     without its damper), by the bank model's scaling."""
