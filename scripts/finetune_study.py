@@ -14,7 +14,6 @@ Prints the table (and writes it with ``--markdown``); the per-episode rows go to
 
 from __future__ import annotations
 
-import argparse
 import glob
 import os
 import time
@@ -35,7 +34,7 @@ from ridegym.agents.benchmark_runs import learned_name  # noqa: E402
 from ridegym.agents.stats import iqm_interval  # noqa: E402
 
 from ridegym.controllers.policy_format import read_policy_folder  # noqa: E402
-from ridegym.core.field_flags import add_field_flags  # noqa: E402
+from ridegym.core.field_flags import parse_into  # noqa: E402
 from ridegym.core.files import atomic_write_bytes  # noqa: E402
 from ridegym.physics.settings import delay_label  # noqa: E402
 
@@ -86,12 +85,7 @@ def _pairs(clones: list[str], tuned: list[str]) -> list[tuple[str, str]]:
 
 
 def main() -> int:
-    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-        pass
-
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
-    add_field_flags(p, Args)  # a flag per field, its help the string under it
-    args = Args(**vars(p.parse_args()))
+    args = parse_into(Args, __doc__)  # a flag per field, its help the string under it
     clones, tuned = _folders(args.clones), _folders(args.finetuned)
     pairs = _pairs(clones, tuned)
     name = learned_name("ppo", args.delay_ms, args.delay_model)  # the registry's policy loader, run at the card's rate

@@ -14,7 +14,6 @@ and the scenarios where it is lowest.
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +21,7 @@ import pandas as pd
 from ridegym.agents.benchmark_runs import scored
 from scipy.stats import spearmanr
 
-from ridegym.core.field_flags import add_field_flags
+from ridegym.core.field_flags import parse_into
 
 
 @dataclass
@@ -63,12 +62,7 @@ def markdown(r: pd.DataFrame, lowest: int) -> str:
 
 
 def main() -> int:
-    class Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-        pass
-
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
-    add_field_flags(p, Args)  # a flag per field, its help the string under it
-    args = Args(**vars(p.parse_args()))
+    args = parse_into(Args, __doc__)  # a flag per field, its help the string under it
     df = pd.read_csv(args.csv, dtype={"policy": str}, keep_default_na=False, na_values={"return": [""]})
     print(markdown(correlations(df, args.control_hz), args.lowest), end="")
     return 0

@@ -10,8 +10,10 @@ import ridegym
 from ridegym import damping_to_action
 
 
-def run(damping_n_s_per_m, **settings):
-    env = gymnasium.make(ridegym.ENV_ID, scenario="random_road", **settings)
+def run(damping_n_s_per_m, scenario="random_road", **settings):
+    """One episode of ``scenario`` at a fixed damping through ``gymnasium.make``: (return, steps,
+    terminated, the last step's info)."""
+    env = gymnasium.make(ridegym.ENV_ID, scenario=scenario, **settings)
     env.reset(seed=0)
     a = damping_to_action(np.asarray(damping_n_s_per_m, dtype=float))
     ret, steps, done = 0.0, 0, False

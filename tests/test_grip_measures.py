@@ -10,9 +10,10 @@ import gymnasium
 import numpy as np
 import pandas as pd
 import pytest
+from test_failure_penalty import run  # one fixed-damping episode through gymnasium.make
 
 import ridegym
-from ridegym import damping_to_action, simulate
+from ridegym import simulate
 from ridegym.envs.episodes import EnvSettings
 from ridegym.physics.engine import BASE_DAMPING_N_S_PER_M
 from ridegym.physics.metrics import (
@@ -77,16 +78,8 @@ def test_the_score_and_a_failure_follow_the_measure():
 
 
 def _episode(scenario, **settings) -> tuple[float, int, dict]:
-    env = gymnasium.make(ridegym.ENV_ID, scenario=scenario, **settings)
-    env.reset(seed=0)
-    a = damping_to_action(BASE_DAMPING_N_S_PER_M)
-    ret, steps, done = 0.0, 0, False
-    while not done:
-        _, r, terminated, truncated, info = env.step(a)
-        ret += r
-        steps += 1
-        done = terminated or truncated
-    assert truncated and not terminated
+    ret, steps, terminated, info = run(BASE_DAMPING_N_S_PER_M, scenario=scenario, **settings)
+    assert not terminated
     return ret, steps, info["episode_metrics"]
 
 

@@ -22,7 +22,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import MISSING, Field, field, fields, make_dataclass
 from typing import Any
 
-__all__ = ["FLAG_TYPES", "field_docs", "flag_fields", "fields_dataclass", "add_field_flags", "flag_values"]
+__all__ = ["FLAG_TYPES", "field_docs", "flag_fields", "fields_dataclass", "add_field_flags", "flag_values",
+           "DocFormatter", "parse_into"]
 
 FLAG_TYPES = {"bool": bool, "int": int, "float": float, "str": str}
 _ROLE = re.compile(r":[a-z]+:`~?([^`]*)`")
@@ -188,3 +189,15 @@ def flag_values(args: argparse.Namespace | Mapping[str, Any], names: Iterable[st
     """The values of the flags of ``names`` (lists of ``nargs`` back to tuples)."""
     values = vars(args) if isinstance(args, argparse.Namespace) else args
     return {n: tuple(values[n]) if isinstance(values[n], list) else values[n] for n in names}
+
+
+class DocFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """Help that keeps a script's docstring as written and shows every flag's default."""
+
+
+def parse_into(cls: type, description: str | None, argv: list[str] | None = None) -> Any:
+    """A script's arguments: ``cls`` (a dataclass, one flag per field, :func:`add_field_flags`)
+    made from the command line, its help ``description`` (the script's docstring)."""
+    parser = argparse.ArgumentParser(description=description, formatter_class=DocFormatter)
+    names = add_field_flags(parser, cls)
+    return cls(**flag_values(parser.parse_args(argv), names))
