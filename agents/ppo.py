@@ -187,9 +187,9 @@ def finetune_config(folder: str | Path, critic_warmup_steps: int | None = None, 
     unknown = sorted(set(settings) - fields)
     if unknown:  # a setting the run could not reproduce would train the actor on another env
         raise ValueError(f"policy folder {folder}: its card's settings {unknown} are not training settings")
-    return TrainConfig(**(settings | dict(init_from=str(Path(folder)), critic_warmup_steps=critic_warmup_steps,
-                                          hyperparams_path=str(FINETUNE_HYPERPARAMS_PATH),
-                                          extra_hyperparams=extra) | overrides))
+    kwargs: dict[str, Any] = settings | dict(init_from=str(Path(folder)), critic_warmup_steps=critic_warmup_steps,
+                                             hyperparams_path=str(FINETUNE_HYPERPARAMS_PATH), extra_hyperparams=extra)
+    return TrainConfig(**(kwargs | overrides))
 
 
 def _flag_words(settings: dict[str, Any]) -> str:

@@ -90,7 +90,7 @@ def field_docs(cls: type) -> dict[str, str]:
     """``{field: help}`` of ``cls``'s fields: the string literal under the field, else a
     ``:param field:`` of a class docstring, else the field's row of a table in the defining
     module's docstring (through the bases and the class the fields came from)."""
-    names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    names = {f.name for f in fields(cls)}
     docs: dict[str, str] = {}
     for klass in _sources(cls):
         module = sys.modules.get(klass.__module__)
@@ -124,7 +124,7 @@ def _flag_type(f: Field) -> tuple[type, bool] | None:
 def flag_fields(cls: type, exclude: Iterable[str] = ()) -> tuple[Field, ...]:
     """The fields of dataclass ``cls`` a command line can give (a plain default of a flag type)."""
     skip = set(exclude)
-    return tuple(f for f in fields(cls) if f.name not in skip and f.default is not MISSING  # type: ignore[arg-type]
+    return tuple(f for f in fields(cls) if f.name not in skip and f.default is not MISSING
                  and _flag_type(f) is not None)
 
 

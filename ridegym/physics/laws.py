@@ -132,9 +132,9 @@ def law_settings(key: str, gain_n_s_per_m: object = None, off_n_s_per_m: object 
         return gain, off, 1.0
     if alpha is None:
         alpha = default("alpha")
-    if not (is_number(alpha) and 0.0 <= alpha <= 1.0):  # type: ignore[operator]  # a number once is_number holds
+    if not (is_number(alpha) and 0.0 <= alpha <= 1.0):
         raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
-    return gain, off, float(alpha)  # type: ignore[arg-type]
+    return gain, off, float(alpha)
 
 
 def law_row_of(key: str, settings: dict | None, lo_n_s_per_m: float, hi_n_s_per_m: float) -> np.ndarray:
