@@ -827,8 +827,8 @@ def _observation_writer_source() -> str:
 # compiled with this file as its source, so numba's cache of it (and of the kernels that call it)
 # follows this file, where the rows are
 exec(compile(_observation_writer_source() + _observation_entry_source(), __file__, "exec"), globals())  # noqa: S102
-write_observations = nb.njit(cache=True)(write_observations)  # type: ignore[name-defined]  # noqa: F821
-observation_entry = nb.njit(cache=True, inline="always")(observation_entry)  # type: ignore[name-defined]  # noqa: F821
+write_observations = nb.njit(cache=True)(globals()["write_observations"])  # defined by the exec above
+observation_entry = nb.njit(cache=True, inline="always")(globals()["observation_entry"])
 _OBS_INDEX = {row[0]: e for e, row in enumerate(FULL_OBS_SOURCES)}
 # the signals the laws read (ridegym.physics.laws), as the observation gives them
 E_RATE_F, E_WHEEL_F, E_ACCEL_F = (_OBS_INDEX[n] for n in ("front_travel_rate_mps", "front_wheel_velocity_mps",
