@@ -149,8 +149,8 @@ def test_defaults_come_from_the_gains_file():
 @pytest.mark.parametrize("key", sorted(SEMI_ACTIVE_LAWS))
 def test_act_runs_the_compiled_law_equal_to_the_python_formula_bit_for_bit(key):
     """``act`` of a law here calls the kernel's compiled law; it gives what the Python formula
-    (:meth:`corner_damping`, which ``act_batch`` and subclasses run) gives, to the bit, on random
-    signals, at r = 0 (the continuous forms' ceiling) and with zero signals."""
+    (:meth:`corner_damping`, which subclasses run) gives, to the bit, on random signals, at r = 0
+    (the continuous forms' ceiling) and with zero signals; ``act_batch`` runs the same compiled law."""
     cls, form = SEMI_ACTIVE_LAWS[key]
     law = cls(form=form)
     assert law._codes is not None and WrongSignSkyhook(1000.0, C_MIN)._codes is None
@@ -162,6 +162,7 @@ def test_act_runs_the_compiled_law_equal_to_the_python_formula_bit_for_bit(key):
             r, v_w, v_b, a_b = corner_signals(o, corner)
             expected.append(min(max(law.corner_damping(r, v_w, v_b, a_b, corner), law._lo), law._hi))
         assert law.act(o).tobytes() == np.array([expected[0], expected[0], expected[1], expected[1]]).tobytes()
+    assert law.act_batch(observations).tobytes() == np.stack([law.act(o) for o in observations]).tobytes()
 
 
 def test_the_kernel_row_and_the_controller_share_one_default_rule():

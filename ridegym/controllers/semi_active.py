@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ridegym.controllers.base import DampingController, DampingRange
-from ridegym.physics.dynamics import law_corner_damping
+from ridegym.physics.dynamics import law_corner_damping, law_corner_damping_rows
 from ridegym.physics.laws import FORM_CODES, LAW_CODES, LAW_KEYS, SEMI_ACTIVE_GAINS_PATH, law_row, law_settings, load_gains
 from ridegym.physics.observation import OBS_ACCEL_F, OBS_ACCEL_R, OBS_RATE_F, OBS_RATE_R, OBS_WHEEL_VEL_F, OBS_WHEEL_VEL_R
 
@@ -198,11 +198,18 @@ class SemiActiveController(DampingController):
         return np.array([c_f, c_f, c_r, c_r])
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
-        """:meth:`act` for many observations at once: (N, n_obs) -> (N, 4) damping [N s/m]."""
+        """:meth:`act` for many observations at once: (N, n_obs) -> (N, 4) damping [N s/m] (a law of
+        this module through the kernel's compiled law, as :meth:`act`)."""
         o = np.asarray(observations, dtype=np.float64)
         columns = []
         for corner, (i_rate, i_wheel, i_accel) in enumerate((_FRONT, _REAR)):
-            r, v_w, a_b = o[:, i_rate], o[:, i_wheel], o[:, i_accel]
+            r, v_w, a_b = (np.ascontiguousarray(o[:, i]) for i in (i_rate, i_wheel, i_accel))
+            if self._codes is not None:  # the kernel's compiled law, row by row (as act)
+                c = np.empty(len(o))
+                law_corner_damping_rows(*self._codes, self.gain_n_s_per_m[corner], self.off_n_s_per_m[corner],
+                                        float(getattr(self, "alpha", 1.0)), self._lo, self._hi, r, v_w, a_b, c)
+                columns.append(c)
+                continue
             c = np.broadcast_to(self.corner_damping(r, v_w, v_w - r, a_b, corner), r.shape)
             columns.append(np.clip(c, self._lo, self._hi))
         return np.column_stack([columns[0], columns[0], columns[1], columns[1]])

@@ -45,6 +45,7 @@ from ridegym.physics.laws import L_ALPHA, L_CODE, L_FORM, L_GAIN_F, L_HI, L_LO, 
 from ridegym.physics.params import VehicleParams
 
 __all__ = [
+    "law_corner_damping_rows",
     "STATE_SIZE",
     "ACC_SIZE",
     "BLOCK_SIZE",
@@ -882,6 +883,14 @@ def law_corner_damping(code, form, gain, off, alpha, lo, hi, r, v_w, a_b):
     else:
         c = max(off, gain * ideal / r)
     return min(max(c, lo), hi)
+
+
+@nb.njit(cache=True)
+def law_corner_damping_rows(code, form, gain, off, alpha, lo, hi, r, v_w, a_b, out):
+    """:func:`law_corner_damping` of one corner for every row: ``out[k]`` from ``r[k]``, ``v_w[k]``,
+    ``a_b[k]`` (a Python controller's batch of observations, by the very law the kernel runs)."""
+    for k in range(r.shape[0]):
+        out[k] = law_corner_damping(code, form, gain, off, alpha, lo, hi, r[k], v_w[k], a_b[k])
 
 
 @nb.njit(cache=True)
