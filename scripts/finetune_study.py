@@ -58,6 +58,8 @@ class Args:
     """write the table here too"""
     csv: str | None = None
     """write the per-episode rows here"""
+    curves_only: bool = False
+    """print only the training curves (from the fine-tuned folders' cards), no evaluation"""
 
 
 def bike_label(bike: str, args: Args) -> str:
@@ -88,6 +90,9 @@ def main() -> int:
     args = parse_into(Args, __doc__)  # a flag per field, its help the string under it
     clones, tuned = _folders(args.clones), _folders(args.finetuned)
     pairs = _pairs(clones, tuned)
+    if args.curves_only:
+        print(curves(pairs), end="")
+        return 0
     name = learned_name("ppo", args.delay_ms, args.delay_model)  # the registry's policy loader, run at the card's rate
     jobs = []
     for suite, bike in SUITES:
@@ -143,6 +148,21 @@ def main() -> int:
     if args.markdown:
         atomic_write_bytes(Path(args.markdown), text.encode())
     return 0
+
+
+def curves(pairs: list[tuple[str, str]]) -> str:
+    """The fine-tuning runs' held-out evaluations (their cards' ``evaluations``: 16 held-out
+    scenarios, average grip index, a failed episode 0) at each evaluation step, one row per seed,
+    and each run's wall time."""
+    cards = [read_policy_folder(t).card for _, t in pairs]
+    steps = sorted({int(e["timesteps"]) for c in cards for e in c["evaluations"]})
+    lines = ["| seed | start policy | " + " | ".join(f"{s / 1000:g}k" for s in steps) + " | wall time [s] |",
+             "|---|---|" + "---|" * len(steps) + "---|"]
+    for k, card in enumerate(cards):
+        at = {int(e["timesteps"]): e["average_grip_index"] for e in card["evaluations"]}
+        cells = " | ".join(f"{at[s]:.4f}" if s in at else "-" for s in steps)
+        lines.append(f"| {k} | {Path(card['initialisation']['policy']).name} | {cells} | {card['wall_time_s']:.0f} |")
+    return "\n".join(lines) + "\n"
 
 
 def _cell(t: tuple[float, float, float]) -> str:
