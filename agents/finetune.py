@@ -28,7 +28,7 @@ import numpy as np
 from ridegym.controllers.policy_format import read_policy_folder
 
 __all__ = ["ACTOR_PREFIXES", "FINETUNE_HYPERPARAMS_PATH", "DEFAULT_CRITIC_WARMUP_STEPS", "FrozenStats",
-           "actor_settings", "warmup_steps", "initialise_from_folder", "freeze_observation_stats", "ActorFreeze"]
+           "actor_settings", "warmup_steps", "initialise_from_folder", "ActorFreeze"]
 
 #: the tensors of an SB3 actor-critic policy that make the actor (the rest: the critic)
 ACTOR_PREFIXES = ("mlp_extractor.policy_net.", "action_net.")
@@ -88,8 +88,6 @@ def initialise_from_folder(model: Any, venv: Any, folder: str | Path) -> dict[st
     :raises ValueError: naming the folder when its actor's shapes or its observation width differ
         from the model's, or its normalisation is not the VecNormalize kind.
     """
-    import torch
-
     policy = read_policy_folder(folder)
     if policy.weights is None:
         raise ValueError(f"policy folder {folder} has no weights to start from (a deployment copy)")
@@ -100,9 +98,6 @@ def initialise_from_folder(model: Any, venv: Any, folder: str | Path) -> dict[st
     if missing or wrong:
         raise ValueError(f"policy folder {folder}: its actor does not fit the PPO policy "
                          f"(missing {missing[:3]}, other shape or unknown {wrong[:3]})")
-    with torch.no_grad():
-        for name, value in actor.items():
-            state[name].copy_(torch.as_tensor(np.asarray(value, dtype=np.float32)))
     norm = policy.normalisation
     if not norm.get("norm_obs", False):
         raise ValueError(f"policy folder {folder}: its observations are not normalised; ridegym starts only "
@@ -116,15 +111,15 @@ def initialise_from_folder(model: Any, venv: Any, folder: str | Path) -> dict[st
         if key in norm and float(norm[key]) != float(getattr(venv, key)):
             raise ValueError(f"policy folder {folder}: normalisation {key} {norm[key]} against the run's "
                              f"{getattr(venv, key)}")
+    # every check passed: only now is anything changed
+    import torch
+
+    with torch.no_grad():
+        for name, value in actor.items():
+            state[name].copy_(torch.as_tensor(np.asarray(value, dtype=np.float32)))
     venv.obs_rms = FrozenStats(mean, var, float(norm.get("obs_count", 1.0)))
     return {"policy": str(Path(folder)), "card_algo": policy.card.get("algo", ""),
             "tensors": sorted(actor), "normalisation": "the folder's, frozen"}
-
-
-def freeze_observation_stats(venv: Any) -> None:
-    """Keep ``venv``'s present observation statistics for the rest of the run (after a resume)."""
-    rms = venv.obs_rms
-    venv.obs_rms = FrozenStats(rms.mean, rms.var, rms.count)
 
 
 def _actor_parameters(model: Any) -> list[Any]:

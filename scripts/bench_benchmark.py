@@ -31,6 +31,7 @@ from ridegym.envs.evaluation import evaluate_controllers  # noqa: E402
 class Args:
     workers: int = 2
     quick: bool = False
+    laws_only: bool = False
 
 
 def physics_only(spec: dict, suite: list) -> float:
@@ -71,24 +72,26 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
     p.add_argument("--workers", type=int, default=Args.workers, help="worker processes of the benchmark")
     p.add_argument("--quick", action="store_true", help="the benchmark's quick suite (two scenarios per family)")
+    p.add_argument("--laws-only", action="store_true", help="only the laws in the kernel against the laws from Python")
     args = Args(**vars(p.parse_args()))
     config = BenchmarkConfig(out_dir="results/bench_benchmark", quick=args.quick, workers=args.workers)
     suite = benchmark_suite(config.quick)
     specs = controller_specs(config)
     n_episodes = len(specs) * len(suite)
 
-    # warm-up, untimed: the workers' first kernel loads and the policies' first graph runs
-    run_benchmark(replace(config, quick=True), progress=False)
-    t0 = time.perf_counter()
-    list(parallel_map(partial(physics_only, suite=suite), specs, workers=args.workers, progress=False,
-                      start_method="forkserver"))
-    floor_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    run_benchmark(config, progress=False)
-    bench_s = time.perf_counter() - t0
-    print(f"benchmark ({len(specs)} jobs, {n_episodes} episodes, {args.workers} workers): {bench_s:.1f} s")
-    print(f"physics only (the same episodes, base damping, one kernel call per batch): {floor_s:.1f} s")
-    print(f"ratio benchmark / physics only: {bench_s / floor_s:.2f}")
+    if not args.laws_only:
+        # warm-up, untimed: the workers' first kernel loads and the policies' first graph runs
+        run_benchmark(replace(config, quick=True), progress=False)
+        t0 = time.perf_counter()
+        list(parallel_map(partial(physics_only, suite=suite), specs, workers=args.workers, progress=False,
+                          start_method="forkserver"))
+        floor_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run_benchmark(config, progress=False)
+        bench_s = time.perf_counter() - t0
+        print(f"benchmark ({len(specs)} jobs, {n_episodes} episodes, {args.workers} workers): {bench_s:.1f} s")
+        print(f"physics only (the same episodes, base damping, one kernel call per batch): {floor_s:.1f} s")
+        print(f"ratio benchmark / physics only: {bench_s / floor_s:.2f}")
 
     scenarios = [s for _, s in suite]
     warm = EnvSettings(control_hz=1000)

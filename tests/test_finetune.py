@@ -86,6 +86,26 @@ def test_after_the_warm_up_the_actor_moves_and_the_folder_reproduces(tmp_path: P
     assert again == pytest.approx(card["evaluations"][-1]["average_grip_index"], rel=2e-3)
 
 
+def test_an_actor_of_other_shapes_is_refused_before_anything_is_copied():
+    """The shape check alone (no torch, no env): a PPO policy whose actor is 64 wide."""
+    from types import SimpleNamespace
+
+    from ridegym.agents.finetune import initialise_from_folder
+
+    clone = read_policy_folder(CLONE).weights
+    assert clone is not None
+    narrow = {k: np.zeros(tuple(64 if d == 256 else d for d in v.shape)) for k, v in clone.items()}
+    model = SimpleNamespace(policy=SimpleNamespace(state_dict=lambda: narrow))
+    with pytest.raises(ValueError, match="mpc_distilled_delay0ms_seed0.*does not fit"):
+        initialise_from_folder(model, SimpleNamespace(), CLONE)
+    same = {k: np.zeros(v.shape) for k, v in clone.items()}
+    venv = SimpleNamespace(observation_space=SimpleNamespace(shape=(16,)), clip_obs=10.0, epsilon=1e-8)
+    model = SimpleNamespace(policy=SimpleNamespace(state_dict=lambda: same))
+    with pytest.raises(ValueError, match=r"observation width \(70,\) against the env's \(16,\)"):
+        initialise_from_folder(model, venv, CLONE)  # the env's observation must be the folder's
+
+
+@pytest.mark.slow  # builds the env and the PPO model (about 5-15 s with the first torch import)
 def test_an_actor_that_does_not_fit_is_refused(tmp_path: Path):
     config = _config(tmp_path / "x", 64, warmup=0)
     config.extra_hyperparams["policy_kwargs"] = dict(config.extra_hyperparams["policy_kwargs"],
