@@ -65,7 +65,8 @@ class RideSettings:
     """Simulation settings (module table); invalid values raise ValueError naming the field."""
 
     #: the allowed values of the fields that have a fixed set (command-line choices, :mod:`ridegym.core.field_flags`)
-    FIELD_CHOICES: ClassVar[dict[str, tuple[str, ...]]] = {"delay_model": DELAY_MODELS, "observation": OBSERVATIONS}
+    FIELD_CHOICES: ClassVar[dict[str, tuple[str, ...]]] = {"delay_model": DELAY_MODELS, "observation": OBSERVATIONS,
+                                                           "grip_measure": GRIP_MEASURES}
     params: VehicleParams = field(default_factory=VehicleParams)
     physics_hz: float = 10_000
     control_hz: float = 100
