@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ridegym.controllers.policy_format import read_policy_folder
+from ridegym.controllers.policy_format import PolicyFolder, read_policy_folder
 
 __all__ = ["ACTOR_PREFIXES", "FINETUNE_HYPERPARAMS_PATH", "DEFAULT_CRITIC_WARMUP_STEPS", "FrozenStats",
            "actor_settings", "warmup_steps", "initialise_from_folder", "ActorFreeze"]
@@ -39,13 +39,19 @@ FINETUNE_HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "f
 DEFAULT_CRITIC_WARMUP_STEPS = 49_152
 
 
+def _with_weights(folder: str | Path) -> tuple[PolicyFolder, dict[str, np.ndarray]]:
+    """The verified folder and its weights, refused when it has none to copy (a deployment copy)."""
+    policy = read_policy_folder(folder)
+    if policy.weights is None:
+        raise ValueError(f"policy folder {folder} has no weights to start from (a deployment copy)")
+    return policy, policy.weights
+
+
 def actor_settings(folder: str | Path) -> dict[str, Any]:
     """What a PPO run needs to match the folder's actor: its env settings (observation, features,
     delay, rates), its hidden layers and its activation (ValueError naming the folder when it has
     no weights to copy)."""
-    policy = read_policy_folder(folder)
-    if policy.weights is None:
-        raise ValueError(f"policy folder {folder} has no weights to start from (a deployment copy)")
+    policy, _ = _with_weights(folder)
     hidden = list(policy.card["architecture"]["net_arch"]["pi"])
     return {"settings": dict(policy.card["settings"]), "hidden": hidden, "activation": policy.activation}
 
@@ -88,11 +94,9 @@ def initialise_from_folder(model: Any, venv: Any, folder: str | Path) -> dict[st
     :raises ValueError: naming the folder when its actor's shapes or its observation width differ
         from the model's, or its normalisation is not the VecNormalize kind.
     """
-    policy = read_policy_folder(folder)
-    if policy.weights is None:
-        raise ValueError(f"policy folder {folder} has no weights to start from (a deployment copy)")
+    policy, weights = _with_weights(folder)
     state = model.policy.state_dict()
-    actor = {k: v for k, v in policy.weights.items() if k.startswith(ACTOR_PREFIXES)}
+    actor = {k: v for k, v in weights.items() if k.startswith(ACTOR_PREFIXES)}
     missing = sorted(k for k in state if k.startswith(ACTOR_PREFIXES) and k not in actor)
     wrong = sorted(k for k, v in actor.items() if k not in state or tuple(state[k].shape) != tuple(v.shape))
     if missing or wrong:

@@ -182,9 +182,8 @@ def finetune_config(folder: str | Path, critic_warmup_steps: int | None = None, 
     architecture = {"policy_kwargs": yaml_kwargs | {"activation_fn": torch_name,
                                                     "net_arch": {"pi": actor["hidden"], "vf": actor["hidden"]}}}
     extra = architecture | dict(overrides.pop("extra_hyperparams", {}))
-    fields = {f for f in TrainConfig.__dataclass_fields__}
     settings = dict(actor["settings"])
-    unknown = sorted(set(settings) - fields)
+    unknown = sorted(set(settings) - set(TrainConfig.__dataclass_fields__))
     if unknown:  # a setting the run could not reproduce would train the actor on another env
         raise ValueError(f"policy folder {folder}: its card's settings {unknown} are not training settings")
     kwargs: dict[str, Any] = settings | dict(init_from=str(Path(folder)), critic_warmup_steps=critic_warmup_steps,
@@ -616,12 +615,10 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
                                  if k not in ("damper_delay_s", "delay_model", "control_hz")
                                  and (v != _ENV_DEFAULTS[k] or k in LAW_FIELDS)),
         }
-        if initialisation is not None:
+        if initialisation is not None and freeze is not None:
             card["initialisation"] = initialisation
-            from ridegym.agents.finetune import warmup_steps
-
-            card["critic_warmup_steps"] = warmup_steps(config.critic_warmup_steps)
-            card["command"] += f" --init-from {config.init_from} --critic-warmup-steps {card['critic_warmup_steps']}"
+            card["critic_warmup_steps"] = freeze.until_steps
+            card["command"] += f" --init-from {config.init_from} --critic-warmup-steps {freeze.until_steps}"
         card["architecture"]["log_std_init"] = pk.get("log_std_init")
         weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
         return write_policy_files(out, card, weights, stats, {EVAL: eval_json, RUN_FILE: (out / RUN_FILE).read_bytes()})

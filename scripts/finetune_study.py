@@ -23,7 +23,6 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from ridegym.agents.ablation import (  # noqa: E402
-    BIKES,
     Variant,
     family_ratios,
     reference_controllers,
@@ -103,7 +102,6 @@ def main() -> int:
         label = bike_label(bike, args)
         jobs += [c | dict(delay_ms=args.delay_ms, delay_model=args.delay_model, suite=suite, bike=label, bike_params=bike)
                  for c in controllers]
-    assert all(j["bike_params"] in BIKES for j in jobs)
     t0 = time.perf_counter()
     df = run_ablation(jobs, workers=args.workers)
     wall = time.perf_counter() - t0

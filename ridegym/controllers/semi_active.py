@@ -154,6 +154,11 @@ class SemiActiveController(DampingController):
         self._codes = (LAW_CODES[self.law], FORM_CODES[self.form]) if type(self) in _KERNEL_CLASSES else None
 
     @property
+    def _law_alpha(self) -> float:
+        """The hybrid's weight as the compiled law takes it (1.0 for the laws without one)."""
+        return float(getattr(self, "alpha", 1.0))
+
+    @property
     def key(self) -> str:
         """Name of this law and form in ``semi_active.json``, e.g. ``"skyhook_continuous"``."""
         return f"{self.law}_{self.form}"
@@ -188,7 +193,7 @@ class SemiActiveController(DampingController):
         front, rear = _all_signals(observation)
         if self._codes is not None:
             code, form = self._codes
-            alpha = float(getattr(self, "alpha", 1.0))
+            alpha = self._law_alpha
             (g_f, g_r), (o_f, o_r), lo, hi = self.gain_n_s_per_m, self.off_n_s_per_m, self._lo, self._hi
             c_f = law_corner_damping(code, form, g_f, o_f, alpha, lo, hi, front[0], front[1], front[3])
             c_r = law_corner_damping(code, form, g_r, o_r, alpha, lo, hi, rear[0], rear[1], rear[3])
@@ -207,7 +212,7 @@ class SemiActiveController(DampingController):
             if self._codes is not None:  # the kernel's compiled law, row by row (as act)
                 c = np.empty(len(o))
                 law_corner_damping_rows(*self._codes, self.gain_n_s_per_m[corner], self.off_n_s_per_m[corner],
-                                        float(getattr(self, "alpha", 1.0)), self._lo, self._hi, r, v_w, a_b, c)
+                                        self._law_alpha, self._lo, self._hi, r, v_w, a_b, c)
                 columns.append(c)
                 continue
             c = np.broadcast_to(self.corner_damping(r, v_w, v_w - r, a_b, corner), r.shape)
@@ -221,7 +226,7 @@ class SemiActiveController(DampingController):
         if type(self) not in _KERNEL_CLASSES:
             return None
         return law_row(self.law, self.form, self.gain_n_s_per_m, self.off_n_s_per_m,
-                       float(getattr(self, "alpha", 1.0)), self._lo, self._hi)
+                       self._law_alpha, self._lo, self._hi)
 
     def describe(self) -> dict:
         return {"name": self.key, "gain_n_s_per_m": list(self.gain_n_s_per_m),

@@ -91,8 +91,9 @@ DELAY_MODELS = ("thesis", "command", "hydraulic")
 DELAY_THESIS, DELAY_COMMAND, DELAY_HYDRAULIC = 0, 1, 2
 
 # grip measures (MODEL.md section 8): what the episode sums and the reward's grip terms measure
-GRIP_MEASURES = ("thesis", "capacity")
 GRIP_THESIS, GRIP_CAPACITY = 0, 1
+GRIP_CODES = {"thesis": GRIP_THESIS, "capacity": GRIP_CAPACITY}  # the timing row's code of each measure
+GRIP_MEASURES = tuple(GRIP_CODES)
 # the capacity measure's distribution: a histogram of the capacity ratio per wheel, CAP_BINS bins
 # of CAP_BIN_WIDTH from 0 (the last bin holds everything above), for its worst-1 % figure
 CAP_BINS = 400

@@ -26,7 +26,6 @@ from ridegym.physics.settings import RideSettings
 __all__ = ["RideEngine", "SlotState", "check_num_threads", "BASE_DAMPING_N_S_PER_M"]
 
 DELAY_INDEX = {name: i for i, name in enumerate(dyn.DELAY_MODELS)}
-GRIP_INDEX = {name: i for i, name in enumerate(dyn.GRIP_MEASURES)}
 
 
 def check_num_threads(num_threads: object) -> int:
@@ -135,7 +134,7 @@ class RideEngine:
         self.timing[dyn.T_VALVE_ALPHA] = self.valve_alpha
         self.timing[dyn.T_HYD_KDT] = k_s * self.dt_s if math.isfinite(k_s) else 0.0
         self.timing[dyn.T_DELAY_MODE], self.timing[dyn.T_WK_EVERY] = DELAY_INDEX[s.delay_model], self.wk_every
-        self.timing[dyn.T_GRIP] = GRIP_INDEX[s.grip_measure]
+        self.timing[dyn.T_GRIP] = dyn.GRIP_CODES[s.grip_measure]
         self.road = np.zeros((n, 2))
         self.road_start = np.zeros(n)
         self.series = np.zeros((n, 2, SERIES_COLUMNS))

@@ -39,7 +39,7 @@ from ridegym.physics.params import VehicleParams
 
 __all__ = ["grip_index", "comfort_index", "rms_about_mean", "metrics_from_sums", "metrics_from_trace", "METRIC_NAMES",
            "GRIP_FIELDS", "BEFORE_FAILURE", "Score", "is_failed", "episode_score", "mean_score", "mark_failure", "GRIP_MEASURES",
-           "grip_key", "score_key", "grip_fields", "measure_of", "CAPACITY_NAMES"]
+           "check_grip_measure", "grip_key", "score_key", "grip_fields", "measure_of", "CAPACITY_NAMES"]
 
 GRIP_MEASURES = dyn.GRIP_MEASURES
 WORST_FRACTION = 0.01  # the capacity measure's second figure: its worst 1 % of the ride
@@ -210,7 +210,8 @@ BEFORE_FAILURE = "_before_failure"
 _GRIP_KEYS = {"thesis": "{}_grip_index", "capacity": "{}_grip_capacity"}
 
 
-def _check_measure(grip_measure: object) -> str:
+def check_grip_measure(grip_measure: object) -> str:
+    """``grip_measure`` if it is one of :data:`GRIP_MEASURES` (ValueError naming the field otherwise)."""
     if not isinstance(grip_measure, str) or grip_measure not in GRIP_MEASURES:
         raise ValueError(f"grip_measure must be one of {GRIP_MEASURES}, got {grip_measure!r}")
     return grip_measure
@@ -221,7 +222,7 @@ def grip_key(objective: str, grip_measure: str = "thesis") -> str:
     ``"front_grip_index"``, ``"average_grip_capacity"``..."""
     if objective not in ("average", "front", "rear"):
         raise ValueError(f"objective must be one of ('average', 'front', 'rear'), got {objective!r}")
-    return _GRIP_KEYS[_check_measure(grip_measure)].format(objective)
+    return _GRIP_KEYS[check_grip_measure(grip_measure)].format(objective)
 
 
 def score_key(grip_measure: str = "thesis") -> str:
@@ -231,14 +232,14 @@ def score_key(grip_measure: str = "thesis") -> str:
 
 def grip_fields(grip_measure: str = "thesis") -> tuple[str, ...]:
     """The grip figures :func:`mark_failure` scores by the failure rule under ``grip_measure``."""
-    return GRIP_FIELDS + (CAPACITY_NAMES if _check_measure(grip_measure) == "capacity" else ())
+    return GRIP_FIELDS + (CAPACITY_NAMES if check_grip_measure(grip_measure) == "capacity" else ())
 
 
 def measure_of(metrics: Mapping[str, Any]) -> str:
     """The grip measure ``metrics`` were made with: their ``grip_measure``, the thesis's where they
     name none (a missing value read back from a table, NaN, counts as none)."""
     measure = metrics.get("grip_measure")
-    return _check_measure(measure) if isinstance(measure, str) else "thesis"
+    return check_grip_measure(measure) if isinstance(measure, str) else "thesis"
 
 
 class Score(NamedTuple):

@@ -47,6 +47,7 @@ from typing import Any, ClassVar, Self
 from ridegym.core.checks import is_number
 from ridegym.physics.actions import DampingRange
 from ridegym.physics.dynamics import DELAY_MODELS, GRIP_MEASURES
+from ridegym.physics.metrics import check_grip_measure
 from ridegym.physics.params import VehicleParams
 
 __all__ = ["delay_label", "parse_delay_label", "RideSettings", "DELAY_MODELS", "DEFAULT_DELAY_MODEL", "is_number",
@@ -106,8 +107,7 @@ class RideSettings:
             raise ValueError(f"valve_lag_s must be in [0, 0.1] s, got {self.valve_lag_s!r}")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
-        if not isinstance(self.grip_measure, str) or self.grip_measure not in GRIP_MEASURES:
-            raise ValueError(f"grip_measure must be one of {GRIP_MEASURES}, got {self.grip_measure!r}")
+        check_grip_measure(self.grip_measure)
 
     # ------------------------------------------------------------------ derived
     @property
