@@ -106,7 +106,7 @@ def learned_name(kind: str, delay_ms: float, delay_model: str) -> str:
 def policy_name(card: dict) -> str:
     """The controller name of a policy from its card: its kind (``ppo``, ``ppo_residual``,
     ``ppo_gains``, ``mpc_distilled`` for a distilled one, ``ppo_finetuned`` for PPO started from a
-    policy folder) and the delay configuration it was
+    policy folder, ``sac`` / ``td3`` / ``tqc`` for the off-policy learners) and the delay configuration it was
     trained at, as the registry names them (``ppo_3ms_command``, :func:`learned_name`)."""
     settings = card.get("settings", {})
     mode = settings.get("action_mode", "damping")
@@ -114,6 +114,8 @@ def policy_name(card: dict) -> str:
         kind = "mpc_distilled"
     elif card.get("initialisation") and mode == "damping":  # PPO started from a policy folder (agents/finetune.py)
         kind = "ppo_finetuned"
+    elif str(card.get("algo", "PPO")).upper() != "PPO":  # another learner (agents/algorithms.py): sac, td3, tqc
+        kind = str(card["algo"]).lower() + ("" if mode == "damping" else f"_{mode}")
     else:
         kind = {"damping": "ppo", "law_residual": "ppo_residual", "law_gains": "ppo_gains"}.get(mode, f"ppo_{mode}")
     delay_ms = 1000.0 * float(settings.get("damper_delay_s", 0.0))

@@ -1,4 +1,4 @@
-"""PPO (stable-baselines3) on the native vector env: training and resuming.
+"""PPO, SAC, TD3 and TQC (stable-baselines3, sb3-contrib) on the native vector env: training and resuming.
 
 A trained policy is a folder of data files, each hashed in its card (see
 :mod:`ridegym.controllers.policy_format` and docs/SECURITY.md)::
@@ -8,8 +8,9 @@ A trained policy is a folder of data files, each hashed in its card (see
 :class:`ridegym.controllers.policy.PolicyController` runs ``policy.onnx`` with onnxruntime, so inference needs neither torch
 nor stable-baselines3. :func:`train` needs the ``train`` extra (imported inside it); its run
 folder also holds ``run.json`` (the configuration it belongs to), ``checkpoints/step_<n>/``
-(whole, hashed pairs of model and statistics) and ``tb/``. Hyperparameters come from
-``agents/hyperparams/ppo.yml``, the file RL Zoo reads too.
+(whole, hashed sets of model, statistics and, for an off-policy learner, its replay buffer) and
+``tb/``. Hyperparameters come from ``agents/hyperparams/<algo>.yml``, the files RL Zoo reads too;
+the learners and what differs between them are in :mod:`ridegym.agents.algorithms`.
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
 CHECKPOINT_MANIFEST = "manifest.json"
+CHECKPOINT_REPLAY = "replay.safetensors"
+#: an off-policy run keeps its newest checkpoints only (each holds the replay buffer)
+KEEP_REPLAY_CHECKPOINTS = 2
 
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
@@ -66,32 +70,22 @@ def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dic
     return dict(data[env_id])
 
 
-def _policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """The YAML's ``policy_kwargs`` as data (string parsed, never evaluated); activation as a name."""
+def _policy_kwargs(hp: dict[str, Any], default_activation: str = "Tanh") -> dict[str, Any]:
+    """The YAML's ``policy_kwargs`` as data (string parsed, never evaluated); activation as a name
+    (``default_activation`` when the YAML names none: SB3's default for the algorithm's MlpPolicy)."""
     value = hp.get("policy_kwargs", {})
     kwargs = parse_policy_kwargs(value) if isinstance(value, str) else dict(value or {})
-    kwargs.setdefault("activation_fn", "Tanh")  # SB3's default for MlpPolicy
+    kwargs.setdefault("activation_fn", default_activation)
     if kwargs["activation_fn"] not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs activation_fn must be one of {sorted(ACTIVATIONS)}, got {kwargs['activation_fn']!r}")
     return kwargs
 
 
 def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """Zoo entry -> PPO keyword arguments (schedules like 'lin_3e-4' resolved, activation a torch class)."""
-    from torch import nn
+    """Zoo entry -> PPO keyword arguments (:func:`ridegym.agents.algorithms.model_kwargs`)."""
+    from ridegym.agents.algorithms import ALGORITHMS, model_kwargs
 
-    out = {}
-    for key, value in hp.items():
-        if key in ZOO_ONLY_KEYS:
-            continue
-        if isinstance(value, str) and value.startswith("lin_"):
-            start = float(value[4:])
-            value = (lambda s: (lambda progress: progress * s))(start)
-        if key == "policy_kwargs":
-            value = _policy_kwargs(hp)
-            value["activation_fn"] = getattr(nn, value["activation_fn"])  # a name of the fixed table
-        out[key] = value
-    return out
+    return model_kwargs(hp, ALGORITHMS["PPO"], _policy_kwargs(hp))
 
 
 #: the env settings of a training run: every :class:`~ridegym.envs.episodes.EnvSettings` field a
@@ -130,9 +124,11 @@ class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields
     """
 
     out_dir: str | None = None
-    """run folder (None: runs/ppo/<name from the settings>, e.g. runs/ppo/delay3ms_command_100hz_seed0)"""
+    """run folder (None: runs/<algo>/<name from the settings>, e.g. runs/ppo/delay3ms_command_100hz_seed0)"""
+    algo: str = "PPO"
+    """the learner: PPO, SAC, TD3 or TQC (ridegym.agents.algorithms)"""
     seed: int = 0
-    """seed of the training (PPO, the env's scenario draws)"""
+    """seed of the training (the learner's, the env's scenario draws)"""
     total_timesteps: int | None = None
     """environment steps to train for (None: the YAML's n_timesteps)"""
     n_envs: int | None = None
@@ -147,8 +143,8 @@ class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields
     """show SB3's progress bar (stderr)"""
     tensorboard: bool = True
     """write tensorboard logs into <run folder>/tb"""
-    hyperparams_path: str = str(HYPERPARAMS_PATH)
-    """RL Zoo YAML of the hyperparameters"""
+    hyperparams_path: str | None = None
+    """RL Zoo YAML of the hyperparameters (None: agents/hyperparams/<algo>.yml)"""
     extra_hyperparams: dict[str, Any] = field(default_factory=dict)
     init_from: str | None = None
     """policy folder to start from: its actor and its observation normalisation (frozen) are copied,
@@ -157,9 +153,22 @@ class TrainConfig(TrainEnv):  # type: ignore[misc, valid-type]  # its env fields
     """with --init-from: environment steps during which only the critic learns, before the actor moves
     (None: agents/finetune.py's DEFAULT_CRITIC_WARMUP_STEPS)"""
 
+    def __post_init__(self) -> None:
+        from ridegym.agents.algorithms import algorithm
+
+        self.algo = algorithm(self.algo).name  # ValueError naming the field; the canonical spelling
+        if self.init_from and self.algo != "PPO":
+            raise ValueError(f"init_from: fine-tuning from a policy folder is PPO's (algo {self.algo!r} asked)")
+
     def env_settings(self) -> dict[str, Any]:
         """The env's keyword settings (:func:`card_settings`)."""
         return card_settings(self)
+
+    def hyperparams_file(self) -> Path:
+        """The YAML the run reads: ``hyperparams_path``, else the algorithm's."""
+        from ridegym.agents.algorithms import algorithm
+
+        return Path(self.hyperparams_path) if self.hyperparams_path else algorithm(self.algo).hyperparams_path
 
     def run_dir(self) -> Path:
         return Path(self.out_dir) if self.out_dir else default_run_dir(self)
@@ -224,7 +233,8 @@ def default_run_dir(config: TrainConfig) -> Path:
     for key, value in config.env_settings().items():
         if key not in named and value != _ENV_DEFAULTS[key]:
             name += f"_{key}{value:g}" if isinstance(value, float) else f"_{key}{value}"
-    return RUNS_DIR / f"{name}_seed{config.seed}"
+    runs = RUNS_DIR if config.algo == "PPO" else RUNS_DIR.parent / config.algo.lower()
+    return runs / f"{name}_seed{config.seed}"
 
 
 EVAL_SEED = 20_131_001  # held-out evaluation scenarios are drawn with this seed
@@ -243,6 +253,7 @@ def _run_identity(config: TrainConfig, hp: dict[str, Any], n_envs: int) -> dict[
     """What makes two runs the same run (a resume must match it; the step budget may grow)."""
     return json.loads(json.dumps({
         "settings": config.env_settings(), "seed": config.seed, "n_envs": n_envs,
+        **({"algo": config.algo} if config.algo != "PPO" else {}),  # a PPO run's identity as before
         "hyperparams": {k: v for k, v in hp.items() if k != "n_timesteps"},
         "eval_freq_steps": config.eval_freq_steps, "n_eval_episodes": config.n_eval_episodes,
         # a fine-tuning run is also the policy it starts from (by its weights' hash) and its warm-up
@@ -309,29 +320,85 @@ def _restore_vecnormalize(venv, stats: dict[str, Any]) -> None:
 
 def _checkpoint_files(folder: Path) -> set[str]:
     """What ridegym writes in a checkpoint folder (a folder holding anything else is not replaced)."""
-    return {CHECKPOINT_MODEL, CHECKPOINT_STATS, CHECKPOINT_MANIFEST}
+    return {CHECKPOINT_MODEL, CHECKPOINT_STATS, CHECKPOINT_MANIFEST, CHECKPOINT_REPLAY}
+
+
+def _model_state(model) -> dict[str, Any]:
+    """The tensors a checkpoint keeps: PPO's ``{"policy", "optimizer"}``; an off-policy learner's
+    ``{"policy", "optimizers": {name: state}, "variables": {name: tensor}}`` (SB3's own list,
+    :func:`ridegym.agents.algorithms.state_names`: each optimiser, SAC's entropy coefficient)."""
+    from ridegym.agents.algorithms import state_names
+    from stable_baselines3.common.save_util import recursive_getattr
+
+    dicts, variables = state_names(model)
+    if dicts == ["policy", "policy.optimizer"] and not variables:  # PPO: the format of its earlier checkpoints
+        return {"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}
+    return {"policy": model.policy.state_dict(),
+            "optimizers": {name: recursive_getattr(model, name).state_dict() for name in dicts if name != "policy"},
+            "variables": {name: recursive_getattr(model, name).detach().clone() for name in variables}}
+
+
+def _saved_optimizers(tensors: Mapping[str, Any]) -> dict[str, Any] | None:
+    """A checkpoint's optimiser states by attribute name (PPO's older format read as well)."""
+    if "optimizer" in tensors:
+        return {"policy.optimizer": tensors["optimizer"]}
+    found = tensors.get("optimizers")
+    return dict(found) if isinstance(found, dict) else None
+
+
+def _load_model_state(model, tensors: Mapping[str, Any]) -> None:
+    """Put a checkpoint's tensors (:func:`_model_state`, checked by :func:`_check_fits`) into ``model``."""
+    import torch
+    from stable_baselines3.common.save_util import recursive_getattr
+
+    model.policy.load_state_dict(tensors["policy"])
+    for name, state in (_saved_optimizers(tensors) or {}).items():
+        recursive_getattr(model, name).load_state_dict(state)
+    with torch.no_grad():
+        for name, value in (tensors.get("variables") or {}).items():
+            recursive_getattr(model, name).copy_(value)
 
 
 def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
-    """``checkpoints/step_<n>/``: model + optimizer tensors, statistics, manifest; moved in whole."""
+    """``checkpoints/step_<n>/``: model + optimizer tensors, statistics, an off-policy learner's
+    replay buffer, manifest; moved in whole. An off-policy run keeps only its
+    :data:`KEEP_REPLAY_CHECKPOINTS` newest (each holds the buffer)."""
     import torch
 
     buf = io.BytesIO()
-    torch.save({"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}, buf)
+    torch.save(_model_state(model), buf)
     blobs = {CHECKPOINT_MODEL: buf.getvalue(),
              CHECKPOINT_STATS: json.dumps(_vecnormalize_stats(venv)).encode()}
-    manifest = {"timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates), "run": identity_sha,
-                "files": {name: sha256(blob) for name, blob in blobs.items()}}
+    manifest: dict[str, Any] = {"timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates),
+                                "run": identity_sha}
+    off_policy = getattr(model, "replay_buffer", None) is not None
+    if off_policy:
+        from ridegym.agents.algorithms import replay_arrays
+        from safetensors.numpy import save as save_safetensors
+
+        arrays, position = replay_arrays(model)
+        blobs[CHECKPOINT_REPLAY] = save_safetensors(arrays)
+        manifest["replay"] = position
+    manifest["files"] = {name: sha256(blob) for name, blob in blobs.items()}
     final = ckpt_dir / f"step_{int(model.num_timesteps):09d}"
     with output_set(final, index=_checkpoint_files) as tmp:  # the names below: ridegym's, in any version
         for name, blob in blobs.items():
             (tmp / name).write_bytes(blob)
         (tmp / CHECKPOINT_MANIFEST).write_bytes(json.dumps(manifest).encode())
+    if off_policy:
+        import shutil
+
+        older = sorted((int(m.group(1)), p) for p in ckpt_dir.iterdir()
+                       if p.is_dir() and (m := CHECKPOINT_RE.fullmatch(p.name)))[:-KEEP_REPLAY_CHECKPOINTS]
+        for _, folder in older:
+            if {p.name for p in folder.iterdir()} <= _checkpoint_files(folder):  # ridegym's files only
+                shutil.rmtree(folder)
     return final
 
 
 def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """(manifest, tensors, statistics) of a checkpoint folder, verified; ValueError naming the bad file."""
+    """(manifest, tensors, statistics) of a checkpoint folder, verified; ValueError naming the bad file.
+    An off-policy checkpoint's replay rows are ``tensors["replay"]`` (arrays)."""
     import torch
 
     manifest_path = folder / CHECKPOINT_MANIFEST
@@ -346,7 +413,8 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
     if match is None or steps != int(match.group(1)):
         raise ValueError(f"{manifest_path} says {steps} steps, the folder name another")
     data = {}
-    for name in (CHECKPOINT_MODEL, CHECKPOINT_STATS):
+    names = (CHECKPOINT_MODEL, CHECKPOINT_STATS) + ((CHECKPOINT_REPLAY,) if "replay" in manifest else ())
+    for name in names:
         try:
             data[name] = (folder / name).read_bytes()
         except OSError as exc:
@@ -356,7 +424,11 @@ def _read_checkpoint(folder: Path, identity_sha: str) -> tuple[dict[str, Any], d
     try:
         tensors = torch.load(io.BytesIO(data[CHECKPOINT_MODEL]), weights_only=True, map_location="cpu")
         stats = check_normalisation(json.loads(data[CHECKPOINT_STATS]), where=str(folder / CHECKPOINT_STATS))
-    except Exception as exc:  # torch's unpickler-free loader raises several kinds
+        if CHECKPOINT_REPLAY in data:
+            from safetensors.numpy import load as load_safetensors
+
+            tensors["replay"] = load_safetensors(data[CHECKPOINT_REPLAY])
+    except Exception as exc:  # torch's unpickler-free loader and safetensors raise several kinds
         raise ValueError(f"{folder}: cannot read the checkpoint ({exc})") from exc
     return manifest, tensors, stats
 
@@ -372,36 +444,63 @@ def _shape_mismatch(saved: Mapping[str, Any], current: Mapping[str, Any]) -> str
     return None
 
 
-def _check_fits(folder: Path, tensors: dict[str, Any], stats: dict[str, Any], model, venv) -> None:
-    """Refuse a checkpoint whose tensors or statistics do not fit this run's network and env
-    (loading it would fail half-way, leaving the network partly overwritten).
+def _check_fits(folder: Path, tensors: dict[str, Any], stats: dict[str, Any], model, venv,
+               manifest: Mapping[str, Any] | None = None) -> None:
+    """Refuse a checkpoint whose tensors, statistics or replay rows do not fit this run's network,
+    learner and env (loading it would fail half-way, leaving the network partly overwritten).
 
     :raises ValueError: naming the checkpoint and the first mismatch.
     """
-    policy, optimizer = tensors.get("policy"), tensors.get("optimizer")
-    if not isinstance(policy, dict) or not isinstance(optimizer, dict):
+    from ridegym.agents.algorithms import check_replay, state_names
+    from stable_baselines3.common.save_util import recursive_getattr
+
+    policy, optimizers = tensors.get("policy"), _saved_optimizers(tensors)
+    if not isinstance(policy, dict) or optimizers is None:
         raise ValueError(f"{folder}: the checkpoint has no policy and optimizer state")
+    dicts, variables = state_names(model)
     problem = _shape_mismatch(policy, model.policy.state_dict())
-    params = [p for group in model.policy.optimizer.param_groups for p in group["params"]]
-    groups = optimizer.get("param_groups")
-    if problem is None and (not isinstance(groups, list)
-                            or [len(g.get("params", ())) for g in groups]
-                            != [len(g["params"]) for g in model.policy.optimizer.param_groups]):
-        problem = "the optimizer's parameter groups differ"
-    for index, state in (optimizer.get("state") or {}).items() if problem is None else ():
+    if problem is None and sorted(optimizers) != sorted(n for n in dicts if n != "policy"):
+        problem = f"its optimisers {sorted(optimizers)} are not this learner's {sorted(n for n in dicts if n != 'policy')}"
+    for name, optimizer in optimizers.items() if problem is None else ():
+        problem = _optimizer_mismatch(optimizer, recursive_getattr(model, name))
+        if problem:
+            problem = f"{name}: {problem}"
+            break
+    saved_vars = tensors.get("variables") or {}
+    if problem is None and sorted(saved_vars) != sorted(variables):
+        problem = f"its tensors {sorted(saved_vars)} are not this learner's {sorted(variables)}"
+    for name in variables if problem is None else ():
+        if tuple(getattr(saved_vars[name], "shape", ())) != tuple(recursive_getattr(model, name).shape):
+            problem = f"{name} has another shape"
+    obs_dim = int(np.prod(venv.observation_space.shape))
+    if problem is None and len(np.ravel(stats["obs_mean"])) != obs_dim:
+        problem = f"the observation statistics have {len(np.ravel(stats['obs_mean']))} entries, the env {obs_dim}"
+    off_policy = getattr(model, "replay_buffer", None) is not None
+    if problem is None and off_policy != ("replay" in tensors):
+        problem = "an off-policy learner needs its replay buffer" if off_policy else "it holds a replay buffer"
+    if problem is None and off_policy:
+        try:
+            check_replay(model, tensors["replay"], (manifest or {}).get("replay") or {})
+        except (ValueError, KeyError, TypeError) as exc:
+            problem = str(exc)
+    if problem:
+        raise ValueError(f"{folder}: the checkpoint does not fit this run: {problem}")
+
+
+def _optimizer_mismatch(saved: Any, optimizer) -> str | None:
+    """The first difference between a saved optimiser state and ``optimizer`` (None: it fits)."""
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    groups = saved.get("param_groups") if isinstance(saved, dict) else None
+    if not isinstance(groups, list) or ([len(g.get("params", ())) for g in groups]
+                                        != [len(g["params"]) for g in optimizer.param_groups]):
+        return "the optimizer's parameter groups differ"
+    for index, state in (saved.get("state") or {}).items():
         for key, value in state.items():
             shape = tuple(getattr(value, "shape", ()))
             if shape and not (isinstance(index, int) and 0 <= index < len(params)
                               and shape == tuple(params[index].shape)):
-                problem = f"optimizer state {index}.{key} is {list(shape)}, not the shape of its parameter"
-                break
-        if problem:
-            break
-    obs_dim = int(np.prod(venv.observation_space.shape))
-    if problem is None and len(np.ravel(stats["obs_mean"])) != obs_dim:
-        problem = f"the observation statistics have {len(np.ravel(stats['obs_mean']))} entries, the env {obs_dim}"
-    if problem:
-        raise ValueError(f"{folder}: the checkpoint does not fit this run: {problem}")
+                return f"optimizer state {index}.{key} is {list(shape)}, not the shape of its parameter"
+    return None
 
 
 def _latest_checkpoint(ckpt_dir: Path, identity_sha: str, model=None, venv=None) -> tuple[tuple | None, list[str]]:
@@ -420,7 +519,7 @@ def _latest_checkpoint(ckpt_dir: Path, identity_sha: str, model=None, venv=None)
         try:
             found = _read_checkpoint(folder, identity_sha)
             if model is not None:
-                _check_fits(folder, found[1], found[2], model, venv)
+                _check_fits(folder, found[1], found[2], model, venv, found[0])
             return found, skipped
         except ValueError as exc:
             skipped.append(str(exc))
@@ -458,7 +557,8 @@ def _check_env_kwargs(env_kwargs: Any, settings: dict[str, Any], where: Path) ->
 
 def train(config: TrainConfig, baselines: dict[str, float] | None = None,
           on_evaluation: Callable[[int, float], None] | None = None) -> dict[str, Any]:
-    """Train (or resume) PPO; write the policy folder into the run folder; return the card.
+    """Train (or resume) the run's learner (``config.algo``: PPO, SAC, TD3, TQC); write the policy
+    folder into the run folder; return the card.
 
     The run folder is ``config.out_dir`` or :func:`default_run_dir`. A folder holding a finished
     run (``card.json``) is refused; one holding a run of another configuration is refused naming
@@ -466,27 +566,31 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     keeps only the evaluations made up to it.
 
     :param baselines: name -> a baseline's mean score on the held-out evaluation scenarios
-        (:func:`ridegym.physics.metrics.mean_score`); the card records the wall time at which PPO's mean
+        (:func:`ridegym.physics.metrics.mean_score`); the card records the wall time at which the policy's mean
         score (:func:`evaluation_entry`: a failed episode scores 0) first passed each.
     :param on_evaluation: called after every held-out evaluation with (timesteps, mean score);
         an exception it raises ends training and propagates (the run stays resumable).
     """
     import torch
+    from ridegym.agents.algorithms import algorithm, model_kwargs, restore_replay
     from ridegym.agents.sb3_adapter import make_sb3_vec_env
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from ridegym.envs.evaluation import evaluate_batch
 
     torch.set_num_threads(1)
-    hp = load_hyperparams(Path(config.hyperparams_path)) | config.extra_hyperparams
+    algo = algorithm(config.algo)
+    hp_file = config.hyperparams_file()
+    hp = load_hyperparams(hp_file) | config.extra_hyperparams
     total = int(config.total_timesteps or float(hp["n_timesteps"]))
     n_envs = int(config.n_envs or hp.get("n_envs", 8))
     settings = config.env_settings()
     EnvSettings(**settings)  # bad settings fail before any file is written
-    _check_env_kwargs(hp.get("env_kwargs"), settings, Path(config.hyperparams_path))
-    ppo_kwargs = _ppo_kwargs(hp)
+    _check_env_kwargs(hp.get("env_kwargs"), settings, hp_file)
+    pk = _policy_kwargs(hp, algo.default_activation)
+    kwargs = model_kwargs(hp, algo, pk)  # a bad learner setting fails before any file is written too
+    learner = algo.load_class()
     out = config.run_dir()
     identity = _run_identity(config, hp, n_envs)
     identity_sha = sha256(json.dumps(identity, sort_keys=True).encode())
@@ -497,8 +601,8 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
     venv = VecNormalize(VecMonitor(make_sb3_vec_env(n_envs, seed=config.seed, **settings)), norm_obs=True,
                         norm_reward=True, gamma=float(hp.get("gamma", 0.99)))
     try:
-        model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
-                    tensorboard_log=str(out / "tb") if config.tensorboard else None, **ppo_kwargs)
+        model = learner(hp.get("policy", "MlpPolicy"), venv, seed=config.seed, device="cpu", verbose=0,
+                        tensorboard_log=str(out / "tb") if config.tensorboard else None, **kwargs)
         initialisation: dict[str, Any] | None = None
         freeze = None
         if config.init_from:
@@ -513,8 +617,9 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
         resumed_from = 0
         if resume is not None:
             manifest, tensors, stats = resume
-            model.policy.load_state_dict(tensors["policy"])
-            model.policy.optimizer.load_state_dict(tensors["optimizer"])
+            _load_model_state(model, tensors)
+            if algo.off_policy:
+                restore_replay(model, tensors["replay"], manifest["replay"])
             _restore_vecnormalize(venv, stats)
             model.num_timesteps = resumed_from = int(manifest["timesteps"])
             model._n_updates = int(manifest["n_updates"])
@@ -535,7 +640,8 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
 
         class RunCallback(BaseCallback):
             """Held-out evaluations every ``eval_freq_steps``; a checkpoint at the first rollout
-            start after every ``checkpoint_freq_steps`` (weights just updated, so a consistent pair)."""
+            start after every ``checkpoint_freq_steps`` (weights just updated, so a consistent set;
+            an off-policy learner's rollout is its ``train_freq`` steps, its update after it)."""
 
             def _on_training_start(self) -> None:
                 self.next_eval = (self.num_timesteps // config.eval_freq_steps + 1) * config.eval_freq_steps
@@ -588,13 +694,12 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
         remaining = max(0, total - model.num_timesteps)
         if remaining > 0:
             model.learn(remaining, callback=callback, progress_bar=config.progress_bar, reset_num_timesteps=False,
-                        tb_log_name="ppo")
+                        tb_log_name=algo.name.lower())
         wall = history[-1]["wall_time_s"] if history else 0.0
         eval_json = json.dumps({"history": history, "passed": passed}).encode()
         stats = _vecnormalize_stats(venv)
-        pk = _policy_kwargs(hp)
         card = {
-            "algo": "PPO",
+            "algo": algo.name,
             "git_commit": _git_commit(),
             "env_id": ENV_ID,
             **policy_card_fields(config.env_settings(), EnvSettings(**settings).damping_range,
@@ -609,7 +714,8 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
             "resumed_from_timesteps": resumed_from,
             "skipped_checkpoints": skipped,
             "command": f"python scripts/train.py --out-dir {out} --seed {config.seed} "
-                       f"--damper-delay-s {config.damper_delay_s} --delay-model {config.delay_model} "
+                       + (f"--algo {algo.name} " if algo.name != "PPO" else "")
+                       + f"--damper-delay-s {config.damper_delay_s} --delay-model {config.delay_model} "
                        f"--control-hz {config.control_hz} --total-timesteps {total}"
                        + "".join(f" {_flag_words({k: v})}" for k, v in config.env_settings().items()
                                  if k not in ("damper_delay_s", "delay_model", "control_hz")
@@ -619,7 +725,8 @@ def train(config: TrainConfig, baselines: dict[str, float] | None = None,
             card["initialisation"] = initialisation
             card["critic_warmup_steps"] = freeze.until_steps
             card["command"] += f" --init-from {config.init_from} --critic-warmup-steps {freeze.until_steps}"
-        card["architecture"]["log_std_init"] = pk.get("log_std_init")
+        if algo.name == "PPO":
+            card["architecture"]["log_std_init"] = pk.get("log_std_init")
         weights = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()}
         return write_policy_files(out, card, weights, stats, {EVAL: eval_json, RUN_FILE: (out / RUN_FILE).read_bytes()})
     finally:

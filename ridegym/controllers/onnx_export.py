@@ -5,8 +5,10 @@ One graph, input ``observation`` float32 ``[batch, obs_dim]`` (the env's observa
 ``damping_n_s_per_m`` float64 ``[batch, 4]``:
 
 1. normalisation as VecNormalize does it, in float64: ``clip((obs - mean) / sqrt(var + eps), +-clip_obs)``;
-2. the actor MLP (SB3's ``policy_net`` then ``action_net``) in float32: the deterministic mean action;
-3. clip to [-1, 1] (what SB3's ``predict`` does for a Box action space);
+2. the actor MLP in float32 (PPO: SB3's ``policy_net`` then ``action_net``, the Gaussian's mean;
+   SAC / TQC: ``actor.latent_pi`` then ``actor.mu``; TD3: ``actor.mu``), the deterministic action;
+3. bounded to [-1, 1] as SB3's deterministic ``predict`` bounds it: clipped for PPO, tanh for SAC,
+   TD3 and TQC (:data:`ridegym.controllers.policy_graph.ACTOR_LAYOUTS`);
 4. the action -> damping map of :func:`ridegym.physics.actions.action_to_damping` for the card's range
    (``log``: ``c_min (c_max / c_min) ** u``, ``linear``: ``c_min + u (c_max - c_min)``, ``u = (a + 1) / 2``).
 

@@ -30,7 +30,15 @@ from typing import Any
 
 import numpy as np
 
-from ridegym.controllers.policy_graph import WEIGHTS, actor_layers, build_onnx, card_feature_recipe, check_onnx, verified_graph
+from ridegym.controllers.policy_graph import (
+    WEIGHTS,
+    actor_layers,
+    actor_squash,
+    build_onnx,
+    card_feature_recipe,
+    check_onnx,
+    verified_graph,
+)
 from ridegym.core.files import atomic_write_bytes, load_json_bounded, output_set, parse_json_bounded, read_capped
 from ridegym.core.paths import LAB_DIR
 from ridegym.envs.features import MAX_HISTORY, feature_names
@@ -123,7 +131,8 @@ def parse_policy_kwargs(text: str) -> dict[str, Any]:
 
 def numpy_actor(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, Any], activation: str,
                 observations: np.ndarray) -> np.ndarray:
-    """Reference forward pass in float64: normalise, actor MLP, clip to [-1, 1] (as SB3's predict)."""
+    """Reference forward pass in float64: normalise, actor MLP, then bounded to [-1, 1] as SB3's
+    deterministic ``predict`` bounds it (clipped for PPO, tanh for SAC, TD3 and TQC)."""
     z = np.asarray(observations, dtype=np.float64)
     if normalisation.get("norm_obs", True):
         std = np.sqrt(np.asarray(normalisation["obs_var"]) + normalisation["epsilon"])
@@ -135,7 +144,8 @@ def numpy_actor(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, A
     for w, b in layers[:-1]:
         z = f(z @ w.T.astype(np.float64) + b)
     w, b = layers[-1]
-    return np.clip(z @ w.T.astype(np.float64) + b, -1.0, 1.0)
+    out = z @ w.T.astype(np.float64) + b
+    return np.tanh(out) if actor_squash(weights) == "tanh" else np.clip(out, -1.0, 1.0)
 
 
 def check_normalisation(norm: Any, obs_dim: int | None = None, where: str = NORMALISATION) -> dict[str, Any]:

@@ -20,7 +20,8 @@ import numpy as np
 from ridegym.physics.actions import DampingRange
 from ridegym.physics.observation import observation_names
 
-__all__ = ["OPSET", "INPUT", "OUTPUTS", "WEIGHTS", "actor_layers", "build_onnx", "card_feature_recipe", "check_onnx",
+__all__ = ["OPSET", "INPUT", "OUTPUTS", "WEIGHTS", "ACTOR_LAYOUTS", "actor_layout", "actor_squash", "actor_layers",
+           "build_onnx", "card_feature_recipe", "check_onnx",
            "verified_graph"]
 
 WEIGHTS = "weights.safetensors"  # the folder's tensor file, named in the errors about it
@@ -33,14 +34,48 @@ _ACTIVATION_OPS: dict[str, tuple[str, dict[str, Any]]] = {
     "leaky_relu": ("LeakyRelu", {"alpha": 0.01}), "sigmoid": ("Sigmoid", {})}
 
 
+#: SB3's actor tensors by learner: (hidden layers' prefix, output layer, how the output is bounded).
+#: PPO's deterministic action is the Gaussian's mean, which ``predict`` clips to the action space;
+#: SAC's and TQC's is tanh of the squashed Gaussian's mean; TD3's actor ends in tanh itself (its
+#: ``actor.mu`` holds every layer, the last one the output).
+ACTOR_LAYOUTS: dict[str, tuple[str, str | None, str]] = {
+    "PPO": ("mlp_extractor.policy_net.", "action_net", "clip"),
+    "SAC": ("actor.latent_pi.", "actor.mu", "tanh"),
+    "TD3": ("actor.mu.", None, "tanh"),
+}
+
+
+def actor_layout(weights: Mapping[str, np.ndarray]) -> str:
+    """Which learner's actor ``weights`` hold (a key of :data:`ACTOR_LAYOUTS`; TQC's is SAC's).
+
+    :raises ValueError: when they hold none of them.
+    """
+    if "action_net.weight" in weights:
+        return "PPO"
+    if "actor.mu.weight" in weights:
+        return "SAC"
+    if any(k.startswith("actor.mu.") and k.endswith(".weight") for k in weights):
+        return "TD3"
+    raise ValueError(f"{WEIGHTS} holds no actor ridegym knows (PPO's action_net, SAC's / TQC's actor.mu, "
+                     "TD3's actor.mu.<i>)")
+
+
+def actor_squash(weights: Mapping[str, np.ndarray]) -> str:
+    """How the actor's output is bounded to [-1, 1]: ``clip`` (PPO) or ``tanh`` (SAC, TD3, TQC)."""
+    return ACTOR_LAYOUTS[actor_layout(weights)][2]
+
+
 def actor_layers(weights: Mapping[str, np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(W, b) of the actor in order: SB3's ``mlp_extractor.policy_net.<i>`` then ``action_net``.
+    """(W, b) of the actor in order (:data:`ACTOR_LAYOUTS`): for PPO SB3's
+    ``mlp_extractor.policy_net.<i>`` then ``action_net``.
 
     :raises ValueError: when a layer is missing or the shapes do not chain.
     """
-    indices = sorted({int(k.split(".")[2]) for k in weights
-                      if k.startswith("mlp_extractor.policy_net.") and k.endswith(".weight")})
-    names = [f"mlp_extractor.policy_net.{i}" for i in indices] + ["action_net"]
+    prefix, output, _ = ACTOR_LAYOUTS[actor_layout(weights)]
+    depth = prefix.count(".")
+    indices = sorted({int(k.split(".")[depth]) for k in weights
+                      if k.startswith(prefix) and k.endswith(".weight") and k.count(".") == depth + 1})
+    names = [f"{prefix}{i}" for i in indices] + ([output] if output else [])
     layers: list[tuple[np.ndarray, np.ndarray]] = []
     for name in names:
         w, b = weights.get(f"{name}.weight"), weights.get(f"{name}.bias")
@@ -50,8 +85,11 @@ def actor_layers(weights: Mapping[str, np.ndarray]) -> list[tuple[np.ndarray, np
         if w.ndim != 2 or b.shape != (w.shape[0],) or (layers and layers[-1][0].shape[0] != w.shape[1]):
             raise ValueError(f"{WEIGHTS}: {name} has shapes {w.shape} / {b.shape} that do not chain")
         layers.append((w, b))
+    if len(layers) < 1:
+        raise ValueError(f"{WEIGHTS}: the actor has no layers")
     if layers[-1][0].shape[0] != 4:
-        raise ValueError(f"{WEIGHTS}: action_net gives {layers[-1][0].shape[0]} outputs, the env takes 4")
+        raise ValueError(f"{WEIGHTS}: the actor's output layer {names[-1]} gives {layers[-1][0].shape[0]} outputs, "
+                         "the env takes 4")
     return layers
 
 
@@ -120,9 +158,12 @@ def build_onnx(weights: Mapping[str, np.ndarray], normalisation: Mapping[str, An
         if i < len(layers) - 1:
             nodes.append(helper.make_node(op, [x], [f"{out}_act"], **attrs))
             x = f"{out}_act"
+    if actor_squash(weights) == "tanh":
+        nodes.append(helper.make_node("Tanh", [x], [OUTPUTS[0]]))
+    else:
+        nodes += [helper.make_node("Max", [x, const("minus_one", -1.0, np.float32)], ["action_low"]),
+                  helper.make_node("Min", ["action_low", const("one", 1.0, np.float32)], [OUTPUTS[0]])]
     nodes += [
-        helper.make_node("Max", [x, const("minus_one", -1.0, np.float32)], ["action_low"]),
-        helper.make_node("Min", ["action_low", const("one", 1.0, np.float32)], [OUTPUTS[0]]),
         helper.make_node("Cast", [OUTPUTS[0]], ["action64"], to=TensorProto.DOUBLE),
         helper.make_node("Add", ["action64", const("one64", 1.0, np.float64)], ["action_plus_one"]),
         helper.make_node("Mul", ["action_plus_one", const("half", 0.5, np.float64)], ["u"]),
