@@ -84,6 +84,8 @@ class Args:
     """also run mpc_state on the held-out scenarios (about 30 s per episode) and the 80 % headroom level"""
     figure: str = "docs/figures/learning_curves.png"
     """write the figure here ('' for none)"""
+    wall_panel: bool = False
+    """draw a second panel against the median wall time of the seeds (learners of different cost per step)"""
     markdown: str | None = None
     """write the printed tables here too"""
 
@@ -238,25 +240,28 @@ def markdown(curves: list[Curve], levels: dict[str, float]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure(curves: list[Curve], levels: dict[str, float], path: str) -> None:
+def figure(curves: list[Curve], levels: dict[str, float], path: str, wall_panel: bool = False) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for c in curves:
-        x = [r["timesteps"] for r in c.rows]
-        line, = ax.plot(x, [r["iqm"] for r in c.rows], marker=".", label=f"{c.label} (IQM, {len(c.folders)} seeds)")
-        ax.fill_between(x, [r["low"] for r in c.rows], [r["high"] for r in c.rows], color=line.get_color(), alpha=0.2)
-    for k, (name, value) in enumerate(levels.items()):
-        ax.axhline(value, color=f"C{k + len(curves)}", ls="--", lw=1)
-        ax.annotate(f"{name} {value:.3f}", (0, value), xycoords=("axes fraction", "data"), fontsize=7,
-                    va="bottom", xytext=(3, 1), textcoords="offset points")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("average grip index, held-out (failure = 0)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
+    fig, axes = plt.subplots(1, 2 if wall_panel else 1, figsize=(14 if wall_panel else 8, 5), squeeze=False)
+    for ax, key, label in zip(axes[0], ("timesteps", "wall_time_s"),
+                              ("environment steps", "median wall time of the seeds [s], one core each")):
+        for c in curves:
+            x = [r[key] for r in c.rows]
+            line, = ax.plot(x, [r["iqm"] for r in c.rows], marker=".", label=f"{c.label} (IQM, {len(c.folders)} seeds)")
+            ax.fill_between(x, [r["low"] for r in c.rows], [r["high"] for r in c.rows], color=line.get_color(),
+                            alpha=0.2)
+        for k, (name, value) in enumerate(levels.items()):
+            ax.axhline(value, color=f"C{k + len(curves)}", ls="--", lw=1)
+            ax.annotate(f"{name} {value:.3f}", (0, value), xycoords=("axes fraction", "data"), fontsize=7,
+                        va="bottom", xytext=(3, 1), textcoords="offset points")
+        ax.set_xlabel(label)
+        ax.set_ylabel("average grip index, held-out (failure = 0)")
+        ax.legend(loc="lower right", fontsize=8)
+        ax.grid(alpha=0.3)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
     plt.close(fig)
@@ -277,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.markdown:
         atomic_write_bytes(Path(args.markdown), text.encode())
     if args.figure:
-        figure(curves, levels, args.figure)
+        figure(curves, levels, args.figure, args.wall_panel)
     return 0
 
 

@@ -129,6 +129,23 @@ def test_main_prints_and_writes_the_table_and_the_figure(tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_the_wall_time_panel_is_a_second_axis(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    runs = make_runs(tmp_path / "runs", n_eval=2)
+    curve = lc.load_curve(f"a={runs}/ppo_seed*", 2)
+    drawn = []
+    real = plt.subplots
+    monkeypatch.setattr(plt, "subplots", lambda *a, **k: drawn.append(real(*a, **k)) or drawn[-1])
+    png = tmp_path / "two.png"
+    lc.figure([curve], {"passive_base": 2.4}, str(png), wall_panel=True)
+    fig, axes = drawn[0]
+    steps, wall = axes[0]
+    assert steps.get_xlabel() == "environment steps" and wall.get_xlabel().startswith("median wall time")
+    assert list(wall.lines[0].get_xdata()) == [r["wall_time_s"] for r in curve.rows]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_curves_at_other_plants_are_refused(tmp_path):
     a = make_runs(tmp_path / "a")
     b = make_runs(tmp_path / "b", settings=SETTINGS | {"damper_delay_s": 0.003})

@@ -192,3 +192,18 @@ def test_a_sac_checkpoint_is_not_a_ppo_run(tmp_path: Path):
         train(_config(out, "SAC", 256), on_evaluation=stop)
     with pytest.raises(ValueError, match="another configuration.*algo"):
         train(_config(out, "PPO", 256, extra_hyperparams={"n_steps": 16, "batch_size": 64, "n_epochs": 1}))
+
+
+@pytest.mark.slow
+def test_bench_learners_measures_the_learners_as_train_builds_them():
+    from script_module import load_script
+
+    bench = load_script("bench_learners.py")
+    args = bench.Args(steps=64, repeats=1, learning_starts=64)
+    model, hp = bench._model("TD3", args)
+    try:
+        assert type(model).__name__ == "TD3" and model.learning_starts == 64 and model.gamma == hp["gamma"]
+        assert model.policy.actor.mu[0].in_features == model.observation_space.shape[0] == 70  # the clone's observation
+    finally:
+        model.env.close()
+    assert bench.rate("TD3", args) > 0.0
