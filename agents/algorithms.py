@@ -13,10 +13,11 @@ Each YAML is in RL Zoo's format under the env id, so ``python -m rl_zoo3.train -
 the same entry. An off-policy run's checkpoint also holds its replay buffer (plain arrays in a
 safetensors file, never a pickle), so a resumed run learns from the transitions it had.
 
-RecurrentPPO (sb3-contrib) is not among them: measured on this project's 2-core machine, it
-collected and learned 46 environment steps per second on the clone's observation (8 envs, an LSTM
-of 64 units), against 1,919 for PPO with the same settings (docs/LEARNING.md), and the policy
-folder's graph is feed-forward; the observation's history and preview give the policy its memory.
+RecurrentPPO (sb3-contrib) is not among them: on this project's 2-core machine it collected and
+learned 39 environment steps per second on the clone's observation (PPO's settings, an LSTM of 64
+units), 0.031 of PPO's rate in the same run (``scripts/bench_learners.py``, docs/LEARNING.md), so
+one seed of 1M steps would take about 7 h; and the policy folder's graph is feed-forward. The
+observation's history and preview give a feed-forward policy its memory.
 """
 
 from __future__ import annotations
