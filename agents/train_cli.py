@@ -1,13 +1,15 @@
-"""``ridegym train``: train a PPO damping policy on the native vector env (resumes its own run).
+"""``ridegym train``: train a damping policy on the native vector env (resumes its own run).
 
     ridegym train --seed 0 --damper-delay-s 0.003
     ridegym train --damper-delay-s 0.003 --seeds 0-9 --workers 2   # a sweep: <out-dir>/seed<k> each
+    ridegym train --algo SAC --seed 0                              # an off-policy learner: SAC, TD3, TQC
 
 Writes the policy folder (card.json, weights.safetensors, normalisation.json, policy.onnx,
 eval.json) into --out-dir (default ``runs/ppo/<name from the settings>``), with run.json,
 checkpoints and tensorboard logs beside them. A finished run is never overwritten; a run of
 another configuration in the folder is refused. Needs the ``train`` extra.
-Hyperparameters: agents/hyperparams/ppo.yml (the RL Zoo file).
+Hyperparameters: agents/hyperparams/<algo>.yml (RL Zoo's files; ppo.yml for the default PPO).
+An off-policy run's checkpoints also hold its replay buffer (agents/algorithms.py).
 
 Fine-tuning: ``ridegym train --init-from agents/policies/mpc_distilled_delay0ms_seed0`` starts PPO
 from that folder's actor and observation normalisation (frozen), on its env settings, with
