@@ -115,6 +115,15 @@ class Stop(Exception):
     pass
 
 
+def _stop_at(limit: int):
+    """An evaluation hook that ends training at the first evaluation at ``limit`` steps or later."""
+    def stop(steps: int, grip: float) -> None:
+        if steps >= limit:
+            raise Stop(steps)
+
+    return stop
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", OFF_POLICY)
 def test_interrupted_run_resumes_with_its_replay_buffer(name: str, tmp_path: Path):
@@ -124,12 +133,8 @@ def test_interrupted_run_resumes_with_its_replay_buffer(name: str, tmp_path: Pat
 
     out = tmp_path / "run"
 
-    def stop(steps: int, grip: float) -> None:
-        if steps >= 256:
-            raise Stop(steps)
-
     with pytest.raises(Stop):
-        train(_config(out, name, 384), on_evaluation=stop)
+        train(_config(out, name, 384), on_evaluation=_stop_at(256))
     kept = sorted(p.name for p in (out / "checkpoints").iterdir())
     assert kept == ["step_000000128", "step_000000192"]  # an off-policy run keeps its newest two
     identity = json.loads((out / "run.json").read_text())["config"]
@@ -165,12 +170,8 @@ def test_interrupted_run_resumes_with_its_replay_buffer(name: str, tmp_path: Pat
 def test_a_replay_buffer_that_does_not_fit_is_skipped(tmp_path: Path):
     out = tmp_path / "run"
 
-    def stop(steps: int, grip: float) -> None:
-        if steps >= 192:
-            raise Stop(steps)
-
     with pytest.raises(Stop):
-        train(_config(out, "SAC", 256), on_evaluation=stop)
+        train(_config(out, "SAC", 256), on_evaluation=_stop_at(192))
     newest = out / "checkpoints" / "step_000000128"
     manifest = json.loads((newest / "manifest.json").read_text())
     manifest["replay"]["rows"] = 40  # rows the arrays do not hold
@@ -184,12 +185,8 @@ def test_a_replay_buffer_that_does_not_fit_is_skipped(tmp_path: Path):
 def test_a_sac_checkpoint_is_not_a_ppo_run(tmp_path: Path):
     out = tmp_path / "run"
 
-    def stop(steps: int, grip: float) -> None:
-        if steps >= 128:
-            raise Stop(steps)
-
     with pytest.raises(Stop):
-        train(_config(out, "SAC", 256), on_evaluation=stop)
+        train(_config(out, "SAC", 256), on_evaluation=_stop_at(128))
     with pytest.raises(ValueError, match="another configuration.*algo"):
         train(_config(out, "PPO", 256, extra_hyperparams={"n_steps": 16, "batch_size": 64, "n_epochs": 1}))
 
