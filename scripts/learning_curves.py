@@ -80,6 +80,8 @@ class Args:
     """control rates the classic laws run at (the benchmark's; at 10 kHz a law's 16 episodes take about 25 s)"""
     min_seeds: int = 0
     """show a step reached by at least this many seeds (0: by every seed of the curve)"""
+    max_steps: int = 0
+    """show the evaluations up to this many environment steps (0: all)"""
     with_mpc: bool = False
     """also run mpc_state on the held-out scenarios (about 30 s per episode) and the 80 % headroom level"""
     figure: str = "docs/figures/learning_curves.png"
@@ -126,7 +128,7 @@ def curve_points(histories: list[list[dict]], min_seeds: int = 0) -> list[dict[s
     return rows
 
 
-def load_curve(entry: str, n_eval: int, min_seeds: int = 0) -> Curve:
+def load_curve(entry: str, n_eval: int, min_seeds: int = 0, max_steps: int = 0) -> Curve:
     """The curve ``label=pattern``: its folders (those with evaluations), their common settings, its points."""
     label, _, pattern = entry.rpartition("=")
     label = label or Path(pattern).name.replace("*", "").rstrip("_") or pattern
@@ -141,7 +143,8 @@ def load_curve(entry: str, n_eval: int, min_seeds: int = 0) -> Curve:
             raise ValueError(f"run folder {folder}: env settings differ from {folders[0]}'s ({', '.join(diff)})")
         if n is not None and int(n) != n_eval:
             raise ValueError(f"run folder {folder}: evaluated on {n} held-out scenarios, not --n-eval {n_eval}")
-    histories = [load_json_bounded(f / "eval.json")["history"] for f in folders]
+    histories = [[h for h in load_json_bounded(f / "eval.json")["history"]
+                  if not max_steps or int(h["timesteps"]) <= max_steps] for f in folders]
     return Curve(label, folders, settings, curve_points(histories, min_seeds))
 
 
@@ -270,7 +273,7 @@ def figure(curves: list[Curve], levels: dict[str, float], path: str, wall_panel:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_into(Args, __doc__, argv)  # a flag per field, its help the string under it
-    curves = [load_curve(entry, args.n_eval, args.min_seeds) for entry in args.runs.split()]
+    curves = [load_curve(entry, args.n_eval, args.min_seeds, args.max_steps) for entry in args.runs.split()]
     # one set of levels for all: the curves must share the plant to be drawn against the same lines
     plant = {k: curves[0].settings.get(k) for k in (*PLANT, "control_hz")}
     for c in curves[1:]:

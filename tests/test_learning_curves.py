@@ -146,6 +146,14 @@ def test_the_wall_time_panel_is_a_second_axis(tmp_path, monkeypatch):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_max_steps_cuts_every_seed_at_the_same_step(tmp_path):
+    runs = make_runs(tmp_path / "runs", n_eval=2)
+    whole = lc.load_curve(f"a={runs}/ppo_seed*", 2, min_seeds=2)
+    assert [r["timesteps"] for r in whole.rows] == [100_000, 200_000, 300_000]
+    cut = lc.load_curve(f"a={runs}/ppo_seed*", 2, min_seeds=2, max_steps=250_000)
+    assert cut.rows == whole.rows[:2]
+
+
 def test_curves_at_other_plants_are_refused(tmp_path):
     a = make_runs(tmp_path / "a")
     b = make_runs(tmp_path / "b", settings=SETTINGS | {"damper_delay_s": 0.003})
