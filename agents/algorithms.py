@@ -14,9 +14,10 @@ the same entry. An off-policy run's checkpoint also holds its replay buffer (pla
 safetensors file, never a pickle), so a resumed run learns from the transitions it had.
 
 RecurrentPPO (sb3-contrib) is not among them: on this project's 2-core machine it collected and
-learned 39 environment steps per second on the clone's observation (PPO's settings, an LSTM of 64
-units), 0.031 of PPO's rate in the same run (``scripts/bench_learners.py``, docs/LEARNING.md), so
-one seed of 1M steps would take about 7 h; and the policy folder's graph is feed-forward. The
+learned 39-53 environment steps per second on the clone's observation (PPO's settings, an LSTM of
+64 units), 0.024-0.031 of PPO's rate in the same run (``scripts/bench_learners.py``, two runs,
+docs/LEARNING.md), so one seed of 1M steps would take 5-7 h; and the policy folder's graph is
+feed-forward. The
 observation's history and preview give a feed-forward policy its memory.
 """
 
