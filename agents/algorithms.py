@@ -31,8 +31,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Algorithm", "ALGORITHMS", "HYPERPARAMS_DIR", "algorithm", "model_kwargs", "REPLAY_FIELDS",
-           "replay_arrays", "check_replay", "restore_replay", "state_names"]
+from ridegym.controllers.policy_format import ACTIVATIONS, parse_policy_kwargs
+
+__all__ = ["Algorithm", "ALGORITHMS", "HYPERPARAMS_DIR", "ZOO_ONLY_KEYS", "algorithm", "policy_kwargs", "model_kwargs",
+           "REPLAY_FIELDS", "has_replay", "replay_arrays", "check_replay", "restore_replay", "state_names"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: RL Zoo's keys that are not the algorithm's keyword arguments (RL Zoo reads them itself)
@@ -81,10 +83,23 @@ def algorithm(name: str) -> Algorithm:
     return found
 
 
-def model_kwargs(hp: Mapping[str, Any], algo: Algorithm, policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+def policy_kwargs(hp: Mapping[str, Any], default_activation: str = "Tanh") -> dict[str, Any]:
+    """The YAML's ``policy_kwargs`` as data (string parsed, never evaluated); activation as a name
+    (``default_activation`` when the YAML names none: SB3's default for the algorithm's MlpPolicy)."""
+    value = hp.get("policy_kwargs", {})
+    kwargs = parse_policy_kwargs(value) if isinstance(value, str) else dict(value or {})
+    kwargs.setdefault("activation_fn", default_activation)
+    if kwargs["activation_fn"] not in ACTIVATIONS:
+        raise ValueError(f"policy_kwargs activation_fn must be one of {sorted(ACTIVATIONS)}, got {kwargs['activation_fn']!r}")
+    return kwargs
+
+
+def model_kwargs(hp: Mapping[str, Any], algo: Algorithm, parsed_policy_kwargs: dict[str, Any] | None = None
+                 ) -> dict[str, Any]:
     """An RL Zoo entry as the algorithm's keyword arguments: linear schedules (``lin_3e-4``) as
     functions, ``train_freq`` lists as tuples, ``noise_type: normal`` with ``noise_std`` as SB3's
-    Gaussian action noise, ``policy_kwargs`` as given (parsed data; activation a torch class here)."""
+    Gaussian action noise, ``policy_kwargs`` as :func:`policy_kwargs` parses them (or as given,
+    ``parsed_policy_kwargs``), the activation a torch class here."""
     from torch import nn
 
     out: dict[str, Any] = {}
@@ -98,7 +113,8 @@ def model_kwargs(hp: Mapping[str, Any], algo: Algorithm, policy_kwargs: dict[str
             value = (int(value[0]), str(value[1]))
         out[key] = value
     if "policy_kwargs" in hp:
-        kwargs = dict(policy_kwargs)
+        parsed = policy_kwargs(hp, algo.default_activation) if parsed_policy_kwargs is None else parsed_policy_kwargs
+        kwargs = dict(parsed)
         kwargs["activation_fn"] = getattr(nn, kwargs["activation_fn"])  # a name of the fixed table
         out["policy_kwargs"] = kwargs
     noise = hp.get("noise_type")
@@ -118,6 +134,11 @@ def state_names(model) -> tuple[list[str], list[str]]:
     """(state dicts, tensors) a checkpoint saves: SB3's own list for the algorithm (the policy,
     each optimiser, and for SAC / TQC the entropy coefficient)."""
     return model._get_torch_save_params()
+
+
+def has_replay(model) -> bool:
+    """Whether ``model`` learns from a replay buffer (an off-policy learner)."""
+    return getattr(model, "replay_buffer", None) is not None
 
 
 def replay_arrays(model) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

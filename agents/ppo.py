@@ -26,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from ridegym.agents.algorithms import has_replay
+from ridegym.agents.algorithms import policy_kwargs as _policy_kwargs
 
 from ridegym import ENV_ID
 from ridegym.controllers.policy_format import (
@@ -33,7 +35,6 @@ from ridegym.controllers.policy_format import (
     CARD,
     EVAL,
     check_normalisation,
-    parse_policy_kwargs,
     policy_card_fields,
     read_policy_folder,
     sha256,
@@ -50,7 +51,6 @@ __all__ = ["TrainConfig", "finetune_config", "TrainEnv", "ENV_FIELDS", "CARD_SET
 
 HYPERPARAMS_PATH = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 RUNS_DIR = Path("runs") / "ppo"
-ZOO_ONLY_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_wrapper", "callback", "frame_stack", "env_kwargs")
 CHECKPOINT_RE = re.compile(r"step_(\d{9})")
 CHECKPOINT_MODEL = "model.pt"
 CHECKPOINT_STATS = "normalisation.json"
@@ -61,31 +61,13 @@ KEEP_REPLAY_CHECKPOINTS = 2
 
 
 def load_hyperparams(path: Path = HYPERPARAMS_PATH, env_id: str = ENV_ID) -> dict[str, Any]:
-    """The RL Zoo YAML entry for ``env_id`` (zoo keys kept; see :data:`ZOO_ONLY_KEYS`)."""
+    """The RL Zoo YAML entry for ``env_id`` (zoo keys kept; see :data:`ridegym.agents.algorithms.ZOO_ONLY_KEYS`)."""
     from ridegym.core.files import load_yaml_bounded
 
     data = load_yaml_bounded(path)
     if not isinstance(data, dict) or env_id not in data:
         raise ValueError(f"{path} has no entry for {env_id!r}")
     return dict(data[env_id])
-
-
-def _policy_kwargs(hp: dict[str, Any], default_activation: str = "Tanh") -> dict[str, Any]:
-    """The YAML's ``policy_kwargs`` as data (string parsed, never evaluated); activation as a name
-    (``default_activation`` when the YAML names none: SB3's default for the algorithm's MlpPolicy)."""
-    value = hp.get("policy_kwargs", {})
-    kwargs = parse_policy_kwargs(value) if isinstance(value, str) else dict(value or {})
-    kwargs.setdefault("activation_fn", default_activation)
-    if kwargs["activation_fn"] not in ACTIVATIONS:
-        raise ValueError(f"policy_kwargs activation_fn must be one of {sorted(ACTIVATIONS)}, got {kwargs['activation_fn']!r}")
-    return kwargs
-
-
-def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """Zoo entry -> PPO keyword arguments (:func:`ridegym.agents.algorithms.model_kwargs`)."""
-    from ridegym.agents.algorithms import ALGORITHMS, model_kwargs
-
-    return model_kwargs(hp, ALGORITHMS["PPO"], _policy_kwargs(hp))
 
 
 #: the env settings of a training run: every :class:`~ridegym.envs.episodes.EnvSettings` field a
@@ -324,22 +306,21 @@ def _checkpoint_files(folder: Path) -> set[str]:
 
 
 def _model_state(model) -> dict[str, Any]:
-    """The tensors a checkpoint keeps: PPO's ``{"policy", "optimizer"}``; an off-policy learner's
-    ``{"policy", "optimizers": {name: state}, "variables": {name: tensor}}`` (SB3's own list,
-    :func:`ridegym.agents.algorithms.state_names`: each optimiser, SAC's entropy coefficient)."""
+    """The tensors a checkpoint keeps: ``{"policy", "optimizers": {name: state}, "variables":
+    {name: tensor}}`` (SB3's own list, :func:`ridegym.agents.algorithms.state_names`: each
+    optimiser, SAC's and TQC's entropy coefficient)."""
     from ridegym.agents.algorithms import state_names
     from stable_baselines3.common.save_util import recursive_getattr
 
     dicts, variables = state_names(model)
-    if dicts == ["policy", "policy.optimizer"] and not variables:  # PPO: the format of its earlier checkpoints
-        return {"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}
     return {"policy": model.policy.state_dict(),
             "optimizers": {name: recursive_getattr(model, name).state_dict() for name in dicts if name != "policy"},
             "variables": {name: recursive_getattr(model, name).detach().clone() for name in variables}}
 
 
 def _saved_optimizers(tensors: Mapping[str, Any]) -> dict[str, Any] | None:
-    """A checkpoint's optimiser states by attribute name (PPO's older format read as well)."""
+    """A checkpoint's optimiser states by attribute name (PPO's earlier ``{"policy", "optimizer"}``
+    checkpoints read as well)."""
     if "optimizer" in tensors:
         return {"policy.optimizer": tensors["optimizer"]}
     found = tensors.get("optimizers")
@@ -371,7 +352,7 @@ def _write_checkpoint(ckpt_dir: Path, model, venv, identity_sha: str) -> Path:
              CHECKPOINT_STATS: json.dumps(_vecnormalize_stats(venv)).encode()}
     manifest: dict[str, Any] = {"timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates),
                                 "run": identity_sha}
-    off_policy = getattr(model, "replay_buffer", None) is not None
+    off_policy = has_replay(model)
     if off_policy:
         from ridegym.agents.algorithms import replay_arrays
         from safetensors.numpy import save as save_safetensors
@@ -475,7 +456,7 @@ def _check_fits(folder: Path, tensors: dict[str, Any], stats: dict[str, Any], mo
     obs_dim = int(np.prod(venv.observation_space.shape))
     if problem is None and len(np.ravel(stats["obs_mean"])) != obs_dim:
         problem = f"the observation statistics have {len(np.ravel(stats['obs_mean']))} entries, the env {obs_dim}"
-    off_policy = getattr(model, "replay_buffer", None) is not None
+    off_policy = has_replay(model)
     if problem is None and off_policy != ("replay" in tensors):
         problem = "an off-policy learner needs its replay buffer" if off_policy else "it holds a replay buffer"
     if problem is None and off_policy:

@@ -41,7 +41,7 @@ class Args:
 def _model(name: str, args: Args):
     import torch
     from ridegym.agents.algorithms import algorithm, model_kwargs
-    from ridegym.agents.ppo import _policy_kwargs, load_hyperparams
+    from ridegym.agents.ppo import load_hyperparams
     from ridegym.agents.sb3_adapter import make_sb3_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -52,7 +52,7 @@ def _model(name: str, args: Args):
     if algo.off_policy:
         hp = hp | {"learning_starts": args.learning_starts}
     venv = VecNormalize(make_sb3_vec_env(int(hp.get("n_envs", 8)), seed=0, **SETTINGS), gamma=float(hp["gamma"]))
-    kwargs = model_kwargs(hp, algo, _policy_kwargs(hp, algo.default_activation))
+    kwargs = model_kwargs(hp, algo)  # as ridegym train makes them
     if recurrent:
         from sb3_contrib import RecurrentPPO
 
